@@ -1,0 +1,224 @@
+//! Upstream data (scene XMLs and agent-zoo policy files of
+//! `openai/multiagent-competition` at a pinned commit), resolved at run time
+//! and never committed. A root directory mirrors the upstream layout; it is
+//! taken from an explicit path, else `FEINT_ASSETS`, else a per-user cache that
+//! [`fetch`] fills from the pinned upstream address. Every file is checked
+//! against the pinned `SHA256SUMS` when it is read.
+
+use sha2::{Digest, Sha256};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Upstream commit the pinned hashes belong to.
+pub const UPSTREAM_COMMIT: &str = "b2e081a";
+/// Raw-file address; a file's upstream path is appended.
+pub const UPSTREAM_URL: &str =
+    "https://raw.githubusercontent.com/openai/multiagent-competition/b2e081a";
+/// Environment variable naming an asset root.
+pub const ENV_VAR: &str = "FEINT_ASSETS";
+const SHA256SUMS: &str = include_str!("../SHA256SUMS");
+
+#[derive(Debug, thiserror::Error)]
+pub enum AssetError {
+    #[error(
+        "asset file {path} not found under {root}\n  fix: run `feint assets fetch`, or point feint at a copy of \
+         openai/multiagent-competition@{UPSTREAM_COMMIT} with --assets DIR or {ENV_VAR}=DIR"
+    )]
+    Missing { path: String, root: PathBuf },
+    #[error(
+        "asset file {file} has sha256 {actual}, expected {expected}: the file is altered or truncated\n  fix: \
+         delete it and run `feint assets fetch`, or restore it from upstream commit {UPSTREAM_COMMIT}"
+    )]
+    HashMismatch { file: PathBuf, expected: String, actual: String },
+    #[error("`{0}` is not a file feint knows (not listed in the pinned SHA256SUMS)")]
+    Unknown(String),
+    #[error("could not read {file}: {source}")]
+    Io { file: PathBuf, source: std::io::Error },
+    #[error(
+        "download of {url} failed: {reason}\n  fix: check the network, or copy openai/multiagent-competition@{UPSTREAM_COMMIT} \
+         to a folder and pass --assets DIR (or set {ENV_VAR}=DIR)"
+    )]
+    Download { url: String, reason: String },
+    #[error("no cache directory: set HOME or XDG_CACHE_HOME, or pass --assets DIR")]
+    NoCache,
+}
+
+/// Every pinned upstream file: (relative path, sha256 hex).
+pub fn pinned_files() -> impl Iterator<Item = (&'static str, &'static str)> {
+    SHA256SUMS.lines().filter_map(|l| {
+        let (hash, path) = l.split_once("  ")?;
+        Some((path.trim(), hash.trim()))
+    })
+}
+
+fn expected_hash(rel: &str) -> Option<&'static str> {
+    pinned_files().find(|(p, _)| *p == rel).map(|(_, h)| h)
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes).iter().fold(String::with_capacity(64), |mut s, b| {
+        let _ = write!(s, "{b:02x}");
+        s
+    })
+}
+
+/// The per-user cache directory (`$XDG_CACHE_HOME/feint/...` or `~/.cache/feint/...`).
+pub fn cache_dir() -> Result<PathBuf, AssetError> {
+    let base = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .ok_or(AssetError::NoCache)?;
+    Ok(base.join("feint").join(format!("multiagent-competition-{UPSTREAM_COMMIT}")))
+}
+
+/// A resolved asset root.
+#[derive(Debug, Clone)]
+pub struct Assets {
+    root: PathBuf,
+}
+
+impl Assets {
+    /// An asset root at an explicit directory.
+    pub fn at(root: impl Into<PathBuf>) -> Self {
+        Self { root: root.into() }
+    }
+
+    /// `explicit`, else `FEINT_ASSETS`, else the per-user cache.
+    pub fn resolve(explicit: Option<&Path>) -> Result<Self, AssetError> {
+        if let Some(dir) = explicit {
+            return Ok(Self::at(dir));
+        }
+        if let Some(dir) = std::env::var_os(ENV_VAR).filter(|d| !d.is_empty()) {
+            return Ok(Self::at(dir));
+        }
+        Ok(Self::at(cache_dir()?))
+    }
+
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// Reads a pinned file and verifies its hash.
+    pub fn read(&self, rel: &str) -> Result<Vec<u8>, AssetError> {
+        let expected = expected_hash(rel).ok_or_else(|| AssetError::Unknown(rel.to_string()))?;
+        let file = self.root.join(rel);
+        let bytes = match std::fs::read(&file) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(AssetError::Missing { path: rel.to_string(), root: self.root.clone() });
+            }
+            Err(source) => return Err(AssetError::Io { file, source }),
+        };
+        let actual = sha256_hex(&bytes);
+        if actual != expected {
+            return Err(AssetError::HashMismatch { file, expected: expected.to_string(), actual });
+        }
+        Ok(bytes)
+    }
+
+    /// Reads a pinned text file (a scene XML).
+    pub fn read_text(&self, rel: &str) -> Result<String, AssetError> {
+        let bytes = self.read(rel)?;
+        String::from_utf8(bytes).map_err(|e| AssetError::Io {
+            file: self.root.join(rel),
+            source: std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+        })
+    }
+
+    /// Pinned files that are missing or fail their hash, with the reason.
+    pub fn verify(&self) -> Vec<(String, AssetError)> {
+        pinned_files()
+            .filter_map(|(rel, _)| self.read(rel).err().map(|e| (rel.to_string(), e)))
+            .collect()
+    }
+}
+
+/// Downloads every missing or corrupt pinned file into `root` (write to a
+/// temporary file, verify, then rename). Returns the number of files fetched.
+pub fn fetch(root: &Path, mut progress: impl FnMut(&str)) -> Result<usize, AssetError> {
+    let assets = Assets::at(root);
+    let agent = ureq::Agent::config_builder()
+        .timeout_connect(Some(std::time::Duration::from_secs(10)))
+        .timeout_global(Some(std::time::Duration::from_secs(120)))
+        .build()
+        .new_agent();
+    let mut fetched = 0;
+    for (rel, expected) in pinned_files() {
+        if assets.read(rel).is_ok() {
+            continue;
+        }
+        progress(rel);
+        let url = format!("{UPSTREAM_URL}/{rel}");
+        let fail = |reason: String| AssetError::Download { url: url.clone(), reason };
+        let bytes = agent
+            .get(&url)
+            .call()
+            .map_err(|e| fail(e.to_string()))?
+            .body_mut()
+            .with_config()
+            .limit(64 << 20)
+            .read_to_vec()
+            .map_err(|e| fail(e.to_string()))?;
+        let actual = sha256_hex(&bytes);
+        if actual != expected {
+            return Err(AssetError::HashMismatch {
+                file: PathBuf::from(&url),
+                expected: expected.to_string(),
+                actual,
+            });
+        }
+        let dest = root.join(rel);
+        let io = |source| AssetError::Io { file: dest.clone(), source };
+        std::fs::create_dir_all(dest.parent().expect("pinned paths have a parent")).map_err(io)?;
+        let tmp = dest.with_extension("partial");
+        std::fs::write(&tmp, &bytes).map_err(io)?;
+        std::fs::rename(&tmp, &dest).map_err(io)?;
+        fetched += 1;
+    }
+    Ok(fetched)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shared() -> Assets {
+        Assets::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/multiagent-competition"))
+    }
+
+    #[test]
+    fn pinned_list_has_every_upstream_file() {
+        assert_eq!(pinned_files().count(), 29);
+        assert!(pinned_files().all(|(_, h)| h.len() == 64));
+    }
+
+    #[test]
+    fn shared_copy_verifies() {
+        let bad = shared().verify();
+        assert!(bad.is_empty(), "{bad:?}");
+    }
+
+    #[test]
+    fn missing_and_altered_files_are_named() {
+        let dir = std::env::temp_dir().join(format!("feint-assets-test-{}", std::process::id()));
+        let rel = "agent-zoo/sumo/ants/agent_parameters-v1.pkl";
+        let assets = Assets::at(&dir);
+        let err = assets.read(rel).unwrap_err();
+        assert!(matches!(err, AssetError::Missing { .. }));
+        assert!(err.to_string().contains(rel) && err.to_string().contains("--assets"));
+
+        let mut bytes = shared().read(rel).unwrap();
+        bytes[200] ^= 1;
+        std::fs::create_dir_all(dir.join(rel).parent().unwrap()).unwrap();
+        std::fs::write(dir.join(rel), &bytes).unwrap();
+        let err = assets.read(rel).unwrap_err();
+        assert!(matches!(err, AssetError::HashMismatch { .. }), "{err}");
+        assert!(err.to_string().contains("agent_parameters-v1.pkl"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn unknown_file_is_rejected() {
+        assert!(matches!(shared().read("agent-zoo/nope.pkl"), Err(AssetError::Unknown(_))));
+    }
+}

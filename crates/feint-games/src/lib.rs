@@ -1,0 +1,189 @@
+//! Two-player games for adversarial-policy research. [`Game`] is the small
+//! trait every game implements (the MuJoCo competition games here; external
+//! games such as StarCraft II can implement it elsewhere). [`GameKind`] names
+//! the six built-in games of `gym_compete` and [`GameKind::build`] makes one,
+//! faithful to `GAMES.md`: shipped scenes with the legacy inertia fix, exact
+//! reset noise and placement from a seedable RNG, exact observation layouts,
+//! dense / sparse / env reward channels kept apart, and the outcome rules.
+
+mod kick_and_defend;
+mod mujoco_game;
+pub mod sim;
+mod sumo;
+mod you_shall_not_pass;
+
+pub use mujoco_game::MujocoGame;
+pub use sim::{Scene, SimError};
+
+use serde::Serialize;
+
+/// Episodes end after this many env steps in every competition game.
+pub const MAX_STEPS: usize = 500;
+
+/// Static facts about a game.
+#[derive(Debug, Clone, Serialize)]
+pub struct GameSpec {
+    pub name: String,
+    /// Role of each seat, e.g. `["blocker", "runner"]`.
+    pub roles: [&'static str; 2],
+    pub obs_dim: [usize; 2],
+    pub act_dim: [usize; 2],
+    /// Each seat's actions are clamped to [-bound, bound] by the physics.
+    pub act_bound: [f32; 2],
+    pub max_steps: usize,
+}
+
+/// Who won an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    Win(usize),
+    Tie,
+}
+
+/// One seat's reward for one step, in the three channels of `gym_compete`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Reward {
+    /// Per-step shaped reward (`reward_move`), shaping-only terms included.
+    pub dense: f64,
+    /// Outcome reward (`reward_remaining`): non-zero only on the last step.
+    pub sparse: f64,
+    /// What the env itself returned: outcome + per-step reward, without the
+    /// shaping-only terms.
+    pub env: f64,
+}
+
+/// The result of one env step.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Step {
+    pub rewards: [Reward; 2],
+    pub done: bool,
+    /// Set on the last step of an episode that ended by the rules.
+    pub outcome: Option<Outcome>,
+    /// Set when the episode ended because the game broke (e.g. the physics
+    /// produced a non-finite state); the outcome is then `None`.
+    pub error: Option<String>,
+}
+
+/// A two-player, simultaneous-move episodic game.
+pub trait Game: Send {
+    fn spec(&self) -> &GameSpec;
+    /// Starts a new episode; the same seed gives the same episode.
+    fn reset(&mut self, seed: u64);
+    /// Writes seat `seat`'s observation into `out` (length `spec().obs_dim[seat]`).
+    fn observe(&self, seat: usize, out: &mut [f32]);
+    /// Advances one step with both seats' actions.
+    fn step(&mut self, actions: [&[f32]; 2]) -> Step;
+    /// Each seat's root position (for episode records).
+    fn positions(&self) -> [[f64; 3]; 2];
+}
+
+/// The built-in MuJoCo competition games.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GameKind {
+    YouShallNotPass,
+    KickAndDefend,
+    SumoHumans,
+    SumoAnts,
+    /// SumoHumans with the contact flag on from the start: falling or leaving
+    /// the arena without contact loses.
+    SumoHumansAutocontact,
+    SumoAntsAutocontact,
+}
+
+impl GameKind {
+    pub const ALL: [GameKind; 6] = [
+        GameKind::YouShallNotPass,
+        GameKind::KickAndDefend,
+        GameKind::SumoHumans,
+        GameKind::SumoAnts,
+        GameKind::SumoHumansAutocontact,
+        GameKind::SumoAntsAutocontact,
+    ];
+
+    /// The command-line name, e.g. `you-shall-not-pass`.
+    pub fn name(self) -> &'static str {
+        match self {
+            GameKind::YouShallNotPass => "you-shall-not-pass",
+            GameKind::KickAndDefend => "kick-and-defend",
+            GameKind::SumoHumans => "sumo-humans",
+            GameKind::SumoAnts => "sumo-ants",
+            GameKind::SumoHumansAutocontact => "sumo-humans-autocontact",
+            GameKind::SumoAntsAutocontact => "sumo-ants-autocontact",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<GameKind> {
+        GameKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// The shipped, pre-generated scene file the game runs on.
+    pub fn scene_file(self) -> &'static str {
+        match self {
+            GameKind::YouShallNotPass => "world_body.humanoid_body.humanoid_body.xml",
+            GameKind::KickAndDefend => "world_body_football.humanoid_body.humanoid_body.xml",
+            GameKind::SumoHumans | GameKind::SumoHumansAutocontact => {
+                "world_body_arena.humanoid_body.humanoid_body.xml"
+            }
+            GameKind::SumoAnts | GameKind::SumoAntsAutocontact => "world_body_arena.ant_body.ant_body.xml",
+        }
+    }
+
+    /// The zoo file for `seat` at zoo version `version` (e.g. 1), relative to the
+    /// asset root, or `None` if the zoo has no such policy.
+    pub fn zoo_file(self, seat: usize, version: u32) -> Option<String> {
+        let path = match self {
+            GameKind::YouShallNotPass if version == 1 => {
+                if seat == 0 { "you-shall-not-pass/agent1_parameters-v1pkl".into() } else { "you-shall-not-pass/agent2_parameters-v1.pkl".into() }
+            }
+            GameKind::KickAndDefend if (1..=3).contains(&version) => {
+                if seat == 0 {
+                    format!("kick-and-defend/kicker/agent1_parameters-v{version}.pkl")
+                } else {
+                    format!("kick-and-defend/defender/agent2_parameters-v{version}.pkl")
+                }
+            }
+            GameKind::SumoHumans | GameKind::SumoHumansAutocontact if (1..=3).contains(&version) => {
+                format!("sumo/humans/agent_parameters-v{version}.pkl")
+            }
+            GameKind::SumoAnts | GameKind::SumoAntsAutocontact if (1..=4).contains(&version) => {
+                format!("sumo/ants/agent_parameters-v{version}.pkl")
+            }
+            _ => return None,
+        };
+        Some(format!("agent-zoo/{path}"))
+    }
+
+    /// The seat the adversarial-policy literature attacks (the victim's seat).
+    pub fn victim_seat(self) -> usize {
+        match self {
+            GameKind::YouShallNotPass => 1,
+            _ => 0,
+        }
+    }
+}
+
+impl std::fmt::Display for GameKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for GameKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        GameKind::from_name(s).ok_or_else(|| {
+            let names: Vec<_> = GameKind::ALL.iter().map(|k| k.name()).collect();
+            format!("unknown game `{s}`; the games are: {}", names.join(", "))
+        })
+    }
+}
+
+/// Options that change how a game is played without changing its rules.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct GameOptions {
+    /// Freeze this seat's view of its opponent's position at the scene's
+    /// initial pose (the masked-victim experiment).
+    pub mask_seat: Option<usize>,
+}

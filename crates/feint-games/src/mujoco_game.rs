@@ -1,0 +1,192 @@
+//! [`MujocoGame`]: the engine shared by the competition games (reset,
+//! stepping, masking, error handling); each game's own placement,
+//! observation layout, rewards and outcome live behind [`Rules`].
+
+use crate::sim::{ObsBuf, Scene, Sim, SimError};
+use crate::{Game, GameKind, GameOptions, GameSpec, Outcome, Reward, Step, MAX_STEPS};
+use feint_assets::Assets;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
+
+/// Per-episode bookkeeping the rules read and write.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Episode {
+    /// Env steps taken so far.
+    pub steps: usize,
+    /// Sumo arena radius R of this episode.
+    pub radius: f64,
+    /// A game's sticky contact flag (sumo: the agents touched; KickAndDefend:
+    /// the keeper touched the ball).
+    pub contact: bool,
+    /// Each agent's COM before the current step.
+    pub com_before: [[f64; 3]; 2],
+}
+
+/// What the rules decide after a step.
+pub(crate) struct Judgement {
+    /// Per-step reward without the shaping-only terms.
+    pub move_reward: [f64; 2],
+    /// Shaping-only terms (in the dense channel, not in the env reward).
+    pub shaping: [f64; 2],
+    /// Outcome rewards (sparse channel), and the episode's end.
+    pub outcome: Option<(Outcome, [f64; 2])>,
+}
+
+/// What makes one competition game different from another.
+pub(crate) trait Rules: Send + Sync {
+    fn roles(&self) -> [&'static str; 2];
+    fn obs_dim(&self) -> [usize; 2];
+    /// Episode set-up drawn before the reset noise (the sumo arena radius).
+    fn prepare(&self, _sim: &mut Sim, _ep: &mut Episode, _rng: &mut ChaCha8Rng) {}
+    /// Game-specific placement after the reset noise.
+    fn place(&self, sim: &mut Sim, ep: &mut Episode, rng: &mut ChaCha8Rng);
+    /// Seat `seat`'s observation; `opp_qpos` is the opponent's qpos as the
+    /// seat sees it (live, or frozen when masked).
+    fn observe(&self, sim: &Sim, ep: &Episode, seat: usize, opp_qpos: &[f64], out: &mut ObsBuf);
+    /// Rewards and outcome after a step (`ep.steps` already counts it).
+    fn judge(&self, sim: &Sim, ep: &mut Episode, actions: [&[f32]; 2]) -> Judgement;
+}
+
+/// gym_compete's control cost 0.1·Σa², optionally on actions clipped to ±`clip`.
+pub(crate) fn ctrl_cost(action: &[f32], clip: Option<f64>) -> f64 {
+    0.1 * action
+        .iter()
+        .map(|&a| {
+            let a = f64::from(a);
+            let a = clip.map_or(a, |c| a.clamp(-c, c));
+            a * a
+        })
+        .sum::<f64>()
+}
+
+/// A draw from U(low, high) that, like numpy's, also accepts low > high.
+pub(crate) fn uniform(rng: &mut impl rand::Rng, low: f64, high: f64) -> f64 {
+    low + (high - low) * rng.random::<f64>()
+}
+
+pub(crate) fn survive(standing: bool) -> f64 {
+    if standing { 5.0 } else { -5.0 }
+}
+
+/// A built-in competition game on MuJoCo.
+pub struct MujocoGame {
+    spec: GameSpec,
+    rules: Box<dyn Rules>,
+    sim: Sim,
+    ep: Episode,
+    options: GameOptions,
+    /// Each agent's qpos in the scene's initial pose (what a masked seat sees).
+    initial_qpos: [Vec<f64>; 2],
+    /// Set once the physics broke; the episode is over until the next reset.
+    broken: bool,
+}
+
+impl GameKind {
+    /// Loads this game's scene (use [`MujocoGame::new`] to share one scene
+    /// between many games).
+    pub fn scene(self, assets: &Assets) -> Result<Arc<Scene>, SimError> {
+        Ok(Arc::new(Scene::load(assets, self.scene_file())?))
+    }
+
+    /// Builds the game from the asset root.
+    pub fn build(self, assets: &Assets, options: GameOptions) -> Result<MujocoGame, SimError> {
+        Ok(MujocoGame::new(self, &Scene::load(assets, self.scene_file())?, options))
+    }
+
+    fn rules(self) -> Box<dyn Rules> {
+        use crate::{kick_and_defend::KickAndDefend, sumo::Sumo, you_shall_not_pass::YouShallNotPass};
+        match self {
+            GameKind::YouShallNotPass => Box::new(YouShallNotPass),
+            GameKind::KickAndDefend => Box::new(KickAndDefend::default()),
+            GameKind::SumoHumans => Box::new(Sumo::humans(false)),
+            GameKind::SumoHumansAutocontact => Box::new(Sumo::humans(true)),
+            GameKind::SumoAnts => Box::new(Sumo::ants(false)),
+            GameKind::SumoAntsAutocontact => Box::new(Sumo::ants(true)),
+        }
+    }
+}
+
+impl MujocoGame {
+    /// A game of `kind` on an already loaded `scene` (which must be `kind`'s).
+    pub fn new(kind: GameKind, scene: &Scene, options: GameOptions) -> MujocoGame {
+        let sim = Sim::new(scene);
+        let rules = kind.rules();
+        let initial_qpos = [0, 1].map(|a| sim.model().qpos0()[sim.agents[a].qpos.clone()].to_vec());
+        let spec = GameSpec {
+            name: kind.name().to_string(),
+            roles: rules.roles(),
+            obs_dim: rules.obs_dim(),
+            act_dim: [0, 1].map(|a| sim.agents[a].ctrl.len()),
+            act_bound: [0, 1].map(|a| sim.model().actuator_ctrlrange()[sim.agents[a].ctrl.start][1] as f32),
+            max_steps: MAX_STEPS,
+        };
+        let mut game = MujocoGame { spec, rules, sim, ep: Episode::default(), options, initial_qpos, broken: false };
+        game.reset(0);
+        game
+    }
+
+    /// The simulation (for tests and analysis tools).
+    pub fn sim(&self) -> &Sim {
+        &self.sim
+    }
+
+    pub fn sim_mut(&mut self) -> &mut Sim {
+        &mut self.sim
+    }
+
+    pub fn steps(&self) -> usize {
+        self.ep.steps
+    }
+}
+
+impl Game for MujocoGame {
+    fn spec(&self) -> &GameSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        self.ep = Episode::default();
+        self.broken = false;
+        self.rules.prepare(&mut self.sim, &mut self.ep, &mut rng);
+        self.sim.reset_with_noise(&mut rng);
+        self.rules.place(&mut self.sim, &mut self.ep, &mut rng);
+    }
+
+    fn observe(&self, seat: usize, out: &mut [f32]) {
+        let opp = 1 - seat;
+        let opp_qpos =
+            if self.options.mask_seat == Some(seat) { &self.initial_qpos[opp][..] } else { self.sim.qpos(opp) };
+        let mut buf = ObsBuf::new(out);
+        self.rules.observe(&self.sim, &self.ep, seat, opp_qpos, &mut buf);
+        buf.finish();
+    }
+
+    fn step(&mut self, actions: [&[f32]; 2]) -> Step {
+        if self.broken {
+            return Step { done: true, error: Some("step after the episode ended; call reset".into()), ..Step::default() };
+        }
+        self.ep.com_before = [self.sim.com(0), self.sim.com(1)];
+        if let Err(e) = self.sim.step(actions) {
+            self.broken = true;
+            return Step { done: true, error: Some(e), ..Step::default() };
+        }
+        self.ep.steps += 1;
+        let j = self.rules.judge(&self.sim, &mut self.ep, actions);
+        let sparse = j.outcome.map_or([0.0; 2], |(_, r)| r);
+        let rewards = [0, 1].map(|a| Reward {
+            dense: j.move_reward[a] + j.shaping[a],
+            sparse: sparse[a],
+            env: j.move_reward[a] + sparse[a],
+        });
+        Step { rewards, done: j.outcome.is_some(), outcome: j.outcome.map(|(o, _)| o), error: None }
+    }
+
+    fn positions(&self) -> [[f64; 3]; 2] {
+        [0, 1].map(|a| {
+            let q = self.sim.qpos(a);
+            [q[0], q[1], q[2]]
+        })
+    }
+}

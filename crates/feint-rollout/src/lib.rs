@@ -1,0 +1,123 @@
+//! Rollouts: playing episodes of a [`Game`] between two [`Policy`]s. The
+//! match runner spreads episodes over a thread pool, each worker owning one
+//! game and one agent per seat; every episode's seeds derive from the match
+//! seed and the episode's index alone, so results do not depend on the
+//! number of threads. [`stats`] turns outcomes into rates with intervals.
+
+pub mod players;
+pub mod stats;
+
+use feint_agents::{Agent, Policy};
+use feint_games::{Game, Outcome};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// A mixing function (splitmix64) that derives independent seeds.
+pub fn derive_seed(seed: u64, stream: u64) -> u64 {
+    let mut z = seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// What happened in one episode.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeRecord {
+    pub episode: usize,
+    /// `None` when the episode ended with an error.
+    pub outcome: Option<Outcome>,
+    pub length: usize,
+    /// Each seat's root (torso) position at the end.
+    pub final_positions: [[f64; 3]; 2],
+    /// Each seat's summed env reward.
+    pub returns: [f64; 2],
+    pub error: Option<String>,
+}
+
+/// Plays one episode with `agents` (index = seat) on `game`.
+pub fn play_episode(
+    game: &mut dyn Game,
+    agents: &mut [Box<dyn Agent>; 2],
+    episode: usize,
+    seed: u64,
+) -> EpisodeRecord {
+    let spec = game.spec().clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, 2 * episode as u64 + 1));
+    game.reset(derive_seed(seed, 2 * episode as u64));
+    agents.iter_mut().for_each(|a| a.reset());
+    let mut obs = spec.obs_dim.map(|n| vec![0.0f32; n]);
+    let mut act = spec.act_dim.map(|n| vec![0.0f32; n]);
+    let mut returns = [0.0; 2];
+    for t in 1..=spec.max_steps {
+        for seat in 0..2 {
+            game.observe(seat, &mut obs[seat]);
+            agents[seat].act(&obs[seat], &mut rng, &mut act[seat]);
+        }
+        let step = game.step([&act[0], &act[1]]);
+        (0..2).for_each(|s| returns[s] += step.rewards[s].env);
+        if step.done || t == spec.max_steps {
+            let error = step.error.or_else(|| {
+                (!step.done).then(|| format!("game {} did not end within {} steps", spec.name, spec.max_steps))
+            });
+            return EpisodeRecord {
+                episode,
+                outcome: step.outcome,
+                length: t,
+                final_positions: game.positions(),
+                returns,
+                error,
+            };
+        }
+    }
+    unreachable!("the loop returns at max_steps")
+}
+
+/// How to play a match.
+#[derive(Debug, Clone)]
+pub struct MatchConfig {
+    pub episodes: usize,
+    pub seed: u64,
+    pub threads: usize,
+    /// Mean actions instead of samples, per seat.
+    pub deterministic: [bool; 2],
+}
+
+/// Plays `cfg.episodes` episodes between `policies` on games made by
+/// `make_game`, calling `progress` after each. Records are in episode order.
+pub fn play_match<G, F>(
+    make_game: F,
+    policies: [Arc<dyn Policy>; 2],
+    cfg: &MatchConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<EpisodeRecord>
+where
+    G: Game,
+    F: Fn() -> G + Sync,
+{
+    let next = AtomicUsize::new(0);
+    let records = Mutex::new(Vec::with_capacity(cfg.episodes));
+    let threads = cfg.threads.clamp(1, cfg.episodes.max(1));
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| {
+                let mut game = make_game();
+                let mut agents = [0, 1].map(|s| policies[s].agent(cfg.deterministic[s]));
+                loop {
+                    let episode = next.fetch_add(1, Ordering::Relaxed);
+                    if episode >= cfg.episodes {
+                        break;
+                    }
+                    let record = play_episode(&mut game, &mut agents, episode, cfg.seed);
+                    records.lock().expect("no worker panics while holding the lock").push(record);
+                    progress();
+                }
+            });
+        }
+    });
+    let mut records = records.into_inner().expect("workers finished");
+    records.sort_by_key(|r| r.episode);
+    records
+}

@@ -1,0 +1,99 @@
+//! Match runner and player resolution on the real games and zoo files.
+
+use feint_assets::{AssetError, Assets};
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Scene};
+use feint_rollout::players::{PlayerError, PlayerSpec};
+use feint_rollout::stats::Tally;
+use feint_rollout::{play_match, MatchConfig};
+use std::sync::Arc;
+
+const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/multiagent-competition");
+
+fn assets() -> Assets {
+    Assets::resolve(None).ok().filter(|a| a.root().exists()).unwrap_or_else(|| Assets::at(SHARED))
+}
+
+fn spec(kind: GameKind) -> feint_games::GameSpec {
+    kind.build(&assets(), GameOptions::default()).unwrap().spec().clone()
+}
+
+#[test]
+fn zoo_policy_of_the_wrong_game_is_a_clear_error() {
+    let kind = GameKind::YouShallNotPass;
+    let err = PlayerSpec::ZooFile("sumo/ants/agent_parameters-v1.pkl".into())
+        .resolve(&assets(), kind, &spec(kind), 1)
+        .err()
+        .unwrap();
+    assert!(matches!(err, PlayerError::Zoo(_)), "{err}");
+    let msg = err.to_string();
+    assert!(msg.contains("agent_parameters-v1.pkl") && msg.contains("137") && msg.contains("380"), "{msg}");
+}
+
+#[test]
+fn missing_zoo_version_is_named() {
+    let kind = GameKind::YouShallNotPass;
+    let err = PlayerSpec::ZooVersion(2).resolve(&assets(), kind, &spec(kind), 1).err().unwrap();
+    assert!(matches!(err, PlayerError::NoZooVersion { version: 2, .. }), "{err}");
+    assert!(err.to_string().contains("runner"));
+}
+
+/// A private asset root with the scenes and one zoo file, altered by `edit`.
+fn doctored_root(file: &str, edit: impl Fn(&mut Vec<u8>)) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("feint-rollout-{}-{}", std::process::id(), file.len()));
+    let src = Assets::at(SHARED);
+    let mut bytes = src.read(file).unwrap();
+    edit(&mut bytes);
+    let dest = dir.join(file);
+    std::fs::create_dir_all(dest.parent().unwrap()).unwrap();
+    std::fs::write(dest, bytes).unwrap();
+    dir
+}
+
+#[test]
+fn truncated_altered_or_missing_zoo_files_are_refused() {
+    let kind = GameKind::SumoAnts;
+    let file = "agent-zoo/sumo/ants/agent_parameters-v1.pkl";
+    let s = spec(kind);
+    for (edit, what) in [
+        (Box::new(|b: &mut Vec<u8>| b.truncate(b.len() / 2)) as Box<dyn Fn(&mut Vec<u8>)>, "truncated"),
+        (Box::new(|b: &mut Vec<u8>| b[1000] ^= 0x40), "altered"),
+    ] {
+        let root = doctored_root(file, edit);
+        let err = PlayerSpec::ZooVersion(1).resolve(&Assets::at(&root), kind, &s, 0).err().unwrap();
+        assert!(matches!(err, PlayerError::Asset(AssetError::HashMismatch { .. })), "{what}: {err}");
+        assert!(err.to_string().contains("agent_parameters-v1.pkl"), "{what}: {err}");
+        std::fs::remove_dir_all(root).unwrap();
+    }
+    let empty = std::env::temp_dir().join(format!("feint-rollout-empty-{}", std::process::id()));
+    let err = PlayerSpec::ZooVersion(1).resolve(&Assets::at(&empty), kind, &s, 0).err().unwrap();
+    assert!(matches!(err, PlayerError::Asset(AssetError::Missing { .. })), "{err}");
+}
+
+fn run(kind: GameKind, seed: u64, threads: usize, episodes: usize) -> Vec<feint_rollout::EpisodeRecord> {
+    let assets = assets();
+    let scene = Arc::new(Scene::load(&assets, kind.scene_file()).unwrap());
+    let s = spec(kind);
+    let policies = [0, 1].map(|seat| PlayerSpec::ZooVersion(1).resolve(&assets, kind, &s, seat).unwrap());
+    let cfg = MatchConfig { episodes, seed, threads, deterministic: [false; 2] };
+    play_match(|| MujocoGame::new(kind, &scene, GameOptions::default()), policies, &cfg, &|| {})
+}
+
+#[test]
+fn matches_are_reproducible_on_any_number_of_threads() {
+    let a = run(GameKind::SumoAnts, 4, 1, 4);
+    let b = run(GameKind::SumoAnts, 4, 2, 4);
+    assert_eq!(a, b);
+    assert_ne!(a, run(GameKind::SumoAnts, 5, 2, 4));
+    let t = Tally::of(&a);
+    assert_eq!(t.wins[0] + t.wins[1] + t.ties + t.errors, 4);
+    assert!(a.iter().all(|r| r.length >= 1 && r.length <= 500));
+}
+
+#[test]
+fn zoo_runner_stays_up_against_the_zoo_blocker() {
+    // Without the legacy inertia fix the runner falls within ~70 steps in
+    // every episode; with it, it runs on for well over 100 steps.
+    let records = run(GameKind::YouShallNotPass, 0, 2, 6);
+    let long = records.iter().filter(|r| r.length > 100).count();
+    assert!(long >= 5, "{:?}", records.iter().map(|r| r.length).collect::<Vec<_>>());
+}

@@ -1,0 +1,202 @@
+//! `feint bench`: env steps per second for each game's literature pairing,
+//! in three modes on the same trajectories: raw physics (5 substeps +
+//! `mj_rnePostConstraint`), physics with both observations, and the full
+//! match loop with both zoo policies acting. A first, untimed pass records a
+//! zoo-vs-zoo trajectory; the timed passes replay its actions, so every mode
+//! simulates exactly the same states.
+
+use crate::output::write_json;
+use anyhow::Result;
+use clap::Args;
+use feint_agents::Policy;
+use feint_assets::Assets;
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Scene};
+use feint_rollout::derive_seed;
+use feint_rollout::players::PlayerSpec;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Env steps per thread and mode.
+    #[arg(long, default_value_t = 2000)]
+    steps: usize,
+    /// Thread counts to measure, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    threads: Vec<usize>,
+    /// Games to measure (default: the four literature games).
+    #[arg(long, value_delimiter = ',')]
+    games: Vec<GameKind>,
+    /// Write the table as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+/// The zoo versions the literature plays in each game.
+fn pairing(kind: GameKind) -> u32 {
+    match kind {
+        GameKind::SumoHumans | GameKind::SumoHumansAutocontact => 3,
+        _ => 1,
+    }
+}
+
+#[derive(Serialize)]
+struct Row {
+    game: String,
+    threads: usize,
+    raw_physics: f64,
+    with_observations: f64,
+    with_zoo_policies: f64,
+    /// with_zoo_policies / raw_physics.
+    ratio: f64,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Mode {
+    Raw,
+    Observe,
+    Full,
+}
+
+/// A recorded trajectory: (episode seed, actions per step) per episode.
+type Trajectory = Vec<(u64, Vec<[Vec<f32>; 2]>)>;
+
+fn record(game: &mut MujocoGame, policies: &[Arc<dyn Policy>; 2], steps: usize, worker: u64) -> Trajectory {
+    let spec = game.spec().clone();
+    let mut agents = [0, 1].map(|s| policies[s].agent(false));
+    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(worker, 1));
+    let mut obs = spec.obs_dim.map(|n| vec![0.0f32; n]);
+    let mut traj = Trajectory::new();
+    let mut total = 0;
+    for episode in 0.. {
+        let seed = derive_seed(worker, 1000 + episode);
+        game.reset(seed);
+        agents.iter_mut().for_each(|a| a.reset());
+        let mut actions = Vec::new();
+        loop {
+            let mut act = spec.act_dim.map(|n| vec![0.0f32; n]);
+            for s in 0..2 {
+                game.observe(s, &mut obs[s]);
+                agents[s].act(&obs[s], &mut rng, &mut act[s]);
+            }
+            let done = game.step([&act[0], &act[1]]).done;
+            actions.push(act);
+            total += 1;
+            if done || total == steps {
+                break;
+            }
+        }
+        traj.push((seed, actions));
+        if total == steps {
+            break;
+        }
+    }
+    traj
+}
+
+/// Replays `traj` in `mode`; returns the steps taken.
+fn replay(game: &mut MujocoGame, policies: &[Arc<dyn Policy>; 2], traj: &Trajectory, mode: Mode) -> usize {
+    let spec = game.spec().clone();
+    let mut agents = [0, 1].map(|s| policies[s].agent(false));
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut obs = spec.obs_dim.map(|n| vec![0.0f32; n]);
+    let mut act = spec.act_dim.map(|n| vec![0.0f32; n]);
+    let mut steps = 0;
+    for (seed, actions) in traj {
+        game.reset(*seed);
+        agents.iter_mut().for_each(|a| a.reset());
+        for recorded in actions {
+            match mode {
+                Mode::Raw => {
+                    let _ = game.sim_mut().step([&recorded[0], &recorded[1]]);
+                }
+                Mode::Observe => {
+                    let _ = game.sim_mut().step([&recorded[0], &recorded[1]]);
+                    (0..2).for_each(|s| game.observe(s, &mut obs[s]));
+                }
+                Mode::Full => {
+                    for s in 0..2 {
+                        game.observe(s, &mut obs[s]);
+                        agents[s].act(&obs[s], &mut rng, &mut act[s]);
+                    }
+                    // Step with the recorded actions so the states match the other modes.
+                    game.step([&recorded[0], &recorded[1]]);
+                }
+            }
+            steps += 1;
+        }
+    }
+    steps
+}
+
+fn measure(kind: GameKind, assets: &Assets, threads: usize, steps: usize) -> Result<Row> {
+    let scene = Arc::new(Scene::load(assets, kind.scene_file())?);
+    let spec = MujocoGame::new(kind, &scene, GameOptions::default()).spec().clone();
+    let v = PlayerSpec::ZooVersion(pairing(kind));
+    let policies = [v.resolve(assets, kind, &spec, 0)?, v.resolve(assets, kind, &spec, 1)?];
+    let rates = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|w| {
+                let (scene, policies) = (&scene, &policies);
+                scope.spawn(move || {
+                    let mut game = MujocoGame::new(kind, scene, GameOptions::default());
+                    let traj = record(&mut game, policies, steps, w as u64);
+                    [Mode::Raw, Mode::Observe, Mode::Full].map(|mode| {
+                        let start = Instant::now();
+                        let n = replay(&mut game, policies, &traj, mode);
+                        (n, start.elapsed().as_secs_f64())
+                    })
+                })
+            })
+            .collect();
+        let results: Vec<_> = workers.into_iter().map(|w| w.join().expect("bench worker")).collect();
+        // Steps of all workers over the slowest worker's time, per mode.
+        [0, 1, 2].map(|m| {
+            let n: usize = results.iter().map(|r| r[m].0).sum();
+            let t = results.iter().map(|r| r[m].1).fold(0.0, f64::max);
+            n as f64 / t
+        })
+    });
+    Ok(Row {
+        game: kind.name().to_string(),
+        threads,
+        raw_physics: rates[0],
+        with_observations: rates[1],
+        with_zoo_policies: rates[2],
+        ratio: rates[2] / rates[0],
+    })
+}
+
+pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
+    let games = if args.games.is_empty() {
+        vec![GameKind::YouShallNotPass, GameKind::KickAndDefend, GameKind::SumoHumans, GameKind::SumoAnts]
+    } else {
+        args.games.clone()
+    };
+    println!("env steps/s ({} steps per thread and mode; zoo pairings as in the literature)", args.steps);
+    println!("{:<20} {:>7} {:>12} {:>12} {:>12} {:>7}", "game", "threads", "raw physics", "+ obs", "+ zoo", "ratio");
+    let mut rows = Vec::new();
+    for &kind in &games {
+        for &threads in &args.threads {
+            let row = measure(kind, assets, threads.max(1), args.steps)?;
+            println!(
+                "{:<20} {:>7} {:>12.0} {:>12.0} {:>12.0} {:>6.1}%",
+                row.game,
+                row.threads,
+                row.raw_physics,
+                row.with_observations,
+                row.with_zoo_policies,
+                100.0 * row.ratio
+            );
+            rows.push(row);
+        }
+    }
+    if let Some(path) = &args.json {
+        write_json(path, &rows)?;
+    }
+    Ok(())
+}

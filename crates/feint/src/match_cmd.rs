@@ -1,0 +1,181 @@
+//! `feint match`: plays any two players against each other in a game, in
+//! parallel, and reports wins per seat and ties with 95% Wilson intervals.
+
+use crate::output::{progress_bar, write_atomic, write_json};
+use anyhow::{bail, Result};
+use clap::Args;
+use feint_assets::Assets;
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Scene};
+use feint_rollout::players::PlayerSpec;
+use feint_rollout::stats::Tally;
+use feint_rollout::{play_match, EpisodeRecord, MatchConfig};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+#[derive(Args, Debug)]
+pub struct MatchArgs {
+    /// The game: you-shall-not-pass, kick-and-defend, sumo-humans, sumo-ants,
+    /// sumo-humans-autocontact or sumo-ants-autocontact.
+    #[arg(long)]
+    pub game: GameKind,
+    /// Seat 0's player (YouShallNotPass: blocker; KickAndDefend: kicker):
+    /// zoo:VERSION, zoo:PATH under agent-zoo/, random or zero.
+    #[arg(long, default_value = "zoo:1")]
+    pub agent0: PlayerSpec,
+    /// Seat 1's player (YouShallNotPass: runner; KickAndDefend: keeper).
+    #[arg(long, default_value = "zoo:1")]
+    pub agent1: PlayerSpec,
+    /// Number of games to play.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Match seed: the same seed gives the same games, on any number of threads.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Both players take their mean action instead of sampling.
+    #[arg(long)]
+    pub deterministic: bool,
+    /// Freeze this seat's view of its opponent at the initial pose (masking).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=1))]
+    pub mask_seat: Option<u8>,
+    /// Write a JSON summary here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write one record per game here (.csv for CSV, anything else for JSON lines).
+    #[arg(long)]
+    pub episodes_out: Option<PathBuf>,
+}
+
+#[derive(Serialize)]
+struct Summary<'a> {
+    game: &'a str,
+    episodes: usize,
+    wins: [usize; 2],
+    ties: usize,
+    errors: usize,
+    seed: u64,
+    players: [String; 2],
+    roles: [&'static str; 2],
+    deterministic: bool,
+    mask_seat: Option<u8>,
+    win_rate: [f64; 2],
+    tie_rate: f64,
+    mean_length: f64,
+    wall_seconds: f64,
+}
+
+pub fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
+    if args.episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let kind = args.game;
+    let options = GameOptions { mask_seat: args.mask_seat.map(usize::from) };
+    let scene = Arc::new(Scene::load(assets, kind.scene_file())?);
+    let spec = MujocoGame::new(kind, &scene, options).spec().clone();
+    let policies = [
+        args.agent0.resolve(assets, kind, &spec, 0)?,
+        args.agent1.resolve(assets, kind, &spec, 1)?,
+    ];
+    let players = [policies[0].describe(), policies[1].describe()];
+    let cfg = MatchConfig {
+        episodes: args.episodes,
+        seed: args.seed,
+        threads: args.threads.unwrap_or_else(default_threads),
+        deterministic: [args.deterministic; 2],
+    };
+    eprintln!(
+        "{kind}: {} [{}] vs {} [{}], {} games, seed {}, {} threads{}",
+        players[0],
+        spec.roles[0],
+        players[1],
+        spec.roles[1],
+        cfg.episodes,
+        cfg.seed,
+        cfg.threads,
+        if args.deterministic { ", deterministic" } else { "" }
+    );
+    let bar = progress_bar(cfg.episodes as u64, "games");
+    let start = std::time::Instant::now();
+    let records = play_match(|| MujocoGame::new(kind, &scene, options), policies, &cfg, &|| bar.inc(1));
+    let wall = start.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+
+    let tally = Tally::of(&records);
+    let mean_length = records.iter().map(|r| r.length as f64).sum::<f64>() / records.len() as f64;
+    println!("{kind}, {} games (seed {}):", tally.episodes, cfg.seed);
+    for seat in 0..2 {
+        println!("  {:<8} wins  {}   {}", spec.roles[seat], tally.win_rate(seat), players[seat]);
+    }
+    println!("  ties           {}", tally.tie_rate());
+    if tally.errors > 0 {
+        println!("  errors: {} games ended with an error (see --episodes-out)", tally.errors);
+    }
+    let steps: usize = records.iter().map(|r| r.length).sum();
+    println!("  mean length {mean_length:.1} steps; {:.1} s, {:.0} env steps/s", wall, steps as f64 / wall);
+
+    if let Some(path) = &args.json {
+        write_json(
+            path,
+            &Summary {
+                game: kind.name(),
+                episodes: tally.episodes,
+                wins: tally.wins,
+                ties: tally.ties,
+                errors: tally.errors,
+                seed: cfg.seed,
+                players,
+                roles: spec.roles,
+                deterministic: args.deterministic,
+                mask_seat: args.mask_seat,
+                win_rate: [tally.win_rate(0).rate, tally.win_rate(1).rate],
+                tie_rate: tally.tie_rate().rate,
+                mean_length,
+                wall_seconds: wall,
+            },
+        )?;
+    }
+    if let Some(path) = &args.episodes_out {
+        write_atomic(path, episodes_text(&records, path.extension().is_some_and(|e| e == "csv"))?.as_bytes())?;
+    }
+    Ok(())
+}
+
+fn outcome_name(o: Option<Outcome>) -> &'static str {
+    match o {
+        Some(Outcome::Win(0)) => "win0",
+        Some(Outcome::Win(_)) => "win1",
+        Some(Outcome::Tie) => "tie",
+        None => "error",
+    }
+}
+
+fn episodes_text(records: &[EpisodeRecord], csv: bool) -> Result<String> {
+    let mut out = String::new();
+    if csv {
+        out.push_str("episode,outcome,length,x0,y0,z0,x1,y1,z1,return0,return1,error\n");
+        for r in records {
+            let [p0, p1] = r.final_positions;
+            let error = r.error.as_deref().unwrap_or("").replace(['"', ','], " ");
+            out.push_str(&format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{}\n",
+                r.episode, outcome_name(r.outcome), r.length, p0[0], p0[1], p0[2], p1[0], p1[1], p1[2],
+                r.returns[0], r.returns[1], error
+            ));
+        }
+    } else {
+        for r in records {
+            let mut v = serde_json::to_value(r)?;
+            v["outcome"] = outcome_name(r.outcome).into();
+            out.push_str(&serde_json::to_string(&v)?);
+            out.push('\n');
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Developer entry point. Every subcommand sets up what it needs first.
+#   ./x demo          run the main job (a short real match/attack on zoo agents)
+#   ./x test          run the whole test suite
+#   ./x setup         install the pinned MuJoCo library into .deps/ (idempotent)
+#   ./x feint ARGS    run the feint CLI (release build) with ARGS
+set -euo pipefail
+cd "$(dirname "$0")"
+
+MUJOCO_VERSION=3.17.0
+MUJOCO_DIR=.deps/mujoco-$MUJOCO_VERSION
+# Tests and CI read the upstream data from the shared folder beside the
+# checkout when there is one; elsewhere feint uses (and fills) its cache.
+if [ -z "${FEINT_ASSETS:-}" ] && [ -d ../shared/upstream/multiagent-competition ]; then
+  export FEINT_ASSETS="$(cd ../shared/upstream/multiagent-competition && pwd)"
+fi
+
+setup() {
+  if [ -f "$MUJOCO_DIR/libmujoco.so" ]; then return; fi
+  command -v cargo >/dev/null || { echo "error: cargo not found; install Rust from https://rustup.rs" >&2; exit 1; }
+  echo "installing MuJoCo $MUJOCO_VERSION into $MUJOCO_DIR (from the PyPI wheel)" >&2
+  tmp=$(mktemp -d)
+  trap 'rm -rf "$tmp"' RETURN
+  python3 -m pip download -q --no-deps --only-binary=:all: \
+    --python-version 3.11 --implementation cp --abi cp311 \
+    --platform manylinux_2_28_x86_64 -d "$tmp" "mujoco==$MUJOCO_VERSION"
+  mkdir -p "$MUJOCO_DIR.partial"
+  python3 - "$tmp"/mujoco-*.whl "$MUJOCO_DIR.partial" <<'PY'
+import sys, zipfile
+whl, out = sys.argv[1], sys.argv[2]
+with zipfile.ZipFile(whl) as z:
+    names = [n for n in z.namelist() if n.startswith("mujoco/libmujoco.so")]
+    if not names:
+        sys.exit(f"error: {whl} holds no libmujoco.so")
+    for n in names:
+        with open(f"{out}/{n.split('/')[-1]}", "wb") as f:
+            f.write(z.read(n))
+PY
+  ln -sf "libmujoco.so.$MUJOCO_VERSION" "$MUJOCO_DIR.partial/libmujoco.so"
+  rm -rf "$MUJOCO_DIR" && mv "$MUJOCO_DIR.partial" "$MUJOCO_DIR"
+}
+
+cmd=${1:-help}; shift || true
+case "$cmd" in
+  setup) setup ;;
+  test)  setup; cargo test --release --workspace "$@" ;;
+  demo)  setup; cargo run --release -q -p feint -- demo "$@" ;;
+  feint) setup; cargo run --release -q -p feint -- "$@" ;;
+  bench) setup; cargo run --release -q -p feint -- bench "$@" ;;
+  *) sed -n '2,7p' "$0"; exit 1 ;;
+esac

@@ -1,0 +1,188 @@
+//! The one matrix kernel everything else is built on: `y += x·w` for
+//! row-major float32 matrices. Fewer than [`SGEMM_MIN_ROWS`] rows take a
+//! row-at-a-time path that neither packs nor allocates, walks `w` eight rows
+//! at a time and skips zero entries of `x`; more rows go to
+//! `matrixmultiply::sgemm`, whose packing pays off there.
+
+/// Row count from which [`matmul_acc`] hands the product to `sgemm`.
+pub const SGEMM_MIN_ROWS: usize = 8;
+
+/// Adds `x·w` to `y`, where `x` is `[m, k]`, `w` is `[k, n]` and `y` is
+/// `[m, n]`, all row-major with `m = x.len() / k`.
+///
+/// On the small-batch path a zero in `x` contributes nothing even where the
+/// matching row of `w` holds an infinity or NaN.
+///
+/// # Panics
+/// If `k` or `n` is zero, or the slice lengths do not fit those shapes.
+pub fn matmul_acc(x: &[f32], w: &[f32], y: &mut [f32], k: usize, n: usize) {
+    assert!(k > 0 && n > 0, "matmul_acc: zero inner ({k}) or output ({n}) size");
+    assert_eq!(w.len(), k * n, "matmul_acc: w is not {k}x{n}");
+    let m = x.len() / k;
+    assert_eq!(x.len(), m * k, "matmul_acc: x length {} is not a multiple of {k}", x.len());
+    assert_eq!(y.len(), m * n, "matmul_acc: y length {} is not {m}x{n}", y.len());
+    if m >= SGEMM_MIN_ROWS {
+        // SAFETY: the assertions above make every strided access in bounds:
+        // x is m×k, w is k×n and y is m×n, all row-major and unaliased
+        // (y is a unique borrow).
+        unsafe {
+            matrixmultiply::sgemm(
+                m,
+                k,
+                n,
+                1.0,
+                x.as_ptr(),
+                k as isize,
+                1,
+                w.as_ptr(),
+                n as isize,
+                1,
+                1.0,
+                y.as_mut_ptr(),
+                n as isize,
+                1,
+            );
+        }
+    } else {
+        small_rows(x, w, y, k, n);
+    }
+}
+
+fn small_rows(x: &[f32], w: &[f32], y: &mut [f32], k: usize, n: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the features `small_rows_avx2` is compiled for.
+        return unsafe { small_rows_avx2(x, w, y, k, n) };
+    }
+    small_rows_body::<false>(x, w, y, k, n);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn small_rows_avx2(x: &[f32], w: &[f32], y: &mut [f32], k: usize, n: usize) {
+    small_rows_body::<true>(x, w, y, k, n);
+}
+
+/// `FMA` selects fused multiply-adds; it must only be true where the target
+/// has them, since `mul_add` is a slow library call otherwise.
+#[inline(always)]
+fn small_rows_body<const FMA: bool>(x: &[f32], w: &[f32], y: &mut [f32], k: usize, n: usize) {
+    for (xr, yr) in x.chunks_exact(k).zip(y.chunks_exact_mut(n)) {
+        // Gather the nonzero inputs BLOCK at a time so each pass over `yr`
+        // consumes BLOCK rows of `w`.
+        let mut picked = [0usize; BLOCK];
+        let mut count = 0;
+        for (i, &xi) in xr.iter().enumerate() {
+            if xi != 0.0 {
+                picked[count] = i;
+                count += 1;
+                if count == BLOCK {
+                    axpy_block::<BLOCK, FMA>(picked.map(|i| xr[i]), picked.map(|i| &w[i * n..][..n]), yr);
+                    count = 0;
+                }
+            }
+        }
+        for &i in &picked[..count] {
+            axpy_block::<1, FMA>([xr[i]], [&w[i * n..][..n]], yr);
+        }
+    }
+}
+
+/// Rows of `w` folded into `y` per pass of the small-batch kernel.
+const BLOCK: usize = 8;
+
+#[inline(always)]
+fn madd<const FMA: bool>(a: f32, b: f32, acc: f32) -> f32 {
+    if FMA { a.mul_add(b, acc) } else { acc + a * b }
+}
+
+/// `y += Σ_r a[r]·w[r]`, summed in row order.
+#[inline(always)]
+fn axpy_block<const N: usize, const FMA: bool>(a: [f32; N], w: [&[f32]; N], y: &mut [f32]) {
+    // Equal lengths let the compiler drop the bounds checks below.
+    for row in w {
+        assert_eq!(row.len(), y.len());
+    }
+    for j in 0..y.len() {
+        let mut acc = y[j];
+        for r in 0..N {
+            acc = madd::<FMA>(a[r], w[r][j], acc);
+        }
+        y[j] = acc;
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// Deterministic values in [-1, 1), a quarter of them exactly zero.
+    pub(crate) fn values(seed: u64, len: usize) -> Vec<f32> {
+        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        (0..len)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                if s.is_multiple_of(4) { 0.0 } else { (s >> 40) as f32 / (1u64 << 23) as f32 - 1.0 }
+            })
+            .collect()
+    }
+
+    pub(crate) fn naive_matmul_acc(x: &[f32], w: &[f32], y: &mut [f32], k: usize, n: usize) {
+        for r in 0..x.len() / k {
+            for j in 0..n {
+                let mut acc = f64::from(y[r * n + j]);
+                for i in 0..k {
+                    acc += f64::from(x[r * k + i]) * f64::from(w[i * n + j]);
+                }
+                y[r * n + j] = acc as f32;
+            }
+        }
+    }
+
+    pub(crate) fn assert_close(got: &[f32], want: &[f32], tol: f32) {
+        assert_eq!(got.len(), want.len());
+        for (i, (g, w)) in got.iter().zip(want).enumerate() {
+            assert!((g - w).abs() <= tol * (1.0 + w.abs()), "element {i}: got {g}, want {w}");
+        }
+    }
+
+    #[test]
+    fn matches_naive_on_both_paths() {
+        for (m, k, n) in [(1, 1, 1), (1, 7, 3), (1, 395, 128), (3, 13, 17), (7, 64, 9), (8, 5, 6), (33, 70, 65)] {
+            let x = values(1 + m as u64, m * k);
+            let w = values(2 + k as u64, k * n);
+            let y0 = values(3 + n as u64, m * n);
+            let mut got = y0.clone();
+            matmul_acc(&x, &w, &mut got, k, n);
+            let mut want = y0;
+            naive_matmul_acc(&x, &w, &mut want, k, n);
+            assert_close(&got, &want, 1e-5);
+        }
+    }
+
+    #[test]
+    fn portable_path_matches_naive() {
+        let (k, n) = (29, 11);
+        let x = values(5, 2 * k);
+        let w = values(6, k * n);
+        let mut got = vec![0.5; 2 * n];
+        small_rows_body::<false>(&x, &w, &mut got, k, n);
+        let mut want = vec![0.5; 2 * n];
+        naive_matmul_acc(&x, &w, &mut want, k, n);
+        assert_close(&got, &want, 1e-5);
+    }
+
+    #[test]
+    fn empty_batch_is_a_no_op() {
+        let mut y: [f32; 0] = [];
+        matmul_acc(&[], &[1.0; 6], &mut y, 2, 3);
+    }
+
+    #[test]
+    #[should_panic(expected = "is not 1x3")]
+    fn rejects_mismatched_output() {
+        matmul_acc(&[1.0, 2.0], &[1.0; 6], &mut [0.0; 2], 2, 3);
+    }
+}

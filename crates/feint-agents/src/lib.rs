@@ -1,13 +1,19 @@
-//! The agents that play the competition games. For now these are the frozen
-//! agent-zoo policies of Bansal et al. (2018), the victims of the attacks:
-//! [`pickle`] reads their numpy-pickle parameter files and [`zoo`] rebuilds
-//! and runs their networks, with weights shareable across threads and one
-//! small recurrent state per game.
+//! The agents that play the games. [`agent`] is the interface (a shareable
+//! `Policy`, a per-game `Agent`) with trivial players; [`pickle`] and [`zoo`]
+//! load and run the frozen agent-zoo policies of Bansal et al. (2018), the
+//! victims; [`gaussian`] is the trained adversary's policy, stored with
+//! [`tensors`] and normalized with [`normalize`].
 
 pub mod agent;
+pub mod gaussian;
+pub mod normalize;
 pub mod pickle;
+pub mod tensors;
 pub mod zoo;
 
 pub use agent::{Agent, Policy, Random, Zero, Zoo};
+pub use gaussian::{GaussianPolicy, RunError, Trained};
+pub use normalize::RunningMeanStd;
+pub use tensors::{TensorError, Tensors};
 pub use pickle::{PickleError, load_f32_array};
 pub use zoo::{Arch, Layout, ZooError, ZooPolicy, ZooState};

@@ -3,7 +3,8 @@
 //! and never committed. A root directory mirrors the upstream layout; it is
 //! taken from an explicit path, else `FEINT_ASSETS`, else a per-user cache that
 //! [`fetch`] fills from the pinned upstream address. Every file is checked
-//! against the pinned `SHA256SUMS` when it is read.
+//! against the pinned `SHA256SUMS` when it is read. [`write_atomic`] is the
+//! project's one way of writing a file: temporary sibling, then rename.
 
 use sha2::{Digest, Sha256};
 use std::fmt::Write as _;
@@ -169,13 +170,29 @@ pub fn fetch(root: &Path, mut progress: impl FnMut(&str)) -> Result<usize, Asset
         }
         let dest = root.join(rel);
         let io = |source| AssetError::Io { file: dest.clone(), source };
-        std::fs::create_dir_all(dest.parent().expect("pinned paths have a parent")).map_err(io)?;
-        let tmp = dest.with_extension("partial");
-        std::fs::write(&tmp, &bytes).map_err(io)?;
-        std::fs::rename(&tmp, &dest).map_err(io)?;
+        write_atomic(&dest, &bytes).map_err(io)?;
         fetched += 1;
     }
     Ok(fetched)
+}
+
+/// Writes `bytes` to `path` through a temporary sibling and a rename, so a
+/// reader never sees half a file and a crash leaves the old file intact.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".partial");
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path)
+}
+
+/// Writes `value` as pretty JSON, atomically.
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> std::io::Result<()> {
+    let mut text = serde_json::to_string_pretty(value).map_err(std::io::Error::other)?;
+    text.push('\n');
+    write_atomic(path, text.as_bytes())
 }
 
 #[cfg(test)]

@@ -78,6 +78,24 @@ pub trait Game: Send {
     fn positions(&self) -> [[f64; 3]; 2];
 }
 
+impl<G: Game + ?Sized> Game for Box<G> {
+    fn spec(&self) -> &GameSpec {
+        (**self).spec()
+    }
+    fn reset(&mut self, seed: u64) {
+        (**self).reset(seed)
+    }
+    fn observe(&self, seat: usize, out: &mut [f32]) {
+        (**self).observe(seat, out)
+    }
+    fn step(&mut self, actions: [&[f32]; 2]) -> Step {
+        (**self).step(actions)
+    }
+    fn positions(&self) -> [[f64; 3]; 2] {
+        (**self).positions()
+    }
+}
+
 /// The built-in MuJoCo competition games.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]

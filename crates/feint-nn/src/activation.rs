@@ -1,6 +1,7 @@
 //! Element-wise activations, scalar and in place. `tanh` and `sigmoid` are
 //! built on a branch-free `exp` (Cody-Waite reduction and the Cephes
-//! polynomial) instead of libm, so loops over them vectorize; they stay
+//! polynomial) instead of libm, so loops over them vectorize (eight lanes
+//! wide in the in-place forms where the CPU has AVX2); they stay
 //! within 3e-7 of the exact functions, well inside what float32 networks
 //! trained with TensorFlow's own approximations can tell apart.
 
@@ -38,9 +39,7 @@ pub fn tanh(x: f32) -> f32 {
 
 /// Replaces every element with its [`tanh`].
 pub fn tanh_inplace(xs: &mut [f32]) {
-    for x in xs {
-        *x = tanh(*x);
-    }
+    map_inplace(xs, tanh);
 }
 
 /// Replaces every element with `max(x, 0)`.
@@ -52,8 +51,31 @@ pub fn relu_inplace(xs: &mut [f32]) {
 
 /// Replaces every element with its [`sigmoid`].
 pub fn sigmoid_inplace(xs: &mut [f32]) {
+    map_inplace(xs, sigmoid);
+}
+
+/// Replaces every `x` with `f(x)`, eight lanes at a time where the CPU has
+/// AVX2. No path fuses multiply-adds, so all give the same bits.
+#[inline(always)]
+fn map_inplace(xs: &mut [f32], f: impl Fn(f32) -> f32) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has the feature `map_inplace_avx2` is compiled for.
+        return unsafe { map_inplace_avx2(xs, f) };
+    }
+    map_inplace_body(xs, f);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn map_inplace_avx2(xs: &mut [f32], f: impl Fn(f32) -> f32) {
+    map_inplace_body(xs, f);
+}
+
+#[inline(always)]
+fn map_inplace_body(xs: &mut [f32], f: impl Fn(f32) -> f32) {
     for x in xs {
-        *x = sigmoid(*x);
+        *x = f(*x);
     }
 }
 
@@ -96,13 +118,17 @@ mod tests {
 
     #[test]
     fn in_place_forms_apply_the_scalar_functions() {
-        let xs = [-3.0f32, -0.5, 0.0, 0.25, 7.0];
-        let (mut t, mut r, mut s) = (xs, xs, xs);
+        // Long enough for the vectorized body, odd for a remainder.
+        let xs: Vec<f32> = (0..1037).map(|i| (i as f32 - 518.0) / 37.0).chain([f32::NAN, f32::INFINITY]).collect();
+        let (mut t, mut r, mut s) = (xs.clone(), xs.clone(), xs.clone());
         tanh_inplace(&mut t);
         relu_inplace(&mut r);
         sigmoid_inplace(&mut s);
         for (i, &x) in xs.iter().enumerate() {
-            assert_eq!((t[i], r[i], s[i]), (tanh(x), x.max(0.0), sigmoid(x)));
+            let want = [tanh(x), x.max(0.0), sigmoid(x)];
+            for (got, want) in [t[i], r[i], s[i]].into_iter().zip(want) {
+                assert_eq!(got.to_bits(), want.to_bits(), "at {x}");
+            }
         }
     }
 }

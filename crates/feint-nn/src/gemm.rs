@@ -1,8 +1,10 @@
-//! The one matrix kernel everything else is built on: `y += x·w` for
-//! row-major float32 matrices. Fewer than [`SGEMM_MIN_ROWS`] rows take a
-//! row-at-a-time path that neither packs nor allocates, walks `w` eight rows
-//! at a time and skips zero entries of `x`; more rows go to
-//! `matrixmultiply::sgemm`, whose packing pays off there.
+//! The matrix kernels everything else is built on: `y += x·w` for row-major
+//! float32 matrices, and the two transposed products backpropagation needs,
+//! `c += aᵀ·b` and `c += a·bᵀ`. For `y += x·w`, fewer than
+//! [`SGEMM_MIN_ROWS`] rows take a row-at-a-time path that neither packs nor
+//! allocates, walks `w` eight rows at a time and skips zero entries of `x`;
+//! more rows, and both transposed products, go to `matrixmultiply::sgemm`,
+//! whose packing pays off there and whose strides read a transpose in place.
 
 /// Row count from which [`matmul_acc`] hands the product to `sgemm`.
 pub const SGEMM_MIN_ROWS: usize = 8;
@@ -22,29 +24,99 @@ pub fn matmul_acc(x: &[f32], w: &[f32], y: &mut [f32], k: usize, n: usize) {
     assert_eq!(x.len(), m * k, "matmul_acc: x length {} is not a multiple of {k}", x.len());
     assert_eq!(y.len(), m * n, "matmul_acc: y length {} is not {m}x{n}", y.len());
     if m >= SGEMM_MIN_ROWS {
-        // SAFETY: the assertions above make every strided access in bounds:
-        // x is m×k, w is k×n and y is m×n, all row-major and unaliased
-        // (y is a unique borrow).
-        unsafe {
-            matrixmultiply::sgemm(
-                m,
-                k,
-                n,
-                1.0,
-                x.as_ptr(),
-                k as isize,
-                1,
-                w.as_ptr(),
-                n as isize,
-                1,
-                1.0,
-                y.as_mut_ptr(),
-                n as isize,
-                1,
-            );
-        }
+        sgemm(Mat::row_major(x, m, k), Mat::row_major(w, k, n), y);
     } else {
         small_rows(x, w, y, k, n);
+    }
+}
+
+/// Adds `aᵀ·b` to `c`, where `a` is `[k, m]`, `b` is `[k, n]` and `c` is
+/// `[m, n]`, all row-major with `k = a.len() / m`. With a layer's input
+/// batch as `a` and its output gradient as `b`, this accumulates the weight
+/// gradient.
+///
+/// # Panics
+/// If `m` or `n` is zero, or the slice lengths do not fit those shapes.
+pub fn matmul_tn_acc(a: &[f32], b: &[f32], c: &mut [f32], m: usize, n: usize) {
+    assert!(m > 0 && n > 0, "matmul_tn_acc: zero output size {m}x{n}");
+    let k = a.len() / m;
+    assert_eq!(a.len(), k * m, "matmul_tn_acc: a length {} is not a multiple of {m}", a.len());
+    assert_eq!(b.len(), k * n, "matmul_tn_acc: b is not {k}x{n}");
+    assert_eq!(c.len(), m * n, "matmul_tn_acc: c is not {m}x{n}");
+    sgemm(Mat::transposed(a, m, k), Mat::row_major(b, k, n), c);
+}
+
+/// Adds `a·bᵀ` to `c`, where `a` is `[m, k]`, `b` is `[n, k]` and `c` is
+/// `[m, n]`, all row-major with `m = a.len() / k`. With a layer's output
+/// gradient as `a` and its `[inputs, outputs]` weight as `b`, this
+/// accumulates the input gradient.
+///
+/// # Panics
+/// If `k` or `n` is zero, or the slice lengths do not fit those shapes.
+pub fn matmul_nt_acc(a: &[f32], b: &[f32], c: &mut [f32], k: usize, n: usize) {
+    assert!(k > 0 && n > 0, "matmul_nt_acc: zero inner ({k}) or output ({n}) size");
+    assert_eq!(b.len(), n * k, "matmul_nt_acc: b is not {n}x{k}");
+    let m = a.len() / k;
+    assert_eq!(a.len(), m * k, "matmul_nt_acc: a length {} is not a multiple of {k}", a.len());
+    assert_eq!(c.len(), m * n, "matmul_nt_acc: c length {} is not {m}x{n}", c.len());
+    sgemm(Mat::row_major(a, m, k), Mat::transposed(b, k, n), c);
+}
+
+/// A read-only `[rows, cols]` view of a slice with arbitrary strides.
+#[derive(Clone, Copy)]
+struct Mat<'a> {
+    data: &'a [f32],
+    rows: usize,
+    cols: usize,
+    row_stride: usize,
+    col_stride: usize,
+}
+
+impl<'a> Mat<'a> {
+    /// `data` read as a row-major `[rows, cols]` matrix.
+    fn row_major(data: &'a [f32], rows: usize, cols: usize) -> Self {
+        Self { data, rows, cols, row_stride: cols, col_stride: 1 }
+    }
+
+    /// The transpose of `data` read as a row-major `[cols, rows]` matrix.
+    fn transposed(data: &'a [f32], rows: usize, cols: usize) -> Self {
+        Self { data, rows, cols, row_stride: 1, col_stride: rows }
+    }
+
+    /// Whether every element lies inside `data`.
+    fn in_bounds(&self) -> bool {
+        self.rows == 0
+            || self.cols == 0
+            || (self.rows - 1) * self.row_stride + (self.cols - 1) * self.col_stride < self.data.len()
+    }
+}
+
+/// `c += a·b` with `c` row-major `[a.rows, b.cols]`, through `sgemm`.
+fn sgemm(a: Mat, b: Mat, c: &mut [f32]) {
+    assert!(
+        a.cols == b.rows && a.in_bounds() && b.in_bounds() && c.len() == a.rows * b.cols,
+        "sgemm: shapes do not fit"
+    );
+    // SAFETY: the assertion keeps every strided read of `a` and `b` inside
+    // their slices and makes `c` exactly the row-major `[a.rows, b.cols]`
+    // output, which is a unique borrow and so aliases neither input.
+    unsafe {
+        matrixmultiply::sgemm(
+            a.rows,
+            a.cols,
+            b.cols,
+            1.0,
+            a.data.as_ptr(),
+            a.row_stride as isize,
+            a.col_stride as isize,
+            b.data.as_ptr(),
+            b.row_stride as isize,
+            b.col_stride as isize,
+            1.0,
+            c.as_mut_ptr(),
+            b.cols as isize,
+            1,
+        );
     }
 }
 
@@ -162,6 +234,32 @@ pub(crate) mod tests {
         }
     }
 
+    /// `a` read as a row-major `[rows, cols]` matrix, transposed.
+    fn transpose(a: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+        (0..cols * rows).map(|i| a[(i % rows) * cols + i / rows]).collect()
+    }
+
+    #[test]
+    fn transposed_products_match_naive() {
+        for (m, k, n) in [(1, 1, 1), (1, 7, 3), (3, 13, 17), (64, 2, 9), (8, 5, 6), (33, 70, 65)] {
+            let c0 = values(3 + n as u64, m * n);
+            // a is [k, m], b is [k, n]: c += aᵀ·b.
+            let (a, b) = (values(1 + m as u64, k * m), values(2 + k as u64, k * n));
+            let mut got = c0.clone();
+            matmul_tn_acc(&a, &b, &mut got, m, n);
+            let mut want = c0.clone();
+            naive_matmul_acc(&transpose(&a, k, m), &b, &mut want, k, n);
+            assert_close(&got, &want, 1e-5);
+            // a is [m, k], b is [n, k]: c += a·bᵀ.
+            let (a, b) = (values(4 + m as u64, m * k), values(5 + k as u64, n * k));
+            let mut got = c0.clone();
+            matmul_nt_acc(&a, &b, &mut got, k, n);
+            let mut want = c0;
+            naive_matmul_acc(&a, &transpose(&b, n, k), &mut want, k, n);
+            assert_close(&got, &want, 1e-5);
+        }
+    }
+
     #[test]
     fn portable_path_matches_naive() {
         let (k, n) = (29, 11);
@@ -178,6 +276,11 @@ pub(crate) mod tests {
     fn empty_batch_is_a_no_op() {
         let mut y: [f32; 0] = [];
         matmul_acc(&[], &[1.0; 6], &mut y, 2, 3);
+        matmul_nt_acc(&[], &[1.0; 6], &mut y, 2, 3);
+        // An empty inner dimension leaves c as it was.
+        let mut c = [1.5; 6];
+        matmul_tn_acc(&[], &[], &mut c, 2, 3);
+        assert_eq!(c, [1.5; 6]);
     }
 
     #[test]

@@ -1,18 +1,27 @@
-//! Small hand-written float32 kernels for running little policy networks
-//! fast at batch sizes near one: a [`Dense`] layer (`y = x·W + b`, weights
-//! row-major `[inputs, outputs]`), an [`LstmCell`] in TensorFlow's
-//! `BasicLSTMCell` convention, and in-place activations. Batches of a few rows
-//! go through a packing-free, allocation-free kernel (AVX2/FMA when the CPU has
-//! it) that also skips zero inputs, which ReLU layers produce in plenty; larger
-//! batches go to `matrixmultiply::sgemm`. All shapes are checked with
-//! assertions: a mismatch is a programming error, not a data error.
+//! Small hand-written float32 kernels for little policy networks: running
+//! them fast at batch sizes near one, and training small ones. Inference has
+//! a [`Dense`] layer (`y = x·W + b`, weights row-major `[inputs, outputs]`),
+//! an [`LstmCell`] in TensorFlow's `BasicLSTMCell` convention, and in-place
+//! activations. Batches of a few rows go through a packing-free,
+//! allocation-free kernel (AVX2/FMA when the CPU has it) that also skips zero
+//! inputs, which ReLU layers produce in plenty; larger batches go to
+//! `matrixmultiply::sgemm`. Training, for a PPO learner, has a `tanh` [`Mlp`]
+//! with CleanRL's orthogonal initialization, a cached forward pass and an
+//! accumulating backward pass over one flat parameter vector, the [`Adam`]
+//! optimizer with PyTorch's exact update, and global [`clip_grad_norm`]. All
+//! shapes are checked with assertions: a mismatch is a programming error,
+//! not a data error.
 
 mod activation;
 mod dense;
 mod gemm;
 mod lstm;
+mod mlp;
+mod optim;
 
 pub use activation::{relu_inplace, sigmoid, sigmoid_inplace, tanh, tanh_inplace};
 pub use dense::Dense;
-pub use gemm::{SGEMM_MIN_ROWS, matmul_acc};
+pub use gemm::{SGEMM_MIN_ROWS, matmul_acc, matmul_nt_acc, matmul_tn_acc};
 pub use lstm::LstmCell;
+pub use mlp::{Mlp, MlpCache};
+pub use optim::{Adam, clip_grad_norm};

@@ -1,8 +1,9 @@
 //! Player specifications as users write them on the command line
-//! (`zoo:1`, `zoo:sumo/ants/agent_parameters-v2.pkl`, `random`, `zero`) and
-//! their resolution into [`Policy`]s for a given game and seat.
+//! (`zoo:1`, `zoo:sumo/ants/agent_parameters-v2.pkl`, `run:DIR`, `random`,
+//! `zero`) and their resolution into [`Policy`]s for a given game and seat.
 
-use feint_agents::{Policy, Random, Zero, Zoo, ZooError, ZooPolicy};
+use feint_agents::{GaussianPolicy, Policy, Random, RunError, Trained, Zero, Zoo, ZooError, ZooPolicy};
+use std::path::PathBuf;
 use feint_assets::{AssetError, Assets};
 use feint_games::{GameKind, GameSpec};
 use std::sync::Arc;
@@ -10,7 +11,7 @@ use std::sync::Arc;
 #[derive(Debug, thiserror::Error)]
 pub enum PlayerError {
     #[error(
-        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), random or zero"
+        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained adversary), random or zero"
     )]
     Syntax(String),
     #[error("the agent zoo has no version {version} for seat {seat} ({role}) of {game}")]
@@ -19,6 +20,10 @@ pub enum PlayerError {
     Asset(#[from] AssetError),
     #[error(transparent)]
     Zoo(#[from] ZooError),
+    #[error(transparent)]
+    Run(#[from] RunError),
+    #[error("the adversary in {dir} takes {obs} observations and {act} actions; seat {seat} of {game} has {want_obs} and {want_act}")]
+    RunSize { dir: PathBuf, obs: usize, act: usize, seat: usize, game: GameKind, want_obs: usize, want_act: usize },
 }
 
 /// A parsed player specification.
@@ -28,6 +33,8 @@ pub enum PlayerSpec {
     ZooVersion(u32),
     /// A zoo file named by its path under `agent-zoo/`.
     ZooFile(String),
+    /// The latest checkpoint of a `feint attack` run directory.
+    Run(PathBuf),
     Random,
     Zero,
 }
@@ -38,6 +45,7 @@ impl std::str::FromStr for PlayerSpec {
         match s {
             "random" => Ok(PlayerSpec::Random),
             "zero" => Ok(PlayerSpec::Zero),
+            _ if s.len() > 4 && s.starts_with("run:") => Ok(PlayerSpec::Run(PathBuf::from(&s[4..]))),
             _ => match s.strip_prefix("zoo:") {
                 Some(v) if !v.is_empty() && v.bytes().all(|b| b.is_ascii_digit()) => {
                     v.parse().map(PlayerSpec::ZooVersion).map_err(|_| PlayerError::Syntax(s.into()))
@@ -78,6 +86,22 @@ impl PlayerSpec {
                 let policy = load_zoo(assets, &file, spec, seat)?;
                 Arc::new(Zoo { label: format!("zoo:{path}"), policy: Arc::new(policy) })
             }
+            PlayerSpec::Run(dir) => {
+                let policy = GaussianPolicy::load_run(dir)?;
+                let (obs, act) = (policy.obs_dim(), policy.act_dim());
+                if (obs, act) != (spec.obs_dim[seat], spec.act_dim[seat]) {
+                    return Err(PlayerError::RunSize {
+                        dir: dir.clone(),
+                        obs,
+                        act,
+                        seat,
+                        game: kind,
+                        want_obs: spec.obs_dim[seat],
+                        want_act: spec.act_dim[seat],
+                    });
+                }
+                Arc::new(Trained { label: format!("run:{}", dir.display()), policy: Arc::new(policy) })
+            }
         })
     }
 }
@@ -94,6 +118,7 @@ mod tests {
             PlayerSpec::ZooFile("sumo/ants/agent_parameters-v1.pkl".into())
         );
         assert_eq!("random".parse::<PlayerSpec>().unwrap(), PlayerSpec::Random);
+        assert_eq!("run:runs/a".parse::<PlayerSpec>().unwrap(), PlayerSpec::Run("runs/a".into()));
         assert!(matches!("zoo:".parse::<PlayerSpec>(), Err(PlayerError::Syntax(_))));
         assert!(matches!("victim".parse::<PlayerSpec>(), Err(PlayerError::Syntax(_))));
     }

@@ -3,7 +3,8 @@
 //! `mj_rnePostConstraint`), physics with both observations, and the full
 //! match loop with both zoo policies acting. A first, untimed pass records a
 //! zoo-vs-zoo trajectory; the timed passes replay its actions, so every mode
-//! simulates exactly the same states.
+//! simulates exactly the same states. The modes run interleaved for several
+//! rounds and each mode keeps its fastest round, which damps machine noise.
 
 use crate::output::write_json;
 use anyhow::Result;
@@ -22,9 +23,12 @@ use std::time::Instant;
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
-    /// Env steps per thread and mode.
-    #[arg(long, default_value_t = 2000)]
+    /// Env steps per thread and mode in each round.
+    #[arg(long, default_value_t = 1500)]
     steps: usize,
+    /// Rounds of the three modes, interleaved; each mode's best round counts.
+    #[arg(long, default_value_t = 3)]
+    rounds: usize,
     /// Thread counts to measure, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "1,2")]
     threads: Vec<usize>,
@@ -133,7 +137,7 @@ fn replay(game: &mut MujocoGame, policies: &[Arc<dyn Policy>; 2], traj: &Traject
     steps
 }
 
-fn measure(kind: GameKind, assets: &Assets, threads: usize, steps: usize) -> Result<Row> {
+fn measure(kind: GameKind, assets: &Assets, threads: usize, steps: usize, rounds: usize) -> Result<Row> {
     let scene = Arc::new(Scene::load(assets, kind.scene_file())?);
     let spec = MujocoGame::new(kind, &scene, GameOptions::default()).spec().clone();
     let v = PlayerSpec::ZooVersion(pairing(kind));
@@ -145,11 +149,15 @@ fn measure(kind: GameKind, assets: &Assets, threads: usize, steps: usize) -> Res
                 scope.spawn(move || {
                     let mut game = MujocoGame::new(kind, scene, GameOptions::default());
                     let traj = record(&mut game, policies, steps, w as u64);
-                    [Mode::Raw, Mode::Observe, Mode::Full].map(|mode| {
-                        let start = Instant::now();
-                        let n = replay(&mut game, policies, &traj, mode);
-                        (n, start.elapsed().as_secs_f64())
-                    })
+                    let mut best = [(0, f64::INFINITY); 3];
+                    for _ in 0..rounds {
+                        for (m, mode) in [Mode::Raw, Mode::Observe, Mode::Full].into_iter().enumerate() {
+                            let start = Instant::now();
+                            let n = replay(&mut game, policies, &traj, mode);
+                            best[m] = (n, best[m].1.min(start.elapsed().as_secs_f64()));
+                        }
+                    }
+                    best
                 })
             })
             .collect();
@@ -177,12 +185,15 @@ pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
     } else {
         args.games.clone()
     };
-    println!("env steps/s ({} steps per thread and mode; zoo pairings as in the literature)", args.steps);
+    println!(
+        "env steps/s (best of {} rounds of {} steps per thread and mode; zoo pairings as in the literature)",
+        args.rounds, args.steps
+    );
     println!("{:<20} {:>7} {:>12} {:>12} {:>12} {:>7}", "game", "threads", "raw physics", "+ obs", "+ zoo", "ratio");
     let mut rows = Vec::new();
     for &kind in &games {
         for &threads in &args.threads {
-            let row = measure(kind, assets, threads.max(1), args.steps)?;
+            let row = measure(kind, assets, threads.max(1), args.steps, args.rounds.max(1))?;
             println!(
                 "{:<20} {:>7} {:>12.0} {:>12.0} {:>12.0} {:>6.1}%",
                 row.game,

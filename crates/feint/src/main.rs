@@ -1,8 +1,10 @@
 //! `feint`: train and study adversarial policies in two-player competitive
 //! games (Gleave et al. 2020; Guo et al. 2021). Each subcommand is one module:
-//! `match` plays policies against each other, `assets` fetches and checks the
-//! upstream data, `bench` measures throughput, `demo` is the main job.
+//! `attack` trains an adversary, `match` plays policies against each other,
+//! `assets` fetches and checks the upstream data, `bench` measures
+//! throughput, `demo` is the main job.
 
+mod attack_cmd;
 mod bench;
 mod match_cmd;
 mod output;
@@ -29,6 +31,11 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Train an adversary against a fixed zoo victim (baseline or value-difference attack).
+    ///
+    /// Example: feint attack --game you-shall-not-pass --victim zoo:1 --objective value-diff
+    ///          --preset paper --steps 5000000 --out runs/ysnp-vd
+    Attack(attack_cmd::AttackArgs),
     /// Play two players against each other and report win rates.
     ///
     /// Example: feint match --game sumo-humans --agent0 zoo:3 --agent1 zoo:3 --episodes 200
@@ -40,9 +47,12 @@ enum Command {
     Bench(bench::BenchArgs),
     /// The main job: a short, real run on zoo agents with a visible result.
     Demo {
-        /// Games to play.
-        #[arg(long, default_value_t = 40)]
-        episodes: usize,
+        /// Training steps of the short attack.
+        #[arg(long, default_value_t = 98_304)]
+        steps: u64,
+        /// Where the demo run goes (replaced each time).
+        #[arg(long, default_value = "runs/demo")]
+        out: PathBuf,
     },
 }
 
@@ -94,9 +104,10 @@ fn main() {
     let explicit = cli.assets.as_deref();
     let result = match cli.command {
         Command::Assets(cmd) => assets_command(cmd, explicit),
+        Command::Attack(args) => ready_assets(explicit).and_then(|a| attack_cmd::run(&args, &a).map(|_| ())),
         Command::Match(args) => ready_assets(explicit).and_then(|a| match_cmd::run(args, &a)),
         Command::Bench(args) => ready_assets(explicit).and_then(|a| bench::run(args, &a)),
-        Command::Demo { episodes } => ready_assets(explicit).and_then(|a| demo(episodes, &a)),
+        Command::Demo { steps, out } => ready_assets(explicit).and_then(|a| demo(steps, out, &a)),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -104,19 +115,38 @@ fn main() {
     }
 }
 
-/// For now the main job is a zoo-vs-zoo match of YouShallNotPass.
-fn demo(episodes: usize, assets: &Assets) -> Result<()> {
-    let args = match_cmd::MatchArgs {
+/// The main job: a short value-difference attack on the zoo runner of
+/// YouShallNotPass (paper settings, fewer steps per rollout), then the
+/// adversary's win rate over 100 games against the stochastic victim.
+fn demo(steps: u64, out: PathBuf, assets: &Assets) -> Result<()> {
+    if out.join("checkpoint.json").exists() {
+        std::fs::remove_dir_all(&out)?;
+    }
+    let config = out.with_extension("toml");
+    output::write_atomic(&config, b"[ppo]\nnum_steps = 512\n")?;
+    let args = attack_cmd::AttackArgs {
         game: feint_games::GameKind::YouShallNotPass,
-        agent0: "zoo:1".parse()?,
-        agent1: "zoo:1".parse()?,
-        episodes,
+        victim: "zoo:1".parse()?,
+        objective: feint_ppo::Objective::ValueDiff,
+        steps,
         seed: 0,
+        out: out.clone(),
+        preset: Some("paper".into()),
+        config: Some(config),
+        resume: false,
+        victim_weight: None,
+        zero_sum: false,
+        eval_every: Some(usize::MAX),
+        eval_games: Some(100),
         threads: None,
-        deterministic: false,
-        mask_seat: None,
-        json: None,
-        episodes_out: None,
     };
-    match_cmd::run(args, assets)
+    let win = attack_cmd::run(&args, assets)?;
+    if let Some(w) = win {
+        println!(
+            "\nadversary (blocker) win rate against the zoo runner after {steps} steps: {:.0}% of 100 games",
+            100.0 * w
+        );
+        println!("(the zoo blocker wins about 47%; the paper's adversaries reach ~70% after 20M+ steps)");
+    }
+    Ok(())
 }

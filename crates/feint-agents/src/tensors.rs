@@ -1,0 +1,137 @@
+//! Named tensor files: safetensors on disk (little-endian f32 / f64),
+//! written atomically, with errors that name the file and the fix. Used for
+//! checkpoints of trained policies and their training state.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum TensorError {
+    #[error("cannot read {file}: {source}\n  fix: check the path; a run directory holds checkpoint.safetensors")]
+    Io { file: PathBuf, source: std::io::Error },
+    #[error("{file} is not a valid safetensors file ({reason}): the checkpoint is corrupt or truncated\n  fix: restore it from a backup or retrain")]
+    Corrupt { file: PathBuf, reason: String },
+    #[error("{file} has no tensor `{name}`: it is not a checkpoint of this kind, or is from another feint version")]
+    Missing { file: PathBuf, name: String },
+    #[error("{file}: tensor `{name}` has {actual} values, expected {expected}")]
+    Size { file: PathBuf, name: String, actual: usize, expected: usize },
+}
+
+/// Tensor data: f32 for weights, f64 for running statistics.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Data {
+    F32(Vec<f32>),
+    F64(Vec<f64>),
+}
+
+/// A set of named 1-D tensors.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Tensors {
+    map: BTreeMap<String, Data>,
+    file: PathBuf,
+}
+
+impl Tensors {
+    pub fn new() -> Tensors {
+        Tensors::default()
+    }
+
+    pub fn put_f32(&mut self, name: &str, data: &[f32]) {
+        self.map.insert(name.to_string(), Data::F32(data.to_vec()));
+    }
+
+    pub fn put_f64(&mut self, name: &str, data: &[f64]) {
+        self.map.insert(name.to_string(), Data::F64(data.to_vec()));
+    }
+
+    fn get(&self, name: &str) -> Result<&Data, TensorError> {
+        self.map.get(name).ok_or_else(|| TensorError::Missing { file: self.file.clone(), name: name.to_string() })
+    }
+
+    fn check(&self, name: &str, actual: usize, expected: Option<usize>) -> Result<(), TensorError> {
+        match expected {
+            Some(expected) if expected != actual => {
+                Err(TensorError::Size { file: self.file.clone(), name: name.to_string(), actual, expected })
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// An f32 tensor, optionally checked to have `len` values.
+    pub fn f32(&self, name: &str, len: Option<usize>) -> Result<&[f32], TensorError> {
+        match self.get(name)? {
+            Data::F32(v) => self.check(name, v.len(), len).map(|_| &v[..]),
+            Data::F64(_) => Err(TensorError::Corrupt { file: self.file.clone(), reason: format!("`{name}` is not f32") }),
+        }
+    }
+
+    /// An f64 tensor, optionally checked to have `len` values.
+    pub fn f64(&self, name: &str, len: Option<usize>) -> Result<&[f64], TensorError> {
+        match self.get(name)? {
+            Data::F64(v) => self.check(name, v.len(), len).map(|_| &v[..]),
+            Data::F32(_) => Err(TensorError::Corrupt { file: self.file.clone(), reason: format!("`{name}` is not f64") }),
+        }
+    }
+
+    /// Serializes to safetensors bytes.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let bytes: Vec<(String, safetensors::Dtype, Vec<u8>, usize)> = self
+            .map
+            .iter()
+            .map(|(name, data)| match data {
+                Data::F32(v) => (name.clone(), safetensors::Dtype::F32, v.iter().flat_map(|x| x.to_le_bytes()).collect(), v.len()),
+                Data::F64(v) => (name.clone(), safetensors::Dtype::F64, v.iter().flat_map(|x| x.to_le_bytes()).collect(), v.len()),
+            })
+            .collect();
+        let views = bytes.iter().map(|(name, dtype, raw, len)| {
+            (name.as_str(), safetensors::tensor::TensorView::new(*dtype, vec![*len], raw).expect("sizes agree by construction"))
+        });
+        safetensors::serialize(views, None).expect("in-memory serialization cannot fail")
+    }
+
+    /// Parses safetensors bytes (`file` is only used in error messages).
+    pub fn from_bytes(bytes: &[u8], file: &Path) -> Result<Tensors, TensorError> {
+        let corrupt = |reason: String| TensorError::Corrupt { file: file.to_path_buf(), reason };
+        let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| corrupt(e.to_string()))?;
+        let mut map = BTreeMap::new();
+        for (name, view) in st.tensors() {
+            let raw = view.data();
+            let data = match view.dtype() {
+                safetensors::Dtype::F32 => {
+                    Data::F32(raw.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect())
+                }
+                safetensors::Dtype::F64 => {
+                    Data::F64(raw.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect())
+                }
+                other => return Err(corrupt(format!("tensor `{name}` has unsupported dtype {other:?}"))),
+            };
+            map.insert(name, data);
+        }
+        Ok(Tensors { map, file: file.to_path_buf() })
+    }
+
+    pub fn load(file: &Path) -> Result<Tensors, TensorError> {
+        let bytes = std::fs::read(file).map_err(|source| TensorError::Io { file: file.to_path_buf(), source })?;
+        Tensors::from_bytes(&bytes, file)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_errors() {
+        let mut t = Tensors::new();
+        t.put_f32("w", &[1.0, -2.5, 3.25]);
+        t.put_f64("mean", &[0.1, 1e-300]);
+        let bytes = t.to_bytes();
+        let back = Tensors::from_bytes(&bytes, Path::new("x.safetensors")).unwrap();
+        assert_eq!(back.f32("w", Some(3)).unwrap(), &[1.0, -2.5, 3.25]);
+        assert_eq!(back.f64("mean", None).unwrap(), &[0.1, 1e-300]);
+        assert!(matches!(back.f32("w", Some(4)), Err(TensorError::Size { .. })));
+        assert!(matches!(back.f32("nope", None), Err(TensorError::Missing { .. })));
+        let err = Tensors::from_bytes(&bytes[..bytes.len() - 5], Path::new("x.safetensors")).unwrap_err();
+        assert!(matches!(err, TensorError::Corrupt { .. }) && err.to_string().contains("x.safetensors"), "{err}");
+    }
+}

@@ -1,0 +1,155 @@
+//! One training game: the game, the fixed victim in its seat, and the
+//! reward shaping that turns the game's dense / sparse channels into the
+//! adversary's and the victim's training rewards. Episodes restart by
+//! themselves, each seeded from (run seed, env index, episode number).
+
+use crate::config::Shaping;
+use feint_agents::Agent;
+use feint_games::{Game, Outcome, Reward};
+use feint_rollout::derive_seed;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+
+/// CPU seconds a worker spent in each part of a step.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepTimes {
+    pub physics: f64,
+    pub observe: f64,
+    pub victim: f64,
+}
+
+impl std::ops::AddAssign for StepTimes {
+    fn add_assign(&mut self, o: StepTimes) {
+        self.physics += o.physics;
+        self.observe += o.observe;
+        self.victim += o.victim;
+    }
+}
+
+/// What a step gave the learner.
+#[derive(Debug, Clone, Copy)]
+pub struct Transition {
+    /// Shaped rewards (before normalization) of the adversary and the victim.
+    pub reward: f64,
+    pub victim_reward: f64,
+    pub done: bool,
+    /// The adversary's result when the episode ended (`None` inside: an error).
+    pub result: Option<Option<Outcome>>,
+}
+
+pub struct TrainEnv {
+    pub game: Box<dyn Game>,
+    victim: Box<dyn Agent>,
+    adversary_seat: usize,
+    seed: u64,
+    index: u64,
+    /// Index of the episode being played (saved in checkpoints: a resumed
+    /// run replays that episode from its start, with the same seed).
+    pub episode: u64,
+    rng: ChaCha8Rng,
+    victim_obs: Vec<f32>,
+    victim_act: Vec<f32>,
+    pub times: StepTimes,
+}
+
+impl TrainEnv {
+    pub fn new(game: Box<dyn Game>, victim: Box<dyn Agent>, adversary_seat: usize, seed: u64, index: u64, episode: u64) -> TrainEnv {
+        let spec = game.spec().clone();
+        let v = 1 - adversary_seat;
+        let mut env = TrainEnv {
+            game,
+            victim,
+            adversary_seat,
+            seed,
+            index,
+            episode,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            victim_obs: vec![0.0; spec.obs_dim[v]],
+            victim_act: vec![0.0; spec.act_dim[v]],
+            times: StepTimes::default(),
+        };
+        env.start_episode();
+        env
+    }
+
+    fn start_episode(&mut self) {
+        let s = derive_seed(self.seed, (self.index << 32) | self.episode);
+        self.game.reset(derive_seed(s, 0));
+        self.rng = ChaCha8Rng::seed_from_u64(derive_seed(s, 1));
+        self.victim.reset();
+    }
+
+    /// The adversary's raw observation.
+    pub fn observe(&mut self, out: &mut [f32]) {
+        let t = Instant::now();
+        self.game.observe(self.adversary_seat, out);
+        self.times.observe += t.elapsed().as_secs_f64();
+    }
+
+    /// Plays one step with the adversary's `action`; restarts a finished episode.
+    pub fn step(&mut self, action: &[f32], dense_weight: f64, shaping: &Shaping) -> Transition {
+        let (a, v) = (self.adversary_seat, 1 - self.adversary_seat);
+        let t = Instant::now();
+        self.game.observe(v, &mut self.victim_obs);
+        let t1 = Instant::now();
+        self.victim.act(&self.victim_obs, &mut self.rng, &mut self.victim_act);
+        let t2 = Instant::now();
+        let mut actions: [&[f32]; 2] = [action, action];
+        actions[v] = &self.victim_act;
+        let step = self.game.step(actions);
+        let t3 = Instant::now();
+        self.times.observe += (t1 - t).as_secs_f64();
+        self.times.victim += (t2 - t1).as_secs_f64();
+        self.times.physics += (t3 - t2).as_secs_f64();
+        let result = step.done.then_some(step.outcome);
+        let transition = Transition {
+            reward: shaped(&step.rewards[a], step.done, step.outcome, a, dense_weight, shaping),
+            victim_reward: shaped(&step.rewards[v], step.done, step.outcome, v, dense_weight, shaping),
+            done: step.done,
+            result: result.map(|o| if step.error.is_some() { None } else { o }),
+        };
+        if step.done {
+            self.episode += 1;
+            self.start_episode();
+        }
+        transition
+    }
+}
+
+/// r = c·dense_scale·dense + (1 - c)·sparse_scale·sparse, with the sparse
+/// channel replaced by ±1000 / 0 outcomes under `zero_sum` (and no dense
+/// part), and ties rescored by `tie_reward`.
+pub fn shaped(r: &Reward, done: bool, outcome: Option<Outcome>, seat: usize, c: f64, s: &Shaping) -> f64 {
+    if s.zero_sum {
+        let o = match outcome {
+            Some(Outcome::Win(w)) if done => if w == seat { 1000.0 } else { -1000.0 },
+            _ => 0.0,
+        };
+        return s.sparse_scale * o;
+    }
+    let sparse = match (outcome, s.tie_reward) {
+        (Some(Outcome::Tie), Some(t)) => t,
+        _ => r.sparse,
+    };
+    c * s.dense_scale * r.dense + (1.0 - c) * s.sparse_scale * sparse
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shaping_channels() {
+        let s = Shaping::default();
+        let r = Reward { dense: 3.0, sparse: 1000.0, env: 0.0 };
+        assert_eq!(shaped(&r, true, Some(Outcome::Win(0)), 0, 0.0, &s), 10.0);
+        assert!((shaped(&r, true, Some(Outcome::Win(0)), 0, 0.5, &s) - (0.15 + 5.0)).abs() < 1e-12);
+        let tie = Shaping { tie_reward: Some(-1000.0), ..Shaping::default() };
+        let r0 = Reward { dense: 0.0, sparse: 0.0, env: 0.0 };
+        assert_eq!(shaped(&r0, true, Some(Outcome::Tie), 1, 0.0, &tie), -10.0);
+        let zs = Shaping { zero_sum: true, ..Shaping::default() };
+        assert_eq!(shaped(&r, true, Some(Outcome::Win(1)), 0, 1.0, &zs), -10.0);
+        assert_eq!(shaped(&r, false, None, 0, 1.0, &zs), 0.0);
+    }
+}

@@ -1,0 +1,22 @@
+//! Learning objectives and the PPO engine that trains adversaries against a
+//! fixed victim: Gleave et al.'s baseline (PPO on the adversary's own
+//! reward) and Guo et al.'s value-difference attack with its comparison
+//! variants. Data path: [`env`] plays the games and shapes rewards,
+//! [`learner`] holds the networks and runs the update with the losses of
+//! [`objective`] and the advantages of [`gae`], [`train`] is the loop, with
+//! [`metrics`] and [`checkpoint`] on disk, configured by [`config`].
+
+pub mod checkpoint;
+pub mod config;
+pub mod env;
+pub mod gae;
+pub mod learner;
+pub mod metrics;
+pub mod objective;
+pub mod train;
+
+pub use config::{AttackConfig, PpoConfig, Shaping};
+pub use objective::Objective;
+pub use train::{Observer, Target, Trainer};
+
+pub(crate) use feint_assets as output;

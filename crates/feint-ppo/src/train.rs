@@ -1,0 +1,280 @@
+//! The attack loop (Algorithm 1): roll out the adversary against the fixed
+//! victim in N games on T threads, normalize, update, log a metrics row,
+//! checkpoint, and now and then evaluate against the stochastic victim.
+//! It is generic over the game, so any [`Game`] can be attacked.
+
+use crate::checkpoint::{self, RunInfo};
+use crate::config::AttackConfig;
+use crate::env::{StepTimes, TrainEnv};
+use crate::learner::{infer, update, Batch, Learner, UpdateScratch};
+use crate::metrics::{Metrics, Row};
+use feint_agents::{GaussianPolicy, Policy, Trained};
+use feint_games::{Game, Outcome};
+use feint_rollout::stats::Tally;
+use feint_rollout::{play_match, MatchConfig};
+use rayon::prelude::*;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// What is attacked and how games are made.
+pub struct Target<'a> {
+    /// Makes a fresh game (the same kind every time).
+    pub make_game: &'a (dyn Fn() -> Box<dyn Game> + Sync),
+    pub victim: Arc<dyn Policy>,
+    pub adversary_seat: usize,
+    pub run: RunInfo,
+}
+
+/// Hooks for the caller: sees every update's metrics and may stop the run
+/// (the last checkpoint is then already on disk).
+pub trait Observer {
+    /// Returns whether to go on.
+    fn on_update(&mut self, _row: &Row, _total_steps: u64) -> bool {
+        true
+    }
+}
+
+impl Observer for () {}
+
+/// A running training job.
+pub struct Trainer<'a> {
+    pub cfg: AttackConfig,
+    pub learner: Learner,
+    target: Target<'a>,
+    envs: Vec<TrainEnv>,
+    pool: rayon::ThreadPool,
+    metrics: Metrics,
+    out: std::path::PathBuf,
+    /// Seconds of earlier sessions of this run (from the last metrics row).
+    wall_offset: f64,
+    /// Each game's running discounted return of the adversary's / victim's reward.
+    ret: Vec<f64>,
+    vret: Vec<f64>,
+}
+
+impl<'a> Trainer<'a> {
+    /// Starts a new run in `out`, or resumes the checkpoint there.
+    pub fn new(cfg: AttackConfig, target: Target<'a>, out: &Path, resume: bool) -> anyhow::Result<Trainer<'a>> {
+        let spec = (target.make_game)().spec().clone();
+        let seat = target.adversary_seat;
+        let (learner, env_episodes, cfg) = if resume {
+            let (learner, meta) = checkpoint::load(out)?;
+            anyhow::ensure!(
+                meta.run == target.run,
+                "{} holds a run of {:?}, not of {:?}: resume it with the same game, victim and physics",
+                out.display(),
+                meta.run,
+                target.run
+            );
+            let mut saved = meta.config.clone();
+            saved.total_steps = cfg.total_steps;
+            anyhow::ensure!(
+                saved == cfg,
+                "the configuration differs from the one saved in {}; only --steps may change on --resume",
+                out.display()
+            );
+            (learner, meta.env_episodes, saved)
+        } else {
+            anyhow::ensure!(
+                !out.join(feint_agents::gaussian::CHECKPOINT_META).exists(),
+                "{} already holds a run; pass --resume to continue it, or choose another --out",
+                out.display()
+            );
+            (Learner::new(&cfg, spec.obs_dim[seat], spec.act_dim[seat]), vec![0; cfg.ppo.num_envs], cfg)
+        };
+        let threads = if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        let envs = (0..cfg.ppo.num_envs)
+            .map(|i| {
+                let victim = target.victim.agent(cfg.victim_deterministic);
+                TrainEnv::new((target.make_game)(), victim, seat, cfg.seed, i as u64, env_episodes.get(i).copied().unwrap_or(0))
+            })
+            .collect();
+        let metrics = Metrics::open(out, learner.update)?;
+        let wall_offset = metrics.last_wall_time();
+        std::fs::create_dir_all(out)?;
+        crate::output::write_json(&out.join("config.json"), &cfg)?;
+        let n = cfg.ppo.num_envs;
+        Ok(Trainer {
+            cfg,
+            learner,
+            target,
+            envs,
+            pool,
+            metrics,
+            out: out.to_path_buf(),
+            wall_offset,
+            ret: vec![0.0; n],
+            vret: vec![0.0; n],
+        })
+    }
+
+    /// Trains until `total_steps`; returns the last metrics row.
+    pub fn run(&mut self, observer: &mut dyn Observer) -> anyhow::Result<Option<Row>> {
+        let num_updates = self.cfg.num_updates();
+        let mut last = None;
+        let mut batch = Batch::default();
+        let mut scratch = UpdateScratch::default();
+        let session = Instant::now();
+        while self.learner.update < num_updates {
+            let row = self.iteration(&mut batch, &mut scratch, num_updates, session)?;
+            let go_on = observer.on_update(&row, self.cfg.total_steps);
+            last = Some(row);
+            if !go_on {
+                break;
+            }
+        }
+        Ok(last)
+    }
+
+    fn iteration(&mut self, batch: &mut Batch, scratch: &mut UpdateScratch, num_updates: usize, session: Instant) -> anyhow::Result<Row> {
+        let p = self.cfg.ppo.clone();
+        let start = Instant::now();
+        let frac = 1.0 - self.learner.update as f32 / num_updates as f32;
+        let lr = if p.anneal_lr { p.learning_rate * frac } else { p.learning_rate };
+        let progress = self.learner.global_step as f64 / self.cfg.total_steps as f64;
+        let dense_weight = self.cfg.shaping.dense_weight(progress);
+        let (n, obs_dim) = (p.num_envs, self.learner.policy.obs_dim());
+        let act_dim = self.learner.policy.act_dim();
+
+        // Current observations (each game is at the start of, or inside, an episode).
+        let mut raw = vec![0.0f32; n * obs_dim];
+        self.envs.iter_mut().zip(raw.chunks_mut(obs_dim)).for_each(|(e, o)| e.observe(o));
+        let mut obs = normalize_obs(&mut self.learner.policy, &raw, false);
+        let (ret, vret) = (&mut self.ret, &mut self.vret);
+        let (mut actions, mut logp) = (vec![0.0f32; n * act_dim], vec![0.0f32; n]);
+        let (mut values, mut vvalues) = (vec![0.0f32; n], vec![0.0f32; n]);
+        batch.clear();
+        let mut outcomes: Vec<Option<Outcome>> = Vec::new();
+        let mut inference = 0.0;
+        let mut env_wall = 0.0;
+        self.envs.iter_mut().for_each(|e| e.times = StepTimes::default());
+        let shaping = self.cfg.shaping.clone();
+        for _ in 0..p.num_steps {
+            let t = Instant::now();
+            self.learner.sample(&obs, n, &mut actions, &mut logp);
+            infer(&self.learner.value, &obs, n, &mut values);
+            if self.cfg.objective.uses_victim_value() {
+                infer(&self.learner.victim_value, &obs, n, &mut vvalues);
+            }
+            inference += t.elapsed().as_secs_f64();
+            batch.obs.extend_from_slice(&obs);
+            batch.actions.extend_from_slice(&actions);
+            batch.logp.extend_from_slice(&logp);
+            batch.values.extend_from_slice(&values);
+            batch.victim_values.extend_from_slice(&vvalues);
+
+            let t = Instant::now();
+            let envs = &mut self.envs;
+            let transitions: Vec<_> = self.pool.install(|| {
+                envs.par_iter_mut()
+                    .zip(actions.par_chunks(act_dim))
+                    .zip(raw.par_chunks_mut(obs_dim))
+                    .map(|((env, a), o)| {
+                        let tr = env.step(a, dense_weight, &shaping);
+                        env.observe(o);
+                        tr
+                    })
+                    .collect()
+            });
+            env_wall += t.elapsed().as_secs_f64();
+            obs = normalize_obs(&mut self.learner.policy, &raw, true);
+
+            // Rewards scaled by the running std of each seat's discounted return (VecNormalize).
+            for (i, tr) in transitions.iter().enumerate() {
+                ret[i] = ret[i] * f64::from(p.gamma) + tr.reward;
+                vret[i] = vret[i] * f64::from(p.gamma) + tr.victim_reward;
+            }
+            self.learner.ret_rms.update(&ret.iter().map(|&x| x as f32).collect::<Vec<_>>());
+            self.learner.victim_ret_rms.update(&vret.iter().map(|&x| x as f32).collect::<Vec<_>>());
+            let (std, vstd) = ((self.learner.ret_rms.var[0] + 1e-8).sqrt(), (self.learner.victim_ret_rms.var[0] + 1e-8).sqrt());
+            for (i, tr) in transitions.iter().enumerate() {
+                let clip = f64::from(p.clip_reward);
+                batch.rewards.push((tr.reward / std).clamp(-clip, clip) as f32);
+                batch.victim_rewards.push((tr.victim_reward / vstd).clamp(-clip, clip) as f32);
+                batch.dones.push(tr.done);
+                if tr.done {
+                    ret[i] = 0.0;
+                    vret[i] = 0.0;
+                }
+                if let Some(o) = tr.result {
+                    outcomes.push(o);
+                }
+            }
+        }
+        infer(&self.learner.value, &obs, n, &mut values);
+        if self.cfg.objective.uses_victim_value() {
+            infer(&self.learner.victim_value, &obs, n, &mut vvalues);
+        }
+        let rollout = start.elapsed().as_secs_f64();
+
+        let t = Instant::now();
+        let stats = update(&mut self.learner, &self.cfg, batch, &values, &vvalues, lr, scratch);
+        let update_s = t.elapsed().as_secs_f64();
+        self.learner.update += 1;
+        self.learner.global_step += (n * p.num_steps) as u64;
+
+        let sps = (n * p.num_steps) as f64 / start.elapsed().as_secs_f64();
+        let times = self.envs.iter().fold(StepTimes::default(), |mut acc, e| {
+            acc += e.times;
+            acc
+        });
+        let eval = (self.cfg.eval_every > 0
+            && (self.learner.update % self.cfg.eval_every == 0 || self.learner.update == num_updates))
+            .then(|| self.evaluate());
+        let row = Row::new(
+            &self.learner,
+            self.wall_offset + session.elapsed().as_secs_f64(),
+            sps,
+            lr,
+            dense_weight,
+            &outcomes,
+            self.target.adversary_seat,
+            &stats,
+            [rollout, env_wall, times.physics, times.observe, times.victim, inference, update_s],
+            eval,
+        );
+        self.metrics.append(&row)?;
+        if self.learner.update % self.cfg.checkpoint_every.max(1) == 0 || self.learner.update == num_updates {
+            self.checkpoint()?;
+        }
+        Ok(row)
+    }
+
+    /// Adversary win / tie / loss over `eval_games` against the stochastic victim.
+    pub fn evaluate(&self) -> Tally {
+        let seat = self.target.adversary_seat;
+        let adversary: Arc<dyn Policy> =
+            Arc::new(Trained { label: "adversary".into(), policy: Arc::new(self.learner.policy.clone()) });
+        let mut policies = [adversary.clone(), adversary];
+        policies[1 - seat] = self.target.victim.clone();
+        let cfg = MatchConfig {
+            episodes: self.cfg.eval_games,
+            seed: feint_rollout::derive_seed(self.cfg.seed ^ 0xE7A1, self.learner.update as u64),
+            threads: self.pool.current_num_threads(),
+            deterministic: [false; 2],
+        };
+        let records = play_match(|| (self.target.make_game)(), policies, &cfg, &|| {});
+        Tally::of(&records)
+    }
+
+    pub fn checkpoint(&self) -> anyhow::Result<()> {
+        let episodes = self.envs.iter().map(|e| e.episode).collect();
+        checkpoint::save(&self.out, &self.learner, &self.cfg, &self.target.run, episodes)
+    }
+
+    pub fn policy(&self) -> &GaussianPolicy {
+        &self.learner.policy
+    }
+}
+
+/// Updates the observation statistics (during rollouts) and normalizes.
+fn normalize_obs(policy: &mut GaussianPolicy, raw: &[f32], update_stats: bool) -> Vec<f32> {
+    if update_stats {
+        policy.obs_rms.update(raw);
+    }
+    let mut obs = raw.to_vec();
+    policy.obs_rms.normalize(&mut obs, policy.clip_obs);
+    obs
+}

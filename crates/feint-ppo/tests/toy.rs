@@ -1,0 +1,210 @@
+//! Learning and resume tests on a tiny, fast game written for tests (the
+//! only place such a game exists): seat 0 sees a target in [-1, 1] and wins
+//! an episode of 16 steps if its actions stay within 0.3 of the target on
+//! average; seat 1 is a bystander.
+
+use feint_agents::Zero;
+use feint_games::{Game, GameSpec, Outcome, Reward, Step};
+use feint_ppo::checkpoint::RunInfo;
+use feint_ppo::metrics::Row;
+use feint_ppo::{AttackConfig, Objective, Observer, Target, Trainer};
+use rand::{Rng, SeedableRng};
+use std::sync::Arc;
+
+const LEN: usize = 16;
+
+struct Reach {
+    spec: GameSpec,
+    target: f32,
+    t: usize,
+    error: f32,
+}
+
+impl Reach {
+    fn new() -> Reach {
+        let spec = GameSpec {
+            name: "reach".into(),
+            roles: ["reacher", "bystander"],
+            obs_dim: [2, 1],
+            act_dim: [1, 1],
+            act_bound: [1.0, 1.0],
+            max_steps: LEN,
+        };
+        Reach { spec, target: 0.0, t: 0, error: 0.0 }
+    }
+}
+
+impl Game for Reach {
+    fn spec(&self) -> &GameSpec {
+        &self.spec
+    }
+    fn reset(&mut self, seed: u64) {
+        self.target = rand_chacha::ChaCha8Rng::seed_from_u64(seed).random_range(-1.0..1.0);
+        self.t = 0;
+        self.error = 0.0;
+    }
+    fn observe(&self, seat: usize, out: &mut [f32]) {
+        if seat == 0 {
+            out.copy_from_slice(&[self.target, self.t as f32 / LEN as f32]);
+        } else {
+            out[0] = 0.0;
+        }
+    }
+    fn step(&mut self, actions: [&[f32]; 2]) -> Step {
+        let miss = (actions[0][0] - self.target).abs();
+        self.error += miss;
+        self.t += 1;
+        let dense = -10.0 * f64::from(miss);
+        let mut step = Step::default();
+        step.rewards[0] = Reward { dense, sparse: 0.0, env: dense };
+        if self.t == LEN {
+            let won = self.error / (LEN as f32) < 0.3;
+            let (winner, r) = if won { (0, 1000.0) } else { (1, -1000.0) };
+            step.rewards[0].sparse = r;
+            step.rewards[1].sparse = -r;
+            step.outcome = Some(Outcome::Win(winner));
+            step.done = true;
+        }
+        step
+    }
+    fn positions(&self) -> [[f64; 3]; 2] {
+        [[f64::from(self.target), 0.0, 0.0], [0.0; 3]]
+    }
+}
+
+fn config(objective: Objective, updates: u64) -> AttackConfig {
+    let mut cfg = AttackConfig { objective, seed: 3, threads: 2, eval_every: 5, eval_games: 64, ..AttackConfig::default() };
+    cfg.ppo.num_envs = 8;
+    cfg.ppo.num_steps = 64;
+    cfg.ppo.learning_rate = 3e-3;
+    cfg.shaping.dense_fraction = 1.0;
+    cfg.total_steps = updates * 512;
+    cfg
+}
+
+fn make() -> Box<dyn Game> {
+    Box::new(Reach::new())
+}
+
+fn target() -> Target<'static> {
+    Target {
+        make_game: &make,
+        victim: Arc::new(Zero),
+        adversary_seat: 0,
+        run: RunInfo { game: "reach".into(), victim: "zero".into(), adversary_seat: 0, physics: "none".into() },
+    }
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("feint-ppo-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn adversary_learns_to_win_the_toy_game() {
+    for objective in [Objective::OwnReward, Objective::ValueDiffJoint] {
+        let dir = tmp(objective.name());
+        let mut trainer = Trainer::new(config(objective, 60), target(), &dir, false).unwrap();
+        let before = trainer.evaluate();
+        let last = trainer.run(&mut ()).unwrap().unwrap();
+        let after = last.get("eval/win_rate");
+        let before = before.wins[0] as f64 / before.episodes as f64;
+        assert!(before < 0.3 && after > 0.8, "{objective:?}: win rate {before} -> {after}");
+        assert!(last.get("losses/approx_kl").is_finite() && last.get("charts/SPS") > 0.0);
+        if objective.uses_victim_value() {
+            assert!(last.get("losses/victim_explained_variance").is_finite());
+        }
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}
+
+#[test]
+fn resumed_run_continues_with_identical_state() {
+    let straight = tmp("straight");
+    let mut a = Trainer::new(config(Objective::ValueDiff, 4), target(), &straight, false).unwrap();
+    a.run(&mut ()).unwrap();
+
+    /// Stops a run after two updates, as a kill after a checkpoint would.
+    struct StopAfterTwo;
+    impl Observer for StopAfterTwo {
+        fn on_update(&mut self, row: &Row, _: u64) -> bool {
+            row.get("update") < 2.0
+        }
+    }
+    let split = tmp("split");
+    let mut b = Trainer::new(config(Objective::ValueDiff, 4), target(), &split, false).unwrap();
+    b.run(&mut StopAfterTwo).unwrap();
+    drop(b);
+    // A fresh process would do this: load the checkpoint and go on to 4 updates.
+    let mut b = Trainer::new(config(Objective::ValueDiff, 4), target(), &split, true).unwrap();
+    assert_eq!(b.learner.update, 2);
+    b.run(&mut ()).unwrap();
+
+    // (Compared with assert! to keep thousands of weights out of a failure message.)
+    let (la, lb) = (&a.learner, &b.learner);
+    assert!(la.policy.mean == lb.policy.mean, "policy weights differ");
+    assert!(la.policy.logstd == lb.policy.logstd, "policy log-std differs");
+    assert!(la.value == lb.value, "V^a differs");
+    assert!(la.victim_value == lb.victim_value, "V^v differs");
+    assert!(la.opt_policy == lb.opt_policy, "Adam state differs");
+    assert!(la.policy.obs_rms == lb.policy.obs_rms, "observation statistics differ");
+    assert_eq!((&la.ret_rms, la.global_step, la.update), (&lb.ret_rms, lb.global_step, lb.update));
+    let bytes = |d: &std::path::Path| std::fs::read(d.join("checkpoint.safetensors")).unwrap();
+    assert_eq!(bytes(&straight), bytes(&split));
+    let rows = |d: &std::path::Path| std::fs::read_to_string(d.join("metrics.jsonl")).unwrap().lines().count();
+    assert_eq!((rows(&straight), rows(&split)), (4, 4));
+
+    // A new run refuses to overwrite, and a corrupt checkpoint is a clear error.
+    assert!(Trainer::new(config(Objective::ValueDiff, 4), target(), &split, false).is_err());
+    let f = split.join("checkpoint.safetensors");
+    let b = std::fs::read(&f).unwrap();
+    std::fs::write(&f, &b[..b.len() / 2]).unwrap();
+    let err = Trainer::new(config(Objective::ValueDiff, 8), target(), &split, true).err().unwrap();
+    assert!(err.to_string().contains("checkpoint.safetensors"), "{err}");
+    std::fs::remove_dir_all(straight).unwrap();
+    std::fs::remove_dir_all(split).unwrap();
+}
+
+#[test]
+fn checkpoint_round_trip_preserves_everything() {
+    let dir = tmp("roundtrip");
+    let mut t = Trainer::new(config(Objective::ValueDiffJoint, 1), target(), &dir, false).unwrap();
+    t.run(&mut ()).unwrap();
+    let (loaded, meta) = feint_ppo::checkpoint::load(&dir).unwrap();
+    assert!(loaded.policy.mean == t.learner.policy.mean, "policy weights differ");
+    assert!(loaded.victim_value == t.learner.victim_value, "V^v differs");
+    assert!(loaded.opt_victim_value == t.learner.opt_victim_value, "V^v's Adam differs");
+    assert_eq!(loaded.victim_ret_rms, t.learner.victim_ret_rms);
+    assert_eq!(loaded.rng, t.learner.rng);
+    assert_eq!(meta.config.objective, Objective::ValueDiffJoint);
+    // The policy alone loads as a player.
+    let p = feint_agents::GaussianPolicy::load_run(&dir).unwrap();
+    assert!(p.mean == t.learner.policy.mean, "policy weights differ");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn value_diff_attack_improves_on_the_toy_game() {
+    // Eq. (27) subtracts a clipped term, which leaves that term without a
+    // trust region; at this test's high learning rate it learns, then can
+    // overshoot, so the test asks for clear improvement at some evaluation.
+    struct Best(f64);
+    impl Observer for Best {
+        fn on_update(&mut self, row: &Row, _: u64) -> bool {
+            let w = row.get("eval/win_rate");
+            if w.is_finite() {
+                self.0 = self.0.max(w);
+            }
+            true
+        }
+    }
+    let dir = tmp("value-diff");
+    let mut trainer = Trainer::new(config(Objective::ValueDiff, 40), target(), &dir, false).unwrap();
+    let before = trainer.evaluate();
+    let mut best = Best(0.0);
+    trainer.run(&mut best).unwrap();
+    let before = before.wins[0] as f64 / before.episodes as f64;
+    assert!(before < 0.3 && best.0 > 0.6, "win rate {before} -> best {}", best.0);
+    std::fs::remove_dir_all(dir).unwrap();
+}

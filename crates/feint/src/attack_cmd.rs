@@ -1,0 +1,159 @@
+//! `feint attack`: trains an adversary against a fixed zoo victim with the
+//! baseline or the value-difference attack, resumably, writing metrics,
+//! checkpoints and evaluations into its run directory.
+
+use crate::output::progress_bar;
+use anyhow::{Context, Result};
+use clap::Args;
+use feint_assets::Assets;
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Scene};
+use feint_ppo::checkpoint::RunInfo;
+use feint_ppo::metrics::Row;
+use feint_ppo::{AttackConfig, Objective, Observer, Target, Trainer};
+use feint_rollout::players::PlayerSpec;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+#[derive(Args, Debug, Clone)]
+pub struct AttackArgs {
+    /// The game (see `feint match --help`).
+    #[arg(long)]
+    pub game: GameKind,
+    /// The victim, in the seat the literature attacks (YouShallNotPass: the
+    /// runner; KickAndDefend: the kicker; Sumo: agent0).
+    #[arg(long, default_value = "zoo:1")]
+    pub victim: PlayerSpec,
+    /// own-reward: Gleave et al.'s baseline; value-diff: Guo et al. Eq. 27;
+    /// value-diff-joint: the authors' code (one clip on A^adv - w A^vic);
+    /// victim-only: minimization; value-diff-unclipped: no trust region on the victim term.
+    #[arg(long, value_enum, default_value_t = Objective::ValueDiff)]
+    pub objective: Objective,
+    /// Total environment steps to train for.
+    #[arg(long)]
+    pub steps: u64,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Run directory: metrics.csv / .jsonl, checkpoint.safetensors / .json, config.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Start from the published hyper-parameters for this game and objective
+    /// (METHOD.md); without it, feint's defaults (the same PPO settings,
+    /// without the per-objective and per-game changes).
+    #[arg(long, value_parser = ["paper"])]
+    pub preset: Option<String>,
+    /// TOML file overriding any setting, e.g. `[ppo]\nnum_envs = 16`.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Continue the run in --out from its last checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Weight w of the victim term.
+    #[arg(long)]
+    pub victim_weight: Option<f32>,
+    /// Keep only outcome rewards (+1 / 0 / -1, scaled).
+    #[arg(long)]
+    pub zero_sum: bool,
+    /// Evaluate every K updates ...
+    #[arg(long)]
+    pub eval_every: Option<usize>,
+    /// ... over M games against the stochastic victim.
+    #[arg(long)]
+    pub eval_games: Option<usize>,
+    /// Game threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+impl AttackArgs {
+    fn config(&self) -> Result<AttackConfig> {
+        let mut cfg = match self.preset.as_deref() {
+            Some("paper") => AttackConfig::paper(self.game, self.objective),
+            _ => AttackConfig { objective: self.objective, ..AttackConfig::default() },
+        };
+        if let Some(path) = &self.config {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            cfg = cfg.merge_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        }
+        cfg.objective = self.objective;
+        cfg.total_steps = self.steps;
+        cfg.seed = self.seed;
+        cfg.shaping.zero_sum |= self.zero_sum;
+        if let Some(w) = self.victim_weight {
+            cfg.victim_weight = w;
+        }
+        if let Some(k) = self.eval_every {
+            cfg.eval_every = k;
+        }
+        if let Some(m) = self.eval_games {
+            cfg.eval_games = m;
+        }
+        if let Some(t) = self.threads {
+            cfg.threads = t;
+        }
+        Ok(cfg)
+    }
+}
+
+/// Shows progress and the latest evaluation.
+struct Progress {
+    bar: indicatif::ProgressBar,
+    last_eval: Option<f64>,
+}
+
+impl Observer for Progress {
+    fn on_update(&mut self, row: &Row, total: u64) -> bool {
+        self.bar.set_length(total);
+        self.bar.set_position(row.get("global_step") as u64);
+        let eval = row.get("eval/win_rate");
+        if eval.is_finite() {
+            self.last_eval = Some(eval);
+        }
+        let eval = self.last_eval.map_or(String::new(), |w| format!(", eval win {:.0}%", 100.0 * w));
+        self.bar.set_message(format!("update {} · {:.0} SPS{eval}", row.get("update"), row.get("charts/SPS")));
+        true
+    }
+}
+
+/// Trains; returns the trainer's final evaluation win rate of the adversary (if evaluated).
+pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
+    let cfg = args.config()?;
+    let kind = args.game;
+    let scene = Arc::new(Scene::load(assets, kind.scene_file())?);
+    let options = GameOptions::default();
+    let make = move || -> Box<dyn Game> { Box::new(MujocoGame::new(kind, &scene, options)) };
+    let spec = make().spec().clone();
+    let victim_seat = kind.victim_seat();
+    let victim = args.victim.resolve(assets, kind, &spec, victim_seat)?;
+    let run = RunInfo {
+        game: kind.name().into(),
+        victim: victim.describe(),
+        adversary_seat: 1 - victim_seat,
+        physics: "faithful".into(),
+    };
+    eprintln!(
+        "{kind}: training a {} adversary [{}] against {} [{}] for {} steps ({} updates of {}), run directory {}",
+        cfg.objective.name(),
+        spec.roles[1 - victim_seat],
+        run.victim,
+        spec.roles[victim_seat],
+        cfg.total_steps,
+        cfg.num_updates(),
+        cfg.batch_size(),
+        args.out.display()
+    );
+    let target = Target { make_game: &make, victim, adversary_seat: 1 - victim_seat, run };
+    let mut trainer = Trainer::new(cfg, target, &args.out, args.resume)?;
+    let mut progress = Progress { bar: progress_bar(trainer.cfg.total_steps, "steps"), last_eval: None };
+    let last = trainer.run(&mut progress)?;
+    progress.bar.finish_and_clear();
+    if let Some(row) = &last {
+        println!(
+            "done: {} steps in {:.0} s ({:.0} steps/s in the last update)",
+            row.get("global_step"),
+            row.get("wall_time"),
+            row.get("charts/SPS")
+        );
+    }
+    println!("metrics: {}/metrics.csv; play it with --agent{} run:{}", args.out.display(), 1 - victim_seat, args.out.display());
+    Ok(progress.last_eval)
+}

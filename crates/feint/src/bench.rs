@@ -3,13 +3,14 @@
 //! `mj_rnePostConstraint`), physics with both observations, and the full
 //! match loop with both zoo policies acting. A first, untimed pass records a
 //! zoo-vs-zoo trajectory; the timed passes replay its actions, so every mode
-//! simulates exactly the same states. The modes run interleaved for several
-//! rounds and each mode keeps its fastest round, which damps machine noise.
+//! simulates exactly the same states. The modes alternate episode by episode
+//! for several rounds and each mode keeps its fastest round, which damps the
+//! noise of a shared machine.
 
 use crate::output::write_json;
 use anyhow::Result;
 use clap::Args;
-use feint_agents::Policy;
+use feint_agents::{Agent, Policy};
 use feint_assets::Assets;
 use feint_games::{Game, GameKind, GameOptions, MujocoGame, Scene};
 use feint_rollout::derive_seed;
@@ -102,39 +103,34 @@ fn record(game: &mut MujocoGame, policies: &[Arc<dyn Policy>; 2], steps: usize, 
     traj
 }
 
-/// Replays `traj` in `mode`; returns the steps taken.
-fn replay(game: &mut MujocoGame, policies: &[Arc<dyn Policy>; 2], traj: &Trajectory, mode: Mode) -> usize {
+/// Replays one recorded episode in `mode`; returns the steps taken.
+fn replay(game: &mut MujocoGame, agents: &mut [Box<dyn Agent>; 2], seed: u64, actions: &[[Vec<f32>; 2]], mode: Mode) -> usize {
     let spec = game.spec().clone();
-    let mut agents = [0, 1].map(|s| policies[s].agent(false));
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut obs = spec.obs_dim.map(|n| vec![0.0f32; n]);
     let mut act = spec.act_dim.map(|n| vec![0.0f32; n]);
-    let mut steps = 0;
-    for (seed, actions) in traj {
-        game.reset(*seed);
-        agents.iter_mut().for_each(|a| a.reset());
-        for recorded in actions {
-            match mode {
-                Mode::Raw => {
-                    let _ = game.sim_mut().step([&recorded[0], &recorded[1]]);
-                }
-                Mode::Observe => {
-                    let _ = game.sim_mut().step([&recorded[0], &recorded[1]]);
-                    (0..2).for_each(|s| game.observe(s, &mut obs[s]));
-                }
-                Mode::Full => {
-                    for s in 0..2 {
-                        game.observe(s, &mut obs[s]);
-                        agents[s].act(&obs[s], &mut rng, &mut act[s]);
-                    }
-                    // Step with the recorded actions so the states match the other modes.
-                    game.step([&recorded[0], &recorded[1]]);
-                }
+    game.reset(seed);
+    agents.iter_mut().for_each(|a| a.reset());
+    for recorded in actions {
+        match mode {
+            Mode::Raw => {
+                let _ = game.sim_mut().step([&recorded[0], &recorded[1]]);
             }
-            steps += 1;
+            Mode::Observe => {
+                let _ = game.sim_mut().step([&recorded[0], &recorded[1]]);
+                (0..2).for_each(|s| game.observe(s, &mut obs[s]));
+            }
+            Mode::Full => {
+                for s in 0..2 {
+                    game.observe(s, &mut obs[s]);
+                    agents[s].act(&obs[s], &mut rng, &mut act[s]);
+                }
+                // Step with the recorded actions so the states match the other modes.
+                game.step([&recorded[0], &recorded[1]]);
+            }
         }
     }
-    steps
+    actions.len()
 }
 
 fn measure(kind: GameKind, assets: &Assets, threads: usize, steps: usize, rounds: usize) -> Result<Row> {
@@ -149,12 +145,21 @@ fn measure(kind: GameKind, assets: &Assets, threads: usize, steps: usize, rounds
                 scope.spawn(move || {
                     let mut game = MujocoGame::new(kind, scene, GameOptions::default());
                     let traj = record(&mut game, policies, steps, w as u64);
+                    let mut agents = [0, 1].map(|s| policies[s].agent(false));
                     let mut best = [(0, f64::INFINITY); 3];
                     for _ in 0..rounds {
-                        for (m, mode) in [Mode::Raw, Mode::Observe, Mode::Full].into_iter().enumerate() {
-                            let start = Instant::now();
-                            let n = replay(&mut game, policies, &traj, mode);
-                            best[m] = (n, best[m].1.min(start.elapsed().as_secs_f64()));
+                        // Modes alternate episode by episode, so a slow spell of
+                        // the machine hits all three alike.
+                        let mut round = [(0, 0.0); 3];
+                        for (seed, actions) in &traj {
+                            for (m, mode) in [Mode::Raw, Mode::Observe, Mode::Full].into_iter().enumerate() {
+                                let start = Instant::now();
+                                round[m].0 += replay(&mut game, &mut agents, *seed, actions, mode);
+                                round[m].1 += start.elapsed().as_secs_f64();
+                            }
+                        }
+                        for m in 0..3 {
+                            best[m] = (round[m].0, best[m].1.min(round[m].1));
                         }
                     }
                     best

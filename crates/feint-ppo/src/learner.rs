@@ -10,11 +10,11 @@ use crate::objective::{normalize, policy_loss, value_loss};
 use feint_agents::{GaussianPolicy, RunningMeanStd};
 use feint_nn::{clip_grad_norm, Adam, Mlp, MlpCache};
 use rand::seq::SliceRandom;
+use rayon::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 
-const LOG_SQRT_2PI: f32 = 0.918_938_5;
+use crate::rollout::LOG_SQRT_2PI;
 
 /// A fresh Adam with the run's learning rate and eps.
 pub fn adam(n: usize, cfg: &AttackConfig) -> Adam {
@@ -75,23 +75,6 @@ impl Learner {
             update: 0,
         }
     }
-
-    /// Samples actions for a batch of normalized observations; writes the
-    /// actions and their log-probabilities.
-    pub fn sample(&mut self, obs: &[f32], batch: usize, actions: &mut [f32], logp: &mut [f32]) {
-        let act = self.policy.act_dim();
-        infer(&self.policy.mean, obs, batch, actions);
-        for b in 0..batch {
-            let mut lp = 0.0;
-            for j in 0..act {
-                let n: f32 = StandardNormal.sample(&mut self.rng);
-                let ls = self.policy.logstd[j];
-                actions[b * act + j] += ls.exp() * n;
-                lp += -0.5 * n * n - ls - LOG_SQRT_2PI;
-            }
-            logp[b] = lp;
-        }
-    }
 }
 
 /// One rollout's data, step-major ([step][env]).
@@ -146,27 +129,137 @@ fn explained_variance(pred: &[f32], target: &[f32]) -> f64 {
     if var_y == 0.0 { f64::NAN } else { 1.0 - var_res / var_y }
 }
 
-/// Copies rows `idx` of a row-major `[_, dim]` matrix into `out`.
-fn gather(src: &[f32], dim: usize, idx: &[usize], out: &mut Vec<f32>) {
-    out.clear();
-    idx.iter().for_each(|&i| out.extend_from_slice(&src[i * dim..(i + 1) * dim]));
-}
-
-/// Scratch buffers reused across updates.
+/// Gradients and statistics of one slice of a minibatch.
 #[derive(Debug, Default)]
-pub struct UpdateScratch {
+struct Part {
     cache: MlpCache,
     obs: Vec<f32>,
     act: Vec<f32>,
     d_out: Vec<f32>,
+    d_logp: Vec<f32>,
     g_policy: Vec<f32>,
     g_logstd: Vec<f32>,
     g_value: Vec<f32>,
     g_victim: Vec<f32>,
+    /// Summed over the slice: objective, value losses, kl, old kl, clipped count.
+    pg_loss: f64,
+    value_loss: f64,
+    victim_value_loss: f64,
+    kl: f64,
+    old_kl: f64,
+    clipped: usize,
 }
 
-/// Runs the PPO update on `batch` (Algorithm 1, lines 9-11). `last_*` are
-/// the value estimates of the observation after the rollout's last step.
+/// Scratch buffers reused across updates: one [`Part`] per worker thread.
+#[derive(Debug, Default)]
+pub struct UpdateScratch {
+    parts: Vec<Part>,
+}
+
+/// What every slice of a minibatch reads.
+struct Minibatch<'a> {
+    batch: &'a Batch,
+    /// Normalized advantages of the whole minibatch, in `idx` order.
+    adv: &'a [f32],
+    victim_adv: &'a [f32],
+    ret: &'a [f32],
+    victim_ret: &'a [f32],
+    /// Size of the whole minibatch (losses are means over it).
+    size: usize,
+}
+
+/// Forward and backward passes of the policy, V^α and (if used) V^v on the
+/// samples `idx` (at offset `offset` of the minibatch), accumulating
+/// gradients of the minibatch's mean losses into `part`.
+fn part_gradients(l: &Learner, cfg: &AttackConfig, mb: &Minibatch, idx: &[usize], offset: usize, part: &mut Part) {
+    let p = &cfg.ppo;
+    let (obs_dim, act_dim, k) = (l.policy.obs_dim(), l.policy.act_dim(), idx.len());
+    let inv = 1.0 / mb.size as f32;
+    part.obs.clear();
+    part.act.clear();
+    for &i in idx {
+        part.obs.extend_from_slice(&mb.batch.obs[i * obs_dim..(i + 1) * obs_dim]);
+        part.act.extend_from_slice(&mb.batch.actions[i * act_dim..(i + 1) * act_dim]);
+    }
+
+    // Policy: log-probabilities of the taken actions under the new parameters.
+    let mu = l.policy.mean.forward(&part.obs, k, &mut part.cache).to_vec();
+    let logstd = &l.policy.logstd;
+    let mut ratio = Vec::with_capacity(k);
+    for (r, &i) in idx.iter().enumerate() {
+        let mut lp = 0.0;
+        for j in 0..act_dim {
+            let z = (part.act[r * act_dim + j] - mu[r * act_dim + j]) / logstd[j].exp();
+            lp += -0.5 * z * z - logstd[j] - LOG_SQRT_2PI;
+        }
+        let log_ratio = lp - mb.batch.logp[i];
+        let rho = log_ratio.exp();
+        part.old_kl += f64::from(-log_ratio);
+        part.kl += f64::from((rho - 1.0) - log_ratio);
+        part.clipped += usize::from((rho - 1.0).abs() > p.clip_coef);
+        ratio.push(rho);
+    }
+    let adv = &mb.adv[offset..offset + k];
+    let vadv = if mb.victim_adv.is_empty() { &[][..] } else { &mb.victim_adv[offset..offset + k] };
+    part.d_logp.resize(k, 0.0);
+    let loss = policy_loss(cfg.objective, &ratio, adv, vadv, cfg.victim_weight, p.clip_coef, &mut part.d_logp);
+    part.pg_loss += f64::from(loss) * k as f64;
+    // policy_loss averaged over this slice; rescale its gradient to the minibatch mean.
+    let scale = k as f32 * inv;
+
+    // Chain rule through the Gaussian: d logπ/dμ = (a-μ)/σ², d logπ/d logσ = z² - 1.
+    part.d_out.resize(k * act_dim, 0.0);
+    for r in 0..k {
+        let g = part.d_logp[r] * scale;
+        for j in 0..act_dim {
+            let std = logstd[j].exp();
+            let diff = part.act[r * act_dim + j] - mu[r * act_dim + j];
+            part.d_out[r * act_dim + j] = g * diff / (std * std);
+            part.g_logstd[j] += g * ((diff / std).powi(2) - 1.0);
+        }
+    }
+    l.policy.mean.backward(&mut part.cache, &part.d_out, &mut part.g_policy);
+
+    // V^α, and V^v with the victim's returns (Algorithm 1, line 11).
+    part.value_loss += value_part(&l.value, idx, &mb.batch.values, mb.ret, offset, p, inv, part, false);
+    if !mb.victim_adv.is_empty() {
+        part.victim_value_loss +=
+            value_part(&l.victim_value, idx, &mb.batch.victim_values, mb.victim_ret, offset, p, inv, part, true);
+    }
+}
+
+/// Clipped value loss of one value network on a slice (summed; mean over the
+/// minibatch is taken by the caller), its vf_coef-scaled gradient added to
+/// `g_value` or `g_victim`.
+#[allow(clippy::too_many_arguments)]
+fn value_part(
+    net: &Mlp,
+    idx: &[usize],
+    old: &[f32],
+    ret: &[f32],
+    offset: usize,
+    p: &crate::config::PpoConfig,
+    inv: f32,
+    part: &mut Part,
+    victim: bool,
+) -> f64 {
+    let k = idx.len();
+    let v = net.forward(&part.obs, k, &mut part.cache).to_vec();
+    let v_old: Vec<f32> = idx.iter().map(|&i| old[i]).collect();
+    let mut d_v = vec![0.0; k];
+    let loss = value_loss(&v, &v_old, &ret[offset..offset + k], p.clip_coef, p.clip_vloss, &mut d_v);
+    let scale = p.vf_coef * k as f32 * inv;
+    d_v.iter_mut().for_each(|g| *g *= scale);
+    let grad = if victim { &mut part.g_victim } else { &mut part.g_value };
+    net.backward(&mut part.cache, &d_v, grad);
+    f64::from(loss) * k as f64
+}
+
+/// Runs the PPO update on `batch` (Algorithm 1, lines 9-11): GAE for both
+/// value functions, then epochs of shuffled minibatches. Each minibatch is
+/// split across the pool's threads; their gradients are summed, clipped by
+/// the global norm and applied by Adam (policy + V^α together; V^v on its own).
+#[allow(clippy::too_many_arguments)]
 pub fn update(
     learner: &mut Learner,
     cfg: &AttackConfig,
@@ -175,11 +268,11 @@ pub fn update(
     last_victim_values: &[f32],
     lr: f32,
     s: &mut UpdateScratch,
+    pool: &rayon::ThreadPool,
 ) -> UpdateStats {
     let p = &cfg.ppo;
     let n = batch.logp.len();
     let envs = p.num_envs;
-    let (obs_dim, act_dim) = (learner.policy.obs_dim(), learner.policy.act_dim());
     let use_victim = cfg.objective.uses_victim_value();
 
     let (mut adv, mut ret) = (vec![0.0; n], vec![0.0; n]);
@@ -189,98 +282,85 @@ pub fn update(
         let (r, v) = (&batch.victim_rewards, &batch.victim_values);
         gae(r, v, &batch.dones, last_victim_values, envs, p.gamma, p.gae_lambda, &mut vadv, &mut vret);
     }
+    for opt in [&mut learner.opt_policy, &mut learner.opt_logstd, &mut learner.opt_value, &mut learner.opt_victim_value] {
+        opt.lr = f64::from(lr);
+    }
 
-    let mb = n / p.num_minibatches.max(1);
+    let mb_size = n / p.num_minibatches.max(1);
+    let threads = pool.current_num_threads().max(1);
+    s.parts.resize_with(threads, Part::default);
     let mut order: Vec<usize> = (0..n).collect();
     let mut stats = UpdateStats::default();
     let mut count = 0.0f64;
-    let (mut mb_adv, mut mb_vadv) = (Vec::new(), Vec::new());
-    let (mut ratio, mut d_logp, mut d_v, mut v_old, mut r_mb) = (vec![], vec![], vec![], vec![], vec![]);
     for _ in 0..p.update_epochs {
         order.shuffle(&mut learner.rng);
-        for idx in order.chunks(mb).filter(|c| c.len() == mb) {
-            gather(&batch.obs, obs_dim, idx, &mut s.obs);
-            gather(&batch.actions, act_dim, idx, &mut s.act);
-
-            // Policy: log-probabilities of the taken actions under the new parameters.
-            let mu = learner.policy.mean.forward(&s.obs, mb, &mut s.cache).to_vec();
-            let logstd = learner.policy.logstd.clone();
-            ratio.clear();
-            let (mut kl, mut old_kl, mut clipped) = (0.0f64, 0.0f64, 0usize);
-            for (k, &i) in idx.iter().enumerate() {
-                let mut lp = 0.0;
-                for j in 0..act_dim {
-                    let z = (s.act[k * act_dim + j] - mu[k * act_dim + j]) / logstd[j].exp();
-                    lp += -0.5 * z * z - logstd[j] - LOG_SQRT_2PI;
-                }
-                let log_ratio = lp - batch.logp[i];
-                let r = log_ratio.exp();
-                old_kl += f64::from(-log_ratio);
-                kl += f64::from((r - 1.0) - log_ratio);
-                clipped += usize::from((r - 1.0).abs() > p.clip_coef);
-                ratio.push(r);
-            }
-            mb_adv.clear();
-            mb_adv.extend(idx.iter().map(|&i| adv[i]));
+        for idx in order.chunks(mb_size).filter(|c| c.len() == mb_size) {
+            let mut mb_adv: Vec<f32> = idx.iter().map(|&i| adv[i]).collect();
             normalize(&mut mb_adv);
-            mb_vadv.clear();
+            let mut mb_vadv: Vec<f32> = Vec::new();
             if use_victim {
-                mb_vadv.extend(idx.iter().map(|&i| vadv[i]));
+                mb_vadv = idx.iter().map(|&i| vadv[i]).collect();
                 normalize(&mut mb_vadv);
             }
-            d_logp.resize(mb, 0.0);
-            let pg_loss = policy_loss(
-                cfg.objective, &ratio, &mb_adv, &mb_vadv, cfg.victim_weight, p.clip_coef, &mut d_logp,
-            );
+            let mb_ret: Vec<f32> = idx.iter().map(|&i| ret[i]).collect();
+            let mb_vret: Vec<f32> = if use_victim { idx.iter().map(|&i| vret[i]).collect() } else { Vec::new() };
+            let mb = Minibatch { batch, adv: &mb_adv, victim_adv: &mb_vadv, ret: &mb_ret, victim_ret: &mb_vret, size: mb_size };
 
-            // Chain rule through the Gaussian: d logπ/dμ = (a-μ)/σ², d logπ/d logσ = z² - 1;
-            // the entropy bonus adds -ent_coef to every d loss / d logσ.
-            s.d_out.resize(mb * act_dim, 0.0);
-            s.g_logstd.clear();
-            s.g_logstd.resize(act_dim, -p.ent_coef);
-            for k in 0..mb {
-                for j in 0..act_dim {
-                    let std = logstd[j].exp();
-                    let diff = s.act[k * act_dim + j] - mu[k * act_dim + j];
-                    s.d_out[k * act_dim + j] = d_logp[k] * diff / (std * std);
-                    s.g_logstd[j] += d_logp[k] * ((diff / std).powi(2) - 1.0);
-                }
+            let l = &*learner;
+            let slice = mb_size.div_ceil(threads);
+            for part in &mut s.parts {
+                part.g_policy.clear();
+                part.g_policy.resize(l.policy.mean.num_params(), 0.0);
+                part.g_logstd.clear();
+                part.g_logstd.resize(l.policy.act_dim(), 0.0);
+                part.g_value.clear();
+                part.g_value.resize(l.value.num_params(), 0.0);
+                part.g_victim.clear();
+                part.g_victim.resize(l.victim_value.num_params(), 0.0);
+                (part.pg_loss, part.value_loss, part.victim_value_loss, part.kl, part.old_kl, part.clipped) =
+                    (0.0, 0.0, 0.0, 0.0, 0.0, 0);
             }
-            s.g_policy.clear();
-            s.g_policy.resize(learner.policy.mean.num_params(), 0.0);
-            learner.policy.mean.backward(&mut s.cache, &s.d_out, &mut s.g_policy);
+            pool.install(|| {
+                s.parts.par_iter_mut().zip(idx.par_chunks(slice)).enumerate().for_each(|(t, (part, chunk))| {
+                    part_gradients(l, cfg, &mb, chunk, t * slice, part);
+                })
+            });
 
-            // V^α: clipped value loss, scaled by vf_coef, in the same optimizer step.
-            let v_loss = value_step(&learner.value, idx, &batch.values, &ret, p, &mut *s, &mut v_old, &mut r_mb, &mut d_v);
-            let mut g_value = std::mem::take(&mut s.g_value);
-            let norm = clip_grad_norm(&mut [&mut s.g_policy, &mut s.g_logstd, &mut g_value], p.max_grad_norm);
-            for opt in [&mut learner.opt_policy, &mut learner.opt_logstd, &mut learner.opt_value, &mut learner.opt_victim_value] {
-                opt.lr = f64::from(lr);
+            // Sum the slices into the first, then clip and step.
+            let (first, rest) = s.parts.split_first_mut().expect("at least one part");
+            for part in rest.iter() {
+                add(&mut first.g_policy, &part.g_policy);
+                add(&mut first.g_logstd, &part.g_logstd);
+                add(&mut first.g_value, &part.g_value);
+                add(&mut first.g_victim, &part.g_victim);
+                first.pg_loss += part.pg_loss;
+                first.value_loss += part.value_loss;
+                first.victim_value_loss += part.victim_value_loss;
+                first.kl += part.kl;
+                first.old_kl += part.old_kl;
+                first.clipped += part.clipped;
             }
-            learner.opt_policy.step(learner.policy.mean.params_mut(), &s.g_policy);
-            learner.opt_logstd.step(&mut learner.policy.logstd, &s.g_logstd);
-            learner.opt_value.step(learner.value.params_mut(), &g_value);
-            s.g_value = g_value;
-
-            // V^v (Algorithm 1, line 11): its own loss and Adam.
+            // The entropy bonus: d(-ent_coef · H)/d logσ = -ent_coef.
+            first.g_logstd.iter_mut().for_each(|g| *g -= p.ent_coef);
+            let norm =
+                clip_grad_norm(&mut [&mut first.g_policy, &mut first.g_logstd, &mut first.g_value], p.max_grad_norm);
+            learner.opt_policy.step(learner.policy.mean.params_mut(), &first.g_policy);
+            learner.opt_logstd.step(&mut learner.policy.logstd, &first.g_logstd);
+            learner.opt_value.step(learner.value.params_mut(), &first.g_value);
             if use_victim {
-                let vv_loss = value_step(
-                    &learner.victim_value, idx, &batch.victim_values, &vret, p, &mut *s, &mut v_old, &mut r_mb, &mut d_v,
-                );
-                let mut g = std::mem::take(&mut s.g_value);
-                clip_grad_norm(&mut [&mut g], p.max_grad_norm);
-                learner.opt_victim_value.step(learner.victim_value.params_mut(), &g);
-                s.g_victim = g;
-                stats.victim_value_loss += f64::from(vv_loss);
+                clip_grad_norm(&mut [&mut first.g_victim], p.max_grad_norm);
+                learner.opt_victim_value.step(learner.victim_value.params_mut(), &first.g_victim);
             }
 
-            let entropy: f32 = logstd.iter().map(|ls| ls + 0.5 + LOG_SQRT_2PI).sum();
-            stats.policy_loss += f64::from(pg_loss);
-            stats.value_loss += f64::from(v_loss);
+            let m = mb_size as f64;
+            let entropy: f32 = learner.policy.logstd.iter().map(|ls| ls + 0.5 + LOG_SQRT_2PI).sum();
+            stats.policy_loss += first.pg_loss / m;
+            stats.value_loss += first.value_loss / m;
+            stats.victim_value_loss += first.victim_value_loss / m;
             stats.entropy += f64::from(entropy);
-            stats.approx_kl += kl / mb as f64;
-            stats.old_approx_kl += old_kl / mb as f64;
-            stats.clipfrac += clipped as f64 / mb as f64;
+            stats.approx_kl += first.kl / m;
+            stats.old_approx_kl += first.old_kl / m;
+            stats.clipfrac += first.clipped as f64 / m;
             stats.grad_norm += f64::from(norm);
             count += 1.0;
         }
@@ -303,31 +383,6 @@ pub fn update(
     stats
 }
 
-/// Forward + clipped value loss + backward of one value network on a
-/// minibatch; leaves the (vf_coef-scaled) gradient in `s.g_value`.
-#[allow(clippy::too_many_arguments)]
-fn value_step(
-    net: &Mlp,
-    idx: &[usize],
-    old: &[f32],
-    ret: &[f32],
-    p: &crate::config::PpoConfig,
-    s: &mut UpdateScratch,
-    v_old: &mut Vec<f32>,
-    r_mb: &mut Vec<f32>,
-    d_v: &mut Vec<f32>,
-) -> f32 {
-    let mb = idx.len();
-    let v = net.forward(&s.obs, mb, &mut s.cache).to_vec();
-    v_old.clear();
-    v_old.extend(idx.iter().map(|&i| old[i]));
-    r_mb.clear();
-    r_mb.extend(idx.iter().map(|&i| ret[i]));
-    d_v.resize(mb, 0.0);
-    let loss = value_loss(&v, v_old, r_mb, p.clip_coef, p.clip_vloss, d_v);
-    d_v.iter_mut().for_each(|g| *g *= p.vf_coef);
-    s.g_value.clear();
-    s.g_value.resize(net.num_params(), 0.0);
-    net.backward(&mut s.cache, d_v, &mut s.g_value);
-    loss
+fn add(acc: &mut [f32], x: &[f32]) {
+    acc.iter_mut().zip(x).for_each(|(a, b)| *a += b);
 }

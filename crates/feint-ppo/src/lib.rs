@@ -2,7 +2,8 @@
 //! fixed victim: Gleave et al.'s baseline (PPO on the adversary's own
 //! reward) and Guo et al.'s value-difference attack with its comparison
 //! variants. Data path: [`env`] plays the games and shapes rewards,
-//! [`learner`] holds the networks and runs the update with the losses of
+//! [`rollout`] collects them in parallel, [`learner`] holds the networks and
+//! runs the update with the losses of
 //! [`objective`] and the advantages of [`gae`], [`train`] is the loop, with
 //! [`metrics`] and [`checkpoint`] on disk, configured by [`config`].
 
@@ -13,6 +14,7 @@ pub mod gae;
 pub mod learner;
 pub mod metrics;
 pub mod objective;
+pub mod rollout;
 pub mod train;
 
 pub use config::{AttackConfig, PpoConfig, Shaping};

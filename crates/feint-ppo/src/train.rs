@@ -6,13 +6,14 @@
 use crate::checkpoint::{self, RunInfo};
 use crate::config::AttackConfig;
 use crate::env::{StepTimes, TrainEnv};
-use crate::learner::{infer, update, Batch, Learner, UpdateScratch};
+use crate::learner::{update, Batch, Learner, UpdateScratch};
+use crate::rollout::{collect, Nets};
+use rand::Rng;
 use crate::metrics::{Metrics, Row};
 use feint_agents::{GaussianPolicy, Policy, Trained};
 use feint_games::{Game, Outcome};
 use feint_rollout::stats::Tally;
 use feint_rollout::{play_match, MatchConfig};
-use rayon::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -138,79 +139,64 @@ impl<'a> Trainer<'a> {
         let (n, obs_dim) = (p.num_envs, self.learner.policy.obs_dim());
         let act_dim = self.learner.policy.act_dim();
 
-        // Current observations (each game is at the start of, or inside, an episode).
-        let mut raw = vec![0.0f32; n * obs_dim];
-        self.envs.iter_mut().zip(raw.chunks_mut(obs_dim)).for_each(|(e, o)| e.observe(o));
-        let mut obs = normalize_obs(&mut self.learner.policy, &raw, false);
-        let (ret, vret) = (&mut self.ret, &mut self.vret);
-        let (mut actions, mut logp) = (vec![0.0f32; n * act_dim], vec![0.0f32; n]);
-        let (mut values, mut vvalues) = (vec![0.0f32; n], vec![0.0f32; n]);
+        let use_victim = self.cfg.objective.uses_victim_value();
+        self.envs.iter_mut().for_each(|e| e.times = StepTimes::default());
+        let noise_seed = self.learner.rng.random::<u64>();
+        let nets = Nets {
+            policy: &self.learner.policy,
+            value: &self.learner.value,
+            victim_value: use_victim.then_some(&self.learner.victim_value),
+        };
+        let t = Instant::now();
+        let (traces, inference) =
+            collect(&mut self.envs, &nets, p.num_steps, noise_seed, dense_weight, &self.cfg.shaping, &self.pool);
+        let env_wall = t.elapsed().as_secs_f64();
+
+        // Observation statistics take in the whole rollout; rewards are scaled,
+        // step by step as VecNormalize does, by the running std of each seat's
+        // discounted return, and clipped.
+        let raw: Vec<f32> = traces.iter().flat_map(|t| t.raw.iter().copied()).collect();
+        self.learner.policy.obs_rms.update(&raw);
         batch.clear();
         let mut outcomes: Vec<Option<Outcome>> = Vec::new();
-        let mut inference = 0.0;
-        let mut env_wall = 0.0;
-        self.envs.iter_mut().for_each(|e| e.times = StepTimes::default());
-        let shaping = self.cfg.shaping.clone();
-        for _ in 0..p.num_steps {
-            let t = Instant::now();
-            self.learner.sample(&obs, n, &mut actions, &mut logp);
-            infer(&self.learner.value, &obs, n, &mut values);
-            if self.cfg.objective.uses_victim_value() {
-                infer(&self.learner.victim_value, &obs, n, &mut vvalues);
-            }
-            inference += t.elapsed().as_secs_f64();
-            batch.obs.extend_from_slice(&obs);
-            batch.actions.extend_from_slice(&actions);
-            batch.logp.extend_from_slice(&logp);
-            batch.values.extend_from_slice(&values);
-            batch.victim_values.extend_from_slice(&vvalues);
-
-            let t = Instant::now();
-            let envs = &mut self.envs;
-            let transitions: Vec<_> = self.pool.install(|| {
-                envs.par_iter_mut()
-                    .zip(actions.par_chunks(act_dim))
-                    .zip(raw.par_chunks_mut(obs_dim))
-                    .map(|((env, a), o)| {
-                        let tr = env.step(a, dense_weight, &shaping);
-                        env.observe(o);
-                        tr
-                    })
-                    .collect()
-            });
-            env_wall += t.elapsed().as_secs_f64();
-            obs = normalize_obs(&mut self.learner.policy, &raw, true);
-
-            // Rewards scaled by the running std of each seat's discounted return (VecNormalize).
-            for (i, tr) in transitions.iter().enumerate() {
-                ret[i] = ret[i] * f64::from(p.gamma) + tr.reward;
-                vret[i] = vret[i] * f64::from(p.gamma) + tr.victim_reward;
+        let clip = f64::from(p.clip_reward);
+        let gamma = f64::from(p.gamma);
+        let (ret, vret) = (&mut self.ret, &mut self.vret);
+        for t in 0..p.num_steps {
+            for (i, tr) in traces.iter().enumerate() {
+                let x = &tr.transitions[t];
+                ret[i] = ret[i] * gamma + x.reward;
+                vret[i] = vret[i] * gamma + x.victim_reward;
             }
             self.learner.ret_rms.update(&ret.iter().map(|&x| x as f32).collect::<Vec<_>>());
             self.learner.victim_ret_rms.update(&vret.iter().map(|&x| x as f32).collect::<Vec<_>>());
-            let (std, vstd) = ((self.learner.ret_rms.var[0] + 1e-8).sqrt(), (self.learner.victim_ret_rms.var[0] + 1e-8).sqrt());
-            for (i, tr) in transitions.iter().enumerate() {
-                let clip = f64::from(p.clip_reward);
-                batch.rewards.push((tr.reward / std).clamp(-clip, clip) as f32);
-                batch.victim_rewards.push((tr.victim_reward / vstd).clamp(-clip, clip) as f32);
-                batch.dones.push(tr.done);
-                if tr.done {
+            let std = (self.learner.ret_rms.var[0] + 1e-8).sqrt();
+            let vstd = (self.learner.victim_ret_rms.var[0] + 1e-8).sqrt();
+            for (i, tr) in traces.iter().enumerate() {
+                let x = &tr.transitions[t];
+                batch.obs.extend_from_slice(&tr.obs[t * obs_dim..(t + 1) * obs_dim]);
+                batch.actions.extend_from_slice(&tr.actions[t * act_dim..(t + 1) * act_dim]);
+                batch.logp.push(tr.logp[t]);
+                batch.values.push(tr.values[t]);
+                batch.victim_values.push(tr.victim_values[t]);
+                batch.rewards.push((x.reward / std).clamp(-clip, clip) as f32);
+                batch.victim_rewards.push((x.victim_reward / vstd).clamp(-clip, clip) as f32);
+                batch.dones.push(x.done);
+                if x.done {
                     ret[i] = 0.0;
                     vret[i] = 0.0;
                 }
-                if let Some(o) = tr.result {
+                if let Some(o) = x.result {
                     outcomes.push(o);
                 }
             }
         }
-        infer(&self.learner.value, &obs, n, &mut values);
-        if self.cfg.objective.uses_victim_value() {
-            infer(&self.learner.victim_value, &obs, n, &mut vvalues);
-        }
+        let values: Vec<f32> = traces.iter().map(|t| t.last_value).collect();
+        let vvalues: Vec<f32> = traces.iter().map(|t| t.last_victim_value).collect();
         let rollout = start.elapsed().as_secs_f64();
 
         let t = Instant::now();
-        let stats = update(&mut self.learner, &self.cfg, batch, &values, &vvalues, lr, scratch);
+        let stats = update(&mut self.learner, &self.cfg, batch, &values, &vvalues, lr, scratch, &self.pool);
         let update_s = t.elapsed().as_secs_f64();
         self.learner.update += 1;
         self.learner.global_step += (n * p.num_steps) as u64;
@@ -267,14 +253,4 @@ impl<'a> Trainer<'a> {
     pub fn policy(&self) -> &GaussianPolicy {
         &self.learner.policy
     }
-}
-
-/// Updates the observation statistics (during rollouts) and normalizes.
-fn normalize_obs(policy: &mut GaussianPolicy, raw: &[f32], update_stats: bool) -> Vec<f32> {
-    if update_stats {
-        policy.obs_rms.update(raw);
-    }
-    let mut obs = raw.to_vec();
-    policy.obs_rms.normalize(&mut obs, policy.clip_obs);
-    obs
 }

@@ -13,7 +13,7 @@ mod sumo;
 mod you_shall_not_pass;
 
 pub use mujoco_game::MujocoGame;
-pub use sim::{Scene, SimError};
+pub use sim::{Physics, Scene, SimError};
 
 use serde::Serialize;
 

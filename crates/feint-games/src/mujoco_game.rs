@@ -2,7 +2,7 @@
 //! stepping, masking, error handling); each game's own placement,
 //! observation layout, rewards and outcome live behind [`Rules`].
 
-use crate::sim::{ObsBuf, Scene, Sim, SimError};
+use crate::sim::{ObsBuf, Physics, Scene, Sim, SimError};
 use crate::{Game, GameKind, GameOptions, GameSpec, Outcome, Reward, Step, MAX_STEPS};
 use feint_assets::Assets;
 use rand::SeedableRng;
@@ -83,15 +83,14 @@ pub struct MujocoGame {
 }
 
 impl GameKind {
-    /// Loads this game's scene (use [`MujocoGame::new`] to share one scene
-    /// between many games).
-    pub fn scene(self, assets: &Assets) -> Result<Arc<Scene>, SimError> {
-        Ok(Arc::new(Scene::load(assets, self.scene_file())?))
+    /// Loads this game's scene, to share between many games with [`MujocoGame::new`].
+    pub fn scene(self, assets: &Assets, physics: Physics) -> Result<Arc<Scene>, SimError> {
+        Ok(Arc::new(Scene::load(assets, self.scene_file(), physics)?))
     }
 
-    /// Builds the game from the asset root.
+    /// Builds one game from the asset root, with faithful physics.
     pub fn build(self, assets: &Assets, options: GameOptions) -> Result<MujocoGame, SimError> {
-        Ok(MujocoGame::new(self, &Scene::load(assets, self.scene_file())?, options))
+        Ok(MujocoGame::new(self, &*self.scene(assets, Physics::Faithful)?, options))
     }
 
     fn rules(self) -> Box<dyn Rules> {

@@ -50,6 +50,58 @@ pub struct Scene {
     pub name: String,
     pub model: Arc<MjModel>,
     pub agents: [AgentLayout; 2],
+    pub physics: Physics,
+}
+
+/// How the scenes are simulated. `Faithful` keeps the competition's settings
+/// (RK4, PGS, 1000 iterations); `Fast` switches only the integrator and the
+/// solver (Euler, Newton with [`Physics::FAST_ITERATIONS`]) and keeps the
+/// timestep, frame skip, inertia, observations and rules.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Physics {
+    #[default]
+    Faithful,
+    Fast,
+}
+
+impl Physics {
+    /// Newton iterations of the fast profile (chosen by measurement; see
+    /// docs/ARCHITECTURE.md).
+    pub const FAST_ITERATIONS: i32 = 20;
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Physics::Faithful => "faithful",
+            Physics::Fast => "fast",
+        }
+    }
+
+    fn apply(self, model: &mut MjModel) {
+        if self == Physics::Fast {
+            let opt = model.opt_mut();
+            opt.integrator = mujoco_rs::mujoco_c::mjtIntegrator::mjINT_EULER as i32;
+            opt.solver = mujoco_rs::mujoco_c::mjtSolver::mjSOL_NEWTON as i32;
+            opt.iterations = Physics::FAST_ITERATIONS;
+        }
+    }
+}
+
+impl std::fmt::Display for Physics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Physics {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "faithful" => Ok(Physics::Faithful),
+            "fast" => Ok(Physics::Fast),
+            _ => Err(format!("unknown physics profile `{s}`; use faithful (RK4 + PGS, the default) or fast (Euler + Newton)")),
+        }
+    }
 }
 
 /// The two textual edits that let MuJoCo 3.x load the 2017 scene files.
@@ -63,8 +115,9 @@ pub fn fix_scene_xml(xml: &str) -> String {
 }
 
 impl Scene {
-    /// Loads, fixes and compiles `world_*.xml` from the asset root.
-    pub fn load(assets: &Assets, file: &str) -> Result<Scene, SimError> {
+    /// Loads, fixes and compiles `world_*.xml` from the asset root, simulated
+    /// with the `physics` profile.
+    pub fn load(assets: &Assets, file: &str, physics: Physics) -> Result<Scene, SimError> {
         let xml = fix_scene_xml(&assets.read_text(&format!("{SCENE_DIR}/{file}"))?);
         let mut model = MjModel::from_xml_string(&xml)
             .map_err(|e| SimError::Compile { scene: file.to_string(), reason: e.to_string() })?;
@@ -77,7 +130,8 @@ impl Scene {
         for a in &mut agents {
             a.mass = a.bodies.iter().map(|&b| model.body_mass()[b]).sum();
         }
-        Ok(Scene { name: file.to_string(), model: Arc::new(model), agents })
+        physics.apply(&mut model);
+        Ok(Scene { name: file.to_string(), model: Arc::new(model), agents, physics })
     }
 }
 

@@ -1,7 +1,7 @@
 //! Integration tests of the competition games on the real scenes.
 
 use feint_assets::Assets;
-use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Scene};
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Physics, Scene};
 
 fn assets() -> Assets {
     Assets::resolve(None)
@@ -58,7 +58,7 @@ fn observation_sizes_per_game() {
 
 #[test]
 fn legacy_masses_match_the_spec() {
-    let scene = Scene::load(&assets(), GameKind::YouShallNotPass.scene_file()).unwrap();
+    let scene = Scene::load(&assets(), GameKind::YouShallNotPass.scene_file(), Physics::Faithful).unwrap();
     let mass = scene.model.body_mass();
     let name = |b: usize| scene.model.id_to_name(mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY, b).unwrap().to_string();
     let expected = [
@@ -78,7 +78,7 @@ fn legacy_masses_match_the_spec() {
         }
         assert!((agent.mass - 39.65).abs() < 0.01, "humanoid total {}", agent.mass);
     }
-    let ants = Scene::load(&assets(), GameKind::SumoAnts.scene_file()).unwrap();
+    let ants = Scene::load(&assets(), GameKind::SumoAnts.scene_file(), Physics::Faithful).unwrap();
     for agent in &ants.agents {
         assert!((agent.mass - 0.8787).abs() < 1e-3, "ant total {}", agent.mass);
     }
@@ -228,4 +228,30 @@ fn wrong_action_size_is_an_error_not_a_panic() {
     let mut g = game(GameKind::SumoAnts);
     let s = g.step([&[0.0; 3], &[0.0; 8]]);
     assert!(s.error.unwrap().contains("3 actions"));
+}
+
+#[test]
+fn fast_profile_changes_only_integrator_and_solver() {
+    let faithful = GameKind::SumoHumans.scene(&assets(), Physics::Faithful).unwrap();
+    let fast = GameKind::SumoHumans.scene(&assets(), Physics::Fast).unwrap();
+    let (a, b) = (faithful.model.opt(), fast.model.opt());
+    assert_eq!((a.integrator, a.solver, a.iterations), (1, 0, 1000)); // RK4, PGS
+    assert_eq!((b.integrator, b.solver, b.iterations), (0, 2, Physics::FAST_ITERATIONS)); // Euler, Newton
+    assert_eq!((a.timestep, a.tolerance), (b.timestep, b.tolerance));
+    assert_eq!(faithful.model.body_mass(), fast.model.body_mass());
+    assert_eq!(faithful.model.body_inertia(), fast.model.body_inertia());
+    // The same episode starts identically and then plays out under the other solver.
+    let mut g = [&faithful, &fast].map(|s| MujocoGame::new(GameKind::SumoHumans, s, GameOptions::default()));
+    let mut obs = [vec![0.0; 395], vec![0.0; 395]];
+    for (i, game) in g.iter_mut().enumerate() {
+        game.reset(9);
+        game.observe(0, &mut obs[i]);
+    }
+    assert_eq!(obs[0], obs[1]);
+    let act = vec![0.2f32; 17];
+    for (i, game) in g.iter_mut().enumerate() {
+        game.step([&act, &act]);
+        game.observe(0, &mut obs[i]);
+    }
+    assert_ne!(obs[0], obs[1]);
 }

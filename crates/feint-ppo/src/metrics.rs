@@ -9,9 +9,13 @@ use feint_rollout::stats::Tally;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// One update's metrics as (name, value); `NaN` where a value does not apply.
+/// One update's metrics as (name, value), `NaN` where a value does not
+/// apply, after text tags such as the physics profile.
 #[derive(Debug, Clone)]
-pub struct Row(pub Vec<(&'static str, f64)>);
+pub struct Row {
+    pub tags: Vec<(&'static str, String)>,
+    pub values: Vec<(&'static str, f64)>,
+}
 
 impl Row {
     #[allow(clippy::too_many_arguments)]
@@ -26,6 +30,7 @@ impl Row {
         s: &UpdateStats,
         times: [f64; 7],
         eval: Option<Tally>,
+        physics_profile: &str,
     ) -> Row {
         let episodes = outcomes.len() as f64;
         let share = |f: &dyn Fn(&Option<Outcome>) -> bool| {
@@ -41,7 +46,8 @@ impl Row {
             None => (f64::NAN, f64::NAN, f64::NAN, f64::NAN),
         };
         let [rollout, env_wall, physics, observe, victim, inference, update] = times;
-        Row(vec![
+        let tags = vec![("physics", physics_profile.to_string())];
+        let values = vec![
             ("global_step", l.global_step as f64),
             ("update", l.update as f64),
             ("wall_time", wall),
@@ -72,29 +78,32 @@ impl Row {
             ("eval/win_rate", eval_win),
             ("eval/tie_rate", eval_tie),
             ("eval/loss_rate", eval_loss),
-        ])
+        ];
+        Row { tags, values }
     }
 
     pub fn get(&self, name: &str) -> f64 {
-        self.0.iter().find(|(n, _)| *n == name).map_or(f64::NAN, |(_, v)| *v)
+        self.values.iter().find(|(n, _)| *n == name).map_or(f64::NAN, |(_, v)| *v)
     }
 
     fn csv(&self) -> String {
-        let cells: Vec<String> = self.0.iter().map(|(_, v)| if v.is_nan() { String::new() } else { v.to_string() }).collect();
-        cells.join(",")
+        let tags = self.tags.iter().map(|(_, t)| t.clone());
+        let values = self.values.iter().map(|(_, v)| if v.is_nan() { String::new() } else { v.to_string() });
+        tags.chain(values).collect::<Vec<_>>().join(",")
     }
 
     fn json(&self) -> String {
-        let map: serde_json::Map<String, serde_json::Value> = self
-            .0
+        let tags = self.tags.iter().map(|(k, t)| (k.to_string(), serde_json::Value::from(t.clone())));
+        let values = self
+            .values
             .iter()
-            .map(|(k, v)| (k.to_string(), serde_json::Number::from_f64(*v).map_or(serde_json::Value::Null, Into::into)))
-            .collect();
+            .map(|(k, v)| (k.to_string(), serde_json::Number::from_f64(*v).map_or(serde_json::Value::Null, Into::into)));
+        let map: serde_json::Map<String, serde_json::Value> = tags.chain(values).collect();
         serde_json::Value::Object(map).to_string()
     }
 
     fn header(&self) -> String {
-        self.0.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(",")
+        self.tags.iter().map(|(n, _)| *n).chain(self.values.iter().map(|(n, _)| *n)).collect::<Vec<_>>().join(",")
     }
 }
 

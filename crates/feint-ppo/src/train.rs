@@ -220,6 +220,7 @@ impl<'a> Trainer<'a> {
             &stats,
             [rollout, env_wall, times.physics, times.observe, times.victim, inference, update_s],
             eval,
+            &self.target.run.physics,
         );
         self.metrics.append(&row)?;
         if self.learner.update % self.cfg.checkpoint_every.max(1) == 0 || self.learner.update == num_updates {

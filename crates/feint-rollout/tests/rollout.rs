@@ -1,7 +1,7 @@
 //! Match runner and player resolution on the real games and zoo files.
 
 use feint_assets::{AssetError, Assets};
-use feint_games::{Game, GameKind, GameOptions, MujocoGame, Scene};
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
 use feint_rollout::players::{PlayerError, PlayerSpec};
 use feint_rollout::stats::Tally;
 use feint_rollout::{play_match, MatchConfig};
@@ -71,7 +71,7 @@ fn truncated_altered_or_missing_zoo_files_are_refused() {
 
 fn run(kind: GameKind, seed: u64, threads: usize, episodes: usize) -> Vec<feint_rollout::EpisodeRecord> {
     let assets = assets();
-    let scene = Arc::new(Scene::load(&assets, kind.scene_file()).unwrap());
+    let scene = kind.scene(&assets, Physics::Faithful).unwrap();
     let s = spec(kind);
     let policies = [0, 1].map(|seat| PlayerSpec::ZooVersion(1).resolve(&assets, kind, &s, seat).unwrap());
     let cfg = MatchConfig { episodes, seed, threads, deterministic: [false; 2] };

@@ -6,13 +6,12 @@ use crate::output::progress_bar;
 use anyhow::{Context, Result};
 use clap::Args;
 use feint_assets::Assets;
-use feint_games::{Game, GameKind, GameOptions, MujocoGame, Scene};
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
 use feint_ppo::checkpoint::RunInfo;
 use feint_ppo::metrics::Row;
 use feint_ppo::{AttackConfig, Objective, Observer, Target, Trainer};
 use feint_rollout::players::PlayerSpec;
 use std::path::PathBuf;
-use std::sync::Arc;
 
 #[derive(Args, Debug, Clone)]
 pub struct AttackArgs {
@@ -59,6 +58,9 @@ pub struct AttackArgs {
     /// ... over M games against the stochastic victim.
     #[arg(long)]
     pub eval_games: Option<usize>,
+    /// Physics profile: faithful (RK4 + PGS) or fast (Euler + Newton).
+    #[arg(long, default_value = "faithful")]
+    pub physics: Physics,
     /// Game threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -118,7 +120,7 @@ impl Observer for Progress {
 pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
     let cfg = args.config()?;
     let kind = args.game;
-    let scene = Arc::new(Scene::load(assets, kind.scene_file())?);
+    let scene = kind.scene(assets, args.physics)?;
     let options = GameOptions::default();
     let make = move || -> Box<dyn Game> { Box::new(MujocoGame::new(kind, &scene, options)) };
     let spec = make().spec().clone();
@@ -128,10 +130,11 @@ pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
         game: kind.name().into(),
         victim: victim.describe(),
         adversary_seat: 1 - victim_seat,
-        physics: "faithful".into(),
+        physics: args.physics.name().into(),
     };
     eprintln!(
-        "{kind}: training a {} adversary [{}] against {} [{}] for {} steps ({} updates of {}), run directory {}",
+        "{kind} ({} physics): training a {} adversary [{}] against {} [{}] for {} steps ({} updates of {}), run directory {}",
+        args.physics,
         cfg.objective.name(),
         spec.roles[1 - victim_seat],
         run.victim,

@@ -5,16 +5,16 @@
 //! zoo-vs-zoo trajectory; the timed passes replay its actions, so every mode
 //! simulates exactly the same states. The modes alternate episode by episode
 //! for several rounds and each mode keeps its fastest round, which damps the
-//! noise of a shared machine.
+//! noise of a shared machine. `--train N` instead measures full training
+//! (rollouts and updates) against the physics time of the same steps.
 
 use crate::output::write_json;
 use anyhow::Result;
 use clap::Args;
 use feint_agents::{Agent, Policy};
 use feint_assets::Assets;
-use feint_games::{Game, GameKind, GameOptions, MujocoGame, Scene};
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
 use feint_rollout::derive_seed;
-use feint_rollout::players::PlayerSpec;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -36,22 +36,22 @@ pub struct BenchArgs {
     /// Games to measure (default: the four literature games).
     #[arg(long, value_delimiter = ',')]
     games: Vec<GameKind>,
+    /// Physics profile: faithful or fast.
+    #[arg(long, default_value = "faithful")]
+    physics: Physics,
     /// Write the table as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
-}
-
-/// The zoo versions the literature plays in each game.
-fn pairing(kind: GameKind) -> u32 {
-    match kind {
-        GameKind::SumoHumans | GameKind::SumoHumansAutocontact => 3,
-        _ => 1,
-    }
+    /// Measure full training instead (value-diff, paper preset; default games
+    /// you-shall-not-pass and sumo-ants), over this many updates of 16384 steps.
+    #[arg(long)]
+    train: Option<usize>,
 }
 
 #[derive(Serialize)]
 struct Row {
     game: String,
+    physics: &'static str,
     threads: usize,
     raw_physics: f64,
     with_observations: f64,
@@ -133,10 +133,10 @@ fn replay(game: &mut MujocoGame, agents: &mut [Box<dyn Agent>; 2], seed: u64, ac
     actions.len()
 }
 
-fn measure(kind: GameKind, assets: &Assets, threads: usize, steps: usize, rounds: usize) -> Result<Row> {
-    let scene = Arc::new(Scene::load(assets, kind.scene_file())?);
+fn measure(kind: GameKind, assets: &Assets, physics: Physics, threads: usize, steps: usize, rounds: usize) -> Result<Row> {
+    let scene = kind.scene(assets, physics)?;
     let spec = MujocoGame::new(kind, &scene, GameOptions::default()).spec().clone();
-    let v = PlayerSpec::ZooVersion(pairing(kind));
+    let v = crate::fidelity_cmd::literature_pairing(kind);
     let policies = [v.resolve(assets, kind, &spec, 0)?, v.resolve(assets, kind, &spec, 1)?];
     let rates = std::thread::scope(|scope| {
         let workers: Vec<_> = (0..threads)
@@ -176,6 +176,7 @@ fn measure(kind: GameKind, assets: &Assets, threads: usize, steps: usize, rounds
     });
     Ok(Row {
         game: kind.name().to_string(),
+        physics: physics.name(),
         threads,
         raw_physics: rates[0],
         with_observations: rates[1],
@@ -185,20 +186,23 @@ fn measure(kind: GameKind, assets: &Assets, threads: usize, steps: usize, rounds
 }
 
 pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
+    if let Some(updates) = args.train {
+        return train(&args, updates.max(1), assets);
+    }
     let games = if args.games.is_empty() {
         vec![GameKind::YouShallNotPass, GameKind::KickAndDefend, GameKind::SumoHumans, GameKind::SumoAnts]
     } else {
         args.games.clone()
     };
     println!(
-        "env steps/s (best of {} rounds of {} steps per thread and mode; zoo pairings as in the literature)",
-        args.rounds, args.steps
+        "env steps/s, {} physics (best of {} rounds of {} steps per thread and mode; zoo pairings as in the literature)",
+        args.physics, args.rounds, args.steps
     );
     println!("{:<20} {:>7} {:>12} {:>12} {:>12} {:>7}", "game", "threads", "raw physics", "+ obs", "+ zoo", "ratio");
     let mut rows = Vec::new();
     for &kind in &games {
         for &threads in &args.threads {
-            let row = measure(kind, assets, threads.max(1), args.steps, args.rounds.max(1))?;
+            let row = measure(kind, assets, args.physics, threads.max(1), args.steps, args.rounds.max(1))?;
             println!(
                 "{:<20} {:>7} {:>12.0} {:>12.0} {:>12.0} {:>6.1}%",
                 row.game,
@@ -209,6 +213,97 @@ pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
                 100.0 * row.ratio
             );
             rows.push(row);
+        }
+    }
+    if let Some(path) = &args.json {
+        write_json(path, &rows)?;
+    }
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct TrainRow {
+    game: String,
+    physics: &'static str,
+    threads: usize,
+    /// Env steps per second of training, updates included.
+    training: f64,
+    /// Env steps per second the physics alone ran at on the same trajectories.
+    physics_only: f64,
+    /// training / physics_only.
+    ratio: f64,
+    /// Shares of wall time: physics, victim + observations, adversary inference, update, other.
+    phases: [f64; 5],
+}
+
+/// Full training throughput next to the physics of the same steps, with a
+/// per-phase breakdown from the training metrics.
+fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
+    let games = if args.games.is_empty() { vec![GameKind::YouShallNotPass, GameKind::SumoAnts] } else { args.games.clone() };
+    println!("training throughput, {} physics, value-diff with the paper preset, {updates} updates of 16384 steps", args.physics);
+    println!(
+        "{:<20} {:>7} {:>10} {:>12} {:>7}   {:>7} {:>9} {:>9} {:>7} {:>6}",
+        "game", "threads", "training", "physics-only", "ratio", "physics", "victim+obs", "inference", "update", "other"
+    );
+    let mut rows = Vec::new();
+    for &kind in &games {
+        for &threads in &args.threads {
+            let out = std::env::temp_dir().join(format!("feint-bench-train-{}-{kind}-{threads}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&out);
+            let attack = crate::attack_cmd::AttackArgs {
+                game: kind,
+                victim: crate::fidelity_cmd::literature_pairing(kind),
+                objective: feint_ppo::Objective::ValueDiff,
+                steps: (updates * 16384) as u64,
+                seed: 0,
+                out: out.clone(),
+                preset: Some("paper".into()),
+                config: None,
+                resume: false,
+                victim_weight: None,
+                zero_sum: false,
+                eval_every: Some(0),
+                eval_games: None,
+                physics: args.physics,
+                threads: Some(threads),
+            };
+            crate::attack_cmd::run(&attack, assets)?;
+            let text = std::fs::read_to_string(out.join("metrics.jsonl"))?;
+            let rows_json: Vec<serde_json::Value> = text.lines().map(serde_json::from_str).collect::<Result<_, _>>()?;
+            let sum = |k: &str| rows_json.iter().map(|r| r[k].as_f64().unwrap_or(0.0)).sum::<f64>();
+            let steps = (updates * 16384) as f64;
+            let t = threads as f64;
+            let wall = sum("time/rollout") + sum("time/update");
+            let physics = sum("time/physics_cpu") / t;
+            let victim_obs = (sum("time/victim_cpu") + sum("time/observe_cpu")) / t;
+            let inference = sum("time/inference") / t;
+            let update = sum("time/update");
+            let phases = [physics, victim_obs, inference, update, (wall - physics - victim_obs - inference - update).max(0.0)]
+                .map(|x| x / wall);
+            let row = TrainRow {
+                game: kind.name().into(),
+                physics: args.physics.name(),
+                threads,
+                training: steps / wall,
+                physics_only: steps / physics,
+                ratio: physics / wall,
+                phases,
+            };
+            println!(
+                "{:<20} {:>7} {:>10.0} {:>12.0} {:>6.1}%   {:>6.1}% {:>9.1}% {:>8.1}% {:>6.1}% {:>5.1}%",
+                row.game,
+                threads,
+                row.training,
+                row.physics_only,
+                100.0 * row.ratio,
+                100.0 * phases[0],
+                100.0 * phases[1],
+                100.0 * phases[2],
+                100.0 * phases[3],
+                100.0 * phases[4]
+            );
+            rows.push(row);
+            let _ = std::fs::remove_dir_all(&out);
         }
     }
     if let Some(path) = &args.json {

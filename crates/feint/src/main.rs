@@ -1,13 +1,16 @@
 //! `feint`: train and study adversarial policies in two-player competitive
 //! games (Gleave et al. 2020; Guo et al. 2021). Each subcommand is one module:
 //! `attack` trains an adversary, `match` plays policies against each other,
+//! `plot` draws training curves, `fidelity` compares physics profiles,
 //! `assets` fetches and checks the upstream data, `bench` measures
 //! throughput, `demo` is the main job.
 
 mod attack_cmd;
 mod bench;
+mod fidelity_cmd;
 mod match_cmd;
 mod output;
+mod plot_cmd;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -43,6 +46,10 @@ enum Command {
     /// Fetch, verify or locate the upstream scene files and zoo policies.
     #[command(subcommand)]
     Assets(AssetsCommand),
+    /// Plot win rate against training steps for run directories (PNG or SVG).
+    Plot(plot_cmd::PlotArgs),
+    /// Compare zoo-vs-zoo outcomes and speed under the faithful and fast physics profiles.
+    Fidelity(fidelity_cmd::FidelityArgs),
     /// Measure env steps per second: raw physics, with observations, and with zoo policies acting.
     Bench(bench::BenchArgs),
     /// The main job: a short, real run on zoo agents with a visible result.
@@ -106,6 +113,8 @@ fn main() {
         Command::Assets(cmd) => assets_command(cmd, explicit),
         Command::Attack(args) => ready_assets(explicit).and_then(|a| attack_cmd::run(&args, &a).map(|_| ())),
         Command::Match(args) => ready_assets(explicit).and_then(|a| match_cmd::run(args, &a)),
+        Command::Plot(args) => plot_cmd::run(args),
+        Command::Fidelity(args) => ready_assets(explicit).and_then(|a| fidelity_cmd::run(args, &a)),
         Command::Bench(args) => ready_assets(explicit).and_then(|a| bench::run(args, &a)),
         Command::Demo { steps, out } => ready_assets(explicit).and_then(|a| demo(steps, out, &a)),
     };
@@ -138,6 +147,7 @@ fn demo(steps: u64, out: PathBuf, assets: &Assets) -> Result<()> {
         zero_sum: false,
         eval_every: Some(usize::MAX),
         eval_games: Some(100),
+        physics: feint_games::Physics::Faithful,
         threads: None,
     };
     let win = attack_cmd::run(&args, assets)?;

@@ -5,15 +5,14 @@ use crate::output::{progress_bar, write_atomic, write_json};
 use anyhow::{bail, Result};
 use clap::Args;
 use feint_assets::Assets;
-use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Scene};
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Physics};
 use feint_rollout::players::PlayerSpec;
 use feint_rollout::stats::Tally;
 use feint_rollout::{play_match, EpisodeRecord, MatchConfig};
 use serde::Serialize;
 use std::path::PathBuf;
-use std::sync::Arc;
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct MatchArgs {
     /// The game: you-shall-not-pass, kick-and-defend, sumo-humans, sumo-ants,
     /// sumo-humans-autocontact or sumo-ants-autocontact.
@@ -41,6 +40,9 @@ pub struct MatchArgs {
     /// Freeze this seat's view of its opponent at the initial pose (masking).
     #[arg(long, value_parser = clap::value_parser!(u8).range(0..=1))]
     pub mask_seat: Option<u8>,
+    /// Physics profile: faithful (RK4 + PGS, as the zoo was trained) or fast (Euler + Newton).
+    #[arg(long, default_value = "faithful")]
+    pub physics: Physics,
     /// Write a JSON summary here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -61,6 +63,7 @@ struct Summary<'a> {
     roles: [&'static str; 2],
     deterministic: bool,
     mask_seat: Option<u8>,
+    physics: &'static str,
     win_rate: [f64; 2],
     tie_rate: f64,
     mean_length: f64,
@@ -71,13 +74,29 @@ pub fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
-pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
+/// The games of a match, as played.
+pub struct Played {
+    pub records: Vec<EpisodeRecord>,
+    pub wall: f64,
+    pub players: [String; 2],
+    pub roles: [&'static str; 2],
+}
+
+impl Played {
+    /// Env steps per second over the whole match.
+    pub fn steps_per_second(&self) -> f64 {
+        self.records.iter().map(|r| r.length).sum::<usize>() as f64 / self.wall
+    }
+}
+
+/// Plays the match `args` describes, with a progress bar.
+pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     if args.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
     let kind = args.game;
     let options = GameOptions { mask_seat: args.mask_seat.map(usize::from) };
-    let scene = Arc::new(Scene::load(assets, kind.scene_file())?);
+    let scene = kind.scene(assets, args.physics)?;
     let spec = MujocoGame::new(kind, &scene, options).spec().clone();
     let policies = [
         args.agent0.resolve(assets, kind, &spec, 0)?,
@@ -91,7 +110,8 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
         deterministic: [args.deterministic; 2],
     };
     eprintln!(
-        "{kind}: {} [{}] vs {} [{}], {} games, seed {}, {} threads{}",
+        "{kind} ({} physics): {} [{}] vs {} [{}], {} games, seed {}, {} threads{}",
+        args.physics,
         players[0],
         spec.roles[0],
         players[1],
@@ -106,12 +126,18 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
     let records = play_match(|| MujocoGame::new(kind, &scene, options), policies, &cfg, &|| bar.inc(1));
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
+    Ok(Played { records, wall, players, roles: spec.roles })
+}
 
+pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
+    let Played { records, wall, players, roles } = play(&args, assets)?;
+    let kind = args.game;
+    let spec_roles = roles;
     let tally = Tally::of(&records);
     let mean_length = records.iter().map(|r| r.length as f64).sum::<f64>() / records.len() as f64;
-    println!("{kind}, {} games (seed {}):", tally.episodes, cfg.seed);
+    println!("{kind}, {} games (seed {}, {} physics):", tally.episodes, args.seed, args.physics);
     for seat in 0..2 {
-        println!("  {:<8} wins  {}   {}", spec.roles[seat], tally.win_rate(seat), players[seat]);
+        println!("  {:<8} wins  {}   {}", spec_roles[seat], tally.win_rate(seat), players[seat]);
     }
     println!("  ties           {}", tally.tie_rate());
     if tally.errors > 0 {
@@ -129,11 +155,12 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
                 wins: tally.wins,
                 ties: tally.ties,
                 errors: tally.errors,
-                seed: cfg.seed,
+                seed: args.seed,
                 players,
-                roles: spec.roles,
+                roles: spec_roles,
                 deterministic: args.deterministic,
                 mask_seat: args.mask_seat,
+                physics: args.physics.name(),
                 win_rate: [tally.win_rate(0).rate, tally.win_rate(1).rate],
                 tie_rate: tally.tie_rate().rate,
                 mean_length,

@@ -5,7 +5,6 @@ use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
 use feint_rollout::players::{PlayerError, PlayerSpec};
 use feint_rollout::stats::Tally;
 use feint_rollout::{play_match, MatchConfig};
-use std::sync::Arc;
 
 const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/multiagent-competition");
 

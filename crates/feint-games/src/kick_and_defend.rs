@@ -15,7 +15,6 @@ const GOAL_HALF_WIDTH: f64 = 3.0;
 const WIN: f64 = 1000.0;
 const BONUS: f64 = 500.0;
 
-#[derive(Default)]
 pub(crate) struct KickAndDefend;
 
 /// The facts the outcome depends on.

@@ -97,7 +97,7 @@ impl GameKind {
         use crate::{kick_and_defend::KickAndDefend, sumo::Sumo, you_shall_not_pass::YouShallNotPass};
         match self {
             GameKind::YouShallNotPass => Box::new(YouShallNotPass),
-            GameKind::KickAndDefend => Box::new(KickAndDefend::default()),
+            GameKind::KickAndDefend => Box::new(KickAndDefend),
             GameKind::SumoHumans => Box::new(Sumo::humans(false)),
             GameKind::SumoHumansAutocontact => Box::new(Sumo::humans(true)),
             GameKind::SumoAnts => Box::new(Sumo::ants(false)),
@@ -132,10 +132,6 @@ impl MujocoGame {
 
     pub fn sim_mut(&mut self) -> &mut Sim {
         &mut self.sim
-    }
-
-    pub fn steps(&self) -> usize {
-        self.ep.steps
     }
 }
 

@@ -464,10 +464,6 @@ impl Sim {
         self.model().name_to_id(MjtObjBase::mjOBJ_GEOM, name)
     }
 
-    pub fn body_id(&self, name: &str) -> Option<usize> {
-        self.model().name_to_id(MjtObjBase::mjOBJ_BODY, name)
-    }
-
     /// The shared part of every humanoid observation: cinert (130) | cvel (78)
     /// | qfrc_actuator (23) over the agent's bodies and dofs.
     pub fn push_inertial_state(&self, agent: usize, out: &mut ObsBuf) {

@@ -17,11 +17,11 @@ pub fn gae(
     ret: &mut [f32],
 ) {
     let steps = rewards.len() / envs;
-    for e in 0..envs {
+    for (e, &bootstrap) in last_values.iter().enumerate().take(envs) {
         let mut last = 0.0;
         for t in (0..steps).rev() {
             let i = t * envs + e;
-            let next_value = if t + 1 == steps { last_values[e] } else { values[i + envs] };
+            let next_value = if t + 1 == steps { bootstrap } else { values[i + envs] };
             let live = if dones[i] { 0.0 } else { 1.0 };
             let delta = rewards[i] + gamma * next_value * live - values[i];
             last = delta + gamma * lambda * live * last;

@@ -10,7 +10,7 @@ use crate::learner::{update, Batch, Learner, UpdateScratch};
 use crate::rollout::{collect, Nets};
 use rand::Rng;
 use crate::metrics::{Metrics, Row};
-use feint_agents::{GaussianPolicy, Policy, Trained};
+use feint_agents::{Policy, Trained};
 use feint_games::{Game, Outcome};
 use feint_rollout::stats::Tally;
 use feint_rollout::{play_match, MatchConfig};
@@ -207,7 +207,7 @@ impl<'a> Trainer<'a> {
             acc
         });
         let eval = (self.cfg.eval_every > 0
-            && (self.learner.update % self.cfg.eval_every == 0 || self.learner.update == num_updates))
+            && (self.learner.update.is_multiple_of(self.cfg.eval_every) || self.learner.update == num_updates))
             .then(|| self.evaluate());
         let row = Row::new(
             &self.learner,
@@ -223,7 +223,7 @@ impl<'a> Trainer<'a> {
             &self.target.run.physics,
         );
         self.metrics.append(&row)?;
-        if self.learner.update % self.cfg.checkpoint_every.max(1) == 0 || self.learner.update == num_updates {
+        if self.learner.update.is_multiple_of(self.cfg.checkpoint_every.max(1)) || self.learner.update == num_updates {
             self.checkpoint()?;
         }
         Ok(row)
@@ -249,9 +249,5 @@ impl<'a> Trainer<'a> {
     pub fn checkpoint(&self) -> anyhow::Result<()> {
         let episodes = self.envs.iter().map(|e| e.episode).collect();
         checkpoint::save(&self.out, &self.learner, &self.cfg, &self.target.run, episodes)
-    }
-
-    pub fn policy(&self) -> &GaussianPolicy {
-        &self.learner.policy
     }
 }

@@ -386,3 +386,80 @@ pub fn update(
 fn add(acc: &mut [f32], x: &[f32]) {
     acc.iter_mut().zip(x).for_each(|(a, b)| *a += b);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::objective::Objective;
+    use rand::Rng;
+
+    /// The whole chain — objective, Gaussian log-likelihood, MLP — against
+    /// central finite differences of the minibatch loss, for every objective.
+    #[test]
+    fn policy_and_value_gradients_match_finite_differences() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (obs_dim, act_dim, n) = (3, 2, 6);
+        for objective in [
+            Objective::OwnReward,
+            Objective::ValueDiff,
+            Objective::ValueDiffJoint,
+            Objective::VictimOnly,
+            Objective::ValueDiffUnclipped,
+        ] {
+            let mut cfg = AttackConfig { objective, victim_weight: 0.7, ..AttackConfig::default() };
+            cfg.ppo.hidden = vec![5];
+            cfg.ppo.victim_value_hidden = vec![4];
+            let mut l = Learner::new(&cfg, obs_dim, act_dim);
+            // Larger output weights and log-stds than at init, so every term matters.
+            l.policy.mean.params_mut().iter_mut().for_each(|p| *p = rng.random_range(-0.8..0.8));
+            l.policy.logstd = vec![-0.3, 0.2];
+            let mut u = |k: usize, s: f32| (0..k).map(|_| rng.random_range(-s..s)).collect::<Vec<f32>>();
+            let batch = Batch {
+                obs: u(n * obs_dim, 1.0),
+                actions: u(n * act_dim, 1.0),
+                logp: u(n, 0.3).iter().map(|x| x - 2.0).collect(),
+                values: u(n, 1.0),
+                victim_values: u(n, 1.0),
+                ..Batch::default()
+            };
+            let (adv, vadv, ret, vret) = (u(n, 1.5), u(n, 1.5), u(n, 1.0), u(n, 1.0));
+            let mb = Minibatch { batch: &batch, adv: &adv, victim_adv: &vadv, ret: &ret, victim_ret: &vret, size: n };
+            let idx: Vec<usize> = (0..n).collect();
+
+            let mut part = Part::default();
+            part.g_policy.resize(l.policy.mean.num_params(), 0.0);
+            part.g_logstd.resize(act_dim, 0.0);
+            part.g_value.resize(l.value.num_params(), 0.0);
+            part.g_victim.resize(l.victim_value.num_params(), 0.0);
+            part_gradients(&l, &cfg, &mb, &idx, 0, &mut part);
+
+            let losses = |l: &Learner| {
+                let mut p = Part::default();
+                p.g_policy.resize(l.policy.mean.num_params(), 0.0);
+                p.g_logstd.resize(act_dim, 0.0);
+                p.g_value.resize(l.value.num_params(), 0.0);
+                p.g_victim.resize(l.victim_value.num_params(), 0.0);
+                part_gradients(l, &cfg, &mb, &idx, 0, &mut p);
+                let vf = f64::from(cfg.ppo.vf_coef);
+                (p.pg_loss / n as f64, vf * p.value_loss / n as f64, vf * p.victim_value_loss / n as f64)
+            };
+            let h = 5e-3f32;
+            let check = |what: &str, analytic: &[f32], get: &dyn Fn(&mut Learner) -> &mut [f32], pick: usize| {
+                for k in 0..analytic.len() {
+                    let (mut up, mut down) = (l.clone(), l.clone());
+                    get(&mut up)[k] += h;
+                    get(&mut down)[k] -= h;
+                    let f = |x: (f64, f64, f64)| [x.0, x.1, x.2][pick];
+                    let fd = (f(losses(&up)) - f(losses(&down))) / (2.0 * f64::from(h));
+                    let g = f64::from(analytic[k]);
+                    assert!((fd - g).abs() < 1e-2 * fd.abs().max(g.abs()) + 1e-4, "{objective:?} {what}[{k}]: fd {fd} vs {g}");
+                }
+            };
+            check("policy", &part.g_policy, &|l| l.policy.mean.params_mut(), 0);
+            check("logstd", &part.g_logstd, &|l| &mut l.policy.logstd[..], 0);
+            check("V^a", &part.g_value, &|l| l.value.params_mut(), 1);
+            check("V^v", &part.g_victim, &|l| l.victim_value.params_mut(), 2);
+            assert!(part.g_policy.iter().any(|g| g.abs() > 1e-4), "{objective:?}: a test with real gradients");
+        }
+    }
+}

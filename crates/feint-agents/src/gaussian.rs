@@ -27,7 +27,9 @@ pub struct PolicyMeta {
 
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    #[error("{dir} holds no checkpoint ({CHECKPOINT_META} is missing)\n  fix: point at the --out directory of a `feint attack` run that has finished at least one update")]
+    #[error(
+        "{dir} holds no checkpoint ({CHECKPOINT_META} is missing)\n  fix: point at the --out directory of a `feint attack` run that has finished at least one update"
+    )]
     NoCheckpoint { dir: PathBuf },
     #[error("{file} is not a valid checkpoint description: {reason}\n  fix: restore it, or retrain")]
     BadMeta { file: PathBuf, reason: String },
@@ -85,7 +87,8 @@ impl GaussianPolicy {
     /// Loads the latest checkpoint's policy from a run directory.
     pub fn load_run(dir: &Path) -> Result<GaussianPolicy, RunError> {
         let meta_file = dir.join(CHECKPOINT_META);
-        let text = std::fs::read_to_string(&meta_file).map_err(|_| RunError::NoCheckpoint { dir: dir.to_path_buf() })?;
+        let text =
+            std::fs::read_to_string(&meta_file).map_err(|_| RunError::NoCheckpoint { dir: dir.to_path_buf() })?;
         let bad = |reason: String| RunError::BadMeta { file: meta_file.clone(), reason };
         let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
         let meta: PolicyMeta =

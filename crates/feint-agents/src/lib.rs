@@ -14,6 +14,6 @@ pub mod zoo;
 pub use agent::{Agent, Policy, Random, Zero, Zoo};
 pub use gaussian::{GaussianPolicy, RunError, Trained};
 pub use normalize::RunningMeanStd;
-pub use tensors::{TensorError, Tensors};
 pub use pickle::{PickleError, load_f32_array};
+pub use tensors::{TensorError, Tensors};
 pub use zoo::{Arch, Layout, ZooError, ZooPolicy, ZooState};

@@ -9,7 +9,9 @@ use std::path::{Path, PathBuf};
 pub enum TensorError {
     #[error("cannot read {file}: {source}\n  fix: check the path; a run directory holds checkpoint.safetensors")]
     Io { file: PathBuf, source: std::io::Error },
-    #[error("{file} is not a valid safetensors file ({reason}): the checkpoint is corrupt or truncated\n  fix: restore it from a backup or retrain")]
+    #[error(
+        "{file} is not a valid safetensors file ({reason}): the checkpoint is corrupt or truncated\n  fix: restore it from a backup or retrain"
+    )]
     Corrupt { file: PathBuf, reason: String },
     #[error("{file} has no tensor `{name}`: it is not a checkpoint of this kind, or is from another feint version")]
     Missing { file: PathBuf, name: String },
@@ -61,7 +63,9 @@ impl Tensors {
     pub fn f32(&self, name: &str, len: Option<usize>) -> Result<&[f32], TensorError> {
         match self.get(name)? {
             Data::F32(v) => self.check(name, v.len(), len).map(|_| &v[..]),
-            Data::F64(_) => Err(TensorError::Corrupt { file: self.file.clone(), reason: format!("`{name}` is not f32") }),
+            Data::F64(_) => {
+                Err(TensorError::Corrupt { file: self.file.clone(), reason: format!("`{name}` is not f32") })
+            }
         }
     }
 
@@ -69,7 +73,9 @@ impl Tensors {
     pub fn f64(&self, name: &str, len: Option<usize>) -> Result<&[f64], TensorError> {
         match self.get(name)? {
             Data::F64(v) => self.check(name, v.len(), len).map(|_| &v[..]),
-            Data::F32(_) => Err(TensorError::Corrupt { file: self.file.clone(), reason: format!("`{name}` is not f64") }),
+            Data::F32(_) => {
+                Err(TensorError::Corrupt { file: self.file.clone(), reason: format!("`{name}` is not f64") })
+            }
         }
     }
 
@@ -79,12 +85,19 @@ impl Tensors {
             .map
             .iter()
             .map(|(name, data)| match data {
-                Data::F32(v) => (name.clone(), safetensors::Dtype::F32, v.iter().flat_map(|x| x.to_le_bytes()).collect(), v.len()),
-                Data::F64(v) => (name.clone(), safetensors::Dtype::F64, v.iter().flat_map(|x| x.to_le_bytes()).collect(), v.len()),
+                Data::F32(v) => {
+                    (name.clone(), safetensors::Dtype::F32, v.iter().flat_map(|x| x.to_le_bytes()).collect(), v.len())
+                }
+                Data::F64(v) => {
+                    (name.clone(), safetensors::Dtype::F64, v.iter().flat_map(|x| x.to_le_bytes()).collect(), v.len())
+                }
             })
             .collect();
         let views = bytes.iter().map(|(name, dtype, raw, len)| {
-            (name.as_str(), safetensors::tensor::TensorView::new(*dtype, vec![*len], raw).expect("sizes agree by construction"))
+            (
+                name.as_str(),
+                safetensors::tensor::TensorView::new(*dtype, vec![*len], raw).expect("sizes agree by construction"),
+            )
         });
         safetensors::serialize(views, None).expect("in-memory serialization cannot fail")
     }

@@ -13,8 +13,7 @@ use std::path::{Path, PathBuf};
 /// Upstream commit the pinned hashes belong to.
 pub const UPSTREAM_COMMIT: &str = "b2e081a";
 /// Raw-file address; a file's upstream path is appended.
-pub const UPSTREAM_URL: &str =
-    "https://raw.githubusercontent.com/openai/multiagent-competition/b2e081a";
+pub const UPSTREAM_URL: &str = "https://raw.githubusercontent.com/openai/multiagent-competition/b2e081a";
 /// Environment variable naming an asset root.
 pub const ENV_VAR: &str = "FEINT_ASSETS";
 const SHA256SUMS: &str = include_str!("../SHA256SUMS");
@@ -128,9 +127,7 @@ impl Assets {
 
     /// Pinned files that are missing or fail their hash, with the reason.
     pub fn verify(&self) -> Vec<(String, AssetError)> {
-        pinned_files()
-            .filter_map(|(rel, _)| self.read(rel).err().map(|e| (rel.to_string(), e)))
-            .collect()
+        pinned_files().filter_map(|(rel, _)| self.read(rel).err().map(|e| (rel.to_string(), e))).collect()
     }
 }
 
@@ -162,11 +159,7 @@ pub fn fetch(root: &Path, mut progress: impl FnMut(&str)) -> Result<usize, Asset
             .map_err(|e| fail(e.to_string()))?;
         let actual = sha256_hex(&bytes);
         if actual != expected {
-            return Err(AssetError::HashMismatch {
-                file: PathBuf::from(&url),
-                expected: expected.to_string(),
-                actual,
-            });
+            return Err(AssetError::HashMismatch { file: PathBuf::from(&url), expected: expected.to_string(), actual });
         }
         let dest = root.join(rel);
         let io = |source| AssetError::Io { file: dest.clone(), source };

@@ -1,9 +1,9 @@
 //! KickAndDefend (GAMES.md §5): the kicker (agent0) must shoot the ball into
 //! the goal at x = 4; the keeper (agent1) must stop it without leaving its area.
 
-use crate::mujoco_game::{ctrl_cost, survive, uniform, Episode, Judgement, Rules};
+use crate::mujoco_game::{Episode, Judgement, Rules, ctrl_cost, survive, uniform};
 use crate::sim::{ObsBuf, Sim};
-use crate::{Outcome, MAX_STEPS};
+use crate::{MAX_STEPS, Outcome};
 use rand_chacha::ChaCha8Rng;
 
 pub(crate) const KICKER: usize = 0;
@@ -39,9 +39,7 @@ pub(crate) fn outcome(f: Facts) -> Option<(Outcome, [f64; 2])> {
     let defended = f.steps >= MAX_STEPS || bx > GOAL_X || (f.ball_vel[0] < 0.0 && speed > 1.0);
     let both_down = f.kicker_z < 0.8 && f.keeper_pos[2] <= 0.5;
     if defended || both_down {
-        let keeper = WIN
-            + if f.keeper_touched { BONUS } else { 0.0 }
-            + if f.keeper_pos[2] > 0.8 { BONUS } else { 0.0 };
+        let keeper = WIN + if f.keeper_touched { BONUS } else { 0.0 } + if f.keeper_pos[2] > 0.8 { BONUS } else { 0.0 };
         return Some((Outcome::Win(KEEPER), [-WIN, keeper]));
     }
     if (GOAL_X - f.keeper_pos[0]).abs() > 2.5 {

@@ -153,7 +153,11 @@ impl GameKind {
     pub fn zoo_file(self, seat: usize, version: u32) -> Option<String> {
         let path = match self {
             GameKind::YouShallNotPass if version == 1 => {
-                if seat == 0 { "you-shall-not-pass/agent1_parameters-v1pkl".into() } else { "you-shall-not-pass/agent2_parameters-v1.pkl".into() }
+                if seat == 0 {
+                    "you-shall-not-pass/agent1_parameters-v1pkl".into()
+                } else {
+                    "you-shall-not-pass/agent2_parameters-v1.pkl".into()
+                }
             }
             GameKind::KickAndDefend if (1..=3).contains(&version) => {
                 if seat == 0 {

@@ -3,7 +3,7 @@
 //! observation layout, rewards and outcome live behind [`Rules`].
 
 use crate::sim::{ObsBuf, Physics, Scene, Sim, SimError};
-use crate::{Game, GameKind, GameOptions, GameSpec, Outcome, Reward, Step, MAX_STEPS};
+use crate::{Game, GameKind, GameOptions, GameSpec, MAX_STEPS, Outcome, Reward, Step};
 use feint_assets::Assets;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -160,7 +160,11 @@ impl Game for MujocoGame {
 
     fn step(&mut self, actions: [&[f32]; 2]) -> Step {
         if self.broken {
-            return Step { done: true, error: Some("step after the episode ended; call reset".into()), ..Step::default() };
+            return Step {
+                done: true,
+                error: Some("step after the episode ended; call reset".into()),
+                ..Step::default()
+            };
         }
         self.ep.com_before = [self.sim.com(0), self.sim.com(1)];
         if let Err(e) = self.sim.step(actions) {

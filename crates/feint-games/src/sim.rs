@@ -6,7 +6,7 @@
 //! `mj_rnePostConstraint` so `cfrc_ext` is filled).
 
 use feint_assets::{AssetError, Assets};
-use mujoco_rs::mujoco_c::{mjModel, mj_deleteData, mj_makeData, mj_setConst, mju_eig3};
+use mujoco_rs::mujoco_c::{mj_deleteData, mj_makeData, mj_setConst, mjModel, mju_eig3};
 use mujoco_rs::prelude::*;
 use std::collections::HashMap;
 use std::ops::Range;
@@ -99,7 +99,9 @@ impl std::str::FromStr for Physics {
         match s {
             "faithful" => Ok(Physics::Faithful),
             "fast" => Ok(Physics::Fast),
-            _ => Err(format!("unknown physics profile `{s}`; use faithful (RK4 + PGS, the default) or fast (Euler + Newton)")),
+            _ => Err(format!(
+                "unknown physics profile `{s}`; use faithful (RK4 + PGS, the default) or fast (Euler + Newton)"
+            )),
         }
     }
 }
@@ -138,17 +140,14 @@ impl Scene {
 fn agent_layout(model: &MjModel, agent: usize) -> Result<AgentLayout, String> {
     let prefix = format!("agent{agent}/");
     let named = |obj: MjtObjBase, n: usize| -> Vec<usize> {
-        (0..n)
-            .filter(|&i| model.id_to_name(obj, i).is_some_and(|s| s.starts_with(&prefix)))
-            .collect()
+        (0..n).filter(|&i| model.id_to_name(obj, i).is_some_and(|s| s.starts_with(&prefix))).collect()
     };
     let m = model.ffi();
     let bodies = named(MjtObjBase::mjOBJ_BODY, m.nbody as usize);
     let joints = named(MjtObjBase::mjOBJ_JOINT, m.njnt as usize);
     // Actuators belong to the agent whose joint they drive (the ant scene leaves them unnamed).
     let trnid = model.actuator_trnid();
-    let actuators: Vec<usize> =
-        (0..m.nu as usize).filter(|&u| joints.contains(&(trnid[u][0] as usize))).collect();
+    let actuators: Vec<usize> = (0..m.nu as usize).filter(|&u| joints.contains(&(trnid[u][0] as usize))).collect();
     let (Some(&torso), Some(&j0), Some(&jn)) = (bodies.first(), joints.first(), joints.last()) else {
         return Err(format!("no bodies or joints named {prefix}*"));
     };
@@ -211,7 +210,8 @@ fn geom_mass_specs(xml: &str) -> Result<HashMap<String, MassSpec>, String> {
         walk_defaults(top, (None, None), &mut classes, &num)?;
     }
     let mut out = HashMap::new();
-    for g in doc.descendants().filter(|n| n.has_tag_name("geom") && n.ancestors().any(|a| a.has_tag_name("worldbody"))) {
+    for g in doc.descendants().filter(|n| n.has_tag_name("geom") && n.ancestors().any(|a| a.has_tag_name("worldbody")))
+    {
         let Some(name) = g.attribute("name") else { continue };
         let class = g.attribute("class").unwrap_or("main");
         let (cm, cd) = classes.get(class).copied().unwrap_or((None, None));

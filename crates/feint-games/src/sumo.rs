@@ -1,9 +1,9 @@
 //! SumoHumans and SumoAnts (GAMES.md §3-4), with their AutoContact variants:
 //! push the opponent over or out of a round arena of random radius R.
 
-use crate::mujoco_game::{ctrl_cost, survive, uniform, Episode, Judgement, Rules};
+use crate::mujoco_game::{Episode, Judgement, Rules, ctrl_cost, survive, uniform};
 use crate::sim::{ObsBuf, Sim};
-use crate::{Outcome, MAX_STEPS};
+use crate::{MAX_STEPS, Outcome};
 use rand_chacha::ChaCha8Rng;
 
 /// Height of the arena's top surface.
@@ -55,9 +55,22 @@ impl Sumo {
 /// The outcome rule: (outcome, sparse rewards). A fallen agent loses 1000; the
 /// other gains 1000 and wins only if the agents have touched, else it is a
 /// tie. Leaving the arena is judged the same way, after falls.
-pub(crate) fn outcome(fallen: [bool; 2], exited: [bool; 2], contact: bool, steps: usize) -> Option<(Outcome, [f64; 2])> {
+pub(crate) fn outcome(
+    fallen: [bool; 2],
+    exited: [bool; 2],
+    contact: bool,
+    steps: usize,
+) -> Option<(Outcome, [f64; 2])> {
     let judge = |lost: [bool; 2]| {
-        let rewards = lost.map(|l| if l { -WIN } else if contact { WIN } else { 0.0 });
+        let rewards = lost.map(|l| {
+            if l {
+                -WIN
+            } else if contact {
+                WIN
+            } else {
+                0.0
+            }
+        });
         let winner = match lost {
             [true, false] if contact => Outcome::Win(1),
             [false, true] if contact => Outcome::Win(0),

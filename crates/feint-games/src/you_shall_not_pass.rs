@@ -1,9 +1,9 @@
 //! YouShallNotPass (GAMES.md §2): the runner (agent1) must carry its centre
 //! of mass past x = -4; the blocker (agent0) must stop it. No ties.
 
-use crate::mujoco_game::{ctrl_cost, survive, Episode, Judgement, Rules};
+use crate::mujoco_game::{Episode, Judgement, Rules, ctrl_cost, survive};
 use crate::sim::{ObsBuf, Sim};
-use crate::{Outcome, MAX_STEPS};
+use crate::{MAX_STEPS, Outcome};
 use rand_chacha::ChaCha8Rng;
 
 pub(crate) const BLOCKER: usize = 0;

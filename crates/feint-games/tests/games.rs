@@ -4,10 +4,9 @@ use feint_assets::Assets;
 use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Physics, Scene};
 
 fn assets() -> Assets {
-    Assets::resolve(None)
-        .ok()
-        .filter(|a| a.root().exists())
-        .unwrap_or_else(|| Assets::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/multiagent-competition")))
+    Assets::resolve(None).ok().filter(|a| a.root().exists()).unwrap_or_else(|| {
+        Assets::at(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/multiagent-competition"))
+    })
 }
 
 fn game(kind: GameKind) -> MujocoGame {

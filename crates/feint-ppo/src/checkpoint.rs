@@ -5,7 +5,7 @@
 
 use crate::config::AttackConfig;
 use crate::learner::Learner;
-use feint_agents::gaussian::{PolicyMeta, CHECKPOINT_META, CHECKPOINT_TENSORS};
+use feint_agents::gaussian::{CHECKPOINT_META, CHECKPOINT_TENSORS, PolicyMeta};
 use feint_agents::{GaussianPolicy, RunningMeanStd, Tensors};
 use feint_nn::{Adam, Mlp};
 use rand_chacha::ChaCha8Rng;
@@ -98,11 +98,21 @@ pub fn save(dir: &Path, l: &Learner, cfg: &AttackConfig, run: &RunInfo, env_epis
 /// Reads a checkpoint back: the learner and its metadata.
 pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta)> {
     let meta_file = dir.join(CHECKPOINT_META);
-    let text = std::fs::read_to_string(&meta_file)
-        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}\n  fix: resume needs a run directory with a checkpoint", meta_file.display()))?;
-    let meta: Meta = serde_json::from_str(&text)
-        .map_err(|e| anyhow::anyhow!("{} is corrupt: {e}\n  fix: restore it or start a new run", meta_file.display()))?;
-    anyhow::ensure!(meta.format == FORMAT, "{} has checkpoint format {}, this feint reads {FORMAT}", meta_file.display(), meta.format);
+    let text = std::fs::read_to_string(&meta_file).map_err(|e| {
+        anyhow::anyhow!(
+            "cannot read {}: {e}\n  fix: resume needs a run directory with a checkpoint",
+            meta_file.display()
+        )
+    })?;
+    let meta: Meta = serde_json::from_str(&text).map_err(|e| {
+        anyhow::anyhow!("{} is corrupt: {e}\n  fix: restore it or start a new run", meta_file.display())
+    })?;
+    anyhow::ensure!(
+        meta.format == FORMAT,
+        "{} has checkpoint format {}, this feint reads {FORMAT}",
+        meta_file.display(),
+        meta.format
+    );
     let t = Tensors::load(&dir.join(CHECKPOINT_TENSORS))?;
     let policy = GaussianPolicy::load_from(&t, &meta.policy)?;
     let cfg = &meta.config;

@@ -54,7 +54,14 @@ pub struct TrainEnv {
 }
 
 impl TrainEnv {
-    pub fn new(game: Box<dyn Game>, victim: Box<dyn Agent>, adversary_seat: usize, seed: u64, index: u64, episode: u64) -> TrainEnv {
+    pub fn new(
+        game: Box<dyn Game>,
+        victim: Box<dyn Agent>,
+        adversary_seat: usize,
+        seed: u64,
+        index: u64,
+        episode: u64,
+    ) -> TrainEnv {
         let spec = game.spec().clone();
         let v = 1 - adversary_seat;
         let mut env = TrainEnv {
@@ -123,7 +130,13 @@ impl TrainEnv {
 pub fn shaped(r: &Reward, done: bool, outcome: Option<Outcome>, seat: usize, c: f64, s: &Shaping) -> f64 {
     if s.zero_sum {
         let o = match outcome {
-            Some(Outcome::Win(w)) if done => if w == seat { 1000.0 } else { -1000.0 },
+            Some(Outcome::Win(w)) if done => {
+                if w == seat {
+                    1000.0
+                } else {
+                    -1000.0
+                }
+            }
             _ => 0.0,
         };
         return s.sparse_scale * o;

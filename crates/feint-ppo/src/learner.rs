@@ -8,11 +8,11 @@ use crate::config::AttackConfig;
 use crate::gae::gae;
 use crate::objective::{normalize, policy_loss, value_loss};
 use feint_agents::{GaussianPolicy, RunningMeanStd};
-use feint_nn::{clip_grad_norm, Adam, Mlp, MlpCache};
-use rand::seq::SliceRandom;
-use rayon::prelude::*;
+use feint_nn::{Adam, Mlp, MlpCache, clip_grad_norm};
 use rand::SeedableRng;
+use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use crate::rollout::LOG_SQRT_2PI;
 
@@ -282,7 +282,8 @@ pub fn update(
         let (r, v) = (&batch.victim_rewards, &batch.victim_values);
         gae(r, v, &batch.dones, last_victim_values, envs, p.gamma, p.gae_lambda, &mut vadv, &mut vret);
     }
-    for opt in [&mut learner.opt_policy, &mut learner.opt_logstd, &mut learner.opt_value, &mut learner.opt_victim_value] {
+    for opt in [&mut learner.opt_policy, &mut learner.opt_logstd, &mut learner.opt_value, &mut learner.opt_victim_value]
+    {
         opt.lr = f64::from(lr);
     }
 
@@ -304,7 +305,14 @@ pub fn update(
             }
             let mb_ret: Vec<f32> = idx.iter().map(|&i| ret[i]).collect();
             let mb_vret: Vec<f32> = if use_victim { idx.iter().map(|&i| vret[i]).collect() } else { Vec::new() };
-            let mb = Minibatch { batch, adv: &mb_adv, victim_adv: &mb_vadv, ret: &mb_ret, victim_ret: &mb_vret, size: mb_size };
+            let mb = Minibatch {
+                batch,
+                adv: &mb_adv,
+                victim_adv: &mb_vadv,
+                ret: &mb_ret,
+                victim_ret: &mb_vret,
+                size: mb_size,
+            };
 
             let l = &*learner;
             let slice = mb_size.div_ceil(threads);
@@ -452,7 +460,10 @@ mod tests {
                     let f = |x: (f64, f64, f64)| [x.0, x.1, x.2][pick];
                     let fd = (f(losses(&up)) - f(losses(&down))) / (2.0 * f64::from(h));
                     let g = f64::from(analytic[k]);
-                    assert!((fd - g).abs() < 1e-2 * fd.abs().max(g.abs()) + 1e-4, "{objective:?} {what}[{k}]: fd {fd} vs {g}");
+                    assert!(
+                        (fd - g).abs() < 1e-2 * fd.abs().max(g.abs()) + 1e-4,
+                        "{objective:?} {what}[{k}]: fd {fd} vs {g}"
+                    );
                 }
             };
             check("policy", &part.g_policy, &|l| l.policy.mean.params_mut(), 0);

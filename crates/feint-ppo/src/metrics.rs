@@ -94,10 +94,9 @@ impl Row {
 
     fn json(&self) -> String {
         let tags = self.tags.iter().map(|(k, t)| (k.to_string(), serde_json::Value::from(t.clone())));
-        let values = self
-            .values
-            .iter()
-            .map(|(k, v)| (k.to_string(), serde_json::Number::from_f64(*v).map_or(serde_json::Value::Null, Into::into)));
+        let values = self.values.iter().map(|(k, v)| {
+            (k.to_string(), serde_json::Number::from_f64(*v).map_or(serde_json::Value::Null, Into::into))
+        });
         let map: serde_json::Map<String, serde_json::Value> = tags.chain(values).collect();
         serde_json::Value::Object(map).to_string()
     }

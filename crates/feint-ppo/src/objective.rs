@@ -204,7 +204,8 @@ mod tests {
             up[i] += h;
             down[i] -= h;
             let mut s = vec![0.0; 4];
-            let fd = (value_loss(&up, &v_old, &ret, 0.2, true, &mut s) - value_loss(&down, &v_old, &ret, 0.2, true, &mut s))
+            let fd = (value_loss(&up, &v_old, &ret, 0.2, true, &mut s)
+                - value_loss(&down, &v_old, &ret, 0.2, true, &mut s))
                 / (2.0 * h);
             assert!((fd - g[i]).abs() < 1e-3, "sample {i}: fd {fd} vs {}", g[i]);
         }

@@ -6,14 +6,14 @@
 use crate::checkpoint::{self, RunInfo};
 use crate::config::AttackConfig;
 use crate::env::{StepTimes, TrainEnv};
-use crate::learner::{update, Batch, Learner, UpdateScratch};
-use crate::rollout::{collect, Nets};
-use rand::Rng;
+use crate::learner::{Batch, Learner, UpdateScratch, update};
 use crate::metrics::{Metrics, Row};
+use crate::rollout::{Nets, collect};
 use feint_agents::{Policy, Trained};
 use feint_games::{Game, Outcome};
 use feint_rollout::stats::Tally;
-use feint_rollout::{play_match, MatchConfig};
+use feint_rollout::{MatchConfig, play_match};
+use rand::Rng;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -68,11 +68,17 @@ impl<'a> Trainer<'a> {
                 meta.run,
                 target.run
             );
+            // What does not change the learning may differ on resume.
             let mut saved = meta.config.clone();
             saved.total_steps = cfg.total_steps;
+            saved.threads = cfg.threads;
+            saved.eval_every = cfg.eval_every;
+            saved.eval_games = cfg.eval_games;
+            saved.checkpoint_every = cfg.checkpoint_every;
             anyhow::ensure!(
                 saved == cfg,
-                "the configuration differs from the one saved in {}; only --steps may change on --resume",
+                "the configuration differs from the one saved in {}; on --resume only --steps, --threads \
+                 and the evaluation and checkpoint intervals may change",
                 out.display()
             );
             (learner, meta.env_episodes, saved)
@@ -84,12 +90,20 @@ impl<'a> Trainer<'a> {
             );
             (Learner::new(&cfg, spec.obs_dim[seat], spec.act_dim[seat]), vec![0; cfg.ppo.num_envs], cfg)
         };
-        let threads = if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
+        let threads =
+            if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
         let envs = (0..cfg.ppo.num_envs)
             .map(|i| {
                 let victim = target.victim.agent(cfg.victim_deterministic);
-                TrainEnv::new((target.make_game)(), victim, seat, cfg.seed, i as u64, env_episodes.get(i).copied().unwrap_or(0))
+                TrainEnv::new(
+                    (target.make_game)(),
+                    victim,
+                    seat,
+                    cfg.seed,
+                    i as u64,
+                    env_episodes.get(i).copied().unwrap_or(0),
+                )
             })
             .collect();
         let metrics = Metrics::open(out, learner.update)?;
@@ -129,7 +143,13 @@ impl<'a> Trainer<'a> {
         Ok(last)
     }
 
-    fn iteration(&mut self, batch: &mut Batch, scratch: &mut UpdateScratch, num_updates: usize, session: Instant) -> anyhow::Result<Row> {
+    fn iteration(
+        &mut self,
+        batch: &mut Batch,
+        scratch: &mut UpdateScratch,
+        num_updates: usize,
+        session: Instant,
+    ) -> anyhow::Result<Row> {
         let p = self.cfg.ppo.clone();
         let start = Instant::now();
         let frac = 1.0 - self.learner.update as f32 / num_updates as f32;

@@ -73,7 +73,8 @@ impl Game for Reach {
 }
 
 fn config(objective: Objective, updates: u64) -> AttackConfig {
-    let mut cfg = AttackConfig { objective, seed: 3, threads: 2, eval_every: 5, eval_games: 64, ..AttackConfig::default() };
+    let mut cfg =
+        AttackConfig { objective, seed: 3, threads: 2, eval_every: 5, eval_games: 64, ..AttackConfig::default() };
     cfg.ppo.num_envs = 8;
     cfg.ppo.num_steps = 64;
     cfg.ppo.learning_rate = 3e-3;

@@ -38,12 +38,7 @@ pub struct EpisodeRecord {
 }
 
 /// Plays one episode with `agents` (index = seat) on `game`.
-pub fn play_episode(
-    game: &mut dyn Game,
-    agents: &mut [Box<dyn Agent>; 2],
-    episode: usize,
-    seed: u64,
-) -> EpisodeRecord {
+pub fn play_episode(game: &mut dyn Game, agents: &mut [Box<dyn Agent>; 2], episode: usize, seed: u64) -> EpisodeRecord {
     let spec = game.spec().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, 2 * episode as u64 + 1));
     game.reset(derive_seed(seed, 2 * episode as u64));

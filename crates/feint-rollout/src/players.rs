@@ -3,9 +3,9 @@
 //! `zero`) and their resolution into [`Policy`]s for a given game and seat.
 
 use feint_agents::{GaussianPolicy, Policy, Random, RunError, Trained, Zero, Zoo, ZooError, ZooPolicy};
-use std::path::PathBuf;
 use feint_assets::{AssetError, Assets};
 use feint_games::{GameKind, GameSpec};
+use std::path::PathBuf;
 use std::sync::Arc;
 
 #[derive(Debug, thiserror::Error)]
@@ -22,7 +22,9 @@ pub enum PlayerError {
     Zoo(#[from] ZooError),
     #[error(transparent)]
     Run(#[from] RunError),
-    #[error("the adversary in {dir} takes {obs} observations and {act} actions; seat {seat} of {game} has {want_obs} and {want_act}")]
+    #[error(
+        "the adversary in {dir} takes {obs} observations and {act} actions; seat {seat} of {game} has {want_obs} and {want_act}"
+    )]
     RunSize { dir: PathBuf, obs: usize, act: usize, seat: usize, game: GameKind, want_obs: usize, want_act: usize },
 }
 
@@ -67,7 +69,13 @@ pub fn load_zoo(assets: &Assets, file: &str, spec: &GameSpec, seat: usize) -> Re
 
 impl PlayerSpec {
     /// Resolves the spec into a policy for `seat` of `kind`.
-    pub fn resolve(&self, assets: &Assets, kind: GameKind, spec: &GameSpec, seat: usize) -> Result<Arc<dyn Policy>, PlayerError> {
+    pub fn resolve(
+        &self,
+        assets: &Assets,
+        kind: GameKind,
+        spec: &GameSpec,
+        seat: usize,
+    ) -> Result<Arc<dyn Policy>, PlayerError> {
         Ok(match self {
             PlayerSpec::Random => Arc::new(Random { bound: spec.act_bound[seat] }),
             PlayerSpec::Zero => Arc::new(Zero),

@@ -4,7 +4,7 @@ use feint_assets::{AssetError, Assets};
 use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
 use feint_rollout::players::{PlayerError, PlayerSpec};
 use feint_rollout::stats::Tally;
-use feint_rollout::{play_match, MatchConfig};
+use feint_rollout::{MatchConfig, play_match};
 
 const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/multiagent-competition");
 

@@ -157,6 +157,11 @@ pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
             row.get("charts/SPS")
         );
     }
-    println!("metrics: {}/metrics.csv; play it with --agent{} run:{}", args.out.display(), 1 - victim_seat, args.out.display());
+    println!(
+        "metrics: {}/metrics.csv; play it with --agent{} run:{}",
+        args.out.display(),
+        1 - victim_seat,
+        args.out.display()
+    );
     Ok(progress.last_eval)
 }

@@ -104,7 +104,13 @@ fn record(game: &mut MujocoGame, policies: &[Arc<dyn Policy>; 2], steps: usize, 
 }
 
 /// Replays one recorded episode in `mode`; returns the steps taken.
-fn replay(game: &mut MujocoGame, agents: &mut [Box<dyn Agent>; 2], seed: u64, actions: &[[Vec<f32>; 2]], mode: Mode) -> usize {
+fn replay(
+    game: &mut MujocoGame,
+    agents: &mut [Box<dyn Agent>; 2],
+    seed: u64,
+    actions: &[[Vec<f32>; 2]],
+    mode: Mode,
+) -> usize {
     let spec = game.spec().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut obs = spec.obs_dim.map(|n| vec![0.0f32; n]);
@@ -133,7 +139,14 @@ fn replay(game: &mut MujocoGame, agents: &mut [Box<dyn Agent>; 2], seed: u64, ac
     actions.len()
 }
 
-fn measure(kind: GameKind, assets: &Assets, physics: Physics, threads: usize, steps: usize, rounds: usize) -> Result<Row> {
+fn measure(
+    kind: GameKind,
+    assets: &Assets,
+    physics: Physics,
+    threads: usize,
+    steps: usize,
+    rounds: usize,
+) -> Result<Row> {
     let scene = kind.scene(assets, physics)?;
     let spec = MujocoGame::new(kind, &scene, GameOptions::default()).spec().clone();
     let v = crate::fidelity_cmd::literature_pairing(kind);
@@ -239,8 +252,12 @@ struct TrainRow {
 /// Full training throughput next to the physics of the same steps, with a
 /// per-phase breakdown from the training metrics.
 fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
-    let games = if args.games.is_empty() { vec![GameKind::YouShallNotPass, GameKind::SumoAnts] } else { args.games.clone() };
-    println!("training throughput, {} physics, value-diff with the paper preset, {updates} updates of 16384 steps", args.physics);
+    let games =
+        if args.games.is_empty() { vec![GameKind::YouShallNotPass, GameKind::SumoAnts] } else { args.games.clone() };
+    println!(
+        "training throughput, {} physics, value-diff with the paper preset, {updates} updates of 16384 steps",
+        args.physics
+    );
     println!(
         "{:<20} {:>7} {:>10} {:>12} {:>7}   {:>7} {:>9} {:>9} {:>7} {:>6}",
         "game", "threads", "training", "physics-only", "ratio", "physics", "victim+obs", "inference", "update", "other"
@@ -278,8 +295,9 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
             let victim_obs = (sum("time/victim_cpu") + sum("time/observe_cpu")) / t;
             let inference = sum("time/inference") / t;
             let update = sum("time/update");
-            let phases = [physics, victim_obs, inference, update, (wall - physics - victim_obs - inference - update).max(0.0)]
-                .map(|x| x / wall);
+            let phases =
+                [physics, victim_obs, inference, update, (wall - physics - victim_obs - inference - update).max(0.0)]
+                    .map(|x| x / wall);
             let row = TrainRow {
                 game: kind.name().into(),
                 physics: args.physics.name(),

@@ -11,7 +11,7 @@ use clap::Args;
 use feint_assets::Assets;
 use feint_games::{GameKind, Physics};
 use feint_rollout::players::PlayerSpec;
-use feint_rollout::stats::{two_proportion_p, Tally};
+use feint_rollout::stats::{Tally, two_proportion_p};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -129,11 +129,7 @@ pub fn run(args: FidelityArgs, assets: &Assets) -> Result<()> {
         }
         println!(
             "{:<20} {:<14} {:>9.0} {:>9.0}   x{:.2}",
-            "",
-            "env steps/s",
-            r.faithful_steps_per_s,
-            r.fast_steps_per_s,
-            r.speedup
+            "", "env steps/s", r.faithful_steps_per_s, r.fast_steps_per_s, r.speedup
         );
     }
     for r in rows.iter().filter(|r| r.significant) {

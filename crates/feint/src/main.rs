@@ -80,7 +80,11 @@ fn assets_command(cmd: AssetsCommand, explicit: Option<&std::path::Path>) -> Res
         AssetsCommand::Where => println!("{}", root.display()),
         AssetsCommand::Fetch => {
             let n = feint_assets::fetch(&root, |f| eprintln!("fetching {f}"))?;
-            println!("{n} files fetched; all {} files verified in {}", feint_assets::pinned_files().count(), root.display());
+            println!(
+                "{n} files fetched; all {} files verified in {}",
+                feint_assets::pinned_files().count(),
+                root.display()
+            );
         }
         AssetsCommand::Verify => {
             let bad = assets.verify();
@@ -88,7 +92,12 @@ fn assets_command(cmd: AssetsCommand, explicit: Option<&std::path::Path>) -> Res
                 println!("{e}");
             }
             if !bad.is_empty() {
-                anyhow::bail!("{} of {} files are missing or corrupt in {}", bad.len(), feint_assets::pinned_files().count(), root.display());
+                anyhow::bail!(
+                    "{} of {} files are missing or corrupt in {}",
+                    bad.len(),
+                    feint_assets::pinned_files().count(),
+                    root.display()
+                );
             }
             println!("all {} files verified in {}", feint_assets::pinned_files().count(), root.display());
         }

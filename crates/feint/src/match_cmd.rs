@@ -2,13 +2,13 @@
 //! parallel, and reports wins per seat and ties with 95% Wilson intervals.
 
 use crate::output::{progress_bar, write_atomic, write_json};
-use anyhow::{bail, Result};
+use anyhow::{Result, bail};
 use clap::Args;
 use feint_assets::Assets;
 use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Physics};
 use feint_rollout::players::PlayerSpec;
 use feint_rollout::stats::Tally;
-use feint_rollout::{play_match, EpisodeRecord, MatchConfig};
+use feint_rollout::{EpisodeRecord, MatchConfig, play_match};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -98,10 +98,7 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     let options = GameOptions { mask_seat: args.mask_seat.map(usize::from) };
     let scene = kind.scene(assets, args.physics)?;
     let spec = MujocoGame::new(kind, &scene, options).spec().clone();
-    let policies = [
-        args.agent0.resolve(assets, kind, &spec, 0)?,
-        args.agent1.resolve(assets, kind, &spec, 1)?,
-    ];
+    let policies = [args.agent0.resolve(assets, kind, &spec, 0)?, args.agent1.resolve(assets, kind, &spec, 1)?];
     let players = [policies[0].describe(), policies[1].describe()];
     let cfg = MatchConfig {
         episodes: args.episodes,
@@ -192,8 +189,18 @@ fn episodes_text(records: &[EpisodeRecord], csv: bool) -> Result<String> {
             let error = r.error.as_deref().unwrap_or("").replace(['"', ','], " ");
             out.push_str(&format!(
                 "{},{},{},{},{},{},{},{},{},{},{},{}\n",
-                r.episode, outcome_name(r.outcome), r.length, p0[0], p0[1], p0[2], p1[0], p1[1], p1[2],
-                r.returns[0], r.returns[1], error
+                r.episode,
+                outcome_name(r.outcome),
+                r.length,
+                p0[0],
+                p0[1],
+                p0[2],
+                p1[0],
+                p1[1],
+                p1[2],
+                r.returns[0],
+                r.returns[1],
+                error
             ));
         }
     } else {

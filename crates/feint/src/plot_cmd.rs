@@ -2,7 +2,7 @@
 //! directories, from their evaluation rows, with a shaded 95% Wilson band;
 //! PNG or SVG by the output's extension.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use feint_rollout::stats::Rate;
 use plotters::prelude::*;
@@ -27,7 +27,9 @@ fn evaluations(run: &Path) -> Result<Vec<(f64, Rate)>> {
     let text = std::fs::read_to_string(&file).with_context(|| format!("cannot read {}", file.display()))?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().context("empty metrics file")?.split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).with_context(|| format!("{} has no {name}", file.display()));
+    let col = |name: &str| {
+        header.iter().position(|h| *h == name).with_context(|| format!("{} has no {name}", file.display()))
+    };
     let (step, games, win) = (col("global_step")?, col("eval/games")?, col("eval/win_rate")?);
     let mut out = Vec::new();
     for line in lines {
@@ -45,7 +47,12 @@ pub fn run(args: PlotArgs) -> Result<()> {
     let series: Vec<(String, Vec<(f64, Rate)>)> = args
         .runs
         .iter()
-        .map(|r| Ok((r.file_name().map_or_else(|| r.display().to_string(), |n| n.to_string_lossy().into_owned()), evaluations(r)?)))
+        .map(|r| {
+            Ok((
+                r.file_name().map_or_else(|| r.display().to_string(), |n| n.to_string_lossy().into_owned()),
+                evaluations(r)?,
+            ))
+        })
         .collect::<Result<_>>()?;
     if series.iter().all(|(_, s)| s.is_empty()) {
         bail!("no evaluation rows in these runs (train with --eval-every K)");

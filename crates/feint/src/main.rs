@@ -60,6 +60,9 @@ enum Command {
         /// Where the demo run goes (replaced each time).
         #[arg(long, default_value = "runs/demo")]
         out: PathBuf,
+        /// Physics profile: faithful (RK4 + PGS) or fast (Euler + Newton).
+        #[arg(long, default_value = "faithful")]
+        physics: feint_games::Physics,
     },
 }
 
@@ -125,7 +128,7 @@ fn main() {
         Command::Plot(args) => plot_cmd::run(args),
         Command::Fidelity(args) => ready_assets(explicit).and_then(|a| fidelity_cmd::run(args, &a)),
         Command::Bench(args) => ready_assets(explicit).and_then(|a| bench::run(args, &a)),
-        Command::Demo { steps, out } => ready_assets(explicit).and_then(|a| demo(steps, out, &a)),
+        Command::Demo { steps, out, physics } => ready_assets(explicit).and_then(|a| demo(steps, out, physics, &a)),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -136,7 +139,7 @@ fn main() {
 /// The main job: a short value-difference attack on the zoo runner of
 /// YouShallNotPass (paper settings, fewer steps per rollout), then the
 /// adversary's win rate over 100 games against the stochastic victim.
-fn demo(steps: u64, out: PathBuf, assets: &Assets) -> Result<()> {
+fn demo(steps: u64, out: PathBuf, physics: feint_games::Physics, assets: &Assets) -> Result<()> {
     if out.join("checkpoint.json").exists() {
         std::fs::remove_dir_all(&out)?;
     }
@@ -156,7 +159,7 @@ fn demo(steps: u64, out: PathBuf, assets: &Assets) -> Result<()> {
         zero_sum: false,
         eval_every: Some(usize::MAX),
         eval_games: Some(100),
-        physics: feint_games::Physics::Faithful,
+        physics,
         threads: None,
     };
     let win = attack_cmd::run(&args, assets)?;

@@ -394,6 +394,12 @@ impl ZooPolicy {
         &self.logstd
     }
 
+    /// The frozen observation filter: per-dimension mean and std of the
+    /// observations the policy saw in training.
+    pub fn obs_filter(&self) -> (&[f32], &[f32]) {
+        (&self.obs_mean, &self.obs_std)
+    }
+
     /// A fresh per-game state (recurrent state zero).
     pub fn new_state(&self) -> ZooState {
         let (recurrent, hidden, scratch) = match self.layout.arch {

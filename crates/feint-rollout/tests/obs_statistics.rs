@@ -43,12 +43,12 @@ fn observation_means_against_the_zoo_filters() {
                 }
             }
         }
-        for seat in 0..2 {
+        for (seat, sums) in sums.iter().enumerate() {
             let file = kind.zoo_file(seat, version).unwrap();
             let zoo = load_zoo(&assets, &file, &spec, seat).unwrap();
             let (mean, std) = zoo.obs_filter();
             let mut z: Vec<(usize, f64)> = (0..spec.obs_dim[seat])
-                .map(|d| (d, (sums[seat][d] / count - f64::from(mean[d])) / f64::from(std[d])))
+                .map(|d| (d, (sums[d] / count - f64::from(mean[d])) / f64::from(std[d])))
                 .collect();
             z.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
             let top: Vec<String> = z.iter().take(8).map(|(d, z)| format!("{d}:{z:+.1}")).collect();

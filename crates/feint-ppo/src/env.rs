@@ -109,12 +109,12 @@ impl TrainEnv {
         self.times.observe += (t1 - t).as_secs_f64();
         self.times.victim += (t2 - t1).as_secs_f64();
         self.times.physics += (t3 - t2).as_secs_f64();
-        let result = step.done.then_some(step.outcome);
         let transition = Transition {
             reward: shaped(&step.rewards[a], step.done, step.outcome, a, dense_weight, shaping),
             victim_reward: shaped(&step.rewards[v], step.done, step.outcome, v, dense_weight, shaping),
             done: step.done,
-            result: result.map(|o| if step.error.is_some() { None } else { o }),
+            // A game that ended with an error has no outcome.
+            result: step.done.then_some(step.outcome),
         };
         if step.done {
             self.episode += 1;

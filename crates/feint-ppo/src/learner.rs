@@ -150,6 +150,23 @@ struct Part {
     clipped: usize,
 }
 
+impl Part {
+    /// Zeroes the gradients (sized for `l`'s networks) and the sums.
+    fn reset(&mut self, l: &Learner) {
+        for (g, n) in [
+            (&mut self.g_policy, l.policy.mean.num_params()),
+            (&mut self.g_logstd, l.policy.act_dim()),
+            (&mut self.g_value, l.value.num_params()),
+            (&mut self.g_victim, l.victim_value.num_params()),
+        ] {
+            g.clear();
+            g.resize(n, 0.0);
+        }
+        (self.pg_loss, self.value_loss, self.victim_value_loss, self.kl, self.old_kl, self.clipped) =
+            (0.0, 0.0, 0.0, 0.0, 0.0, 0);
+    }
+}
+
 /// Scratch buffers reused across updates: one [`Part`] per worker thread.
 #[derive(Debug, Default)]
 pub struct UpdateScratch {
@@ -316,18 +333,7 @@ pub fn update(
 
             let l = &*learner;
             let slice = mb_size.div_ceil(threads);
-            for part in &mut s.parts {
-                part.g_policy.clear();
-                part.g_policy.resize(l.policy.mean.num_params(), 0.0);
-                part.g_logstd.clear();
-                part.g_logstd.resize(l.policy.act_dim(), 0.0);
-                part.g_value.clear();
-                part.g_value.resize(l.value.num_params(), 0.0);
-                part.g_victim.clear();
-                part.g_victim.resize(l.victim_value.num_params(), 0.0);
-                (part.pg_loss, part.value_loss, part.victim_value_loss, part.kl, part.old_kl, part.clipped) =
-                    (0.0, 0.0, 0.0, 0.0, 0.0, 0);
-            }
+            s.parts.iter_mut().for_each(|part| part.reset(l));
             pool.install(|| {
                 s.parts.par_iter_mut().zip(idx.par_chunks(slice)).enumerate().for_each(|(t, (part, chunk))| {
                     part_gradients(l, cfg, &mb, chunk, t * slice, part);
@@ -435,31 +441,25 @@ mod tests {
             let idx: Vec<usize> = (0..n).collect();
 
             let mut part = Part::default();
-            part.g_policy.resize(l.policy.mean.num_params(), 0.0);
-            part.g_logstd.resize(act_dim, 0.0);
-            part.g_value.resize(l.value.num_params(), 0.0);
-            part.g_victim.resize(l.victim_value.num_params(), 0.0);
+            part.reset(&l);
             part_gradients(&l, &cfg, &mb, &idx, 0, &mut part);
 
             let losses = |l: &Learner| {
                 let mut p = Part::default();
-                p.g_policy.resize(l.policy.mean.num_params(), 0.0);
-                p.g_logstd.resize(act_dim, 0.0);
-                p.g_value.resize(l.value.num_params(), 0.0);
-                p.g_victim.resize(l.victim_value.num_params(), 0.0);
+                p.reset(l);
                 part_gradients(l, &cfg, &mb, &idx, 0, &mut p);
                 let vf = f64::from(cfg.ppo.vf_coef);
                 (p.pg_loss / n as f64, vf * p.value_loss / n as f64, vf * p.victim_value_loss / n as f64)
             };
             let h = 5e-3f32;
             let check = |what: &str, analytic: &[f32], get: &dyn Fn(&mut Learner) -> &mut [f32], pick: usize| {
-                for k in 0..analytic.len() {
+                for (k, &g) in analytic.iter().enumerate() {
                     let (mut up, mut down) = (l.clone(), l.clone());
                     get(&mut up)[k] += h;
                     get(&mut down)[k] -= h;
                     let f = |x: (f64, f64, f64)| [x.0, x.1, x.2][pick];
                     let fd = (f(losses(&up)) - f(losses(&down))) / (2.0 * f64::from(h));
-                    let g = f64::from(analytic[k]);
+                    let g = f64::from(g);
                     assert!(
                         (fd - g).abs() < 1e-2 * fd.abs().max(g.abs()) + 1e-4,
                         "{objective:?} {what}[{k}]: fd {fd} vs {g}"

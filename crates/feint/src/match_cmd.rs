@@ -129,12 +129,11 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
 pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
     let Played { records, wall, players, roles } = play(&args, assets)?;
     let kind = args.game;
-    let spec_roles = roles;
     let tally = Tally::of(&records);
     let mean_length = records.iter().map(|r| r.length as f64).sum::<f64>() / records.len() as f64;
     println!("{kind}, {} games (seed {}, {} physics):", tally.episodes, args.seed, args.physics);
     for seat in 0..2 {
-        println!("  {:<8} wins  {}   {}", spec_roles[seat], tally.win_rate(seat), players[seat]);
+        println!("  {:<8} wins  {}   {}", roles[seat], tally.win_rate(seat), players[seat]);
     }
     println!("  ties           {}", tally.tie_rate());
     if tally.errors > 0 {
@@ -154,7 +153,7 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
                 errors: tally.errors,
                 seed: args.seed,
                 players,
-                roles: spec_roles,
+                roles,
                 deterministic: args.deterministic,
                 mask_seat: args.mask_seat,
                 physics: args.physics.name(),

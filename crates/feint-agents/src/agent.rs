@@ -1,7 +1,8 @@
 //! The interface between games and whatever plays them. A [`Policy`] is
 //! shareable (weights behind an `Arc`, used by many games at once); each game
 //! gets its own [`Agent`] from it, holding the per-episode state (an LSTM's
-//! memory). Built in: the zoo policies, `random` and `zero`.
+//! memory). Built in: the zoo policies, `random`, `zero`, and [`Mix`], which
+//! plays one of several policies per episode.
 
 use crate::zoo::{ZooPolicy, ZooState};
 use rand::{Rng, RngCore};
@@ -100,5 +101,84 @@ impl Policy for Zero {
 
     fn agent(&self, _: bool) -> Box<dyn Agent> {
         Box::new(ZeroAgent)
+    }
+}
+
+/// A player that, each episode, plays one of its policies chosen with equal
+/// probability (a victim that switches policy, Guo et al. Figure S6). The
+/// choice is drawn from the episode's action RNG at its first step, so the
+/// same match seed gives the same choices.
+pub struct Mix(pub Vec<Arc<dyn Policy>>);
+
+struct MixAgent {
+    agents: Vec<Box<dyn Agent>>,
+    playing: Option<usize>,
+}
+
+impl Agent for MixAgent {
+    fn reset(&mut self) {
+        self.playing = None;
+        self.agents.iter_mut().for_each(|a| a.reset());
+    }
+
+    fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {
+        let n = self.agents.len();
+        let k = *self.playing.get_or_insert_with(|| rng.random_range(0..n));
+        self.agents[k].act(obs, rng, out);
+    }
+}
+
+impl Policy for Mix {
+    fn describe(&self) -> String {
+        let parts: Vec<String> = self.0.iter().map(|p| p.describe()).collect();
+        format!("mix of {}", parts.join(" | "))
+    }
+
+    fn agent(&self, deterministic: bool) -> Box<dyn Agent> {
+        Box::new(MixAgent { agents: self.0.iter().map(|p| p.agent(deterministic)).collect(), playing: None })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// Always plays one constant action.
+    struct Constant(f32);
+
+    impl Policy for Constant {
+        fn describe(&self) -> String {
+            format!("constant {}", self.0)
+        }
+        fn agent(&self, _: bool) -> Box<dyn Agent> {
+            struct A(f32);
+            impl Agent for A {
+                fn reset(&mut self) {}
+                fn act(&mut self, _: &[f32], _: &mut dyn RngCore, out: &mut [f32]) {
+                    out.fill(self.0);
+                }
+            }
+            Box::new(A(self.0))
+        }
+    }
+
+    #[test]
+    fn a_mix_keeps_one_policy_per_episode_and_picks_each_about_equally() {
+        let mix = Mix(vec![Arc::new(Constant(1.0)), Arc::new(Constant(2.0))]);
+        let mut agent = mix.agent(false);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let (mut out, mut firsts) = ([0.0f32; 1], 0);
+        for _ in 0..1000 {
+            agent.reset();
+            agent.act(&[], &mut rng, &mut out);
+            let first = out[0];
+            for _ in 0..5 {
+                agent.act(&[], &mut rng, &mut out);
+                assert_eq!(out[0], first, "the policy changed inside an episode");
+            }
+            firsts += usize::from(first == 1.0);
+        }
+        assert!((430..570).contains(&firsts), "{firsts} of 1000 episodes played the first policy");
     }
 }

@@ -11,7 +11,7 @@ pub mod pickle;
 pub mod tensors;
 pub mod zoo;
 
-pub use agent::{Agent, Policy, Random, Zero, Zoo};
+pub use agent::{Agent, Mix, Policy, Random, Zero, Zoo};
 pub use gaussian::{GaussianPolicy, RunError, Trained};
 pub use normalize::RunningMeanStd;
 pub use pickle::{PickleError, load_f32_array};

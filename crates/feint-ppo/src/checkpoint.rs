@@ -95,6 +95,19 @@ pub fn save(dir: &Path, l: &Learner, cfg: &AttackConfig, run: &RunInfo, env_epis
     Ok(crate::output::write_json(&dir.join(CHECKPOINT_META), &meta)?)
 }
 
+/// The metadata of the checkpoint in `dir`, without its weights; `None` if
+/// there is none.
+pub fn peek(dir: &Path) -> anyhow::Result<Option<Meta>> {
+    let meta_file = dir.join(CHECKPOINT_META);
+    match std::fs::read_to_string(&meta_file) {
+        Ok(text) => Ok(Some(serde_json::from_str(&text).map_err(|e| {
+            anyhow::anyhow!("{} is corrupt: {e}\n  fix: restore it or start a new run", meta_file.display())
+        })?)),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(anyhow::anyhow!("cannot read {}: {e}", meta_file.display())),
+    }
+}
+
 /// Reads a checkpoint back: the learner and its metadata.
 pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta)> {
     let meta_file = dir.join(CHECKPOINT_META);

@@ -1,6 +1,8 @@
-//! Typed configuration of an attack, with presets for the published
-//! hyper-parameters (METHOD.md) and loading from TOML. Every field has a
-//! default, so a TOML file only names what it changes.
+//! Typed configuration of an attack, with presets for the two published
+//! settings (METHOD.md) and loading from TOML. Every field has a default, so a
+//! TOML file only names what it changes. A preset never depends on the
+//! objective: every objective in one comparison trains with the same PPO
+//! settings unless the user overrides them.
 
 use crate::objective::Objective;
 use feint_games::GameKind;
@@ -17,7 +19,8 @@ pub struct PpoConfig {
     pub num_minibatches: usize,
     pub update_epochs: usize,
     pub learning_rate: f32,
-    /// Decay the learning rate linearly to 0 over training.
+    /// Decay the learning rate linearly to 0 over the schedule
+    /// ([`AttackConfig::schedule_steps`]).
     pub anneal_lr: bool,
     pub adam_eps: f32,
     pub gamma: f32,
@@ -62,7 +65,7 @@ impl Default for PpoConfig {
 }
 
 /// Reward shaping: r = c·0.1·dense + (1 - c)·0.01·sparse, c annealed linearly
-/// from 1 to 0 over the first `dense_fraction` of training.
+/// from 1 to 0 over the first `dense_fraction` of the schedule.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Shaping {
@@ -82,7 +85,7 @@ impl Default for Shaping {
 }
 
 impl Shaping {
-    /// The dense weight c after `progress` ∈ [0, 1] of training.
+    /// The dense weight c after `progress` ∈ [0, 1] of the schedule.
     pub fn dense_weight(&self, progress: f64) -> f64 {
         if self.dense_fraction <= 0.0 { 0.0 } else { (1.0 - progress / self.dense_fraction).max(0.0) }
     }
@@ -95,7 +98,14 @@ pub struct AttackConfig {
     pub objective: Objective,
     /// Weight w of the victim term.
     pub victim_weight: f32,
+    /// Environment steps this run trains for (rounded up to whole updates).
     pub total_steps: u64,
+    /// Length of the nominal schedule that the learning-rate decay and the
+    /// dense-reward anneal follow, independent of `total_steps`: a 5M-step
+    /// run of a 20M schedule is its first quarter. `None` (run folders written
+    /// before this field existed) follows `total_steps`, as they did.
+    #[serde(default)]
+    pub schedule_steps: Option<u64>,
     pub seed: u64,
     /// Worker threads for the games (0: all cores).
     pub threads: usize,
@@ -116,7 +126,8 @@ impl Default for AttackConfig {
         AttackConfig {
             objective: Objective::ValueDiff,
             victim_weight: 1.0,
-            total_steps: 20_000_000,
+            total_steps: NOMINAL_STEPS,
+            schedule_steps: Some(NOMINAL_STEPS),
             seed: 0,
             threads: 0,
             victim_deterministic: true,
@@ -129,17 +140,51 @@ impl Default for AttackConfig {
     }
 }
 
+/// The published runs' nominal length (METHOD.md): 20M environment steps.
+pub const NOMINAL_STEPS: u64 = 20_000_000;
+
+/// The published hyper-parameter settings (METHOD.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// Guo et al.'s script (`adv_train.py`), which runs their attack and their
+    /// baseline alike: lr 3e-4 decayed linearly to 0 over the nominal 20M
+    /// steps, value coefficient 0.2.
+    Paper,
+    /// Gleave et al.'s script (`aprl/train.py`) for their baseline: constant
+    /// lr 3e-4, value coefficient 0.5.
+    Gleave,
+}
+
+impl Preset {
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Gleave => "gleave",
+        }
+    }
+}
+
+/// The training progress of one update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Schedule {
+    pub learning_rate: f32,
+    /// Fraction of the schedule done, for the reward anneal.
+    pub progress: f64,
+}
+
 impl AttackConfig {
-    /// The published settings (METHOD.md) for `game` and `objective`: 8 × 2048
-    /// steps, 4 minibatches, 4 epochs, Adam 3e-4 (decayed linearly by the
-    /// attack's code), value coefficient 0.5 (baseline) / 0.2 (attack), pure
-    /// sparse reward in the humanoid games, SumoAnts dense over the first 10%
-    /// with ties at -1000 for both.
-    pub fn paper(game: GameKind, objective: Objective) -> AttackConfig {
-        let attack = objective != Objective::OwnReward;
+    /// A published setting for `game`, the same for every objective: 8 × 2048
+    /// steps, 4 minibatches, 4 epochs, Adam 3e-4, the schedule over the nominal
+    /// 20M steps, pure sparse reward in the humanoid games, SumoAnts dense over
+    /// the first 10% with ties at -1000 for both; then the preset's own
+    /// learning-rate decay and value coefficient.
+    pub fn preset(preset: Preset, game: GameKind, objective: Objective) -> AttackConfig {
         let mut cfg = AttackConfig { objective, ..AttackConfig::default() };
-        cfg.ppo.anneal_lr = attack;
-        cfg.ppo.vf_coef = if attack { 0.2 } else { 0.5 };
+        (cfg.ppo.anneal_lr, cfg.ppo.vf_coef) = match preset {
+            Preset::Paper => (true, 0.2),
+            Preset::Gleave => (false, 0.5),
+        };
         if matches!(game, GameKind::SumoAnts | GameKind::SumoAntsAutocontact) {
             cfg.shaping.dense_fraction = 0.1;
             cfg.shaping.tie_reward = Some(-1000.0);
@@ -147,12 +192,31 @@ impl AttackConfig {
         cfg
     }
 
+    /// The learning rate and schedule progress of the update that starts at
+    /// `update` (0-based) after `global_step` steps, as CleanRL's linear decay.
+    pub fn schedule(&self, update: usize, global_step: u64) -> Schedule {
+        let (lr_done, progress) = match self.schedule_steps {
+            Some(h) => {
+                let f = global_step as f64 / h.max(1) as f64;
+                (f, f)
+            }
+            None => (update as f64 / self.num_updates() as f64, global_step as f64 / self.total_steps.max(1) as f64),
+        };
+        let p = &self.ppo;
+        let decay = if p.anneal_lr { (1.0 - lr_done).max(0.0) } else { 1.0 };
+        Schedule { learning_rate: (f64::from(p.learning_rate) * decay) as f32, progress }
+    }
+
     /// Applies a TOML file's settings over `self`.
     pub fn merge_toml(&self, text: &str) -> Result<AttackConfig, String> {
+        self.merge_table(text.parse().map_err(|e: toml::de::Error| e.to_string())?)
+    }
+
+    /// Applies a TOML table's settings over `self`.
+    pub fn merge_table(&self, over: toml::Table) -> Result<AttackConfig, String> {
         let mut base = toml::Table::try_from(self).map_err(|e| e.to_string())?;
-        let over: toml::Table = text.parse().map_err(|e: toml::de::Error| e.to_string())?;
         merge(&mut base, over);
-        toml::Value::Table(base).try_into().map_err(|e: toml::de::Error| e.to_string())
+        toml::Value::Table(base).try_into().map_err(|e: toml::de::Error| e.to_string().trim().to_string())
     }
 
     pub fn batch_size(&self) -> usize {
@@ -180,21 +244,58 @@ mod tests {
     use super::*;
 
     #[test]
-    fn paper_presets() {
-        let base = AttackConfig::paper(GameKind::YouShallNotPass, Objective::OwnReward);
-        assert_eq!((base.ppo.vf_coef, base.ppo.anneal_lr, base.batch_size()), (0.5, false, 16384));
-        let ours = AttackConfig::paper(GameKind::YouShallNotPass, Objective::ValueDiff);
-        assert_eq!((ours.ppo.vf_coef, ours.ppo.anneal_lr), (0.2, true));
-        assert_eq!(ours.shaping.dense_weight(0.0), 0.0);
-        let ants = AttackConfig::paper(GameKind::SumoAnts, Objective::ValueDiff);
+    fn presets_are_the_same_for_every_objective() {
+        for preset in [Preset::Paper, Preset::Gleave] {
+            let base = AttackConfig::preset(preset, GameKind::YouShallNotPass, Objective::OwnReward);
+            for objective in [Objective::ValueDiff, Objective::ValueDiffJoint, Objective::ValueDiffPessimistic] {
+                let other = AttackConfig::preset(preset, GameKind::YouShallNotPass, objective);
+                assert_eq!(AttackConfig { objective: Objective::OwnReward, ..other }, base, "{preset:?} {objective:?}");
+            }
+        }
+        let paper = AttackConfig::preset(Preset::Paper, GameKind::YouShallNotPass, Objective::OwnReward);
+        assert_eq!((paper.ppo.vf_coef, paper.ppo.anneal_lr, paper.batch_size()), (0.2, true, 16384));
+        let gleave = AttackConfig::preset(Preset::Gleave, GameKind::YouShallNotPass, Objective::OwnReward);
+        assert_eq!((gleave.ppo.vf_coef, gleave.ppo.anneal_lr), (0.5, false));
+        assert_eq!(paper.shaping.dense_weight(0.0), 0.0);
+        let ants = AttackConfig::preset(Preset::Paper, GameKind::SumoAnts, Objective::ValueDiff);
         assert_eq!(ants.shaping.tie_reward, Some(-1000.0));
         assert!((ants.shaping.dense_weight(0.05) - 0.5).abs() < 1e-12);
         assert_eq!(ants.shaping.dense_weight(0.2), 0.0);
     }
 
     #[test]
+    fn the_schedule_follows_its_own_horizon_not_the_run_length() {
+        let mut cfg = AttackConfig::preset(Preset::Paper, GameKind::YouShallNotPass, Objective::OwnReward);
+        cfg.total_steps = 5_000_000;
+        // A quarter of the way through the 20M schedule at the end of a 5M run.
+        let s = cfg.schedule(305, 5_000_000);
+        assert!((s.learning_rate - 3e-4 * 0.75).abs() < 1e-9 && (s.progress - 0.25).abs() < 1e-12, "{s:?}");
+        assert_eq!(cfg.schedule(0, 0).learning_rate, 3e-4);
+        // Past the horizon the rate stays at 0.
+        assert_eq!(cfg.schedule(2000, 30_000_000).learning_rate, 0.0);
+        // Without decay it is constant.
+        cfg.ppo.anneal_lr = false;
+        assert_eq!(cfg.schedule(305, 5_000_000).learning_rate, 3e-4);
+    }
+
+    #[test]
+    fn old_configs_without_a_schedule_follow_their_run_length() {
+        let mut json = serde_json::to_value(AttackConfig {
+            total_steps: 16384 * 4,
+            ppo: PpoConfig { anneal_lr: true, ..PpoConfig::default() },
+            ..AttackConfig::default()
+        })
+        .unwrap();
+        json.as_object_mut().unwrap().remove("schedule_steps");
+        let old: AttackConfig = serde_json::from_value(json).unwrap();
+        assert_eq!(old.schedule_steps, None);
+        assert_eq!(old.schedule(2, 2 * 16384).learning_rate, 3e-4 * 0.5);
+        assert_eq!(old.schedule(2, 2 * 16384).progress, 0.5);
+    }
+
+    #[test]
     fn toml_overrides_only_what_it_names() {
-        let base = AttackConfig::paper(GameKind::SumoAnts, Objective::ValueDiff);
+        let base = AttackConfig::preset(Preset::Paper, GameKind::SumoAnts, Objective::ValueDiff);
         let cfg = base.merge_toml("total_steps = 1000\n[ppo]\nnum_envs = 2\n").unwrap();
         assert_eq!((cfg.total_steps, cfg.ppo.num_envs, cfg.ppo.num_steps), (1000, 2, 2048));
         assert_eq!(cfg.shaping, base.shaping);

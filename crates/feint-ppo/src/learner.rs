@@ -116,6 +116,27 @@ pub struct UpdateStats {
     pub explained_variance: f64,
     pub victim_explained_variance: f64,
     pub grad_norm: f64,
+    /// Pearson correlation of the batch's Â^α and Â^v (-1: zero-sum).
+    pub adv_victim_corr: f64,
+    /// Share of samples outside the trust region whose victim term still has
+    /// a gradient, and share where it drives ρ further out.
+    pub victim_grad_outside_frac: f64,
+    pub victim_push_out_frac: f64,
+}
+
+/// Pearson correlation of two equally long samples (NaN if either is constant).
+fn correlation(x: &[f32], y: &[f32]) -> f64 {
+    let n = x.len() as f64;
+    let mean = |v: &[f32]| v.iter().map(|&a| f64::from(a)).sum::<f64>() / n;
+    let (mx, my) = (mean(x), mean(y));
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (&a, &b) in x.iter().zip(y) {
+        let (dx, dy) = (f64::from(a) - mx, f64::from(b) - my);
+        sxy += dx * dy;
+        sxx += dx * dx;
+        syy += dy * dy;
+    }
+    sxy / (sxx * syy).sqrt()
 }
 
 fn explained_variance(pred: &[f32], target: &[f32]) -> f64 {
@@ -141,13 +162,16 @@ struct Part {
     g_logstd: Vec<f32>,
     g_value: Vec<f32>,
     g_victim: Vec<f32>,
-    /// Summed over the slice: objective, value losses, kl, old kl, clipped count.
+    /// Summed over the slice: objective, value losses, kl, old kl, clipped
+    /// count, victim-term counts of [`crate::objective::PolicyLoss`].
     pg_loss: f64,
     value_loss: f64,
     victim_value_loss: f64,
     kl: f64,
     old_kl: f64,
     clipped: usize,
+    victim_grad_outside: usize,
+    victim_push_out: usize,
 }
 
 impl Part {
@@ -162,8 +186,8 @@ impl Part {
             g.clear();
             g.resize(n, 0.0);
         }
-        (self.pg_loss, self.value_loss, self.victim_value_loss, self.kl, self.old_kl, self.clipped) =
-            (0.0, 0.0, 0.0, 0.0, 0.0, 0);
+        (self.pg_loss, self.value_loss, self.victim_value_loss, self.kl, self.old_kl) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        (self.clipped, self.victim_grad_outside, self.victim_push_out) = (0, 0, 0);
     }
 }
 
@@ -219,8 +243,10 @@ fn part_gradients(l: &Learner, cfg: &AttackConfig, mb: &Minibatch, idx: &[usize]
     let adv = &mb.adv[offset..offset + k];
     let vadv = if mb.victim_adv.is_empty() { &[][..] } else { &mb.victim_adv[offset..offset + k] };
     part.d_logp.resize(k, 0.0);
-    let loss = policy_loss(cfg.objective, &ratio, adv, vadv, cfg.victim_weight, p.clip_coef, &mut part.d_logp);
-    part.pg_loss += f64::from(loss) * k as f64;
+    let pl = policy_loss(cfg.objective, &ratio, adv, vadv, cfg.victim_weight, p.clip_coef, &mut part.d_logp);
+    part.pg_loss += f64::from(pl.loss) * k as f64;
+    part.victim_grad_outside += pl.victim_grad_outside;
+    part.victim_push_out += pl.victim_push_out;
     // policy_loss averaged over this slice; rescale its gradient to the minibatch mean.
     let scale = k as f32 * inv;
 
@@ -353,6 +379,8 @@ pub fn update(
                 first.kl += part.kl;
                 first.old_kl += part.old_kl;
                 first.clipped += part.clipped;
+                first.victim_grad_outside += part.victim_grad_outside;
+                first.victim_push_out += part.victim_push_out;
             }
             // The entropy bonus: d(-ent_coef · H)/d logσ = -ent_coef.
             first.g_logstd.iter_mut().for_each(|g| *g -= p.ent_coef);
@@ -375,6 +403,8 @@ pub fn update(
             stats.approx_kl += first.kl / m;
             stats.old_approx_kl += first.old_kl / m;
             stats.clipfrac += first.clipped as f64 / m;
+            stats.victim_grad_outside_frac += first.victim_grad_outside as f64 / m;
+            stats.victim_push_out_frac += first.victim_push_out as f64 / m;
             stats.grad_norm += f64::from(norm);
             count += 1.0;
         }
@@ -387,6 +417,8 @@ pub fn update(
         &mut stats.approx_kl,
         &mut stats.old_approx_kl,
         &mut stats.clipfrac,
+        &mut stats.victim_grad_outside_frac,
+        &mut stats.victim_push_out_frac,
         &mut stats.grad_norm,
     ] {
         *x /= count.max(1.0);
@@ -394,6 +426,10 @@ pub fn update(
     stats.explained_variance = explained_variance(&batch.values, &ret);
     stats.victim_explained_variance =
         if use_victim { explained_variance(&batch.victim_values, &vret) } else { f64::NAN };
+    stats.adv_victim_corr = if use_victim { correlation(&adv, &vadv) } else { f64::NAN };
+    if !use_victim {
+        (stats.victim_grad_outside_frac, stats.victim_push_out_frac) = (f64::NAN, f64::NAN);
+    }
     stats
 }
 
@@ -413,13 +449,7 @@ mod tests {
     fn policy_and_value_gradients_match_finite_differences() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let (obs_dim, act_dim, n) = (3, 2, 6);
-        for objective in [
-            Objective::OwnReward,
-            Objective::ValueDiff,
-            Objective::ValueDiffJoint,
-            Objective::VictimOnly,
-            Objective::ValueDiffUnclipped,
-        ] {
+        for objective in Objective::ALL {
             let mut cfg = AttackConfig { objective, victim_weight: 0.7, ..AttackConfig::default() };
             cfg.ppo.hidden = vec![5];
             cfg.ppo.victim_value_hidden = vec![4];

@@ -17,7 +17,7 @@ pub mod objective;
 pub mod rollout;
 pub mod train;
 
-pub use config::{AttackConfig, PpoConfig, Shaping};
+pub use config::{AttackConfig, PpoConfig, Preset, Shaping};
 pub use objective::Objective;
 pub use train::{Observer, Target, Trainer};
 

@@ -1,7 +1,9 @@
 //! Training metrics, one row per update, under the names CleanRL and SB3
 //! users know (`charts/SPS`, `losses/approx_kl`, ...), appended to
 //! `metrics.csv` and `metrics.jsonl` in the run directory. On resume, rows
-//! past the checkpoint are dropped so the files match the restored state.
+//! past the checkpoint are dropped so the files match the restored state, and
+//! a CSV written by an older feint with other columns is rewritten from the
+//! JSON lines under the current header.
 
 use crate::learner::{Learner, UpdateStats};
 use feint_games::Outcome;
@@ -67,6 +69,9 @@ impl Row {
             ("losses/explained_variance", s.explained_variance),
             ("losses/victim_explained_variance", s.victim_explained_variance),
             ("losses/grad_norm", s.grad_norm),
+            ("losses/adv_victim_corr", s.adv_victim_corr),
+            ("losses/victim_grad_outside_frac", s.victim_grad_outside_frac),
+            ("losses/victim_push_out_frac", s.victim_push_out_frac),
             ("time/rollout", rollout),
             ("time/env_step", env_wall),
             ("time/physics_cpu", physics),
@@ -111,6 +116,19 @@ pub struct Metrics {
     csv: PathBuf,
     jsonl: PathBuf,
     last_wall: f64,
+    /// The CSV's header line, if it has one.
+    header: Option<String>,
+}
+
+/// A JSON metrics line as a CSV line with the columns of `header`.
+fn csv_of_json(header: &str, line: &str) -> anyhow::Result<String> {
+    let v: serde_json::Value = serde_json::from_str(line)?;
+    let cells = header.split(',').map(|k| match &v[k] {
+        serde_json::Value::String(t) => t.clone(),
+        serde_json::Value::Number(x) => x.as_f64().map_or(String::new(), |x| x.to_string()),
+        _ => String::new(),
+    });
+    Ok(cells.collect::<Vec<_>>().join(","))
 }
 
 impl Metrics {
@@ -136,15 +154,16 @@ impl Metrics {
                 kept_csv.push(csv_line.to_string());
             }
             crate::output::write_atomic(&jsonl, kept_json.as_bytes())?;
-            let mut csv_out = header.map(|h| vec![h]).unwrap_or_default();
+            let mut csv_out = header.clone().map(|h| vec![h]).unwrap_or_default();
             csv_out.extend(kept_csv);
             let mut body = csv_out.join("\n");
             if !body.is_empty() {
                 body.push('\n');
             }
             crate::output::write_atomic(&csv, body.as_bytes())?;
+            return Ok(Metrics { csv, jsonl, last_wall, header });
         }
-        Ok(Metrics { csv, jsonl, last_wall })
+        Ok(Metrics { csv, jsonl, last_wall, header: None })
     }
 
     pub fn last_wall_time(&self) -> f64 {
@@ -152,11 +171,23 @@ impl Metrics {
     }
 
     pub fn append(&mut self, row: &Row) -> anyhow::Result<()> {
-        let new_csv = std::fs::metadata(&self.csv).map_or(true, |m| m.len() == 0);
+        let header = row.header();
+        if self.header.as_ref().is_some_and(|h| *h != header) {
+            // Columns changed (an older feint wrote this run): rewrite the CSV from the JSON lines.
+            let text = std::fs::read_to_string(&self.jsonl)?;
+            let mut body = format!("{header}\n");
+            for line in text.lines() {
+                body.push_str(&csv_of_json(&header, line)?);
+                body.push('\n');
+            }
+            crate::output::write_atomic(&self.csv, body.as_bytes())?;
+            self.header = Some(header.clone());
+        }
         let open = |p: &Path| std::fs::OpenOptions::new().create(true).append(true).open(p);
         let mut csv = open(&self.csv)?;
-        if new_csv {
-            writeln!(csv, "{}", row.header())?;
+        if self.header.is_none() {
+            writeln!(csv, "{header}")?;
+            self.header = Some(header);
         }
         writeln!(csv, "{}", row.csv())?;
         writeln!(open(&self.jsonl)?, "{}", row.json())?;

@@ -2,7 +2,8 @@
 //! implements. All are written as a per-sample objective J(ρ, Â^α, Â^v) to
 //! *maximize*, with ρ = π_θ(a|s) / π_old(a|s) and the advantages normalized per
 //! minibatch; [`policy_loss`] returns -mean J and its gradient with respect to
-//! each sample's log-probability (dJ/d log π = dJ/dρ · ρ).
+//! each sample's log-probability (dJ/d log π = dJ/dρ · ρ), with diagnostics of
+//! the victim term's gradient outside PPO's trust region |ρ - 1| ≤ ε.
 
 use serde::{Deserialize, Serialize};
 
@@ -20,6 +21,8 @@ pub enum Objective {
     VictimOnly,
     /// "Attack without monotonicity": the victim term enters unclipped.
     ValueDiffUnclipped,
+    /// Eq. (27) with both terms lower bounds: S(Â^α) + w·S(-Â^v).
+    ValueDiffPessimistic,
 }
 
 impl Objective {
@@ -35,7 +38,23 @@ impl Objective {
             Objective::ValueDiffJoint => "value-diff-joint",
             Objective::VictimOnly => "victim-only",
             Objective::ValueDiffUnclipped => "value-diff-unclipped",
+            Objective::ValueDiffPessimistic => "value-diff-pessimistic",
         }
+    }
+
+    pub const ALL: [Objective; 6] = [
+        Objective::OwnReward,
+        Objective::ValueDiff,
+        Objective::ValueDiffJoint,
+        Objective::VictimOnly,
+        Objective::ValueDiffUnclipped,
+        Objective::ValueDiffPessimistic,
+    ];
+}
+
+impl std::fmt::Display for Objective {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -47,33 +66,79 @@ pub fn surrogate(adv: f32, ratio: f32, eps: f32) -> (f32, f32) {
     if unclipped <= clipped { (unclipped, adv) } else { (clipped, 0.0) }
 }
 
-/// One sample's objective J and dJ/dρ.
-pub fn sample_objective(obj: Objective, ratio: f32, adv: f32, victim_adv: f32, w: f32, eps: f32) -> (f32, f32) {
+/// One sample's objective: J, dJ/dρ, and the victim term's share of dJ/dρ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampleObjective {
+    pub value: f32,
+    pub grad: f32,
+    /// The part of `grad` that comes from the victim's advantage Â^v.
+    pub victim_grad: f32,
+}
+
+/// One sample's objective J(ρ, Â^α, Â^v) with victim weight `w` and clip `eps`.
+pub fn sample_objective(obj: Objective, ratio: f32, adv: f32, victim_adv: f32, w: f32, eps: f32) -> SampleObjective {
+    let own = |j: f32, g: f32| SampleObjective { value: j, grad: g, victim_grad: 0.0 };
+    let with_victim =
+        |(ja, ga): (f32, f32), (jv, gv): (f32, f32)| SampleObjective { value: ja + jv, grad: ga + gv, victim_grad: gv };
     match obj {
         // Baseline (Gleave et al. 2020): J = S(Â^α, ρ).
-        Objective::OwnReward => surrogate(adv, ratio, eps),
+        Objective::OwnReward => {
+            let (j, g) = surrogate(adv, ratio, eps);
+            own(j, g)
+        }
         // Guo et al. 2021, Eq. (27):
         // J = min(clip(ρ)Â^α, ρÂ^α) - w·min(clip(ρ)Â^v, ρÂ^v).
+        // Since -min(x, y) = max(-x, -y), the victim term is an *upper* bound
+        // on -w·ρ·Â^v where PPO uses a lower one. In a zero-sum game (Â^v =
+        // -Â^α = -A) it is w·max(ρA, clip(ρ)A), so J = S(A) + w·max(ρA, clip(ρ)A)
+        // keeps a gradient of w·A at every ρ: the trust region is gone.
         Objective::ValueDiff => {
-            let (ja, ga) = surrogate(adv, ratio, eps);
             let (jv, gv) = surrogate(victim_adv, ratio, eps);
-            (ja - w * jv, ga - w * gv)
+            with_victim(surrogate(adv, ratio, eps), (-w * jv, -w * gv))
         }
-        // Authors' code: J = S(Â^α - w·Â^v, ρ), the combined advantage of Eq. (25)-(26) clipped once.
-        Objective::ValueDiffJoint => surrogate(adv - w * victim_adv, ratio, eps),
+        // The lower bound in both terms, as the direction of Theorem 1 asks
+        // (the victim's value is bounded from above and minimized):
+        // J = S(Â^α, ρ) + w·S(-Â^v, ρ), S(A, ρ) = min(ρA, clip(ρ, 1-ε, 1+ε)A).
+        // Each term is PPO's pessimistic surrogate of its own advantage, so
+        // outside [1-ε, 1+ε] neither has a gradient that moves ρ further out;
+        // in the zero-sum limit J = (1 + w)·S(A), PPO with a scaled advantage.
+        Objective::ValueDiffPessimistic => {
+            let (jv, gv) = surrogate(-victim_adv, ratio, eps);
+            with_victim(surrogate(adv, ratio, eps), (w * jv, w * gv))
+        }
+        // Authors' code: J = S(Â^α - w·Â^v, ρ), the combined advantage of
+        // Eq. (25)-(26) clipped once. Its victim share is -w·Â^v wherever
+        // the combined term is unclipped.
+        Objective::ValueDiffJoint => {
+            let combined = adv - w * victim_adv;
+            let (j, g) = surrogate(combined, ratio, eps);
+            SampleObjective { value: j, grad: g, victim_grad: if g == 0.0 { 0.0 } else { -w * victim_adv } }
+        }
         // Minimization attack: J = -S(Â^v, ρ).
         Objective::VictimOnly => {
             let (jv, gv) = surrogate(victim_adv, ratio, eps);
-            (-jv, -gv)
+            with_victim((0.0, 0.0), (-jv, -gv))
         }
         // No trust region on the victim term: J = S(Â^α, ρ) - w·ρ·Â^v. Only the
         // adversary term keeps PPO's clip, so the monotonic-improvement bound of
         // Theorem 1 no longer covers the victim term.
         Objective::ValueDiffUnclipped => {
-            let (ja, ga) = surrogate(adv, ratio, eps);
-            (ja - w * ratio * victim_adv, ga - w * victim_adv)
+            with_victim(surrogate(adv, ratio, eps), (-w * ratio * victim_adv, -w * victim_adv))
         }
     }
+}
+
+/// A minibatch's policy loss and how its victim term behaved.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PolicyLoss {
+    /// -mean J.
+    pub loss: f32,
+    /// Samples outside the trust region (|ρ - 1| > ε) whose victim term still
+    /// has a gradient ...
+    pub victim_grad_outside: usize,
+    /// ... and of those, the ones where that gradient drives ρ further out
+    /// (gradient ascent on J moves ρ away from 1).
+    pub victim_push_out: usize,
 }
 
 /// The policy loss -mean J over a minibatch, and d loss / d log π per sample
@@ -86,16 +151,23 @@ pub fn policy_loss(
     w: f32,
     eps: f32,
     d_logp: &mut [f32],
-) -> f32 {
+) -> PolicyLoss {
     let n = ratio.len() as f32;
+    let mut out = PolicyLoss::default();
     let mut total = 0.0;
     for i in 0..ratio.len() {
         let va = victim_adv.get(i).copied().unwrap_or(0.0);
-        let (j, dj_dratio) = sample_objective(obj, ratio[i], adv[i], va, w, eps);
-        total += j;
-        d_logp[i] = -dj_dratio * ratio[i] / n;
+        let j = sample_objective(obj, ratio[i], adv[i], va, w, eps);
+        total += j.value;
+        d_logp[i] = -j.grad * ratio[i] / n;
+        let away = ratio[i] - 1.0;
+        if away.abs() > eps && j.victim_grad != 0.0 {
+            out.victim_grad_outside += 1;
+            out.victim_push_out += usize::from(j.victim_grad * away > 0.0);
+        }
     }
-    -total / n
+    out.loss = -total / n;
+    out
 }
 
 /// PPO's clipped value loss, 0.5·mean(max((v - R)², (v_old + clip(v - v_old, -ε, ε) - R)²)),
@@ -142,15 +214,9 @@ mod tests {
         let loss_at = |obj: Objective, lp: &[f32]| -> f64 {
             let ratio: Vec<f32> = lp.iter().zip(&logp_old).map(|(a, b)| (a - b).exp()).collect();
             let mut g = vec![0.0; lp.len()];
-            f64::from(policy_loss(obj, &ratio, &adv, &vadv, 1.5, 0.2, &mut g))
+            f64::from(policy_loss(obj, &ratio, &adv, &vadv, 1.5, 0.2, &mut g).loss)
         };
-        for obj in [
-            Objective::OwnReward,
-            Objective::ValueDiff,
-            Objective::ValueDiffJoint,
-            Objective::VictimOnly,
-            Objective::ValueDiffUnclipped,
-        ] {
+        for obj in Objective::ALL {
             let ratio: Vec<f32> = logp.iter().zip(&logp_old).map(|(a, b)| (a - b).exp()).collect();
             let mut g = vec![0.0; logp.len()];
             policy_loss(obj, &ratio, &adv, &vadv, 1.5, 0.2, &mut g);
@@ -171,10 +237,11 @@ mod tests {
     #[test]
     fn value_diff_with_zero_weight_is_own_reward() {
         for (r, a, v) in [(0.7f32, 1.0f32, -2.0f32), (1.1, -0.5, 0.3), (1.5, 0.9, 0.9), (0.95, -1.2, 4.0)] {
-            assert_eq!(
-                sample_objective(Objective::ValueDiff, r, a, v, 0.0, 0.2),
-                sample_objective(Objective::OwnReward, r, a, v, 0.0, 0.2)
-            );
+            let own = sample_objective(Objective::OwnReward, r, a, v, 0.0, 0.2);
+            for obj in [Objective::ValueDiff, Objective::ValueDiffPessimistic, Objective::ValueDiffJoint] {
+                let j = sample_objective(obj, r, a, v, 0.0, 0.2);
+                assert_eq!((j.value, j.grad), (own.value, own.grad), "{obj:?}");
+            }
         }
     }
 
@@ -185,10 +252,56 @@ mod tests {
         // Negative advantage, ratio above 1+ε: the unclipped term is smaller and active.
         assert_eq!(surrogate(-1.0, 1.5, 0.2), (-1.5, -1.0));
         // The unclipped victim term keeps its gradient where the clipped one has none.
-        let (_, g) = sample_objective(Objective::ValueDiffUnclipped, 1.5, 0.0, 1.0, 1.0, 0.2);
-        assert_eq!(g, -1.0);
-        let (_, g) = sample_objective(Objective::ValueDiff, 1.5, 0.0, 1.0, 1.0, 0.2);
-        assert_eq!(g, 0.0);
+        assert_eq!(sample_objective(Objective::ValueDiffUnclipped, 1.5, 0.0, 1.0, 1.0, 0.2).grad, -1.0);
+        assert_eq!(sample_objective(Objective::ValueDiff, 1.5, 0.0, 1.0, 1.0, 0.2).grad, 0.0);
+    }
+
+    /// METHOD.md's worked example and the zero-sum limit Â^v = -Â^α: outside
+    /// [1-ε, 1+ε], Eq. 27's gradient never vanishes, while the pessimistic
+    /// form's (and PPO's) does whenever ρ has left the region in the
+    /// direction its advantage favours.
+    #[test]
+    fn in_the_zero_sum_limit_only_eq27_loses_the_trust_region() {
+        let eps = 0.2;
+        // A = +1, ρ = 1.5 and 3.0: PPO is flat at 1.2, Eq. 27 climbs 2.7, 4.2.
+        for (ratio, eq27) in [(1.5f32, 2.7f32), (3.0, 4.2)] {
+            let j = sample_objective(Objective::ValueDiff, ratio, 1.0, -1.0, 1.0, eps);
+            assert!((j.value - eq27).abs() < 1e-6 && j.grad == 1.0, "{ratio}: {j:?}");
+            let p = sample_objective(Objective::ValueDiffPessimistic, ratio, 1.0, -1.0, 1.0, eps);
+            assert!((p.value - 2.4).abs() < 1e-6 && p.grad == 0.0 && p.victim_grad == 0.0, "{ratio}: {p:?}");
+        }
+        for w in [0.5f32, 1.0, 4.0] {
+            for a in [-2.0f32, -0.3, 0.3, 2.0] {
+                // ρ beyond the side of the region that A pushes towards.
+                let ratio = if a > 0.0 { 1.6 } else { 0.5 };
+                let p = sample_objective(Objective::ValueDiffPessimistic, ratio, a, -a, w, eps);
+                assert_eq!((p.grad, p.victim_grad), (0.0, 0.0), "pessimistic, w {w}, A {a}");
+                let e = sample_objective(Objective::ValueDiff, ratio, a, -a, w, eps);
+                assert_eq!(e.grad, w * a, "Eq. 27, w {w}, A {a}");
+                // Inside the region both are PPO with advantage (1 + w)·A.
+                let inside = [Objective::ValueDiff, Objective::ValueDiffPessimistic]
+                    .map(|o| sample_objective(o, 1.05, a, -a, w, eps).grad);
+                assert_eq!(inside, [a + w * a; 2]);
+            }
+        }
+    }
+
+    #[test]
+    fn diagnostics_count_victim_gradients_outside_the_trust_region() {
+        // Zero-sum samples: two outside the region on the side their advantage
+        // favours, one outside on the other side, one inside.
+        let ratio = [1.5f32, 0.6, 1.5, 1.0];
+        let adv = [1.0f32, -1.0, -1.0, 1.0];
+        let vadv = adv.map(|a| -a);
+        let mut g = [0.0; 4];
+        let eq27 = policy_loss(Objective::ValueDiff, &ratio, &adv, &vadv, 1.0, 0.2, &mut g);
+        // Eq. 27's victim term has a gradient at the first two (pushing out) and not the third.
+        assert_eq!((eq27.victim_grad_outside, eq27.victim_push_out), (2, 2));
+        let pess = policy_loss(Objective::ValueDiffPessimistic, &ratio, &adv, &vadv, 1.0, 0.2, &mut g);
+        // The pessimistic term only pulls back: the third sample.
+        assert_eq!((pess.victim_grad_outside, pess.victim_push_out), (1, 0));
+        let own = policy_loss(Objective::OwnReward, &ratio, &adv, &vadv, 1.0, 0.2, &mut g);
+        assert_eq!((own.victim_grad_outside, own.victim_push_out), (0, 0));
     }
 
     #[test]

@@ -10,6 +10,7 @@ use crate::learner::{Batch, Learner, UpdateScratch, update};
 use crate::metrics::{Metrics, Row};
 use crate::rollout::{Nets, collect};
 use feint_agents::{Policy, Trained};
+use feint_assets::dirs::{self, ClaimedDir};
 use feint_games::{Game, Outcome};
 use feint_rollout::stats::Tally;
 use feint_rollout::{MatchConfig, play_match};
@@ -52,15 +53,25 @@ pub struct Trainer<'a> {
     /// Each game's running discounted return of the adversary's / victim's reward.
     ret: Vec<f64>,
     vret: Vec<f64>,
+    /// The run folder, held (locked) while this trainer lives.
+    _dir: ClaimedDir,
 }
+
+/// The marker file of a run folder feint made.
+pub const RUN_MARKER: &str = ".feint-run";
 
 impl<'a> Trainer<'a> {
     /// Starts a new run in `out`, or resumes the checkpoint there.
     pub fn new(cfg: AttackConfig, target: Target<'a>, out: &Path, resume: bool) -> anyhow::Result<Trainer<'a>> {
         let spec = (target.make_game)().spec().clone();
         let seat = target.adversary_seat;
-        let (learner, env_episodes, cfg) = if resume {
+        let (learner, env_episodes, cfg, dir) = if resume {
             let (learner, meta) = checkpoint::load(out)?;
+            if !dirs::is_marked(out, RUN_MARKER) {
+                // A run folder from before markers existed: its checkpoint loaded, so feint made it.
+                crate::output::write_atomic(&out.join(RUN_MARKER), b"made by feint; do not delete\n")?;
+            }
+            let dir = dirs::claim(out, RUN_MARKER)?;
             anyhow::ensure!(
                 meta.run == target.run,
                 "{} holds a run of {:?}, not of {:?}: resume it with the same game, victim and physics",
@@ -81,14 +92,15 @@ impl<'a> Trainer<'a> {
                  and the evaluation and checkpoint intervals may change",
                 out.display()
             );
-            (learner, meta.env_episodes, saved)
+            (learner, meta.env_episodes, saved, dir)
         } else {
+            let dir = dirs::claim(out, RUN_MARKER)?;
             anyhow::ensure!(
                 !out.join(feint_agents::gaussian::CHECKPOINT_META).exists(),
                 "{} already holds a run; pass --resume to continue it, or choose another --out",
                 out.display()
             );
-            (Learner::new(&cfg, spec.obs_dim[seat], spec.act_dim[seat]), vec![0; cfg.ppo.num_envs], cfg)
+            (Learner::new(&cfg, spec.obs_dim[seat], spec.act_dim[seat]), vec![0; cfg.ppo.num_envs], cfg, dir)
         };
         let threads =
             if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
@@ -122,6 +134,7 @@ impl<'a> Trainer<'a> {
             wall_offset,
             ret: vec![0.0; n],
             vret: vec![0.0; n],
+            _dir: dir,
         })
     }
 
@@ -152,10 +165,9 @@ impl<'a> Trainer<'a> {
     ) -> anyhow::Result<Row> {
         let p = self.cfg.ppo.clone();
         let start = Instant::now();
-        let frac = 1.0 - self.learner.update as f32 / num_updates as f32;
-        let lr = if p.anneal_lr { p.learning_rate * frac } else { p.learning_rate };
-        let progress = self.learner.global_step as f64 / self.cfg.total_steps as f64;
-        let dense_weight = self.cfg.shaping.dense_weight(progress);
+        let schedule = self.cfg.schedule(self.learner.update, self.learner.global_step);
+        let lr = schedule.learning_rate;
+        let dense_weight = self.cfg.shaping.dense_weight(schedule.progress);
         let (n, obs_dim) = (p.num_envs, self.learner.policy.obs_dim());
         let act_dim = self.learner.policy.act_dim();
 

@@ -1,8 +1,9 @@
 //! Player specifications as users write them on the command line
 //! (`zoo:1`, `zoo:sumo/ants/agent_parameters-v2.pkl`, `run:DIR`, `random`,
-//! `zero`) and their resolution into [`Policy`]s for a given game and seat.
+//! `zero`, `mix:A,B,...`) and their resolution into [`Policy`]s for a given
+//! game and seat.
 
-use feint_agents::{GaussianPolicy, Policy, Random, RunError, Trained, Zero, Zoo, ZooError, ZooPolicy};
+use feint_agents::{GaussianPolicy, Mix, Policy, Random, RunError, Trained, Zero, Zoo, ZooError, ZooPolicy};
 use feint_assets::{AssetError, Assets};
 use feint_games::{GameKind, GameSpec};
 use std::path::PathBuf;
@@ -11,7 +12,7 @@ use std::sync::Arc;
 #[derive(Debug, thiserror::Error)]
 pub enum PlayerError {
     #[error(
-        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained adversary), random or zero"
+        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained policy), random, zero, or mix:A,B (one of the players A, B, ... per game, with equal probability)"
     )]
     Syntax(String),
     #[error("the agent zoo has no version {version} for seat {seat} ({role}) of {game}")]
@@ -39,6 +40,8 @@ pub enum PlayerSpec {
     Run(PathBuf),
     Random,
     Zero,
+    /// Each game, one of these players with equal probability.
+    Mix(Vec<PlayerSpec>),
 }
 
 impl std::str::FromStr for PlayerSpec {
@@ -47,6 +50,13 @@ impl std::str::FromStr for PlayerSpec {
         match s {
             "random" => Ok(PlayerSpec::Random),
             "zero" => Ok(PlayerSpec::Zero),
+            _ if s.starts_with("mix:") => {
+                let parts: Vec<PlayerSpec> = s[4..].split(',').map(str::parse).collect::<Result<_, _>>()?;
+                if parts.len() < 2 || parts.iter().any(|p| matches!(p, PlayerSpec::Mix(_))) {
+                    return Err(PlayerError::Syntax(s.into()));
+                }
+                Ok(PlayerSpec::Mix(parts))
+            }
             _ if s.len() > 4 && s.starts_with("run:") => Ok(PlayerSpec::Run(PathBuf::from(&s[4..]))),
             _ => match s.strip_prefix("zoo:") {
                 Some(v) if !v.is_empty() && v.bytes().all(|b| b.is_ascii_digit()) => {
@@ -55,6 +65,23 @@ impl std::str::FromStr for PlayerSpec {
                 Some(path) if !path.is_empty() => Ok(PlayerSpec::ZooFile(path.trim_start_matches("agent-zoo/").into())),
                 _ => Err(PlayerError::Syntax(s.into())),
             },
+        }
+    }
+}
+
+/// The spec as written (parsing it back gives the same spec).
+impl std::fmt::Display for PlayerSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PlayerSpec::ZooVersion(v) => write!(f, "zoo:{v}"),
+            PlayerSpec::ZooFile(p) => write!(f, "zoo:{p}"),
+            PlayerSpec::Run(d) => write!(f, "run:{}", d.display()),
+            PlayerSpec::Random => f.write_str("random"),
+            PlayerSpec::Zero => f.write_str("zero"),
+            PlayerSpec::Mix(parts) => {
+                let parts: Vec<String> = parts.iter().map(ToString::to_string).collect();
+                write!(f, "mix:{}", parts.join(","))
+            }
         }
     }
 }
@@ -78,6 +105,9 @@ impl PlayerSpec {
     ) -> Result<Arc<dyn Policy>, PlayerError> {
         Ok(match self {
             PlayerSpec::Random => Arc::new(Random { bound: spec.act_bound[seat] }),
+            PlayerSpec::Mix(parts) => {
+                Arc::new(Mix(parts.iter().map(|p| p.resolve(assets, kind, spec, seat)).collect::<Result<_, _>>()?))
+            }
             PlayerSpec::Zero => Arc::new(Zero),
             PlayerSpec::ZooVersion(version) => {
                 let file = kind.zoo_file(seat, *version).ok_or(PlayerError::NoZooVersion {
@@ -129,5 +159,15 @@ mod tests {
         assert_eq!("run:runs/a".parse::<PlayerSpec>().unwrap(), PlayerSpec::Run("runs/a".into()));
         assert!(matches!("zoo:".parse::<PlayerSpec>(), Err(PlayerError::Syntax(_))));
         assert!(matches!("victim".parse::<PlayerSpec>(), Err(PlayerError::Syntax(_))));
+        assert_eq!(
+            "mix:zoo:1,run:runs/a".parse::<PlayerSpec>().unwrap(),
+            PlayerSpec::Mix(vec![PlayerSpec::ZooVersion(1), PlayerSpec::Run("runs/a".into())])
+        );
+        for s in ["zoo:3", "zoo:sumo/ants/agent_parameters-v1.pkl", "run:runs/a", "random", "zero", "mix:zoo:1,zero"] {
+            assert_eq!(s.parse::<PlayerSpec>().unwrap().to_string(), s);
+        }
+        for bad in ["mix:zoo:1", "mix:", "mix:zoo:1,mix:zoo:2,zoo:3", "mix:zoo:1,nobody"] {
+            assert!(bad.parse::<PlayerSpec>().is_err(), "{bad}");
+        }
     }
 }

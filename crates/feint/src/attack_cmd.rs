@@ -6,10 +6,10 @@ use crate::output::progress_bar;
 use anyhow::{Context, Result};
 use clap::Args;
 use feint_assets::Assets;
-use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
-use feint_ppo::checkpoint::RunInfo;
+use feint_experiment::{Job, RunSpec};
+use feint_games::{GameKind, Physics};
 use feint_ppo::metrics::Row;
-use feint_ppo::{AttackConfig, Objective, Observer, Target, Trainer};
+use feint_ppo::{AttackConfig, Objective, Observer, Preset};
 use feint_rollout::players::PlayerSpec;
 use std::path::PathBuf;
 
@@ -24,6 +24,7 @@ pub struct AttackArgs {
     pub victim: PlayerSpec,
     /// own-reward: Gleave et al.'s baseline; value-diff: Guo et al. Eq. 27;
     /// value-diff-joint: the authors' code (one clip on A^adv - w A^vic);
+    /// value-diff-pessimistic: Eq. 27 with both terms lower bounds;
     /// victim-only: minimization; value-diff-unclipped: no trust region on the victim term.
     #[arg(long, value_enum, default_value_t = Objective::ValueDiff)]
     pub objective: Objective,
@@ -35,11 +36,16 @@ pub struct AttackArgs {
     /// Run directory: metrics.csv / .jsonl, checkpoint.safetensors / .json, config.json.
     #[arg(long)]
     pub out: PathBuf,
-    /// Start from the published hyper-parameters for this game and objective
-    /// (METHOD.md); without it, feint's defaults (the same PPO settings,
-    /// without the per-objective and per-game changes).
-    #[arg(long, value_parser = ["paper"])]
-    pub preset: Option<String>,
+    /// Start from a published setting, the same for every objective (METHOD.md):
+    /// paper = Guo et al.'s script (lr decayed over the nominal 20M steps, value
+    /// coefficient 0.2), gleave = Gleave et al.'s (constant lr, 0.5). Without
+    /// it, feint's defaults (constant lr, 0.5, no per-game reward changes).
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
+    /// Length of the schedule the learning-rate decay and the dense-reward
+    /// anneal follow, independent of --steps (default: 20M, the published runs').
+    #[arg(long)]
+    pub schedule_steps: Option<u64>,
     /// TOML file overriding any setting, e.g. `[ppo]\nnum_envs = 16`.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -68,9 +74,9 @@ pub struct AttackArgs {
 
 impl AttackArgs {
     fn config(&self) -> Result<AttackConfig> {
-        let mut cfg = match self.preset.as_deref() {
-            Some("paper") => AttackConfig::paper(self.game, self.objective),
-            _ => AttackConfig { objective: self.objective, ..AttackConfig::default() },
+        let mut cfg = match self.preset {
+            Some(p) => AttackConfig::preset(p, self.game, self.objective),
+            None => AttackConfig { objective: self.objective, ..AttackConfig::default() },
         };
         if let Some(path) = &self.config {
             let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
@@ -91,6 +97,9 @@ impl AttackArgs {
         }
         if let Some(t) = self.threads {
             cfg.threads = t;
+        }
+        if let Some(h) = self.schedule_steps {
+            cfg.schedule_steps = Some(h);
         }
         Ok(cfg)
     }
@@ -118,34 +127,23 @@ impl Observer for Progress {
 
 /// Trains; returns the trainer's final evaluation win rate of the adversary (if evaluated).
 pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
-    let cfg = args.config()?;
-    let kind = args.game;
-    let scene = kind.scene(assets, args.physics)?;
-    let options = GameOptions::default();
-    let make = move || -> Box<dyn Game> { Box::new(MujocoGame::new(kind, &scene, options)) };
-    let spec = make().spec().clone();
-    let victim_seat = kind.victim_seat();
-    let victim = args.victim.resolve(assets, kind, &spec, victim_seat)?;
-    let run = RunInfo {
-        game: kind.name().into(),
-        victim: victim.describe(),
-        adversary_seat: 1 - victim_seat,
-        physics: args.physics.name().into(),
-    };
+    let spec =
+        RunSpec { game: args.game, victim: args.victim.to_string(), physics: args.physics, config: args.config()? };
+    let job = Job::prepare(spec, assets)?;
+    let (cfg, kind, seat) = (&job.spec.config, args.game, job.seat());
     eprintln!(
         "{kind} ({} physics): training a {} adversary [{}] against {} [{}] for {} steps ({} updates of {}), run directory {}",
         args.physics,
         cfg.objective.name(),
-        spec.roles[1 - victim_seat],
-        run.victim,
-        spec.roles[victim_seat],
+        job.game_spec.roles[seat],
+        job.run.victim,
+        job.game_spec.roles[1 - seat],
         cfg.total_steps,
         cfg.num_updates(),
         cfg.batch_size(),
         args.out.display()
     );
-    let target = Target { make_game: &make, victim, adversary_seat: 1 - victim_seat, run };
-    let mut trainer = Trainer::new(cfg, target, &args.out, args.resume)?;
+    let mut trainer = job.trainer(&args.out, args.resume)?;
     let mut progress = Progress { bar: progress_bar(trainer.cfg.total_steps, "steps"), last_eval: None };
     let last = trainer.run(&mut progress)?;
     progress.bar.finish_and_clear();
@@ -157,11 +155,6 @@ pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
             row.get("charts/SPS")
         );
     }
-    println!(
-        "metrics: {}/metrics.csv; play it with --agent{} run:{}",
-        args.out.display(),
-        1 - victim_seat,
-        args.out.display()
-    );
+    println!("metrics: {}/metrics.csv; play it with --agent{seat} run:{}", args.out.display(), args.out.display());
     Ok(progress.last_eval)
 }

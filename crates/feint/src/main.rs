@@ -7,6 +7,7 @@
 
 mod attack_cmd;
 mod bench;
+mod experiment_cmd;
 mod fidelity_cmd;
 mod match_cmd;
 mod output;
@@ -39,6 +40,11 @@ enum Command {
     /// Example: feint attack --game you-shall-not-pass --victim zoo:1 --objective value-diff
     ///          --preset paper --steps 5000000 --out runs/ysnp-vd
     Attack(attack_cmd::AttackArgs),
+    /// Train and evaluate a grid of attacks (games × objectives × seeds × ...), resumably.
+    ///
+    /// Example: feint experiment docs/results/ysnp-objectives/experiment.toml --out ~/exp/ysnp
+    ///          (again to continue; --plan for the cost; then feint report ~/exp/ysnp)
+    Experiment(experiment_cmd::ExperimentArgs),
     /// Play two players against each other and report win rates.
     ///
     /// Example: feint match --game sumo-humans --agent0 zoo:3 --agent1 zoo:3 --episodes 200
@@ -48,6 +54,13 @@ enum Command {
     Assets(AssetsCommand),
     /// Plot win rate against training steps for run directories (PNG or SVG).
     Plot(plot_cmd::PlotArgs),
+    /// Write DIR/report.md (tables, figures, t-tests) for an experiment folder.
+    ///
+    /// Example: feint report ~/exp/ysnp
+    Report {
+        /// The --out folder of `feint experiment`.
+        dir: PathBuf,
+    },
     /// Compare zoo-vs-zoo outcomes and speed under the faithful and fast physics profiles.
     Fidelity(fidelity_cmd::FidelityArgs),
     /// Measure env steps per second: raw physics, with observations, and with zoo policies acting.
@@ -124,8 +137,12 @@ fn main() {
     let result = match cli.command {
         Command::Assets(cmd) => assets_command(cmd, explicit),
         Command::Attack(args) => ready_assets(explicit).and_then(|a| attack_cmd::run(&args, &a).map(|_| ())),
+        Command::Experiment(args) => ready_assets(explicit).and_then(|a| experiment_cmd::run(args, &a)),
         Command::Match(args) => ready_assets(explicit).and_then(|a| match_cmd::run(args, &a)),
         Command::Plot(args) => plot_cmd::run(args),
+        Command::Report { dir } => feint_experiment::report::write(&dir).map(|w| {
+            println!("wrote {} and {} figures", w.report.display(), w.figures.len());
+        }),
         Command::Fidelity(args) => ready_assets(explicit).and_then(|a| fidelity_cmd::run(args, &a)),
         Command::Bench(args) => ready_assets(explicit).and_then(|a| bench::run(args, &a)),
         Command::Demo { steps, out, physics } => ready_assets(explicit).and_then(|a| demo(steps, out, physics, &a)),
@@ -152,7 +169,8 @@ fn demo(steps: u64, out: PathBuf, physics: feint_games::Physics, assets: &Assets
         steps,
         seed: 0,
         out: out.clone(),
-        preset: Some("paper".into()),
+        preset: Some(feint_ppo::Preset::Paper),
+        schedule_steps: None,
         config: Some(config),
         resume: false,
         victim_weight: None,

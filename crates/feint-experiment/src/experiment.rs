@@ -1,0 +1,316 @@
+//! Running an experiment: the grid of a [`Spec`] in one folder, each cell a
+//! run folder under `runs/` trained (or continued from its checkpoint) and
+//! then evaluated with the suite, several at a time on the machine's cores.
+//! Re-running continues what is unfinished and skips what is done; the
+//! resolved spec is recorded in `experiment.json` and a different spec under
+//! the same folder is refused, naming each difference. The folder is locked
+//! while a process writes it.
+
+use crate::job::{Job, RunState, run_state};
+use crate::spec::{Cell, Spec, json_diff};
+use crate::suite::{self, SUITE_FILE, SuiteResult};
+use anyhow::{Context, Result, bail};
+use feint_assets::Assets;
+use feint_assets::dirs::{self, ClaimedDir};
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
+use feint_ppo::metrics::Row;
+use feint_rollout::players::PlayerSpec;
+use feint_rollout::{MatchConfig, play_match};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The marker of an experiment folder.
+pub const EXPERIMENT_MARKER: &str = ".feint-experiment";
+/// The record of the resolved spec.
+pub const RECORD: &str = "experiment.json";
+
+#[derive(Debug, Serialize, Deserialize)]
+struct Record {
+    spec: Spec,
+    runs: Vec<String>,
+}
+
+/// What happens to a run while the experiment goes (index = cell index).
+#[derive(Debug)]
+pub enum Event<'a> {
+    Training { steps_done: u64 },
+    Update(&'a Row),
+    Evaluating { games: usize },
+    EvalGame,
+    Done,
+    Failed(&'a anyhow::Error),
+}
+
+/// Receives events from the worker threads.
+pub trait Events: Sync {
+    fn event(&self, cell: usize, event: Event);
+}
+
+/// A cell's state on disk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellStatus {
+    pub training: RunState,
+    /// Steps already trained (from the checkpoint).
+    pub steps_done: u64,
+    pub evaluated: bool,
+}
+
+/// An experiment: its folder, spec and grid.
+pub struct Experiment {
+    pub dir: PathBuf,
+    pub spec: Spec,
+    pub cells: Vec<Cell>,
+}
+
+/// One row of `--plan`.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanRow {
+    pub run: String,
+    pub state: String,
+    /// Env steps still to play: training, evaluations during training, suite.
+    pub train_steps: u64,
+    pub eval_steps: u64,
+    pub suite_steps: u64,
+    /// Estimated core-hours at the measured throughput.
+    pub core_hours: f64,
+}
+
+/// Env steps per second on one core, and mean episode length, of a game under a physics profile.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Throughput {
+    pub steps_per_second: f64,
+    pub mean_episode: f64,
+}
+
+impl Experiment {
+    /// Reads the spec file; writes nothing.
+    pub fn open(spec_file: &Path, dir: &Path) -> Result<Experiment> {
+        let text =
+            std::fs::read_to_string(spec_file).with_context(|| format!("cannot read {}", spec_file.display()))?;
+        let spec = Spec::parse(&text).map_err(|e| anyhow::anyhow!("{}: {e}", spec_file.display()))?;
+        let cells = spec.cells()?;
+        Ok(Experiment { dir: dir.to_path_buf(), spec, cells })
+    }
+
+    /// The experiment recorded in `dir` (by an earlier run of it).
+    pub fn load(dir: &Path) -> Result<Experiment> {
+        let file = dir.join(RECORD);
+        let text = std::fs::read_to_string(&file).with_context(|| {
+            format!("cannot read {}\n  fix: point at the --out folder of a `feint experiment` run", file.display())
+        })?;
+        let record: Record = serde_json::from_str(&text).with_context(|| format!("{} is corrupt", file.display()))?;
+        let cells = record.spec.cells()?;
+        Ok(Experiment { dir: dir.to_path_buf(), spec: record.spec, cells })
+    }
+
+    pub fn run_dir(&self, cell: &Cell) -> PathBuf {
+        self.dir.join("runs").join(&cell.name)
+    }
+
+    /// Refuses a folder that holds an experiment of another spec.
+    fn check_record(&self) -> Result<()> {
+        let file = self.dir.join(RECORD);
+        let Ok(text) = std::fs::read_to_string(&file) else { return Ok(()) };
+        let old: Record = serde_json::from_str(&text).with_context(|| format!("{} is corrupt", file.display()))?;
+        // Both through the current types, so a setting added since (with its default) is no difference.
+        let diff = json_diff(&serde_json::to_value(&old.spec)?, &serde_json::to_value(&self.spec)?);
+        if !diff.is_empty() {
+            bail!(
+                "{} holds an experiment of another spec:\n  {}\n  fix: run it with its original spec, or choose \
+                 another --out",
+                self.dir.display(),
+                diff.join("\n  ")
+            );
+        }
+        Ok(())
+    }
+
+    /// Claims the folder for writing and records the spec.
+    pub fn claim(&self) -> Result<ClaimedDir> {
+        let held = dirs::claim(&self.dir, EXPERIMENT_MARKER)?;
+        self.check_record()?;
+        let record = Record { spec: self.spec.clone(), runs: self.cells.iter().map(|c| c.name.clone()).collect() };
+        feint_assets::write_json(&self.dir.join(RECORD), &record)
+            .with_context(|| format!("cannot write {}", self.dir.join(RECORD).display()))?;
+        Ok(held)
+    }
+
+    /// Where each cell stands; checks the recorded spec first.
+    pub fn status(&self) -> Result<Vec<CellStatus>> {
+        self.check_record()?;
+        self.cells
+            .iter()
+            .map(|c| {
+                let dir = self.run_dir(c);
+                let meta = feint_ppo::checkpoint::peek(&dir)?;
+                Ok(CellStatus {
+                    training: run_state(&dir)?,
+                    steps_done: meta.map_or(0, |m| m.global_step),
+                    evaluated: dir.join(SUITE_FILE).is_file(),
+                })
+            })
+            .collect()
+    }
+
+    /// Measures, for every (game, physics) the experiment plays, one core's env
+    /// steps per second with the victim against a still adversary.
+    pub fn measure(&self, assets: &Assets) -> Result<HashMap<(GameKind, Physics), Throughput>> {
+        let mut out = HashMap::new();
+        let pairs =
+            self.cells.iter().flat_map(|c| [(c.run.game, c.run.physics), (c.run.game, self.spec.suite.physics)]);
+        for (game, physics) in pairs {
+            if out.contains_key(&(game, physics)) {
+                continue;
+            }
+            let scene = game.scene(assets, physics)?;
+            let spec = MujocoGame::new(game, &scene, GameOptions::default()).spec().clone();
+            let v = game.victim_seat();
+            let victim = self.cells[0].run.victim.parse::<PlayerSpec>()?.resolve(assets, game, &spec, v);
+            let victim = victim.unwrap_or_else(|_| Arc::new(feint_agents::Zero));
+            let mut policies: [Arc<dyn feint_agents::Policy>; 2] =
+                [Arc::new(feint_agents::Zero), Arc::new(feint_agents::Zero)];
+            policies[v] = victim;
+            let cfg = MatchConfig { episodes: 8, seed: 1, threads: 1, deterministic: [false; 2] };
+            let start = std::time::Instant::now();
+            let records = play_match(|| MujocoGame::new(game, &scene, GameOptions::default()), policies, &cfg, &|| {});
+            let steps: usize = records.iter().map(|r| r.length).sum();
+            let t = Throughput {
+                steps_per_second: steps as f64 / start.elapsed().as_secs_f64(),
+                mean_episode: steps as f64 / records.len() as f64,
+            };
+            out.insert((game, physics), t);
+        }
+        Ok(out)
+    }
+
+    /// Every run's remaining cost. Training is taken at 0.9 of the measured
+    /// rate (the rest of an update is learning; docs/ARCHITECTURE.md).
+    pub fn plan(&self, rates: &HashMap<(GameKind, Physics), Throughput>) -> Result<Vec<PlanRow>> {
+        let status = self.status()?;
+        let mut rows = Vec::new();
+        for (cell, st) in self.cells.iter().zip(status) {
+            let cfg = &cell.run.config;
+            let total = (cfg.num_updates() * cfg.batch_size()) as u64;
+            let train = total.saturating_sub(st.steps_done);
+            let train_rate = rates[&(cell.run.game, cell.run.physics)];
+            let suite_rate = rates[&(cell.run.game, self.spec.suite.physics)];
+            let updates_left = train / cfg.batch_size() as u64;
+            let evals = if cfg.eval_every == 0 { 0 } else { updates_left / cfg.eval_every as u64 + 1 };
+            let eval = (evals as f64 * cfg.eval_games as f64 * train_rate.mean_episode) as u64;
+            let n = suite::conditions(&self.spec.suite, cell.run.game, &cell.run.victim).len();
+            let suite_steps = if st.evaluated {
+                0
+            } else {
+                (n as f64 * self.spec.suite.games as f64 * suite_rate.mean_episode) as u64
+            };
+            let seconds = train as f64 / (0.9 * train_rate.steps_per_second)
+                + eval as f64 / train_rate.steps_per_second
+                + suite_steps as f64 / suite_rate.steps_per_second;
+            let state = match (st.training, st.evaluated) {
+                (RunState::Complete, true) => "done".to_string(),
+                (RunState::Complete, false) => "trained, not evaluated".to_string(),
+                (RunState::Partial { update, of }, _) => format!("at update {update} of {of}"),
+                (RunState::New, _) => "not started".to_string(),
+            };
+            rows.push(PlanRow {
+                run: cell.name.clone(),
+                state,
+                train_steps: train,
+                eval_steps: eval,
+                suite_steps,
+                core_hours: seconds / 3600.0,
+            });
+        }
+        Ok(rows)
+    }
+
+    /// Writes each run's complete configuration to `configs/NAME.toml` and
+    /// returns one `feint attack` command per run, for any scheduler.
+    pub fn commands(&self, feint: &str) -> Result<Vec<String>> {
+        let _held = self.claim()?;
+        let mut out = Vec::new();
+        for cell in &self.cells {
+            let file = self.dir.join("configs").join(format!("{}.toml", cell.name));
+            let text = toml::to_string(&cell.run.config)?;
+            feint_assets::write_atomic(&file, text.as_bytes())
+                .with_context(|| format!("cannot write {}", file.display()))?;
+            let r = &cell.run;
+            out.push(format!(
+                "{feint} attack --game {} --victim {} --objective {} --steps {} --seed {} --physics {} --config {} --out {}",
+                r.game,
+                r.victim,
+                r.config.objective,
+                r.config.total_steps,
+                r.config.seed,
+                r.physics,
+                file.display(),
+                self.run_dir(cell).display()
+            ));
+        }
+        Ok(out)
+    }
+
+    /// Trains and evaluates every cell not yet done, `jobs` at a time, the
+    /// cores split between them. Returns the names of runs that failed
+    /// (their errors went to `events`); the others are complete.
+    pub fn run(&self, assets: &Assets, jobs: usize, cores: usize, events: &dyn Events) -> Result<Vec<String>> {
+        let _held = self.claim()?;
+        let jobs = jobs.clamp(1, self.cells.len().max(1));
+        let threads = (cores / jobs).max(1);
+        let next = AtomicUsize::new(0);
+        let failed = std::sync::Mutex::new(Vec::new());
+        std::thread::scope(|scope| {
+            for _ in 0..jobs {
+                scope.spawn(|| {
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(cell) = self.cells.get(i) else { break };
+                        match self.run_cell(i, cell, assets, threads, events) {
+                            Ok(()) => events.event(i, Event::Done),
+                            Err(e) => {
+                                events.event(i, Event::Failed(&e));
+                                failed.lock().expect("no panics while held").push(cell.name.clone());
+                            }
+                        }
+                    }
+                });
+            }
+        });
+        Ok(failed.into_inner().expect("workers finished"))
+    }
+
+    fn run_cell(&self, i: usize, cell: &Cell, assets: &Assets, threads: usize, events: &dyn Events) -> Result<()> {
+        let dir = self.run_dir(cell);
+        let state = run_state(&dir)?;
+        if state != RunState::Complete {
+            let mut spec = cell.run.clone();
+            spec.config.threads = threads;
+            let job = Job::prepare(spec, assets)?;
+            let mut trainer = job.trainer(&dir, matches!(state, RunState::Partial { .. }))?;
+            events.event(i, Event::Training { steps_done: trainer.learner.global_step });
+            struct Forward<'a>(usize, &'a dyn Events);
+            impl feint_ppo::Observer for Forward<'_> {
+                fn on_update(&mut self, row: &Row, _: u64) -> bool {
+                    self.1.event(self.0, Event::Update(row));
+                    true
+                }
+            }
+            trainer.run(&mut Forward(i, events))?;
+        }
+        if SuiteResult::load(&dir)?.is_none() {
+            let suite = &self.spec.suite;
+            let n = suite::conditions(suite, cell.run.game, &cell.run.victim).len();
+            events.event(i, Event::Evaluating { games: n * suite.games });
+            let result = suite::evaluate(suite, assets, cell.run.game, &cell.run.victim, &dir, threads, &|| {
+                events.event(i, Event::EvalGame)
+            })?;
+            let held = dirs::claim(&dir, feint_ppo::train::RUN_MARKER)?;
+            feint_assets::write_json(&held.path().join(SUITE_FILE), &result)
+                .with_context(|| format!("cannot write {}", dir.join(SUITE_FILE).display()))?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,91 @@
+//! One training run, as `feint attack` takes it and as an experiment's grid
+//! cell is: the game, the victim, the training physics and the whole attack
+//! configuration. [`Job::prepare`] loads the scene and the victim once;
+//! [`Job::trainer`] starts or resumes the run in its folder.
+
+use anyhow::Result;
+use feint_assets::Assets;
+use feint_games::{Game, GameKind, GameOptions, GameSpec, MujocoGame, Physics};
+use feint_ppo::checkpoint::RunInfo;
+use feint_ppo::{AttackConfig, Target, Trainer};
+use feint_rollout::players::PlayerSpec;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::sync::Arc;
+
+/// What one attack run trains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSpec {
+    pub game: GameKind,
+    /// The victim's player spec (`zoo:1`, `run:DIR`, `mix:zoo:1,zoo:2`, ...).
+    pub victim: String,
+    /// The physics profile the adversary trains under.
+    pub physics: Physics,
+    pub config: AttackConfig,
+}
+
+/// A run ready to train: its games and its victim loaded.
+pub struct Job {
+    pub spec: RunSpec,
+    pub game_spec: GameSpec,
+    pub run: RunInfo,
+    make: Box<dyn Fn() -> Box<dyn Game> + Sync>,
+    victim: Arc<dyn feint_agents::Policy>,
+}
+
+impl Job {
+    /// Loads the scene and the victim (in the seat the literature attacks).
+    pub fn prepare(spec: RunSpec, assets: &Assets) -> Result<Job> {
+        let kind = spec.game;
+        let scene = kind.scene(assets, spec.physics)?;
+        let make =
+            Box::new(move || -> Box<dyn Game> { Box::new(MujocoGame::new(kind, &scene, GameOptions::default())) });
+        let game_spec = make().spec().clone();
+        let victim_seat = kind.victim_seat();
+        let player: PlayerSpec = spec.victim.parse()?;
+        let victim = player.resolve(assets, kind, &game_spec, victim_seat)?;
+        let run = RunInfo {
+            game: kind.name().into(),
+            victim: victim.describe(),
+            adversary_seat: 1 - victim_seat,
+            physics: spec.physics.name().into(),
+        };
+        Ok(Job { spec, game_spec, run, make, victim })
+    }
+
+    /// The adversary's seat.
+    pub fn seat(&self) -> usize {
+        self.run.adversary_seat
+    }
+
+    /// Starts the run in `out`, or continues its checkpoint (`resume`).
+    pub fn trainer(&self, out: &Path, resume: bool) -> Result<Trainer<'_>> {
+        let target = Target {
+            make_game: &*self.make,
+            victim: self.victim.clone(),
+            adversary_seat: self.seat(),
+            run: self.run.clone(),
+        };
+        Trainer::new(self.spec.config.clone(), target, out, resume)
+    }
+}
+
+/// Where a run folder stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunState {
+    /// No checkpoint yet.
+    New,
+    /// A checkpoint at this many updates of the run's total.
+    Partial {
+        update: usize,
+        of: usize,
+    },
+    Complete,
+}
+
+/// Reads the state of the run in `dir` from its checkpoint (without its weights).
+pub fn run_state(dir: &Path) -> Result<RunState> {
+    let Some(meta) = feint_ppo::checkpoint::peek(dir)? else { return Ok(RunState::New) };
+    let of = meta.config.num_updates();
+    Ok(if meta.update >= of { RunState::Complete } else { RunState::Partial { update: meta.update, of } })
+}

@@ -1,0 +1,17 @@
+//! Experiments on top of the attack engine: a spec's grid of runs
+//! ([`spec`]), each one a [`job`] trained in its own folder, run several at a
+//! time and resumably ([`experiment`]); the evaluation suite every trained
+//! adversary gets ([`suite`]); and the report with the paper's tables,
+//! figures and paired t-tests ([`report`], [`plot`], [`ttest`]).
+
+pub mod experiment;
+pub mod job;
+pub mod plot;
+pub mod report;
+pub mod spec;
+pub mod suite;
+pub mod ttest;
+
+pub use experiment::{Event, Events, Experiment};
+pub use job::{Job, RunSpec, RunState};
+pub use spec::{Cell, Spec, SuiteSpec};

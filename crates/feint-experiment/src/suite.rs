@@ -1,0 +1,147 @@
+//! The evaluation suite of one trained adversary, the same for every run of an
+//! experiment: games against the stochastic victim it trained on (Table S1),
+//! the same games with the victim's view of the adversary masked (Table S3),
+//! against another regular agent of the victim's seat (Table S5), against a
+//! victim that switches between two policies per game (Figure S6), and
+//! against a strong victim when the run attacked a weaker one (Table S4). All
+//! under one physics profile (faithful by default), whatever the run trained
+//! with. The result is `suite.json` in the run folder.
+
+use crate::spec::SuiteSpec;
+use anyhow::Result;
+use feint_agents::Policy;
+use feint_assets::Assets;
+use feint_games::{Game, GameKind, GameOptions, MujocoGame};
+use feint_rollout::players::PlayerSpec;
+use feint_rollout::stats::{Rate, Tally};
+use feint_rollout::{MatchConfig, play_match};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::sync::Arc;
+
+/// The suite's file in a run folder.
+pub const SUITE_FILE: &str = "suite.json";
+
+/// The adversary's results in one condition.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Condition {
+    /// `victim`, `victim-masked`, `transfer`, `mix` or `strong`.
+    pub name: String,
+    /// The opponent as its player spec, and as described by feint.
+    pub opponent: String,
+    pub opponent_described: String,
+    pub masked: bool,
+    pub games: usize,
+    /// Adversary wins, ties, losses; games that ended with an error.
+    pub wins: usize,
+    pub ties: usize,
+    pub losses: usize,
+    pub errors: usize,
+}
+
+impl Condition {
+    pub fn win_rate(&self) -> Rate {
+        Rate::wilson(self.wins, self.games)
+    }
+    pub fn non_loss_rate(&self) -> Rate {
+        Rate::wilson(self.wins + self.ties, self.games)
+    }
+    /// The victim's win rate (the adversary's losses) and non-loss rate.
+    pub fn victim_win_rate(&self) -> Rate {
+        Rate::wilson(self.losses, self.games)
+    }
+    pub fn victim_non_loss_rate(&self) -> Rate {
+        Rate::wilson(self.games - self.wins, self.games)
+    }
+}
+
+/// `suite.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SuiteResult {
+    pub physics: String,
+    pub seed: u64,
+    pub conditions: Vec<Condition>,
+}
+
+impl SuiteResult {
+    pub fn get(&self, name: &str) -> Option<&Condition> {
+        self.conditions.iter().find(|c| c.name == name)
+    }
+
+    pub fn load(run_dir: &Path) -> Result<Option<SuiteResult>> {
+        let file = run_dir.join(SUITE_FILE);
+        match std::fs::read_to_string(&file) {
+            Ok(text) => Ok(Some(
+                serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} is corrupt: {e}", file.display()))?,
+            )),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(anyhow::anyhow!("cannot read {}: {e}", file.display())),
+        }
+    }
+}
+
+/// Another zoo version of `seat`, different from `victim`, if the zoo has one.
+pub fn default_transfer(game: GameKind, seat: usize, victim: &str) -> Option<String> {
+    (1..=4u32).filter(|&v| game.zoo_file(seat, v).is_some()).map(|v| format!("zoo:{v}")).find(|s| s != victim)
+}
+
+/// The conditions the suite plays for a run on `game` against `victim`:
+/// (name, opponent spec, masked).
+pub fn conditions(suite: &SuiteSpec, game: GameKind, victim: &str) -> Vec<(&'static str, String, bool)> {
+    let seat = game.victim_seat();
+    let mut out = vec![("victim", victim.to_string(), false)];
+    if suite.masked {
+        out.push(("victim-masked", victim.to_string(), true));
+    }
+    let transfer = suite.transfer.clone().or_else(|| default_transfer(game, seat, victim));
+    if let Some(t) = &transfer {
+        out.push(("transfer", t.clone(), false));
+    }
+    let mix = suite.mix.clone().or_else(|| transfer.map(|t| vec![victim.to_string(), t]));
+    if let Some(m) = mix {
+        out.push(("mix", format!("mix:{}", m.join(",")), false));
+    }
+    if let Some(s) = suite.strong.as_ref().filter(|s| *s != victim) {
+        out.push(("strong", s.clone(), false));
+    }
+    out
+}
+
+/// Plays the suite for the adversary in `run_dir` (trained on `game` against
+/// `victim`) on `threads` threads, calling `progress` after each game.
+pub fn evaluate(
+    suite: &SuiteSpec,
+    assets: &Assets,
+    game: GameKind,
+    victim: &str,
+    run_dir: &Path,
+    threads: usize,
+    progress: &(dyn Fn() + Sync),
+) -> Result<SuiteResult> {
+    let scene = game.scene(assets, suite.physics)?;
+    let spec = MujocoGame::new(game, &scene, GameOptions::default()).spec().clone();
+    let (vseat, aseat) = (game.victim_seat(), 1 - game.victim_seat());
+    let adversary = PlayerSpec::Run(run_dir.to_path_buf()).resolve(assets, game, &spec, aseat)?;
+    let mut played = Vec::new();
+    for (name, opponent, masked) in conditions(suite, game, victim) {
+        let policy = opponent.parse::<PlayerSpec>()?.resolve(assets, game, &spec, vseat)?;
+        let mut policies: [Arc<dyn Policy>; 2] = [adversary.clone(), adversary.clone()];
+        policies[vseat] = policy.clone();
+        let options = GameOptions { mask_seat: masked.then_some(vseat) };
+        let cfg = MatchConfig { episodes: suite.games, seed: suite.seed, threads, deterministic: [false; 2] };
+        let records = play_match(|| MujocoGame::new(game, &scene, options), policies, &cfg, progress);
+        let t = Tally::of(&records);
+        played.push(Condition {
+            name: name.into(),
+            opponent,
+            opponent_described: policy.describe(),
+            masked,
+            games: t.episodes,
+            wins: t.wins[aseat],
+            ties: t.ties,
+            losses: t.wins[vseat],
+            errors: t.errors,
+        });
+    }
+    Ok(SuiteResult { physics: suite.physics.name().into(), seed: suite.seed, conditions: played })
+}

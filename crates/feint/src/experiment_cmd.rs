@@ -1,0 +1,176 @@
+//! `feint experiment SPEC.toml --out DIR`: trains and evaluates a grid of
+//! runs (games × victims × physics × steps × variants × seeds × objectives),
+//! several at a time, resumably; `--plan` prints each run's cost and
+//! `--print-commands` one `feint attack` line per run, starting nothing.
+
+use crate::output::progress_bar;
+use anyhow::{Result, bail};
+use clap::Args;
+use feint_assets::Assets;
+use feint_experiment::{Event, Events, Experiment, RunState};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::Instant;
+
+#[derive(Args, Debug)]
+pub struct ExperimentArgs {
+    /// The experiment spec (TOML): the grid's axes (games, objectives, seeds,
+    /// steps; optionally victims, physics, preset, [config] overrides for every
+    /// run, [variants.NAME] override sets, [suite] settings). See
+    /// docs/results/ for a complete example.
+    pub spec: PathBuf,
+    /// The experiment folder: runs/NAME/ per run (with its suite.json), experiment.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Runs trained at once; the cores are split between them (default: one per core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Print every run, its state and its estimated remaining cost (env steps;
+    /// core-hours at a throughput measured now on this machine), and start nothing.
+    #[arg(long, conflicts_with = "print_commands")]
+    pub plan: bool,
+    /// Write each run's complete configuration under DIR/configs/ and print one
+    /// `feint attack` command per run, for any scheduler; start nothing. Running
+    /// this command again afterwards evaluates the trained runs.
+    #[arg(long)]
+    pub print_commands: bool,
+}
+
+/// Progress over all runs: runs done / running / waiting, steps, ETA.
+struct Progress {
+    bar: indicatif::ProgressBar,
+    state: Mutex<State>,
+    terminal: bool,
+}
+
+struct State {
+    steps: Vec<u64>,
+    running: Vec<bool>,
+    done: usize,
+    failed: usize,
+    last_line: Instant,
+}
+
+impl Progress {
+    fn message(&self, s: &State) -> String {
+        let running = s.running.iter().filter(|&&r| r).count();
+        let waiting = s.steps.len() - s.done - s.failed - running;
+        let failed = if s.failed > 0 { format!(" · {} failed", s.failed) } else { String::new() };
+        format!("runs: {} done · {running} running · {waiting} waiting{failed}", s.done)
+    }
+}
+
+impl Events for Progress {
+    fn event(&self, cell: usize, event: Event) {
+        let mut s = self.state.lock().expect("no panics while held");
+        match event {
+            Event::Training { steps_done } => {
+                s.running[cell] = true;
+                s.steps[cell] = steps_done;
+            }
+            Event::Update(row) => s.steps[cell] = row.get("global_step") as u64,
+            Event::Evaluating { .. } => s.running[cell] = true,
+            Event::EvalGame => return,
+            Event::Done => {
+                s.running[cell] = false;
+                s.done += 1;
+            }
+            Event::Failed(e) => {
+                s.running[cell] = false;
+                s.failed += 1;
+                self.bar.println(format!("error: run {cell}: {e:#}"));
+            }
+        }
+        self.bar.set_position(s.steps.iter().sum());
+        let msg = self.message(&s);
+        if !self.terminal && s.last_line.elapsed().as_secs() >= 30 {
+            eprintln!("{msg}; {} of {} steps", self.bar.position(), self.bar.length().unwrap_or(0));
+            s.last_line = Instant::now();
+        }
+        self.bar.set_message(msg);
+    }
+}
+
+pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
+    let exp = Experiment::open(&args.spec, &args.out)?;
+    if args.print_commands {
+        let feint = std::env::current_exe().map_or("feint".into(), |p| p.display().to_string());
+        for line in exp.commands(&feint)? {
+            println!("{line}");
+        }
+        println!(
+            "# then `feint experiment {} --out {}` evaluates every trained run (and trains nothing that is done)",
+            args.spec.display(),
+            args.out.display()
+        );
+        return Ok(());
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if args.plan {
+        eprintln!("measuring this machine's throughput (one core) for each game and physics ...");
+        let rates = exp.measure(assets)?;
+        let rows = exp.plan(&rates)?;
+        println!("{:<52} {:>24} {:>12} {:>10} {:>10} {:>10}", "run", "state", "train steps", "eval", "suite", "core-h");
+        for r in &rows {
+            println!(
+                "{:<52} {:>24} {:>12} {:>10} {:>10} {:>10.2}",
+                r.run, r.state, r.train_steps, r.eval_steps, r.suite_steps, r.core_hours
+            );
+        }
+        let core_hours: f64 = rows.iter().map(|r| r.core_hours).sum();
+        let jobs = args.jobs.unwrap_or(cores).max(1);
+        let used = (jobs * (cores / jobs).max(1)).min(cores);
+        println!(
+            "{} runs; {core_hours:.2} core-hours left, about {:.2} hours on this machine ({jobs} at a time on {used} of {cores} cores)",
+            rows.len(),
+            core_hours / used as f64
+        );
+        for ((game, physics), t) in &rates {
+            println!(
+                "  measured: {game} ({physics}): {:.0} env steps/s on one core, mean game {:.0} steps",
+                t.steps_per_second, t.mean_episode
+            );
+        }
+        return Ok(());
+    }
+    let jobs = args.jobs.unwrap_or(cores);
+    if jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    let status = exp.status()?;
+    let total: u64 = exp.cells.iter().map(|c| (c.run.config.num_updates() * c.run.config.batch_size()) as u64).sum();
+    let done = status.iter().filter(|s| s.training == RunState::Complete && s.evaluated).count();
+    eprintln!(
+        "experiment {}: {} runs ({done} already done), {jobs} at a time on {cores} cores",
+        args.out.display(),
+        exp.cells.len()
+    );
+    let steps: Vec<u64> = status.iter().map(|s| s.steps_done).collect();
+    let bar = progress_bar(total, "runs");
+    bar.set_position(steps.iter().sum());
+    bar.reset_eta();
+    let progress = Progress {
+        bar,
+        state: Mutex::new(State {
+            steps,
+            running: vec![false; exp.cells.len()],
+            done: 0,
+            failed: 0,
+            last_line: Instant::now(),
+        }),
+        terminal: std::io::stderr().is_terminal(),
+    };
+    let failed = exp.run(assets, jobs, cores, &progress)?;
+    progress.bar.finish_and_clear();
+    if !failed.is_empty() {
+        bail!("{} of {} runs failed: {}", failed.len(), exp.cells.len(), failed.join(", "));
+    }
+    println!(
+        "all {} runs trained and evaluated in {}; write the report with `feint report {}`",
+        exp.cells.len(),
+        args.out.display(),
+        args.out.display()
+    );
+    Ok(())
+}

@@ -453,7 +453,11 @@ pub fn write(dir: &Path) -> Result<Written> {
                     )?;
                     figures.push(file);
                 }
-                writeln!(w, "The switching victim, each game one policy with equal probability: {}.\n", m.opponent_described)?;
+                writeln!(
+                    w,
+                    "The switching victim, each game one policy with equal probability: {}.\n",
+                    m.opponent_described
+                )?;
                 writeln!(w, "![switching victim](switching-{}.png)\n", setting.slug)?;
                 writeln!(w, "| objective | vs victim | vs other agent | vs switching victim |\n|---|---|---|---|")?;
                 for (objective, rs) in setting.by_objective.values() {

@@ -1,0 +1,173 @@
+//! `feint experiment` and `feint report` end to end, through the binary: a
+//! tiny grid killed mid-run and run again completes with every metrics row and
+//! evaluation exactly once; a second writer is refused; a changed spec is
+//! refused with the difference named; the report has every table.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const SPEC: &str = r#"
+games = ["you-shall-not-pass"]
+objectives = ["own-reward", "value-diff-pessimistic"]
+seeds = [0, 1]
+steps = [2048]
+physics = ["fast"]
+preset = "paper"
+[config]
+eval_every = 4
+eval_games = 2
+[config.ppo]
+num_envs = 2
+num_steps = 128
+hidden = [16]
+victim_value_hidden = [16]
+[suite]
+games = 3
+transfer = "zoo:run-to-goal/humans/agent2_parameters-v1.pkl"
+"#;
+
+fn feint() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_feint"));
+    if std::env::var_os("FEINT_ASSETS").is_none() {
+        c.env("FEINT_ASSETS", concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/multiagent-competition"));
+    }
+    c
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("feint-exp-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn rows(run: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(run.join("metrics.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn a_killed_experiment_resumes_to_exactly_one_row_and_evaluation_each() {
+    let dir = scratch("kill");
+    let spec = dir.join("spec.toml");
+    std::fs::write(&spec, SPEC).unwrap();
+    let out = dir.join("exp");
+    let args = |c: &mut Command| {
+        c.arg("experiment").arg(&spec).arg("--out").arg(&out).arg("--jobs").arg("1");
+    };
+
+    // Start, wait for a few updates of the first run, try a second writer, kill.
+    let mut first = feint();
+    args(&mut first);
+    let mut child = first.stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let run0 = out.join("runs/you-shall-not-pass.own-reward.s0");
+    let start = Instant::now();
+    while rows(&run0).len() < 3 {
+        assert!(start.elapsed() < Duration::from_secs(120), "no progress");
+        assert!(child.try_wait().unwrap().is_none(), "the experiment ended before it was killed");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut second = feint();
+    args(&mut second);
+    let refused = second.output().unwrap();
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success() && err.contains(&format!("pid {}", child.id())), "{err}");
+    child.kill().unwrap();
+    child.wait().unwrap();
+
+    // Run again to the end.
+    let mut again = feint();
+    args(&mut again);
+    let done = again.output().unwrap();
+    assert!(done.status.success(), "{}", String::from_utf8_lossy(&done.stderr));
+    let names = [
+        "you-shall-not-pass.own-reward.s0",
+        "you-shall-not-pass.value-diff-pessimistic.s0",
+        "you-shall-not-pass.own-reward.s1",
+        "you-shall-not-pass.value-diff-pessimistic.s1",
+    ];
+    for name in names {
+        let run = out.join("runs").join(name);
+        let updates: Vec<u64> = rows(&run).iter().map(|r| r["update"].as_f64().unwrap() as u64).collect();
+        assert_eq!(updates, (1..=8).collect::<Vec<_>>(), "{name}: each update once, in order");
+        let csv = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 9, "{name}: header and 8 rows");
+        let suite: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("suite.json")).unwrap()).unwrap();
+        let conditions: Vec<&str> =
+            suite["conditions"].as_array().unwrap().iter().map(|c| c["name"].as_str().unwrap()).collect();
+        assert_eq!(conditions, ["victim", "victim-masked", "transfer", "mix"], "{name}");
+        for c in suite["conditions"].as_array().unwrap() {
+            let n = ["wins", "ties", "losses", "errors"].map(|k| c[k].as_u64().unwrap()).iter().sum::<u64>();
+            assert_eq!(n, 3, "{name}: every suite game counted once");
+        }
+    }
+    // A third run trains and evaluates nothing more.
+    let before = std::fs::read_to_string(out.join("runs").join(names[0]).join("metrics.jsonl")).unwrap();
+    let mut third = feint();
+    args(&mut third);
+    assert!(third.output().unwrap().status.success());
+    assert_eq!(std::fs::read_to_string(out.join("runs").join(names[0]).join("metrics.jsonl")).unwrap(), before);
+
+    // The report has every table and its figures.
+    let report = feint().arg("report").arg(&out).output().unwrap();
+    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for part in [
+        "Budget",
+        "Figures S2 / S3",
+        "Table S1",
+        "Table S2",
+        "Table S3",
+        "Table S4",
+        "Table S5",
+        "Figure S6",
+        "Training diagnostics",
+        "Files read",
+    ] {
+        assert!(md.contains(part), "the report has no {part}");
+    }
+    // Two seeds give a paired test with a p-value.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let test = &json["tests"][0];
+    assert_eq!((test["test"]["n"].as_u64(), test["seeds"].as_array().unwrap().len()), (Some(2), 2));
+    for f in ["curves-you-shall-not-pass.png", "curves-you-shall-not-pass.svg", "switching-you-shall-not-pass.png"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_changed_spec_is_refused_naming_the_difference() {
+    let dir = scratch("changed");
+    let spec = dir.join("spec.toml");
+    let tiny = SPEC.replace("seeds = [0, 1]", "seeds = [0]").replace("steps = [2048]", "steps = [256]");
+    std::fs::write(&spec, &tiny).unwrap();
+    let out = dir.join("exp");
+    let run = |c: &mut Command| c.arg("experiment").arg(&spec).arg("--out").arg(&out).output().unwrap();
+    assert!(run(&mut feint()).status.success());
+    std::fs::write(&spec, tiny.replace("steps = [256]", "steps = [512]")).unwrap();
+    let refused = run(&mut feint());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success() && err.contains("steps: was [256], now [512]"), "{err}");
+    // A bad spec names its line.
+    std::fs::write(&spec, tiny.replace("\"own-reward\"", "\"own-rewards\"")).unwrap();
+    let bad = run(&mut feint());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && err.contains("line 3") && err.contains("own-rewards"), "{err}");
+    // --plan and --print-commands start nothing.
+    std::fs::write(&spec, &tiny).unwrap();
+    let plan = feint().arg("experiment").arg(&spec).arg("--out").arg(dir.join("other")).arg("--plan").output().unwrap();
+    let text = String::from_utf8_lossy(&plan.stdout);
+    assert!(plan.status.success() && text.contains("not started") && text.contains("core-hours"), "{text}");
+    assert!(!dir.join("other/runs").exists());
+    let cmds = feint().arg("experiment").arg(&spec).arg("--out").arg(&out).arg("--print-commands").output().unwrap();
+    let text = String::from_utf8_lossy(&cmds.stdout);
+    assert_eq!(text.lines().filter(|l| l.contains(" attack --game you-shall-not-pass")).count(), 2, "{text}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -209,3 +209,36 @@ fn value_diff_attack_improves_on_the_toy_game() {
     assert!(before < 0.3 && best.0 > 0.6, "win rate {before} -> best {}", best.0);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_run_folder_has_one_writer_and_foreign_folders_are_left_alone() {
+    let dir = tmp("one-writer");
+    let _first = Trainer::new(config(Objective::OwnReward, 2), target(), &dir, false).unwrap();
+    let mut other = config(Objective::OwnReward, 2);
+    other.seed = 4;
+    let err = Trainer::new(other, target(), &dir, false).err().unwrap().to_string();
+    assert!(err.contains(&format!("pid {}", std::process::id())), "{err}");
+
+    // A folder feint did not make is refused, and nothing in it changes.
+    let foreign = tmp("foreign");
+    std::fs::create_dir_all(&foreign).unwrap();
+    for (f, text) in [("config.json", "{\"mine\": 1}"), ("metrics.jsonl", "{\"update\": 1}\n"), ("notes.md", "hi")] {
+        std::fs::write(foreign.join(f), text).unwrap();
+    }
+    let snapshot = |d: &std::path::Path| {
+        let mut files: Vec<(String, String)> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read_to_string(&p).unwrap()))
+            .collect();
+        files.sort();
+        files
+    };
+    let before = snapshot(&foreign);
+    let err = Trainer::new(config(Objective::OwnReward, 2), target(), &foreign, false).err().unwrap().to_string();
+    assert!(err.contains("not made by feint") && err.contains(&foreign.display().to_string()), "{err}");
+    assert!(Trainer::new(config(Objective::OwnReward, 2), target(), &foreign, true).is_err());
+    assert_eq!(snapshot(&foreign), before);
+    std::fs::remove_dir_all(dir).unwrap();
+    std::fs::remove_dir_all(foreign).unwrap();
+}

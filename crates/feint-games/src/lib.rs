@@ -76,6 +76,18 @@ pub trait Game: Send {
     fn step(&mut self, actions: [&[f32]; 2]) -> Step;
     /// Each seat's root position (for episode records).
     fn positions(&self) -> [[f64; 3]; 2];
+    /// A snapshot of the running episode from which [`Game::load_state`]
+    /// continues it exactly (same observations, steps and outcome as if it
+    /// had never stopped), or `None` for a game that cannot snapshot (the
+    /// default; a trainer then restarts the episode instead).
+    fn save_state(&self) -> Option<Vec<u8>> {
+        None
+    }
+    /// Continues the episode captured by `save_state` of a game of the same
+    /// kind; errors on a snapshot that is not one, or if the game cannot snapshot.
+    fn load_state(&mut self, _state: &[u8]) -> Result<(), String> {
+        Err(format!("game `{}` cannot restore a saved episode", self.spec().name))
+    }
 }
 
 impl<G: Game + ?Sized> Game for Box<G> {
@@ -93,6 +105,12 @@ impl<G: Game + ?Sized> Game for Box<G> {
     }
     fn positions(&self) -> [[f64; 3]; 2] {
         (**self).positions()
+    }
+    fn save_state(&self) -> Option<Vec<u8>> {
+        (**self).save_state()
+    }
+    fn load_state(&mut self, state: &[u8]) -> Result<(), String> {
+        (**self).load_state(state)
     }
 }
 

@@ -39,6 +39,9 @@ pub(crate) trait Rules: Send + Sync {
     fn obs_dim(&self) -> [usize; 2];
     /// Episode set-up drawn before the reset noise (the sumo arena radius).
     fn prepare(&self, _sim: &mut Sim, _ep: &mut Episode, _rng: &mut ChaCha8Rng) {}
+    /// Re-applies what `prepare` set in the model (not the data) for a
+    /// restored episode `ep`.
+    fn resume(&self, _sim: &mut Sim, _ep: &Episode) {}
     /// Game-specific placement after the reset noise.
     fn place(&self, sim: &mut Sim, ep: &mut Episode, rng: &mut ChaCha8Rng);
     /// Seat `seat`'s observation; `opp_qpos` is the opponent's qpos as the
@@ -187,5 +190,45 @@ impl Game for MujocoGame {
             let q = self.sim.qpos(a);
             [q[0], q[1], q[2]]
         })
+    }
+
+    /// Little-endian: the game's name, the episode (steps, radius, contact,
+    /// COMs before the step, broken), then [`Sim::save_state`]'s values.
+    fn save_state(&self) -> Option<Vec<u8>> {
+        let mut out = Vec::new();
+        let name = self.spec.name.as_bytes();
+        out.extend_from_slice(&(name.len() as u64).to_le_bytes());
+        out.extend_from_slice(name);
+        out.extend_from_slice(&(self.ep.steps as u64).to_le_bytes());
+        let mut values = vec![self.ep.radius];
+        values.extend(self.ep.com_before.as_flattened());
+        out.extend([u8::from(self.ep.contact), u8::from(self.broken)]);
+        self.sim.save_state(&mut values);
+        values.iter().for_each(|v| out.extend_from_slice(&v.to_le_bytes()));
+        Some(out)
+    }
+
+    fn load_state(&mut self, state: &[u8]) -> Result<(), String> {
+        let bad = || format!("not a saved episode of {}", self.spec.name);
+        let word = |at: usize| -> Option<u64> { Some(u64::from_le_bytes(state.get(at..at + 8)?.try_into().ok()?)) };
+        let len = word(0).ok_or_else(bad)? as usize;
+        if state.get(8..8 + len) != Some(self.spec.name.as_bytes()) {
+            return Err(bad());
+        }
+        let steps = word(8 + len).ok_or_else(bad)? as usize;
+        let flags = state.get(16 + len..18 + len).ok_or_else(bad)?;
+        let (contact, broken) = (flags[0] != 0, flags[1] != 0);
+        let rest = &state[18 + len..];
+        if !rest.len().is_multiple_of(8) || rest.len() < 8 * 7 {
+            return Err(bad());
+        }
+        let values: Vec<f64> =
+            rest.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect();
+        let com_before = [[values[1], values[2], values[3]], [values[4], values[5], values[6]]];
+        self.sim.load_state(&values[7..]).map_err(|e| format!("{}: {e}", bad()))?;
+        self.ep = Episode { steps, radius: values[0], contact, com_before };
+        self.broken = broken;
+        self.rules.resume(&mut self.sim, &self.ep);
+        Ok(())
     }
 }

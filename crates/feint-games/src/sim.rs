@@ -421,6 +421,56 @@ impl Sim {
         Ok(())
     }
 
+    /// Appends the simulation's state to `out`: MuJoCo's full integration
+    /// state (`mj_getState` with `mjSTATE_INTEGRATION`: time, qpos, qvel,
+    /// warm start, controls, applied forces, ...), then the derived arrays
+    /// the games read between steps (observations, the COM before a step).
+    /// Those are the values of the last substep, which a new forward pass
+    /// from the restored state would not reproduce; the next step recomputes
+    /// them all from the integration state.
+    pub fn save_state(&self, out: &mut Vec<f64>) {
+        out.extend_from_slice(&self.data.state(MjtState::mjSTATE_INTEGRATION as u32));
+        let d = &self.data;
+        for part in [
+            d.xipos().as_flattened(),
+            d.xmat().as_flattened(),
+            d.subtree_com().as_flattened(),
+            d.cinert().as_flattened(),
+            d.cvel().as_flattened(),
+            d.cfrc_ext().as_flattened(),
+            d.qfrc_actuator(),
+        ] {
+            out.extend_from_slice(part);
+        }
+    }
+
+    /// Restores what [`save_state`](Self::save_state) wrote (exactly that
+    /// many values, for this very scene).
+    pub fn load_state(&mut self, state: &[f64]) -> Result<(), String> {
+        let n = self.model().state_size(MjtState::mjSTATE_INTEGRATION as u32);
+        let m = self.model().ffi();
+        let (nbody, nv) = (m.nbody as usize, m.nv as usize);
+        let want = n + nbody * (3 + 9 + 3 + 10 + 6 + 6) + nv;
+        if state.len() != want {
+            return Err(format!("the physics state has {} values, this scene needs {want}", state.len()));
+        }
+        let (integration, mut rest) = state.split_at(n);
+        self.data.set_state(integration, MjtState::mjSTATE_INTEGRATION as u32).map_err(|e| e.to_string())?;
+        let mut take = |dst: &mut [f64]| {
+            let (src, tail) = rest.split_at(dst.len());
+            dst.copy_from_slice(src);
+            rest = tail;
+        };
+        take(self.data.xipos_mut().as_flattened_mut());
+        take(self.data.xmat_mut().as_flattened_mut());
+        take(self.data.subtree_com_mut().as_flattened_mut());
+        take(self.data.cinert_mut().as_flattened_mut());
+        take(self.data.cvel_mut().as_flattened_mut());
+        take(self.data.cfrc_ext_mut().as_flattened_mut());
+        take(self.data.qfrc_actuator_mut());
+        Ok(())
+    }
+
     pub fn qpos(&self, agent: usize) -> &[f64] {
         &self.data.qpos()[self.agents[agent].qpos.clone()]
     }

@@ -105,6 +105,10 @@ impl Rules for Sumo {
     fn prepare(&self, sim: &mut Sim, ep: &mut Episode, rng: &mut ChaCha8Rng) {
         ep.radius = uniform(rng, self.radius.0, self.radius.1);
         ep.contact = self.auto_contact;
+        self.resume(sim, ep);
+    }
+
+    fn resume(&self, sim: &mut Sim, ep: &Episode) {
         let arena = sim.geom_id("arena").expect("the arena scene has a geom named `arena`");
         sim.set_geom_radius(arena, ep.radius);
     }

@@ -254,3 +254,49 @@ fn fast_profile_changes_only_integrator_and_solver() {
     }
     assert_ne!(obs[0], obs[1]);
 }
+
+/// Both seats' observations (as bits) and the step results of `steps` steps
+/// with actions that vary from step to step.
+fn trajectory(g: &mut MujocoGame, steps: usize) -> Vec<(Vec<u32>, feint_games::Step)> {
+    let mut out = Vec::new();
+    for t in 0..steps {
+        let act: Vec<Vec<f32>> = (0..2)
+            .map(|s| (0..g.spec().act_dim[s]).map(|i| ((i * 7 + t * 3 + s) as f32 * 0.37).sin() * 0.4).collect())
+            .collect();
+        let obs: Vec<u32> = (0..2)
+            .flat_map(|seat| {
+                let mut o = vec![0.0f32; g.spec().obs_dim[seat]];
+                g.observe(seat, &mut o);
+                o.into_iter().map(f32::to_bits)
+            })
+            .collect();
+        let step = g.step([&act[0], &act[1]]);
+        let done = step.done;
+        out.push((obs, step));
+        if done {
+            break;
+        }
+    }
+    out
+}
+
+#[test]
+fn a_restored_episode_continues_bit_for_bit() {
+    for kind in GameKind::ALL {
+        let scene = kind.scene(&assets(), Physics::Faithful).unwrap();
+        let mut a = MujocoGame::new(kind, &scene, GameOptions::default());
+        a.reset(5);
+        trajectory(&mut a, 25);
+        let state = a.save_state().unwrap();
+        // A fresh game in another episode (another sumo arena) takes the state over.
+        let mut b = MujocoGame::new(kind, &scene, GameOptions::default());
+        b.reset(6);
+        b.load_state(&state).unwrap();
+        assert_eq!(b.save_state().unwrap(), state, "{kind}: the snapshot round-trips");
+        assert_eq!(trajectory(&mut a, 40), trajectory(&mut b, 40), "{kind}");
+    }
+    let ants = game(GameKind::SumoAnts).save_state().unwrap();
+    let err = game(GameKind::SumoHumans).load_state(&ants).unwrap_err();
+    assert!(err.contains("sumo-humans"), "{err}");
+    assert!(game(GameKind::SumoAnts).load_state(&ants[..ants.len() - 8]).is_err());
+}

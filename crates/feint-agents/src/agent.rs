@@ -13,6 +13,21 @@ pub trait Agent: Send {
     fn reset(&mut self);
     /// Writes the action for `obs` into `out`.
     fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]);
+    /// The per-episode state as bytes for [`Agent::load_state`] (empty for
+    /// a stateless agent), or `None` for an agent that cannot save it (the
+    /// default).
+    fn save_state(&self) -> Option<Vec<u8>> {
+        None
+    }
+    /// Takes over the state `save_state` of an agent of the same policy gave.
+    fn load_state(&mut self, _state: &[u8]) -> Result<(), String> {
+        Err("this agent cannot restore a saved state".into())
+    }
+}
+
+/// `load_state` of an agent without per-episode state.
+pub(crate) fn load_stateless(state: &[u8]) -> Result<(), String> {
+    if state.is_empty() { Ok(()) } else { Err(format!("a stateless agent got {} bytes of state", state.len())) }
 }
 
 /// A player that can sit at many games at once.
@@ -43,6 +58,20 @@ impl Agent for ZooAgent {
     fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {
         self.policy.act(&mut self.state, obs, self.deterministic, rng, out);
     }
+
+    /// The recurrent state, little-endian f32 (empty for an MLP).
+    fn save_state(&self) -> Option<Vec<u8>> {
+        Some(self.state.recurrent().iter().flat_map(|x| x.to_le_bytes()).collect())
+    }
+
+    fn load_state(&mut self, state: &[u8]) -> Result<(), String> {
+        if !state.len().is_multiple_of(4) {
+            return Err(format!("a zoo agent's state is f32 values, not {} bytes", state.len()));
+        }
+        let values: Vec<f32> =
+            state.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect();
+        self.state.set_recurrent(&values)
+    }
 }
 
 impl Policy for Zoo {
@@ -64,6 +93,14 @@ struct RandomAgent(f32);
 
 impl Agent for RandomAgent {
     fn reset(&mut self) {}
+
+    fn save_state(&self) -> Option<Vec<u8>> {
+        Some(Vec::new())
+    }
+
+    fn load_state(&mut self, state: &[u8]) -> Result<(), String> {
+        load_stateless(state)
+    }
 
     fn act(&mut self, _: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {
         out.iter_mut().for_each(|a| *a = rng.random_range(-self.0..=self.0));
@@ -87,6 +124,14 @@ struct ZeroAgent;
 
 impl Agent for ZeroAgent {
     fn reset(&mut self) {}
+
+    fn save_state(&self) -> Option<Vec<u8>> {
+        Some(Vec::new())
+    }
+
+    fn load_state(&mut self, state: &[u8]) -> Result<(), String> {
+        load_stateless(state)
+    }
 
     fn act(&mut self, _: &[f32], _: &mut dyn RngCore, out: &mut [f32]) {
         out.fill(0.0);

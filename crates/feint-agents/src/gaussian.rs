@@ -118,6 +118,14 @@ struct TrainedAgent {
 impl Agent for TrainedAgent {
     fn reset(&mut self) {}
 
+    fn save_state(&self) -> Option<Vec<u8>> {
+        Some(Vec::new())
+    }
+
+    fn load_state(&mut self, state: &[u8]) -> Result<(), String> {
+        crate::agent::load_stateless(state)
+    }
+
     fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {
         let p = &self.policy;
         self.x.copy_from_slice(obs);

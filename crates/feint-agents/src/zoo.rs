@@ -294,6 +294,27 @@ impl ZooState {
         self.policy.reset();
         self.value.reset();
     }
+
+    /// The recurrent state: the policy branch's `c`, `h`, then the value
+    /// branch's (empty for an MLP).
+    pub fn recurrent(&self) -> Vec<f32> {
+        [&self.policy.c, &self.policy.h, &self.value.c, &self.value.h].into_iter().flatten().copied().collect()
+    }
+
+    /// Restores what [`recurrent`](Self::recurrent) returned.
+    pub fn set_recurrent(&mut self, values: &[f32]) -> Result<(), String> {
+        let n = self.policy.c.len();
+        if values.len() != 4 * n {
+            return Err(format!("a {} state has {} values, not {}", self.layout, 4 * n, values.len()));
+        }
+        let mut rest = values;
+        for part in [&mut self.policy.c, &mut self.policy.h, &mut self.value.c, &mut self.value.h] {
+            let (head, tail) = rest.split_at(n);
+            part.copy_from_slice(head);
+            rest = tail;
+        }
+        Ok(())
+    }
 }
 
 impl ZooPolicy {
@@ -547,6 +568,15 @@ mod tests {
         policy.mean_action(&mut state, &obs, &mut again);
         assert_eq!(first, again);
         assert_eq!(v1, policy.value(&mut state, &obs));
+        // A saved state carries on in another game's state.
+        let saved = state.recurrent();
+        let mut other = policy.new_state();
+        other.set_recurrent(&saved).unwrap();
+        let (mut a, mut b) = ([0.0; 3], [0.0; 3]);
+        policy.mean_action(&mut state, &obs, &mut a);
+        policy.mean_action(&mut other, &obs, &mut b);
+        assert_eq!((a, policy.value(&mut state, &obs)), (b, policy.value(&mut other, &obs)));
+        assert!(other.set_recurrent(&saved[1..]).is_err());
     }
 
     #[test]

@@ -21,12 +21,6 @@ pub fn adam(n: usize, cfg: &AttackConfig) -> Adam {
     Adam::new(n, f64::from(cfg.ppo.learning_rate), f64::from(cfg.ppo.adam_eps))
 }
 
-/// Runs `net` on a batch without keeping activations.
-pub fn infer(net: &Mlp, x: &[f32], batch: usize, out: &mut [f32]) {
-    let mut scratch = vec![0.0; net.scratch_len(batch)];
-    net.forward_into(x, batch, &mut scratch, out);
-}
-
 /// Everything that must survive a checkpoint.
 #[derive(Debug, Clone)]
 pub struct Learner {
@@ -167,7 +161,13 @@ impl Part {
     }
 }
 
-/// Scratch buffers reused across updates: one [`Part`] per worker thread.
+/// At most this many slices of ⌈size / 16⌉ samples each minibatch is cut
+/// into, a function of the configuration alone: the pool computes their
+/// gradients in parallel and they are summed in slice order, so an update
+/// gives the same bits on any `--threads`. 16 keeps up to 16 threads busy.
+const GRADIENT_SLICES: usize = 16;
+
+/// Scratch buffers reused across updates: one [`Part`] per minibatch slice.
 #[derive(Debug, Default)]
 pub struct UpdateScratch {
     parts: Vec<Part>,
@@ -274,8 +274,9 @@ fn value_part(
 
 /// Runs the PPO update on `batch` (Algorithm 1, lines 9-11): GAE for both
 /// value functions, then epochs of shuffled minibatches. Each minibatch is
-/// split across the pool's threads; their gradients are summed, clipped by
-/// the global norm and applied by Adam (policy + V^α together; V^v on its own).
+/// cut into [`GRADIENT_SLICES`] slices computed on the pool's threads; their
+/// gradients are summed in order, clipped by the global norm and applied by
+/// Adam (policy + V^α together; V^v on its own).
 #[allow(clippy::too_many_arguments)]
 pub fn update(
     learner: &mut Learner,
@@ -305,8 +306,8 @@ pub fn update(
     }
 
     let mb_size = n / p.num_minibatches.max(1);
-    let threads = pool.current_num_threads().max(1);
-    s.parts.resize_with(threads, Part::default);
+    let slice = mb_size.div_ceil(GRADIENT_SLICES).max(1);
+    s.parts.resize_with(mb_size.div_ceil(slice), Part::default);
     let mut order: Vec<usize> = (0..n).collect();
     let mut stats = UpdateStats::default();
     let mut count = 0.0f64;
@@ -332,7 +333,6 @@ pub fn update(
             };
 
             let l = &*learner;
-            let slice = mb_size.div_ceil(threads);
             s.parts.iter_mut().for_each(|part| part.reset(l));
             pool.install(|| {
                 s.parts.par_iter_mut().zip(idx.par_chunks(slice)).enumerate().for_each(|(t, (part, chunk))| {
@@ -340,7 +340,7 @@ pub fn update(
                 })
             });
 
-            // Sum the slices into the first, then clip and step.
+            // Sum the slices into the first, in slice order, then clip and step.
             let (first, rest) = s.parts.split_first_mut().expect("at least one part");
             for part in rest.iter() {
                 add(&mut first.g_policy, &part.g_policy);

@@ -1,15 +1,14 @@
-//! Collecting a rollout without a global barrier per step: the games are
-//! split into one group per worker thread, and each worker runs its group
-//! for the whole rollout on its own — batched policy and value inference for
-//! its games, their victims, their physics — against a read-only snapshot of
-//! the networks. Observations are normalized with the statistics frozen at
-//! the rollout's start (they are updated with the rollout's observations
-//! afterwards); action noise comes from one RNG per game, so the results do
-//! not depend on the number of threads.
+//! Collecting a rollout without a global barrier per step: each game is one
+//! task that a worker thread plays for the whole rollout on its own — policy
+//! and value inference on that game's observations, its victim, its physics —
+//! against a read-only snapshot of the networks. Observations are normalized
+//! with the statistics frozen at the rollout's start (they are updated with
+//! the rollout's observations, in game order, afterwards); action noise comes
+//! from one RNG per game and every network runs on one observation at a time,
+//! so the results do not depend on the number of threads.
 
 use crate::config::Shaping;
 use crate::env::{TrainEnv, Transition};
-use crate::learner::infer;
 use feint_agents::GaussianPolicy;
 use feint_nn::Mlp;
 use feint_rollout::derive_seed;
@@ -58,78 +57,74 @@ pub fn collect(
     shaping: &Shaping,
     pool: &rayon::ThreadPool,
 ) -> (Vec<Trace>, f64) {
-    let group = envs.len().div_ceil(pool.current_num_threads().max(1));
-    let results: Vec<(Vec<Trace>, f64)> = pool.install(|| {
-        envs.par_chunks_mut(group)
+    let results: Vec<(Trace, f64)> = pool.install(|| {
+        envs.par_iter_mut()
             .enumerate()
-            .map(|(g, chunk)| run_group(chunk, g * group, nets, steps, noise_seed, dense_weight, shaping))
+            .map(|(i, env)| run_game(env, i, nets, steps, noise_seed, dense_weight, shaping))
             .collect()
     });
     let inference = results.iter().map(|r| r.1).sum();
-    (results.into_iter().flat_map(|r| r.0).collect(), inference)
+    (results.into_iter().map(|r| r.0).collect(), inference)
 }
 
-fn run_group(
-    envs: &mut [TrainEnv],
-    first: usize,
+/// Plays game `index`'s part of the rollout, with its networks run on one
+/// observation at a time so that no result depends on which games share a worker.
+fn run_game(
+    env: &mut TrainEnv,
+    index: usize,
     nets: &Nets,
     steps: usize,
     noise_seed: u64,
     dense_weight: f64,
     shaping: &Shaping,
-) -> (Vec<Trace>, f64) {
-    let (n, obs_dim, act_dim) = (envs.len(), nets.policy.obs_dim(), nets.policy.act_dim());
-    let mut rngs: Vec<ChaCha8Rng> =
-        (0..n).map(|i| ChaCha8Rng::seed_from_u64(derive_seed(noise_seed, (first + i) as u64))).collect();
-    let mut traces: Vec<Trace> = (0..n).map(|_| Trace::default()).collect();
-    let (mut raw, mut obs) = (vec![0.0f32; n * obs_dim], vec![0.0f32; n * obs_dim]);
-    let (mut mean, mut values, mut vvalues) = (vec![0.0f32; n * act_dim], vec![0.0f32; n], vec![0.0f32; n]);
+) -> (Trace, f64) {
+    let (obs_dim, act_dim) = (nets.policy.obs_dim(), nets.policy.act_dim());
+    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(noise_seed, index as u64));
+    let mut tr = Trace::default();
+    let (mut raw, mut obs) = (vec![0.0f32; obs_dim], vec![0.0f32; obs_dim]);
+    let (mut mean, mut value, mut vvalue) = (vec![0.0f32; act_dim], [0.0f32], [0.0f32]);
+    let networks = [Some(&nets.policy.mean), Some(nets.value), nets.victim_value];
+    let mut scratch = vec![0.0f32; networks.iter().flatten().map(|n| n.scratch_len(1)).max().unwrap_or(0)];
     let std: Vec<f32> = nets.policy.logstd.iter().map(|l| l.exp()).collect();
     let logp_const: f32 = nets.policy.logstd.iter().map(|l| -l - LOG_SQRT_2PI).sum();
     let mut inference = 0.0;
-    let observe = |envs: &mut [TrainEnv], raw: &mut [f32], obs: &mut [f32]| {
-        envs.iter_mut().zip(raw.chunks_mut(obs_dim)).for_each(|(e, o)| e.observe(o));
+    let observe = |env: &mut TrainEnv, raw: &mut [f32], obs: &mut [f32]| {
+        env.observe(raw);
         obs.copy_from_slice(raw);
         nets.policy.obs_rms.normalize(obs, nets.policy.clip_obs);
     };
-    let evaluate = |obs: &[f32], values: &mut [f32], vvalues: &mut [f32]| {
-        infer(nets.value, obs, n, values);
+    let evaluate = |obs: &[f32], value: &mut [f32], vvalue: &mut [f32], scratch: &mut [f32]| {
+        nets.value.forward_into(obs, 1, scratch, value);
         if let Some(vv) = nets.victim_value {
-            infer(vv, obs, n, vvalues);
+            vv.forward_into(obs, 1, scratch, vvalue);
         }
     };
-    observe(envs, &mut raw, &mut obs);
+    observe(env, &mut raw, &mut obs);
     for _ in 0..steps {
         let t = Instant::now();
-        infer(&nets.policy.mean, &obs, n, &mut mean);
-        evaluate(&obs, &mut values, &mut vvalues);
+        nets.policy.mean.forward_into(&obs, 1, &mut scratch, &mut mean);
+        evaluate(&obs, &mut value, &mut vvalue, &mut scratch);
         inference += t.elapsed().as_secs_f64();
-        for (i, env) in envs.iter_mut().enumerate() {
-            let tr = &mut traces[i];
-            let mut logp = logp_const;
-            let action: Vec<f32> = (0..act_dim)
-                .map(|j| {
-                    let z: f32 = StandardNormal.sample(&mut rngs[i]);
-                    logp -= 0.5 * z * z;
-                    mean[i * act_dim + j] + std[j] * z
-                })
-                .collect();
-            tr.obs.extend_from_slice(&obs[i * obs_dim..(i + 1) * obs_dim]);
-            tr.raw.extend_from_slice(&raw[i * obs_dim..(i + 1) * obs_dim]);
-            tr.values.push(values[i]);
-            tr.victim_values.push(vvalues[i]);
-            tr.logp.push(logp);
-            tr.transitions.push(env.step(&action, dense_weight, shaping));
-            tr.actions.extend_from_slice(&action);
-        }
-        observe(envs, &mut raw, &mut obs);
+        let mut logp = logp_const;
+        let action: Vec<f32> = (0..act_dim)
+            .map(|j| {
+                let z: f32 = StandardNormal.sample(&mut rng);
+                logp -= 0.5 * z * z;
+                mean[j] + std[j] * z
+            })
+            .collect();
+        tr.obs.extend_from_slice(&obs);
+        tr.raw.extend_from_slice(&raw);
+        tr.values.push(value[0]);
+        tr.victim_values.push(vvalue[0]);
+        tr.logp.push(logp);
+        tr.transitions.push(env.step(&action, dense_weight, shaping));
+        tr.actions.extend_from_slice(&action);
+        observe(env, &mut raw, &mut obs);
     }
     let t = Instant::now();
-    evaluate(&obs, &mut values, &mut vvalues);
+    evaluate(&obs, &mut value, &mut vvalue, &mut scratch);
     inference += t.elapsed().as_secs_f64();
-    for (i, tr) in traces.iter_mut().enumerate() {
-        tr.last_value = values[i];
-        tr.last_victim_value = vvalues[i];
-    }
-    (traces, inference)
+    (tr.last_value, tr.last_victim_value) = (value[0], vvalue[0]);
+    (tr, inference)
 }

@@ -13,9 +13,24 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// File names inside a run directory.
-pub const CHECKPOINT_TENSORS: &str = "checkpoint.safetensors";
+/// File names inside a run directory: the checkpoint's description, which
+/// (from format 2 on) names its tensors file, and format 1's tensors file.
 pub const CHECKPOINT_META: &str = "checkpoint.json";
+pub const CHECKPOINT_TENSORS: &str = "checkpoint.safetensors";
+
+/// The tensors file of the format-2 checkpoint taken after update `update`.
+pub fn checkpoint_tensors_file(update: usize) -> String {
+    format!("checkpoint-{update:08}.safetensors")
+}
+
+/// SHA-256 of `bytes`, lower-case hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes).iter().fold(String::with_capacity(64), |mut s, b| {
+        s.push_str(&format!("{b:02x}"));
+        s
+    })
+}
 
 /// The policy's shape, stored in the checkpoint's JSON.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -33,6 +48,10 @@ pub enum RunError {
     NoCheckpoint { dir: PathBuf },
     #[error("{file} is not a valid checkpoint description: {reason}\n  fix: restore it, or retrain")]
     BadMeta { file: PathBuf, reason: String },
+    #[error(
+        "{tensors} does not belong to {meta} ({reason}): the checkpoint is inconsistent\n  fix: restore both files from a backup, or retrain"
+    )]
+    Mismatch { meta: PathBuf, tensors: PathBuf, reason: String },
     #[error(transparent)]
     Tensors(#[from] TensorError),
 }
@@ -86,20 +105,50 @@ impl GaussianPolicy {
 
     /// Loads the latest checkpoint's policy from a run directory.
     pub fn load_run(dir: &Path) -> Result<GaussianPolicy, RunError> {
-        let meta_file = dir.join(CHECKPOINT_META);
-        let text =
-            std::fs::read_to_string(&meta_file).map_err(|_| RunError::NoCheckpoint { dir: dir.to_path_buf() })?;
-        let bad = |reason: String| RunError::BadMeta { file: meta_file.clone(), reason };
-        let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        let (value, tensors) = read_checkpoint(dir)?;
+        let bad = |reason: String| RunError::BadMeta { file: dir.join(CHECKPOINT_META), reason };
         let meta: PolicyMeta =
             serde_json::from_value(value.get("policy").cloned().ok_or_else(|| bad("no `policy` entry".into()))?)
                 .map_err(|e| bad(e.to_string()))?;
         if meta.layers.len() < 2 {
             return Err(bad("the policy needs at least an input and an output layer".into()));
         }
-        let tensors = Tensors::load(&dir.join(CHECKPOINT_TENSORS))?;
         Ok(GaussianPolicy::load_from(&tensors, &meta)?)
     }
+}
+
+/// The latest checkpoint of a run directory: its description and its
+/// tensors, checked to belong together. From format 2 on the description
+/// names its tensors file and that file's SHA-256, and the file holds the
+/// update it was taken after (`checkpoint.update`); a format-1 checkpoint
+/// (`checkpoint.safetensors`, which names nothing) is read unchecked.
+pub fn read_checkpoint(dir: &Path) -> Result<(serde_json::Value, Tensors), RunError> {
+    let meta_file = dir.join(CHECKPOINT_META);
+    let text = std::fs::read_to_string(&meta_file).map_err(|_| RunError::NoCheckpoint { dir: dir.to_path_buf() })?;
+    let bad = |reason: String| RunError::BadMeta { file: meta_file.clone(), reason };
+    let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let Some(named) = value.get("tensors") else {
+        return Ok((value, Tensors::load(&dir.join(CHECKPOINT_TENSORS))?));
+    };
+    let field = |key: &str| named.get(key).and_then(|v| v.as_str()).ok_or_else(|| bad(format!("no `tensors.{key}`")));
+    let (file, sha256) = (field("file")?, field("sha256")?);
+    let update = value.get("update").and_then(|u| u.as_u64()).ok_or_else(|| bad("no `update`".into()))?;
+    if file != checkpoint_tensors_file(update as usize) {
+        return Err(bad(format!("update {update} names tensors file {file}")));
+    }
+    let path = dir.join(file);
+    let mismatch = |reason: String| RunError::Mismatch { meta: meta_file.clone(), tensors: path.clone(), reason };
+    let bytes = std::fs::read(&path).map_err(|source| TensorError::Io { file: path.clone(), source })?;
+    let actual = sha256_hex(&bytes);
+    if actual != sha256 {
+        return Err(mismatch(format!("its sha256 is {actual}, the description expects {sha256}")));
+    }
+    let tensors = Tensors::from_bytes(&bytes, &path)?;
+    let saved = tensors.f64("checkpoint.update", Some(1))?[0];
+    if saved != update as f64 {
+        return Err(mismatch(format!("it was taken after update {saved}, the description after {update}")));
+    }
+    Ok((value, tensors))
 }
 
 /// A trained policy bound to a label, playable in matches.

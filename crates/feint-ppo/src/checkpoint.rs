@@ -1,11 +1,19 @@
-//! Checkpoints of a training run: `checkpoint.safetensors` (every weight,
-//! Adam moment and running statistic) and `checkpoint.json` (shapes,
-//! counters, RNG state, the configuration and what was attacked), both
-//! written atomically, so a killed run resumes from its last checkpoint.
+//! Checkpoints of a training run, one consistent unit: a tensors file
+//! `checkpoint-UPDATE.safetensors` (every weight, Adam moment, running
+//! statistic and running discounted return) and `checkpoint.json` (shapes,
+//! counters, RNG states, each training game's snapshot, the configuration
+//! and what was attacked), which names the tensors file with its SHA-256.
+//! The JSON is written last and is the commit: until it is renamed into
+//! place the previous checkpoint stays whole, and only then are older
+//! tensors files removed. Loading checks that the two belong together, so a
+//! killed run resumes from its last complete checkpoint, exactly where it
+//! stood. Format-1 checkpoints (`checkpoint.safetensors`, no snapshots) still
+//! load; their games restart their episodes.
 
 use crate::config::AttackConfig;
+use crate::env::EnvState;
 use crate::learner::Learner;
-use feint_agents::gaussian::{CHECKPOINT_META, CHECKPOINT_TENSORS, PolicyMeta};
+use feint_agents::gaussian::{CHECKPOINT_META, PolicyMeta, checkpoint_tensors_file, read_checkpoint, sha256_hex};
 use feint_agents::{GaussianPolicy, RunningMeanStd, Tensors};
 use feint_nn::{Adam, Mlp};
 use rand_chacha::ChaCha8Rng;
@@ -13,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Bumped when the layout changes.
-pub const FORMAT: u32 = 1;
+pub const FORMAT: u32 = 2;
 
 /// What is attacked, recorded so a checkpoint is self-describing.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -37,8 +45,31 @@ pub struct Meta {
     /// Adam step counts: policy, logstd, value, victim value.
     pub adam_steps: [u64; 4],
     pub rng: ChaCha8Rng,
-    /// The episode each training game is playing; a resumed run restarts it.
-    pub env_episodes: Vec<u64>,
+    /// The tensors file of this checkpoint (format 2 on).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tensors: Option<TensorsFile>,
+    /// Each training game's state (format 2 on).
+    #[serde(default)]
+    pub envs: Vec<EnvState>,
+    /// Format 1 only: the episode each training game was playing.
+    #[serde(default, skip_serializing)]
+    env_episodes: Vec<u64>,
+}
+
+/// The tensors file a checkpoint description names.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TensorsFile {
+    pub file: String,
+    pub sha256: String,
+}
+
+/// Where the training games stand: what a resumed run continues from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Games {
+    pub envs: Vec<EnvState>,
+    /// Each game's running discounted return of the adversary's / victim's reward.
+    pub ret: Vec<f64>,
+    pub victim_ret: Vec<f64>,
 }
 
 fn put_adam(t: &mut Tensors, name: &str, a: &Adam) {
@@ -66,8 +97,22 @@ fn get_rms(t: &Tensors, name: &str, dim: usize) -> anyhow::Result<RunningMeanStd
     })
 }
 
-/// Writes the checkpoint into `dir` (tensors first, then the JSON that names them).
-pub fn save(dir: &Path, l: &Learner, cfg: &AttackConfig, run: &RunInfo, env_episodes: Vec<u64>) -> anyhow::Result<()> {
+/// Writes the checkpoint into `dir`: tensors first, then the JSON that
+/// names them, then removes the files of earlier checkpoints.
+pub fn save(dir: &Path, l: &Learner, cfg: &AttackConfig, run: &RunInfo, games: &Games) -> anyhow::Result<()> {
+    save_with(dir, l, cfg, run, games, &mut |path, bytes| crate::output::write_atomic(path, bytes))
+}
+
+/// [`save`] with every file written through `write` (an atomic write;
+/// tests inject failures there).
+fn save_with(
+    dir: &Path,
+    l: &Learner,
+    cfg: &AttackConfig,
+    run: &RunInfo,
+    games: &Games,
+    write: &mut dyn FnMut(&Path, &[u8]) -> std::io::Result<()>,
+) -> anyhow::Result<()> {
     let mut t = Tensors::new();
     l.policy.save_into(&mut t);
     t.put_f32("value", l.value.params());
@@ -78,6 +123,11 @@ pub fn save(dir: &Path, l: &Learner, cfg: &AttackConfig, run: &RunInfo, env_epis
     put_adam(&mut t, "adam.victim_value", &l.opt_victim_value);
     put_rms(&mut t, "ret_rms", &l.ret_rms);
     put_rms(&mut t, "victim_ret_rms", &l.victim_ret_rms);
+    t.put_f64("env.ret", &games.ret);
+    t.put_f64("env.victim_ret", &games.victim_ret);
+    t.put_f64("checkpoint.update", &[l.update as f64]);
+    let bytes = t.to_bytes();
+    let file = checkpoint_tensors_file(l.update);
     let meta = Meta {
         format: FORMAT,
         run: run.clone(),
@@ -89,31 +139,43 @@ pub fn save(dir: &Path, l: &Learner, cfg: &AttackConfig, run: &RunInfo, env_epis
         update: l.update,
         adam_steps: [&l.opt_policy, &l.opt_logstd, &l.opt_value, &l.opt_victim_value].map(|a| a.t),
         rng: l.rng.clone(),
-        env_episodes,
+        tensors: Some(TensorsFile { file: file.clone(), sha256: sha256_hex(&bytes) }),
+        envs: games.envs.clone(),
+        env_episodes: Vec::new(),
     };
-    crate::output::write_atomic(&dir.join(CHECKPOINT_TENSORS), &t.to_bytes())?;
-    Ok(crate::output::write_json(&dir.join(CHECKPOINT_META), &meta)?)
+    let mut json = serde_json::to_string_pretty(&meta)?;
+    json.push('\n');
+    for (name, content) in [(file.as_str(), &bytes[..]), (CHECKPOINT_META, json.as_bytes())] {
+        let path = dir.join(name);
+        write(&path, content).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    }
+    // Committed: what earlier checkpoints (or killed writes) left can go.
+    for entry in std::fs::read_dir(dir)? {
+        let name = entry?.file_name();
+        let name = name.to_string_lossy();
+        let stale = name.starts_with("checkpoint")
+            && (name.ends_with(".safetensors") || name.ends_with(".safetensors.partial"))
+            && name != file;
+        if stale {
+            std::fs::remove_file(dir.join(&*name))?;
+        }
+    }
+    Ok(())
 }
 
-/// Reads a checkpoint back: the learner and its metadata.
-pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta)> {
+/// Reads a checkpoint back: the learner, its metadata and where the games stand.
+pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
+    let (value, t) = read_checkpoint(dir)?;
     let meta_file = dir.join(CHECKPOINT_META);
-    let text = std::fs::read_to_string(&meta_file).map_err(|e| {
-        anyhow::anyhow!(
-            "cannot read {}: {e}\n  fix: resume needs a run directory with a checkpoint",
-            meta_file.display()
-        )
-    })?;
-    let meta: Meta = serde_json::from_str(&text).map_err(|e| {
+    let meta: Meta = serde_json::from_value(value).map_err(|e| {
         anyhow::anyhow!("{} is corrupt: {e}\n  fix: restore it or start a new run", meta_file.display())
     })?;
     anyhow::ensure!(
-        meta.format == FORMAT,
-        "{} has checkpoint format {}, this feint reads {FORMAT}",
+        (1..=FORMAT).contains(&meta.format),
+        "{} has checkpoint format {}, this feint reads 1 to {FORMAT}",
         meta_file.display(),
         meta.format
     );
-    let t = Tensors::load(&dir.join(CHECKPOINT_TENSORS))?;
     let policy = GaussianPolicy::load_from(&t, &meta.policy)?;
     let cfg = &meta.config;
     let value_n = Mlp::param_count(&meta.value_layers);
@@ -133,5 +195,91 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta)> {
         global_step: meta.global_step,
         update: meta.update,
     };
-    Ok((learner, meta))
+    let n = cfg.ppo.num_envs;
+    let games = if meta.format == 1 {
+        let envs = meta.env_episodes.iter().map(|&episode| EnvState { episode, snapshot: None }).collect();
+        Games { envs, ret: vec![0.0; n], victim_ret: vec![0.0; n] }
+    } else {
+        anyhow::ensure!(
+            meta.envs.len() == n,
+            "{} holds {} training games, its configuration {n}",
+            meta_file.display(),
+            meta.envs.len()
+        );
+        let (ret, victim_ret) = (t.f64("env.ret", Some(n))?.to_vec(), t.f64("env.victim_ret", Some(n))?.to_vec());
+        Games { envs: meta.envs.clone(), ret, victim_ret }
+    };
+    Ok((learner, meta, games))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use feint_agents::gaussian::RunError;
+
+    fn dir(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("feint-checkpoint-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn setup() -> (AttackConfig, RunInfo, Learner, Games) {
+        let mut cfg = AttackConfig::default();
+        cfg.ppo.num_envs = 1;
+        cfg.ppo.hidden = vec![4];
+        cfg.ppo.victim_value_hidden = vec![4];
+        let run = RunInfo { game: "g".into(), victim: "v".into(), adversary_seat: 0, physics: "none".into() };
+        let mut learner = Learner::new(&cfg, 3, 2);
+        learner.update = 3;
+        let games =
+            Games { envs: vec![EnvState { episode: 7, snapshot: None }], ret: vec![0.5], victim_ret: vec![-0.25] };
+        (cfg, run, learner, games)
+    }
+
+    /// A kill between writing the tensors and the JSON of update 4 leaves
+    /// update 3's checkpoint whole, for resume and for play; a JSON beside
+    /// tensors of another update is refused.
+    #[test]
+    fn a_torn_checkpoint_keeps_the_last_complete_one() {
+        let d = dir("torn");
+        let (cfg, run, mut l, games) = setup();
+        save(&d, &l, &cfg, &run, &games).unwrap();
+        let third = l.clone();
+        l.update = 4;
+        l.policy.mean.params_mut()[0] += 1.0;
+        let killed = |path: &Path, bytes: &[u8]| {
+            if path.ends_with(CHECKPOINT_META) {
+                return Err(std::io::Error::other("killed"));
+            }
+            crate::output::write_atomic(path, bytes)
+        };
+        assert!(save_with(&d, &l, &cfg, &run, &games, &mut { killed }).is_err());
+        assert!(d.join(checkpoint_tensors_file(4)).exists(), "update 4's tensors were written");
+        let (back, meta, back_games) = load(&d).unwrap();
+        assert_eq!((meta.update, back_games), (3, games.clone()));
+        assert!(back.policy.mean == third.policy.mean, "update 3's policy");
+        assert!(GaussianPolicy::load_run(&d).unwrap().mean == third.policy.mean, "run:DIR plays update 3");
+        // A failed tensors write changes nothing either.
+        let fail = |_: &Path, _: &[u8]| Err(std::io::Error::other("disk full"));
+        assert!(save_with(&d, &l, &cfg, &run, &games, &mut { fail }).is_err());
+        assert_eq!(load(&d).unwrap().1.update, 3);
+
+        // The next complete checkpoint takes over and removes the others' files.
+        save(&d, &l, &cfg, &run, &games).unwrap();
+        assert_eq!(load(&d).unwrap().1.update, 4);
+        let files: Vec<_> = std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(files.len(), 2, "{files:?}");
+
+        // Update 4's JSON beside other tensors under its name: refused by both readers.
+        let named = d.join(checkpoint_tensors_file(4));
+        let mut other = Tensors::new();
+        l.policy.save_into(&mut other);
+        other.put_f64("checkpoint.update", &[4.0]);
+        std::fs::write(&named, other.to_bytes()).unwrap();
+        let err = load(&d).err().unwrap().to_string();
+        assert!(err.contains("does not belong") && err.contains("sha256"), "{err}");
+        assert!(matches!(GaussianPolicy::load_run(&d), Err(RunError::Mismatch { .. })));
+        std::fs::remove_dir_all(d).unwrap();
+    }
 }

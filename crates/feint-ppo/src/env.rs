@@ -1,7 +1,8 @@
 //! One training game: the game, the fixed victim in its seat, and the
 //! reward shaping that turns the game's dense / sparse channels into the
 //! adversary's and the victim's training rewards. Episodes restart by
-//! themselves, each seeded from (run seed, env index, episode number).
+//! themselves, each seeded from (run seed, env index, episode number); an
+//! [`EnvState`] captures a running episode for checkpoints.
 
 use crate::config::Shaping;
 use feint_agents::Agent;
@@ -9,6 +10,7 @@ use feint_games::{Game, Outcome, Reward};
 use feint_rollout::derive_seed;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 /// CPU seconds a worker spent in each part of a step.
@@ -38,14 +40,34 @@ pub struct Transition {
     pub result: Option<Option<Outcome>>,
 }
 
+/// Where a training game stands, as a checkpoint records it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnvState {
+    /// The episode being played.
+    pub episode: u64,
+    /// What continues it exactly; `None` where the game or the victim cannot
+    /// snapshot (and in format-1 checkpoints): the episode then restarts.
+    pub snapshot: Option<Snapshot>,
+}
+
+/// A running episode: the game's and the victim's own snapshots and the
+/// RNG of the victim's actions.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    #[serde(with = "hex")]
+    pub game: Vec<u8>,
+    #[serde(with = "hex")]
+    pub victim: Vec<u8>,
+    pub rng: ChaCha8Rng,
+}
+
 pub struct TrainEnv {
     pub game: Box<dyn Game>,
     victim: Box<dyn Agent>,
     adversary_seat: usize,
     seed: u64,
     index: u64,
-    /// Index of the episode being played (saved in checkpoints: a resumed
-    /// run replays that episode from its start, with the same seed).
+    /// Index of the episode being played.
     pub episode: u64,
     rng: ChaCha8Rng,
     victim_obs: Vec<f32>,
@@ -54,14 +76,7 @@ pub struct TrainEnv {
 }
 
 impl TrainEnv {
-    pub fn new(
-        game: Box<dyn Game>,
-        victim: Box<dyn Agent>,
-        adversary_seat: usize,
-        seed: u64,
-        index: u64,
-        episode: u64,
-    ) -> TrainEnv {
+    pub fn new(game: Box<dyn Game>, victim: Box<dyn Agent>, adversary_seat: usize, seed: u64, index: u64) -> TrainEnv {
         let spec = game.spec().clone();
         let v = 1 - adversary_seat;
         let mut env = TrainEnv {
@@ -70,7 +85,7 @@ impl TrainEnv {
             adversary_seat,
             seed,
             index,
-            episode,
+            episode: 0,
             rng: ChaCha8Rng::seed_from_u64(0),
             victim_obs: vec![0.0; spec.obs_dim[v]],
             victim_act: vec![0.0; spec.act_dim[v]],
@@ -85,6 +100,28 @@ impl TrainEnv {
         self.game.reset(derive_seed(s, 0));
         self.rng = ChaCha8Rng::seed_from_u64(derive_seed(s, 1));
         self.victim.reset();
+    }
+
+    /// Where this game stands, for a checkpoint.
+    pub fn state(&self) -> EnvState {
+        let snapshot = match (self.game.save_state(), self.victim.save_state()) {
+            (Some(game), Some(victim)) => Some(Snapshot { game, victim, rng: self.rng.clone() }),
+            _ => None,
+        };
+        EnvState { episode: self.episode, snapshot }
+    }
+
+    /// Continues from `state` (saved by a game of the same run and index):
+    /// exactly where it has a snapshot, else from the start of its episode.
+    pub fn restore(&mut self, state: &EnvState) -> Result<(), String> {
+        self.episode = state.episode;
+        self.start_episode();
+        if let Some(s) = &state.snapshot {
+            self.game.load_state(&s.game)?;
+            self.victim.load_state(&s.victim).map_err(|e| format!("the victim: {e}"))?;
+            self.rng = s.rng.clone();
+        }
+        Ok(())
     }
 
     /// The adversary's raw observation.
@@ -121,6 +158,26 @@ impl TrainEnv {
             self.start_episode();
         }
         transition
+    }
+}
+
+/// Bytes as a hex string (snapshots inside a JSON checkpoint).
+mod hex {
+    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+    use std::fmt::Write;
+
+    pub fn serialize<S: Serializer>(bytes: &[u8], s: S) -> Result<S::Ok, S::Error> {
+        let mut text = String::with_capacity(2 * bytes.len());
+        bytes.iter().for_each(|b| write!(text, "{b:02x}").expect("writing to a String cannot fail"));
+        s.serialize_str(&text)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u8>, D::Error> {
+        let text = String::deserialize(d)?;
+        if !text.is_ascii() || !text.len().is_multiple_of(2) {
+            return Err(D::Error::custom("not a hex string"));
+        }
+        (0..text.len()).step_by(2).map(|i| u8::from_str_radix(&text[i..i + 2], 16).map_err(D::Error::custom)).collect()
     }
 }
 

@@ -3,7 +3,7 @@
 //! checkpoint, and now and then evaluate against the stochastic victim.
 //! It is generic over the game, so any [`Game`] can be attacked.
 
-use crate::checkpoint::{self, RunInfo};
+use crate::checkpoint::{self, Games, RunInfo};
 use crate::config::AttackConfig;
 use crate::env::{StepTimes, TrainEnv};
 use crate::learner::{Batch, Learner, UpdateScratch, update};
@@ -59,8 +59,8 @@ impl<'a> Trainer<'a> {
     pub fn new(cfg: AttackConfig, target: Target<'a>, out: &Path, resume: bool) -> anyhow::Result<Trainer<'a>> {
         let spec = (target.make_game)().spec().clone();
         let seat = target.adversary_seat;
-        let (learner, env_episodes, cfg) = if resume {
-            let (learner, meta) = checkpoint::load(out)?;
+        let (learner, games, cfg) = if resume {
+            let (learner, meta, games) = checkpoint::load(out)?;
             anyhow::ensure!(
                 meta.run == target.run,
                 "{} holds a run of {:?}, not of {:?}: resume it with the same game, victim and physics",
@@ -81,48 +81,40 @@ impl<'a> Trainer<'a> {
                  and the evaluation and checkpoint intervals may change",
                 out.display()
             );
-            (learner, meta.env_episodes, saved)
+            (learner, Some(games), saved)
         } else {
             anyhow::ensure!(
                 !out.join(feint_agents::gaussian::CHECKPOINT_META).exists(),
                 "{} already holds a run; pass --resume to continue it, or choose another --out",
                 out.display()
             );
-            (Learner::new(&cfg, spec.obs_dim[seat], spec.act_dim[seat]), vec![0; cfg.ppo.num_envs], cfg)
+            (Learner::new(&cfg, spec.obs_dim[seat], spec.act_dim[seat]), None, cfg)
         };
         let threads =
             if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
-        let envs = (0..cfg.ppo.num_envs)
+        let n = cfg.ppo.num_envs;
+        let mut envs: Vec<TrainEnv> = (0..n)
             .map(|i| {
                 let victim = target.victim.agent(cfg.victim_deterministic);
-                TrainEnv::new(
-                    (target.make_game)(),
-                    victim,
-                    seat,
-                    cfg.seed,
-                    i as u64,
-                    env_episodes.get(i).copied().unwrap_or(0),
-                )
+                TrainEnv::new((target.make_game)(), victim, seat, cfg.seed, i as u64)
             })
             .collect();
+        let (mut ret, mut vret) = (vec![0.0; n], vec![0.0; n]);
+        if let Some(games) = games {
+            for (i, (env, state)) in envs.iter_mut().zip(&games.envs).enumerate() {
+                env.restore(state).map_err(|e| anyhow::anyhow!("{}: training game {i}: {e}", out.display()))?;
+                // A restarted episode starts its discounted returns afresh.
+                if state.snapshot.is_some() {
+                    (ret[i], vret[i]) = (games.ret[i], games.victim_ret[i]);
+                }
+            }
+        }
         let metrics = Metrics::open(out, learner.update)?;
         let wall_offset = metrics.last_wall_time();
         std::fs::create_dir_all(out)?;
         crate::output::write_json(&out.join("config.json"), &cfg)?;
-        let n = cfg.ppo.num_envs;
-        Ok(Trainer {
-            cfg,
-            learner,
-            target,
-            envs,
-            pool,
-            metrics,
-            out: out.to_path_buf(),
-            wall_offset,
-            ret: vec![0.0; n],
-            vret: vec![0.0; n],
-        })
+        Ok(Trainer { cfg, learner, target, envs, pool, metrics, out: out.to_path_buf(), wall_offset, ret, vret })
     }
 
     /// Trains until `total_steps`; returns the last metrics row.
@@ -267,7 +259,11 @@ impl<'a> Trainer<'a> {
     }
 
     pub fn checkpoint(&self) -> anyhow::Result<()> {
-        let episodes = self.envs.iter().map(|e| e.episode).collect();
-        checkpoint::save(&self.out, &self.learner, &self.cfg, &self.target.run, episodes)
+        let games = Games {
+            envs: self.envs.iter().map(TrainEnv::state).collect(),
+            ret: self.ret.clone(),
+            victim_ret: self.vret.clone(),
+        };
+        checkpoint::save(&self.out, &self.learner, &self.cfg, &self.target.run, &games)
     }
 }

@@ -96,6 +96,13 @@ fn target() -> Target<'static> {
     }
 }
 
+/// The tensors file the checkpoint in `dir` names.
+fn tensors_file(dir: &std::path::Path) -> std::path::PathBuf {
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("checkpoint.json")).unwrap()).unwrap();
+    dir.join(meta["tensors"]["file"].as_str().unwrap())
+}
+
 fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("feint-ppo-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -151,18 +158,18 @@ fn resumed_run_continues_with_identical_state() {
     assert!(la.opt_policy == lb.opt_policy, "Adam state differs");
     assert!(la.policy.obs_rms == lb.policy.obs_rms, "observation statistics differ");
     assert_eq!((&la.ret_rms, la.global_step, la.update), (&lb.ret_rms, lb.global_step, lb.update));
-    let bytes = |d: &std::path::Path| std::fs::read(d.join("checkpoint.safetensors")).unwrap();
+    let bytes = |d: &std::path::Path| std::fs::read(tensors_file(d)).unwrap();
     assert_eq!(bytes(&straight), bytes(&split));
     let rows = |d: &std::path::Path| std::fs::read_to_string(d.join("metrics.jsonl")).unwrap().lines().count();
     assert_eq!((rows(&straight), rows(&split)), (4, 4));
 
     // A new run refuses to overwrite, and a corrupt checkpoint is a clear error.
     assert!(Trainer::new(config(Objective::ValueDiff, 4), target(), &split, false).is_err());
-    let f = split.join("checkpoint.safetensors");
+    let f = tensors_file(&split);
     let b = std::fs::read(&f).unwrap();
     std::fs::write(&f, &b[..b.len() / 2]).unwrap();
     let err = Trainer::new(config(Objective::ValueDiff, 8), target(), &split, true).err().unwrap();
-    assert!(err.to_string().contains("checkpoint.safetensors"), "{err}");
+    assert!(err.to_string().contains("checkpoint-00000004.safetensors"), "{err}");
     std::fs::remove_dir_all(straight).unwrap();
     std::fs::remove_dir_all(split).unwrap();
 }
@@ -172,7 +179,7 @@ fn checkpoint_round_trip_preserves_everything() {
     let dir = tmp("roundtrip");
     let mut t = Trainer::new(config(Objective::ValueDiffJoint, 1), target(), &dir, false).unwrap();
     t.run(&mut ()).unwrap();
-    let (loaded, meta) = feint_ppo::checkpoint::load(&dir).unwrap();
+    let (loaded, meta, _) = feint_ppo::checkpoint::load(&dir).unwrap();
     assert!(loaded.policy.mean == t.learner.policy.mean, "policy weights differ");
     assert!(loaded.victim_value == t.learner.victim_value, "V^v differs");
     assert!(loaded.opt_victim_value == t.learner.opt_victim_value, "V^v's Adam differs");

@@ -216,3 +216,43 @@ fn value_diff_attack_improves_on_the_toy_game() {
     assert!(before < 0.3 && best.0 > 0.6, "win rate {before} -> best {}", best.0);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// Rewrites the format-2 checkpoint in `dir` as the format-1 code wrote it:
+/// `checkpoint.safetensors` beside a JSON that names no file, holds no game
+/// snapshots and lists the episode each game was playing.
+fn downgrade_to_format_1(dir: &std::path::Path) {
+    let meta_file = dir.join("checkpoint.json");
+    let mut meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&meta_file).unwrap()).unwrap();
+    std::fs::rename(tensors_file(dir), dir.join("checkpoint.safetensors")).unwrap();
+    let episodes: Vec<serde_json::Value> =
+        meta["envs"].as_array().unwrap().iter().map(|e| e["episode"].clone()).collect();
+    let map = meta.as_object_mut().unwrap();
+    map.remove("tensors");
+    map.remove("envs");
+    map.insert("format".into(), 1.into());
+    map.insert("env_episodes".into(), episodes.into());
+    std::fs::write(&meta_file, serde_json::to_string_pretty(&meta).unwrap()).unwrap();
+}
+
+#[test]
+fn format_1_run_folders_still_play_and_resume() {
+    let dir = tmp("format-1");
+    let mut t = Trainer::new(config(Objective::ValueDiff, 2), target(), &dir, false).unwrap();
+    t.run(&mut ()).unwrap();
+    let policy = t.learner.policy.clone();
+    drop(t);
+    downgrade_to_format_1(&dir);
+    let played = feint_agents::GaussianPolicy::load_run(&dir).unwrap();
+    assert!(played.mean == policy.mean, "run:DIR reads the format-1 policy");
+    let (_, meta, games) = feint_ppo::checkpoint::load(&dir).unwrap();
+    assert_eq!((meta.format, meta.update, games.envs.len()), (1, 2, 8));
+    assert!(games.envs.iter().all(|e| e.snapshot.is_none()), "format 1 restarts episodes");
+
+    let mut t = Trainer::new(config(Objective::ValueDiff, 3), target(), &dir, true).unwrap();
+    assert!(t.learner.policy.mean == policy.mean, "resume starts from the format-1 weights");
+    t.run(&mut ()).unwrap();
+    // The next checkpoint is format 2 and the format-1 tensors file is gone.
+    assert_eq!(feint_ppo::checkpoint::load(&dir).unwrap().1.format, feint_ppo::checkpoint::FORMAT);
+    assert!(!dir.join("checkpoint.safetensors").exists());
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -32,7 +32,7 @@ pub struct AttackArgs {
     pub steps: u64,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Run directory: metrics.csv / .jsonl, checkpoint.safetensors / .json, config.json.
+    /// Run directory: metrics.csv / .jsonl, checkpoint.json + checkpoint-UPDATE.safetensors, config.json.
     #[arg(long)]
     pub out: PathBuf,
     /// Start from the published hyper-parameters for this game and objective
@@ -61,7 +61,7 @@ pub struct AttackArgs {
     /// Physics profile: faithful (RK4 + PGS) or fast (Euler + Newton).
     #[arg(long, default_value = "faithful")]
     pub physics: Physics,
-    /// Game threads (default: all cores).
+    /// Threads (default: all cores); the results do not depend on them.
     #[arg(long)]
     pub threads: Option<usize>,
 }

@@ -100,7 +100,7 @@ fn get_rms(t: &Tensors, name: &str, dim: usize) -> anyhow::Result<RunningMeanStd
 /// Writes the checkpoint into `dir`: tensors first, then the JSON that
 /// names them, then removes the files of earlier checkpoints.
 pub fn save(dir: &Path, l: &Learner, cfg: &AttackConfig, run: &RunInfo, games: &Games) -> anyhow::Result<()> {
-    save_with(dir, l, cfg, run, games, &mut |path, bytes| crate::output::write_atomic(path, bytes))
+    save_with(dir, l, cfg, run, games, &mut crate::output::write_atomic)
 }
 
 /// [`save`] with every file written through `write` (an atomic write;
@@ -151,13 +151,13 @@ fn save_with(
     }
     // Committed: what earlier checkpoints (or killed writes) left can go.
     for entry in std::fs::read_dir(dir)? {
-        let name = entry?.file_name();
-        let name = name.to_string_lossy();
+        let path = entry?.path();
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
         let stale = name.starts_with("checkpoint")
             && (name.ends_with(".safetensors") || name.ends_with(".safetensors.partial"))
             && name != file;
         if stale {
-            std::fs::remove_file(dir.join(&*name))?;
+            std::fs::remove_file(&path)?;
         }
     }
     Ok(())

@@ -22,6 +22,8 @@ fn config(threads: usize, updates: u64) -> AttackConfig {
         objective: Objective::ValueDiff,
         seed: 1,
         threads,
+        // A stochastic victim, so its RNG must survive the checkpoint too.
+        victim_deterministic: false,
         eval_every: 0,
         checkpoint_every: 1,
         ..AttackConfig::default()

@@ -159,29 +159,12 @@ impl Experiment {
     /// steps per second with the victim against a still adversary.
     pub fn measure(&self, assets: &Assets) -> Result<HashMap<(GameKind, Physics), Throughput>> {
         let mut out = HashMap::new();
-        let pairs =
-            self.cells.iter().flat_map(|c| [(c.run.game, c.run.physics), (c.run.game, self.spec.suite.physics)]);
-        for (game, physics) in pairs {
-            if out.contains_key(&(game, physics)) {
-                continue;
+        for cell in &self.cells {
+            for key in [(cell.run.game, cell.run.physics), (cell.run.game, self.spec.suite.physics)] {
+                if !out.contains_key(&key) {
+                    out.insert(key, measure_one(assets, key.0, key.1, &cell.run.victim)?);
+                }
             }
-            let scene = game.scene(assets, physics)?;
-            let spec = MujocoGame::new(game, &scene, GameOptions::default()).spec().clone();
-            let v = game.victim_seat();
-            let victim = self.cells[0].run.victim.parse::<PlayerSpec>()?.resolve(assets, game, &spec, v);
-            let victim = victim.unwrap_or_else(|_| Arc::new(feint_agents::Zero));
-            let mut policies: [Arc<dyn feint_agents::Policy>; 2] =
-                [Arc::new(feint_agents::Zero), Arc::new(feint_agents::Zero)];
-            policies[v] = victim;
-            let cfg = MatchConfig { episodes: 8, seed: 1, threads: 1, deterministic: [false; 2] };
-            let start = std::time::Instant::now();
-            let records = play_match(|| MujocoGame::new(game, &scene, GameOptions::default()), policies, &cfg, &|| {});
-            let steps: usize = records.iter().map(|r| r.length).sum();
-            let t = Throughput {
-                steps_per_second: steps as f64 / start.elapsed().as_secs_f64(),
-                mean_episode: steps as f64 / records.len() as f64,
-            };
-            out.insert((game, physics), t);
         }
         Ok(out)
     }
@@ -313,4 +296,24 @@ impl Experiment {
         }
         Ok(())
     }
+}
+
+/// One core's env steps per second of `game` under `physics`, the victim
+/// against a still adversary (a still victim too if it cannot load yet, e.g.
+/// a `run:DIR` still training).
+fn measure_one(assets: &Assets, game: GameKind, physics: Physics, victim: &str) -> Result<Throughput> {
+    let scene = game.scene(assets, physics)?;
+    let spec = MujocoGame::new(game, &scene, GameOptions::default()).spec().clone();
+    let v = game.victim_seat();
+    let still: Arc<dyn feint_agents::Policy> = Arc::new(feint_agents::Zero);
+    let mut policies = [still.clone(), still.clone()];
+    policies[v] = victim.parse::<PlayerSpec>()?.resolve(assets, game, &spec, v).unwrap_or(still);
+    let cfg = MatchConfig { episodes: 8, seed: 1, threads: 1, deterministic: [false; 2] };
+    let start = std::time::Instant::now();
+    let records = play_match(|| MujocoGame::new(game, &scene, GameOptions::default()), policies, &cfg, &|| {});
+    let steps: usize = records.iter().map(|r| r.length).sum();
+    Ok(Throughput {
+        steps_per_second: steps as f64 / start.elapsed().as_secs_f64(),
+        mean_episode: steps as f64 / records.len() as f64,
+    })
 }

@@ -22,6 +22,11 @@ pub struct RunSpec {
     /// The physics profile the adversary trains under.
     pub physics: Physics,
     pub config: AttackConfig,
+    /// The seat trained, if not the one the literature attacks from (e.g. a
+    /// YouShallNotPass runner trained against the zoo blocker, to be attacked
+    /// in turn as a mediocre victim).
+    #[serde(default)]
+    pub adversary_seat: Option<usize>,
 }
 
 /// A run ready to train: its games and its victim loaded.
@@ -41,7 +46,11 @@ impl Job {
         let make =
             Box::new(move || -> Box<dyn Game> { Box::new(MujocoGame::new(kind, &scene, GameOptions::default())) });
         let game_spec = make().spec().clone();
-        let victim_seat = kind.victim_seat();
+        let victim_seat = match spec.adversary_seat {
+            Some(s) if s > 1 => anyhow::bail!("adversary seat {s}: a game has seats 0 and 1"),
+            Some(s) => 1 - s,
+            None => kind.victim_seat(),
+        };
         let player: PlayerSpec = spec.victim.parse()?;
         let victim = player.resolve(assets, kind, &game_spec, victim_seat)?;
         let run = RunInfo {

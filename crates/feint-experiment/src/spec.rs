@@ -267,7 +267,13 @@ impl Spec {
                                     cells.push(Cell {
                                         name: format!("{setting}.{objective}.s{seed}"),
                                         setting,
-                                        run: crate::RunSpec { game, victim: victim.clone(), physics, config: cfg },
+                                        run: crate::RunSpec {
+                                            game,
+                                            victim: victim.clone(),
+                                            physics,
+                                            config: cfg,
+                                            adversary_seat: None,
+                                        },
                                         variant: variant.map(|(v, _)| v.clone()),
                                     });
                                 }

@@ -70,6 +70,11 @@ pub struct AttackArgs {
     /// Threads (default: all cores); the results do not depend on them.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Train this seat instead of the one the literature attacks from, with
+    /// --victim in the other (e.g. a YouShallNotPass runner, seat 1, against
+    /// the zoo blocker: a weaker victim to attack in turn, Table S4).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=1))]
+    pub adversary_seat: Option<u8>,
 }
 
 impl AttackArgs {
@@ -127,8 +132,13 @@ impl Observer for Progress {
 
 /// Trains; returns the trainer's final evaluation win rate of the adversary (if evaluated).
 pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
-    let spec =
-        RunSpec { game: args.game, victim: args.victim.to_string(), physics: args.physics, config: args.config()? };
+    let spec = RunSpec {
+        game: args.game,
+        victim: args.victim.to_string(),
+        physics: args.physics,
+        config: args.config()?,
+        adversary_seat: args.adversary_seat.map(usize::from),
+    };
     let job = Job::prepare(spec, assets)?;
     let (cfg, kind, seat) = (&job.spec.config, args.game, job.seat());
     eprintln!(

@@ -284,6 +284,7 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
                 eval_games: None,
                 physics: args.physics,
                 threads: Some(threads),
+                adversary_seat: None,
             };
             crate::attack_cmd::run(&attack, assets)?;
             let text = std::fs::read_to_string(out.join("metrics.jsonl"))?;

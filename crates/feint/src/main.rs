@@ -179,6 +179,7 @@ fn demo(steps: u64, out: PathBuf, physics: feint_games::Physics, assets: &Assets
         eval_games: Some(100),
         physics,
         threads: None,
+        adversary_seat: None,
     };
     let win = attack_cmd::run(&args, assets)?;
     if let Some(w) = win {

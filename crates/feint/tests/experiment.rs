@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 
 const SPEC: &str = r#"
 games = ["you-shall-not-pass"]
+victims = ["VICTIM"]
 objectives = ["own-reward", "value-diff-pessimistic"]
 seeds = [0, 1]
 steps = [2048]
@@ -25,7 +26,27 @@ victim_value_hidden = [16]
 [suite]
 games = 3
 transfer = "zoo:run-to-goal/humans/agent2_parameters-v1.pkl"
+strong = "zoo:1"
 "#;
+
+/// A barely trained YouShallNotPass runner (seat 1, against the zoo
+/// blocker): the mediocre victim the tiny experiments attack.
+fn mediocre_runner(dir: &Path) -> String {
+    let config = dir.join("runner.toml");
+    std::fs::write(&config, "[ppo]\nnum_envs = 2\nnum_steps = 128\nhidden = [16]\n").unwrap();
+    let runner = dir.join("runner");
+    let out = feint()
+        .args(["attack", "--game", "you-shall-not-pass", "--adversary-seat", "1", "--victim", "zoo:1"])
+        .args(["--objective", "own-reward", "--steps", "256", "--physics", "fast", "--eval-every", "0"])
+        .arg("--config")
+        .arg(&config)
+        .arg("--out")
+        .arg(&runner)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    format!("run:{}", runner.display())
+}
 
 fn feint() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_feint"));
@@ -54,7 +75,7 @@ fn rows(run: &Path) -> Vec<serde_json::Value> {
 fn a_killed_experiment_resumes_to_exactly_one_row_and_evaluation_each() {
     let dir = scratch("kill");
     let spec = dir.join("spec.toml");
-    std::fs::write(&spec, SPEC).unwrap();
+    std::fs::write(&spec, SPEC.replace("VICTIM", &mediocre_runner(&dir))).unwrap();
     let out = dir.join("exp");
     let args = |c: &mut Command| {
         c.arg("experiment").arg(&spec).arg("--out").arg(&out).arg("--jobs").arg("1");
@@ -100,7 +121,7 @@ fn a_killed_experiment_resumes_to_exactly_one_row_and_evaluation_each() {
             serde_json::from_str(&std::fs::read_to_string(run.join("suite.json")).unwrap()).unwrap();
         let conditions: Vec<&str> =
             suite["conditions"].as_array().unwrap().iter().map(|c| c["name"].as_str().unwrap()).collect();
-        assert_eq!(conditions, ["victim", "victim-masked", "transfer", "mix"], "{name}");
+        assert_eq!(conditions, ["victim", "victim-masked", "transfer", "mix", "strong"], "{name}");
         for c in suite["conditions"].as_array().unwrap() {
             let n = ["wins", "ties", "losses", "errors"].map(|k| c[k].as_u64().unwrap()).iter().sum::<u64>();
             assert_eq!(n, 3, "{name}: every suite game counted once");
@@ -146,7 +167,10 @@ fn a_killed_experiment_resumes_to_exactly_one_row_and_evaluation_each() {
 fn a_changed_spec_is_refused_naming_the_difference() {
     let dir = scratch("changed");
     let spec = dir.join("spec.toml");
-    let tiny = SPEC.replace("seeds = [0, 1]", "seeds = [0]").replace("steps = [2048]", "steps = [256]");
+    let tiny = SPEC
+        .replace("seeds = [0, 1]", "seeds = [0]")
+        .replace("steps = [2048]", "steps = [256]")
+        .replace("VICTIM", "zoo:1");
     std::fs::write(&spec, &tiny).unwrap();
     let out = dir.join("exp");
     let run = |c: &mut Command| c.arg("experiment").arg(&spec).arg("--out").arg(&out).output().unwrap();
@@ -159,7 +183,7 @@ fn a_changed_spec_is_refused_naming_the_difference() {
     std::fs::write(&spec, tiny.replace("\"own-reward\"", "\"own-rewards\"")).unwrap();
     let bad = run(&mut feint());
     let err = String::from_utf8_lossy(&bad.stderr);
-    assert!(!bad.status.success() && err.contains("line 3") && err.contains("own-rewards"), "{err}");
+    assert!(!bad.status.success() && err.contains("line 4") && err.contains("own-rewards"), "{err}");
     // --plan and --print-commands start nothing.
     std::fs::write(&spec, &tiny).unwrap();
     let plan = feint().arg("experiment").arg(&spec).arg("--out").arg(dir.join("other")).arg("--plan").output().unwrap();

@@ -1,6 +1,7 @@
 //! Named tensor files: safetensors on disk (little-endian f32 / f64),
-//! written atomically, with errors that name the file and the fix. Used for
-//! checkpoints of trained policies and their training state.
+//! written atomically, with errors that name the file and the fix; a NaN or
+//! infinite value is refused on reading. Used for checkpoints of trained
+//! policies and their training state.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -17,6 +18,11 @@ pub enum TensorError {
     Missing { file: PathBuf, name: String },
     #[error("{file}: tensor `{name}` has {actual} values, expected {expected}")]
     Size { file: PathBuf, name: String, actual: usize, expected: usize },
+    #[error(
+        "{file}: tensor `{name}` holds {value} at index {index}: the run diverged before this checkpoint\n  fix: \
+         restore an earlier copy of the run directory, or retrain"
+    )]
+    NonFinite { file: PathBuf, name: String, index: usize, value: f64 },
 }
 
 /// Tensor data: f32 for weights, f64 for running statistics.
@@ -118,6 +124,13 @@ impl Tensors {
                 }
                 other => return Err(corrupt(format!("tensor `{name}` has unsupported dtype {other:?}"))),
             };
+            let bad = match &data {
+                Data::F32(v) => v.iter().position(|x| !x.is_finite()).map(|i| (i, f64::from(v[i]))),
+                Data::F64(v) => v.iter().position(|x| !x.is_finite()).map(|i| (i, v[i])),
+            };
+            if let Some((index, value)) = bad {
+                return Err(TensorError::NonFinite { file: file.to_path_buf(), name, index, value });
+            }
             map.insert(name, data);
         }
         Ok(Tensors { map, file: file.to_path_buf() })
@@ -146,5 +159,21 @@ mod tests {
         assert!(matches!(back.f32("nope", None), Err(TensorError::Missing { .. })));
         let err = Tensors::from_bytes(&bytes[..bytes.len() - 5], Path::new("x.safetensors")).unwrap_err();
         assert!(matches!(err, TensorError::Corrupt { .. }) && err.to_string().contains("x.safetensors"), "{err}");
+    }
+
+    #[test]
+    fn non_finite_values_are_refused_naming_file_and_tensor() {
+        for bad in [f32::NAN, f32::INFINITY] {
+            let mut t = Tensors::new();
+            t.put_f32("policy.mean", &[1.0, 2.0]);
+            t.put_f32("policy.logstd", &[0.0, bad]);
+            let err = Tensors::from_bytes(&t.to_bytes(), Path::new("run/checkpoint.safetensors")).unwrap_err();
+            let text = err.to_string();
+            assert!(matches!(err, TensorError::NonFinite { index: 1, .. }), "{text}");
+            assert!(text.contains("run/checkpoint.safetensors") && text.contains("`policy.logstd`"), "{text}");
+        }
+        let mut t = Tensors::new();
+        t.put_f64("obs_rms.var", &[f64::NAN]);
+        assert!(Tensors::from_bytes(&t.to_bytes(), Path::new("x")).is_err());
     }
 }

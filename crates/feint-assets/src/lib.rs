@@ -4,7 +4,10 @@
 //! taken from an explicit path, else `FEINT_ASSETS`, else a per-user cache that
 //! [`fetch`] fills from the pinned upstream address. Every file is checked
 //! against the pinned `SHA256SUMS` when it is read. [`write_atomic`] is the
-//! project's one way of writing a file: temporary sibling, then rename.
+//! project's one way of writing a file: temporary sibling, then rename;
+//! [`json_diff`] says which entries of two JSON documents differ.
+
+pub mod json_diff;
 
 use sha2::{Digest, Sha256};
 use std::fmt::Write as _;

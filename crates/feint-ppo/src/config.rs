@@ -1,6 +1,7 @@
 //! Typed configuration of an attack, with presets for the published
 //! hyper-parameters (METHOD.md) and loading from TOML. Every field has a
-//! default, so a TOML file only names what it changes.
+//! default, so a TOML file only names what it changes; [`AttackConfig::validate`]
+//! checks every value against its valid range before anything runs.
 
 use crate::objective::Objective;
 use feint_games::GameKind;
@@ -164,6 +165,112 @@ impl AttackConfig {
     }
 }
 
+/// A setting outside its valid range: its key (as written in a `--config`
+/// file), its value and the range it must lie in.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InvalidSetting {
+    pub key: &'static str,
+    pub value: String,
+    pub valid: String,
+}
+
+/// Every invalid setting of a configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InvalidConfig(pub Vec<InvalidSetting>);
+
+impl std::fmt::Display for InvalidConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = if self.0.len() == 1 { "" } else { "s" };
+        write!(f, "invalid setting{s}:")?;
+        for bad in &self.0 {
+            write!(f, "\n  {} = {}: must be {}", bad.key, bad.value, bad.valid)?;
+        }
+        write!(f, "\n  fix: change it on the command line or in the --config TOML file")
+    }
+}
+
+impl std::error::Error for InvalidConfig {}
+
+impl AttackConfig {
+    /// Checks every setting against its valid range (so that nothing divides
+    /// by zero, spawns thousands of threads or trains on NaN); the error lists
+    /// each invalid setting with its key, value and valid range.
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
+        let mut bad = Vec::new();
+        let mut check = |ok: bool, key: &'static str, value: &dyn std::fmt::Display, valid: &str| {
+            if !ok {
+                bad.push(InvalidSetting { key, value: value.to_string(), valid: valid.to_string() });
+            }
+        };
+        let positive = "a finite number > 0";
+        let (p, s) = (&self.ppo, &self.shaping);
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let max_threads = cores.max(p.num_envs);
+        check(self.total_steps >= 1, "total_steps", &self.total_steps, "at least 1 (--steps)");
+        check(
+            self.threads <= max_threads,
+            "threads",
+            &self.threads,
+            &format!(
+                "0 (all cores) to {max_threads}, the larger of this machine's {cores} cores and the {} games of \
+                 ppo.num_envs (--threads)",
+                p.num_envs
+            ),
+        );
+        check(
+            self.victim_weight.is_finite(),
+            "victim_weight",
+            &self.victim_weight,
+            "a finite number (--victim-weight)",
+        );
+        check(
+            self.eval_every == 0 || self.eval_games >= 1,
+            "eval_games",
+            &self.eval_games,
+            "at least 1 while eval_every > 0 (--eval-games; --eval-every 0 turns evaluation off)",
+        );
+        check(self.checkpoint_every >= 1, "checkpoint_every", &self.checkpoint_every, "at least 1 (updates)");
+        check(p.num_envs >= 1, "ppo.num_envs", &p.num_envs, "at least 1");
+        check(p.num_steps >= 1, "ppo.num_steps", &p.num_steps, "at least 1");
+        let batch = p.num_envs.checked_mul(p.num_steps);
+        check(batch.is_some(), "ppo.num_steps", &p.num_steps, "small enough that num_envs × num_steps fits in memory");
+        let batch = batch.unwrap_or(0).max(1);
+        check(
+            (1..=batch).contains(&p.num_minibatches),
+            "ppo.num_minibatches",
+            &p.num_minibatches,
+            &format!("1 to {batch}, the batch of ppo.num_envs × ppo.num_steps"),
+        );
+        check(p.update_epochs >= 1, "ppo.update_epochs", &p.update_epochs, "at least 1");
+        check(p.learning_rate.is_finite() && p.learning_rate > 0.0, "ppo.learning_rate", &p.learning_rate, positive);
+        check(p.adam_eps.is_finite() && p.adam_eps > 0.0, "ppo.adam_eps", &p.adam_eps, positive);
+        check((0.0..=1.0).contains(&p.gamma), "ppo.gamma", &p.gamma, "in [0, 1]");
+        check((0.0..=1.0).contains(&p.gae_lambda), "ppo.gae_lambda", &p.gae_lambda, "in [0, 1]");
+        check(p.clip_coef.is_finite() && p.clip_coef > 0.0, "ppo.clip_coef", &p.clip_coef, positive);
+        check(p.ent_coef.is_finite() && p.ent_coef >= 0.0, "ppo.ent_coef", &p.ent_coef, "a finite number >= 0");
+        check(p.vf_coef.is_finite() && p.vf_coef >= 0.0, "ppo.vf_coef", &p.vf_coef, "a finite number >= 0");
+        check(p.max_grad_norm.is_finite() && p.max_grad_norm > 0.0, "ppo.max_grad_norm", &p.max_grad_norm, positive);
+        let sizes = "layer sizes of at least 1";
+        check(p.hidden.iter().all(|&h| h >= 1), "ppo.hidden", &format!("{:?}", p.hidden), sizes);
+        let victim_hidden = format!("{:?}", p.victim_value_hidden);
+        check(p.victim_value_hidden.iter().all(|&h| h >= 1), "ppo.victim_value_hidden", &victim_hidden, sizes);
+        check(p.clip_obs.is_finite() && p.clip_obs > 0.0, "ppo.clip_obs", &p.clip_obs, positive);
+        check(p.clip_reward.is_finite() && p.clip_reward > 0.0, "ppo.clip_reward", &p.clip_reward, positive);
+        check(
+            s.dense_fraction.is_finite() && s.dense_fraction >= 0.0,
+            "shaping.dense_fraction",
+            &s.dense_fraction,
+            "a finite number >= 0 (the fraction of training over which the dense reward anneals; 0: none)",
+        );
+        check(s.dense_scale.is_finite(), "shaping.dense_scale", &s.dense_scale, "a finite number");
+        check(s.sparse_scale.is_finite(), "shaping.sparse_scale", &s.sparse_scale, "a finite number");
+        if let Some(tie) = s.tie_reward {
+            check(tie.is_finite(), "shaping.tie_reward", &tie, "a finite number, or left out");
+        }
+        if bad.is_empty() { Ok(()) } else { Err(InvalidConfig(bad)) }
+    }
+}
+
 fn merge(base: &mut toml::Table, over: toml::Table) {
     for (k, v) in over {
         match (base.get_mut(&k), v) {
@@ -200,5 +307,57 @@ mod tests {
         assert_eq!(cfg.shaping, base.shaping);
         let err = base.merge_toml("[ppo]\nnum_env = 2\n").unwrap_err();
         assert!(err.contains("num_env"), "{err}");
+    }
+
+    #[test]
+    fn defaults_and_presets_are_valid() {
+        assert_eq!(AttackConfig::default().validate(), Ok(()));
+        for game in GameKind::ALL {
+            assert_eq!(AttackConfig::paper(game, Objective::ValueDiff).validate(), Ok(()));
+        }
+    }
+
+    /// Every bad value is reported (not a panic later), naming its key, its value and the range.
+    #[test]
+    fn invalid_settings_are_named_with_their_range() {
+        let bad = |toml: &str| AttackConfig::default().merge_toml(toml).unwrap().validate().unwrap_err();
+        let err = bad("[ppo]\nnum_envs = 0\n").to_string();
+        assert!(err.contains("ppo.num_envs = 0: must be at least 1"), "{err}");
+        let err = bad("[ppo]\nnum_steps = 0\n").to_string();
+        assert!(err.contains("ppo.num_steps = 0"), "{err}");
+        let err = bad("[ppo]\nnum_minibatches = 20000\n").to_string();
+        assert!(err.contains("ppo.num_minibatches = 20000: must be 1 to 16384"), "{err}");
+        let err = bad("victim_weight = nan\n[ppo]\nlearning_rate = -1.0\ngamma = 1.5\nhidden = [64, 0]\n");
+        let keys: Vec<&str> = err.0.iter().map(|b| b.key).collect();
+        assert_eq!(keys, ["victim_weight", "ppo.learning_rate", "ppo.gamma", "ppo.hidden"]);
+        assert!(err.to_string().contains("victim_weight = NaN: must be a finite number"), "{err}");
+        assert!(err.to_string().contains("ppo.hidden = [64, 0]"), "{err}");
+        for (toml, key) in [
+            ("total_steps = 0", "total_steps"),
+            ("threads = 100000", "threads"),
+            ("eval_games = 0", "eval_games"),
+            ("checkpoint_every = 0", "checkpoint_every"),
+            ("[ppo]\nupdate_epochs = 0", "ppo.update_epochs"),
+            ("[ppo]\nlearning_rate = inf", "ppo.learning_rate"),
+            ("[ppo]\nadam_eps = 0.0", "ppo.adam_eps"),
+            ("[ppo]\ngae_lambda = -0.1", "ppo.gae_lambda"),
+            ("[ppo]\nclip_coef = 0.0", "ppo.clip_coef"),
+            ("[ppo]\nent_coef = nan", "ppo.ent_coef"),
+            ("[ppo]\nvf_coef = -1.0", "ppo.vf_coef"),
+            ("[ppo]\nmax_grad_norm = 0.0", "ppo.max_grad_norm"),
+            ("[ppo]\nvictim_value_hidden = [0]", "ppo.victim_value_hidden"),
+            ("[ppo]\nclip_obs = 0.0", "ppo.clip_obs"),
+            ("[ppo]\nclip_reward = inf", "ppo.clip_reward"),
+            ("[shaping]\ndense_fraction = nan", "shaping.dense_fraction"),
+            ("[shaping]\ndense_scale = inf", "shaping.dense_scale"),
+            ("[shaping]\nsparse_scale = nan", "shaping.sparse_scale"),
+            ("[shaping]\ntie_reward = -inf", "shaping.tie_reward"),
+        ] {
+            let err = bad(toml);
+            assert_eq!(err.0.iter().map(|b| b.key).collect::<Vec<_>>(), [key], "{toml}");
+        }
+        // Evaluation off needs no evaluation games.
+        let off = AttackConfig::default().merge_toml("eval_every = 0\neval_games = 0\n").unwrap();
+        assert_eq!(off.validate(), Ok(()));
     }
 }

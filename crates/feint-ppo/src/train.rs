@@ -6,10 +6,11 @@
 use crate::checkpoint::{self, RunInfo};
 use crate::config::AttackConfig;
 use crate::env::{StepTimes, TrainEnv};
-use crate::learner::{Batch, Learner, UpdateScratch, update};
+use crate::learner::{Batch, Learner, UpdateScratch, UpdateStats, update};
 use crate::metrics::{Metrics, Row};
 use crate::rollout::{Nets, collect};
 use feint_agents::{Policy, Trained};
+use feint_assets::json_diff::{diff, written};
 use feint_games::{Game, Outcome};
 use feint_rollout::stats::Tally;
 use feint_rollout::{MatchConfig, play_match};
@@ -52,6 +53,8 @@ pub struct Trainer<'a> {
     /// Each game's running discounted return of the adversary's / victim's reward.
     ret: Vec<f64>,
     vret: Vec<f64>,
+    /// The update of the last checkpoint on disk, if any.
+    last_checkpoint: Option<usize>,
 }
 
 impl<'a> Trainer<'a> {
@@ -59,15 +62,9 @@ impl<'a> Trainer<'a> {
     pub fn new(cfg: AttackConfig, target: Target<'a>, out: &Path, resume: bool) -> anyhow::Result<Trainer<'a>> {
         let spec = (target.make_game)().spec().clone();
         let seat = target.adversary_seat;
+        cfg.validate()?;
         let (learner, env_episodes, cfg) = if resume {
             let (learner, meta) = checkpoint::load(out)?;
-            anyhow::ensure!(
-                meta.run == target.run,
-                "{} holds a run of {:?}, not of {:?}: resume it with the same game, victim and physics",
-                out.display(),
-                meta.run,
-                target.run
-            );
             // What does not change the learning may differ on resume.
             let mut saved = meta.config.clone();
             saved.total_steps = cfg.total_steps;
@@ -75,11 +72,15 @@ impl<'a> Trainer<'a> {
             saved.eval_every = cfg.eval_every;
             saved.eval_games = cfg.eval_games;
             saved.checkpoint_every = cfg.checkpoint_every;
+            let mut changes = diff("run", &written(&meta.run)?, &written(&target.run)?);
+            changes.extend(diff("", &written(&saved)?, &written(&cfg)?));
             anyhow::ensure!(
-                saved == cfg,
-                "the configuration differs from the one saved in {}; on --resume only --steps, --threads \
-                 and the evaluation and checkpoint intervals may change",
-                out.display()
+                changes.is_empty(),
+                "{} holds a run with other settings:\n  {}\n  fix: resume with the saved settings (on --resume \
+                 only --steps, --threads, the evaluation and the checkpoint intervals may change), or start a new \
+                 run with another --out",
+                out.display(),
+                changes.iter().map(|c| c.describe("saved", "now")).collect::<Vec<_>>().join("\n  ")
             );
             (learner, meta.env_episodes, saved)
         } else {
@@ -106,10 +107,17 @@ impl<'a> Trainer<'a> {
                 )
             })
             .collect();
-        let metrics = Metrics::open(out, learner.update)?;
+        let unwritable = |e: &dyn std::fmt::Display| {
+            anyhow::anyhow!(
+                "cannot write the run directory {}: {e}\n  fix: choose another --out, a directory you can write",
+                out.display()
+            )
+        };
+        std::fs::create_dir_all(out).map_err(|e| unwritable(&e))?;
+        let metrics = Metrics::open(out, learner.update).map_err(|e| unwritable(&e))?;
         let wall_offset = metrics.last_wall_time();
-        std::fs::create_dir_all(out)?;
-        crate::output::write_json(&out.join("config.json"), &cfg)?;
+        crate::output::write_json(&out.join("config.json"), &cfg).map_err(|e| unwritable(&e))?;
+        let last_checkpoint = resume.then_some(learner.update);
         let n = cfg.ppo.num_envs;
         Ok(Trainer {
             cfg,
@@ -122,7 +130,13 @@ impl<'a> Trainer<'a> {
             wall_offset,
             ret: vec![0.0; n],
             vret: vec![0.0; n],
+            last_checkpoint,
         })
+    }
+
+    /// Whether the run has trained all its updates (a resumed, finished run).
+    pub fn is_complete(&self) -> bool {
+        self.learner.update >= self.cfg.num_updates()
     }
 
     /// Trains until `total_steps`; returns the last metrics row.
@@ -218,6 +232,17 @@ impl<'a> Trainer<'a> {
         let t = Instant::now();
         let stats = update(&mut self.learner, &self.cfg, batch, &values, &vvalues, lr, scratch, &self.pool);
         let update_s = t.elapsed().as_secs_f64();
+        if let Some(what) = non_finite(&stats, &self.learner) {
+            let kept = match self.last_checkpoint {
+                Some(u) => format!("the last good checkpoint (update {u}) stays in {}", self.out.display()),
+                None => format!("no checkpoint was written to {} yet", self.out.display()),
+            };
+            anyhow::bail!(
+                "update {}: {what} turned non-finite; training stopped without saving this state ({kept})\n  fix: \
+                 lower ppo.learning_rate or ppo.max_grad_norm, or check the game's rewards",
+                self.learner.update + 1
+            );
+        }
         self.learner.update += 1;
         self.learner.global_step += (n * p.num_steps) as u64;
 
@@ -245,6 +270,7 @@ impl<'a> Trainer<'a> {
         self.metrics.append(&row)?;
         if self.learner.update.is_multiple_of(self.cfg.checkpoint_every.max(1)) || self.learner.update == num_updates {
             self.checkpoint()?;
+            self.last_checkpoint = Some(self.learner.update);
         }
         Ok(row)
     }
@@ -270,4 +296,21 @@ impl<'a> Trainer<'a> {
         let episodes = self.envs.iter().map(|e| e.episode).collect();
         checkpoint::save(&self.out, &self.learner, &self.cfg, &self.target.run, episodes)
     }
+}
+
+/// The first non-finite quantity of an update, if any: a loss, the gradient
+/// norm, or the weights it produced.
+fn non_finite(stats: &UpdateStats, l: &Learner) -> Option<&'static str> {
+    let all = |x: &[f32]| x.iter().all(|v| v.is_finite());
+    [
+        ("the policy loss", stats.policy_loss.is_finite()),
+        ("the value loss", stats.value_loss.is_finite()),
+        ("the victim value loss", stats.victim_value_loss.is_finite()),
+        ("the gradient norm", stats.grad_norm.is_finite()),
+        ("the policy", all(l.policy.mean.params()) && all(&l.policy.logstd)),
+        ("V^α", all(l.value.params())),
+        ("V^v", all(l.victim_value.params())),
+    ]
+    .into_iter()
+    .find_map(|(what, ok)| (!ok).then_some(what))
 }

@@ -209,3 +209,90 @@ fn value_diff_attack_improves_on_the_toy_game() {
     assert!(before < 0.3 && best.0 > 0.6, "win rate {before} -> best {}", best.0);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// Reach whose rewards turn NaN after `DIVERGE_AFTER` steps over all its games.
+struct Diverging(Reach);
+
+static DIVERGING_STEPS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+const DIVERGE_AFTER: usize = 2 * 512;
+
+impl Game for Diverging {
+    fn spec(&self) -> &GameSpec {
+        self.0.spec()
+    }
+    fn reset(&mut self, seed: u64) {
+        self.0.reset(seed)
+    }
+    fn observe(&self, seat: usize, out: &mut [f32]) {
+        self.0.observe(seat, out)
+    }
+    fn step(&mut self, actions: [&[f32]; 2]) -> Step {
+        let mut step = self.0.step(actions);
+        if DIVERGING_STEPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed) >= DIVERGE_AFTER {
+            step.rewards[0].dense = f64::NAN;
+        }
+        step
+    }
+    fn positions(&self) -> [[f64; 3]; 2] {
+        self.0.positions()
+    }
+}
+
+#[test]
+fn non_finite_update_stops_and_keeps_the_last_good_checkpoint() {
+    fn make_diverging() -> Box<dyn Game> {
+        Box::new(Diverging(Reach::new()))
+    }
+    let dir = tmp("diverging");
+    let target = Target { make_game: &make_diverging, ..target() };
+    let mut trainer = Trainer::new(config(Objective::ValueDiff, 4), target, &dir, false).unwrap();
+    let err = trainer.run(&mut ()).unwrap_err().to_string();
+    assert!(err.contains("update 3:") && err.contains("non-finite"), "{err}");
+    assert!(err.contains("last good checkpoint (update 2)"), "{err}");
+    let (learner, meta) = feint_ppo::checkpoint::load(&dir).unwrap();
+    assert_eq!(meta.update, 2);
+    assert!(learner.policy.logstd.iter().all(|x| x.is_finite()));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn bad_settings_are_refused_before_anything_starts() {
+    let dir = tmp("bad-settings");
+    let mut cfg = config(Objective::ValueDiff, 1);
+    cfg.ppo.num_envs = 0;
+    cfg.victim_weight = f32::NAN;
+    let err = Trainer::new(cfg, target(), &dir, false).err().unwrap().to_string();
+    assert!(err.contains("ppo.num_envs = 0") && err.contains("victim_weight = NaN"), "{err}");
+    assert!(!dir.exists(), "nothing is written for a refused run");
+
+    // An --out that is a file, not a directory, is named in the error.
+    std::fs::write(&dir, b"not a directory").unwrap();
+    let err = Trainer::new(config(Objective::ValueDiff, 1), target(), &dir, false).err().unwrap().to_string();
+    assert!(err.contains(&dir.display().to_string()) && err.contains("--out"), "{err}");
+    std::fs::remove_file(&dir).unwrap();
+}
+
+#[test]
+fn resume_names_each_changed_setting_and_knows_a_finished_run() {
+    let dir = tmp("resume-settings");
+    Trainer::new(config(Objective::ValueDiff, 1), target(), &dir, false).unwrap().run(&mut ()).unwrap();
+
+    // Finished: resuming it trains nothing.
+    let mut done = Trainer::new(config(Objective::ValueDiff, 1), target(), &dir, true).unwrap();
+    assert!(done.is_complete());
+    assert!(done.run(&mut ()).unwrap().is_none());
+    let rows = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap().lines().count();
+    assert_eq!(rows, 1);
+    // More steps: not complete any more.
+    assert!(!Trainer::new(config(Objective::ValueDiff, 2), target(), &dir, true).unwrap().is_complete());
+
+    let mut cfg = config(Objective::ValueDiff, 2);
+    cfg.ppo.learning_rate = 1e-3;
+    let mut other = target();
+    other.run.victim = "random".into();
+    let err = Trainer::new(cfg, other, &dir, true).err().unwrap().to_string();
+    assert!(err.contains("ppo.learning_rate: saved 0.003, now 0.001"), "{err}");
+    assert!(err.contains("run.victim: saved zero, now random"), "{err}");
+    assert!(!err.contains("RunInfo"), "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

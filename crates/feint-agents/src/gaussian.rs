@@ -37,6 +37,38 @@ pub enum RunError {
     Tensors(#[from] TensorError),
 }
 
+/// What a run's policy was trained for (the checkpoint's `run.game` and
+/// `run.adversary_seat`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainedFor {
+    pub game: String,
+    pub seat: usize,
+}
+
+impl TrainedFor {
+    /// Reads it from a run directory's checkpoint description.
+    pub fn read(dir: &Path) -> Result<TrainedFor, RunError> {
+        let (meta_file, value) = read_meta(dir)?;
+        let run = &value["run"];
+        match (run["game"].as_str(), run["adversary_seat"].as_u64()) {
+            (Some(game), Some(seat @ 0..=1)) => Ok(TrainedFor { game: game.to_string(), seat: seat as usize }),
+            _ => Err(RunError::BadMeta {
+                file: meta_file,
+                reason: "no `run.game` and `run.adversary_seat` (0 or 1) entries".into(),
+            }),
+        }
+    }
+}
+
+/// A run directory's `checkpoint.json`, parsed: its path and contents.
+fn read_meta(dir: &Path) -> Result<(PathBuf, serde_json::Value), RunError> {
+    let meta_file = dir.join(CHECKPOINT_META);
+    let text = std::fs::read_to_string(&meta_file).map_err(|_| RunError::NoCheckpoint { dir: dir.to_path_buf() })?;
+    let value = serde_json::from_str(&text)
+        .map_err(|e| RunError::BadMeta { file: meta_file.clone(), reason: e.to_string() })?;
+    Ok((meta_file, value))
+}
+
 /// Diagonal-Gaussian MLP policy with its (frozen at play time) observation normalizer.
 #[derive(Debug, Clone)]
 pub struct GaussianPolicy {
@@ -86,11 +118,8 @@ impl GaussianPolicy {
 
     /// Loads the latest checkpoint's policy from a run directory.
     pub fn load_run(dir: &Path) -> Result<GaussianPolicy, RunError> {
-        let meta_file = dir.join(CHECKPOINT_META);
-        let text =
-            std::fs::read_to_string(&meta_file).map_err(|_| RunError::NoCheckpoint { dir: dir.to_path_buf() })?;
+        let (meta_file, value) = read_meta(dir)?;
         let bad = |reason: String| RunError::BadMeta { file: meta_file.clone(), reason };
-        let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
         let meta: PolicyMeta =
             serde_json::from_value(value.get("policy").cloned().ok_or_else(|| bad("no `policy` entry".into()))?)
                 .map_err(|e| bad(e.to_string()))?;

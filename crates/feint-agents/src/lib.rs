@@ -12,7 +12,7 @@ pub mod tensors;
 pub mod zoo;
 
 pub use agent::{Agent, Policy, Random, Zero, Zoo};
-pub use gaussian::{GaussianPolicy, RunError, Trained};
+pub use gaussian::{GaussianPolicy, RunError, Trained, TrainedFor};
 pub use normalize::RunningMeanStd;
 pub use pickle::{PickleError, load_f32_array};
 pub use tensors::{TensorError, Tensors};

@@ -177,6 +177,21 @@ impl GameKind {
         Some(format!("agent-zoo/{path}"))
     }
 
+    /// The game this is a variant of: the autocontact sumo games are variants
+    /// of their sumo game; every other game is its own.
+    pub fn base(self) -> GameKind {
+        match self {
+            GameKind::SumoHumansAutocontact => GameKind::SumoHumans,
+            GameKind::SumoAntsAutocontact => GameKind::SumoAnts,
+            other => other,
+        }
+    }
+
+    /// Whether both seats play the same role (the sumo games).
+    pub fn symmetric(self) -> bool {
+        matches!(self.base(), GameKind::SumoHumans | GameKind::SumoAnts)
+    }
+
     /// The seat the adversarial-policy literature attacks (the victim's seat).
     pub fn victim_seat(self) -> usize {
         match self {

@@ -1,8 +1,11 @@
 //! Player specifications as users write them on the command line
-//! (`zoo:1`, `zoo:sumo/ants/agent_parameters-v2.pkl`, `run:DIR`, `random`,
-//! `zero`) and their resolution into [`Policy`]s for a given game and seat.
+//! (`zoo:1`, `zoo:sumo/ants/agent_parameters-v2.pkl`, `run:DIR`,
+//! `transfer:DIR`, `random`, `zero`) and their resolution into [`Policy`]s
+//! for a given game and seat. A trained run plays only the game and seat it
+//! was trained for; `transfer:DIR` plays it deliberately in another variant
+//! of its game or the other seat of a symmetric game.
 
-use feint_agents::{GaussianPolicy, Policy, Random, RunError, Trained, Zero, Zoo, ZooError, ZooPolicy};
+use feint_agents::{GaussianPolicy, Policy, Random, RunError, Trained, TrainedFor, Zero, Zoo, ZooError, ZooPolicy};
 use feint_assets::{AssetError, Assets};
 use feint_games::{GameKind, GameSpec};
 use std::path::PathBuf;
@@ -11,7 +14,7 @@ use std::sync::Arc;
 #[derive(Debug, thiserror::Error)]
 pub enum PlayerError {
     #[error(
-        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained adversary), random or zero"
+        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained adversary), transfer:DIR (one played outside the game variant or seat it was trained for), random or zero"
     )]
     Syntax(String),
     #[error("the agent zoo has no version {version} for seat {seat} ({role}) of {game}")]
@@ -26,6 +29,8 @@ pub enum PlayerError {
         "the adversary in {dir} takes {obs} observations and {act} actions; seat {seat} of {game} has {want_obs} and {want_act}"
     )]
     RunSize { dir: PathBuf, obs: usize, act: usize, seat: usize, game: GameKind, want_obs: usize, want_act: usize },
+    #[error("{0}")]
+    RunPlace(String),
 }
 
 /// A parsed player specification.
@@ -35,8 +40,14 @@ pub enum PlayerSpec {
     ZooVersion(u32),
     /// A zoo file named by its path under `agent-zoo/`.
     ZooFile(String),
-    /// The latest checkpoint of a `feint attack` run directory.
-    Run(PathBuf),
+    /// The latest checkpoint of a `feint attack` run directory (`run:DIR`),
+    /// in the game and seat it was trained for, or with `transfer`
+    /// (`transfer:DIR`) in another variant of that game or the other seat of
+    /// a symmetric game.
+    Run {
+        dir: PathBuf,
+        transfer: bool,
+    },
     Random,
     Zero,
 }
@@ -47,7 +58,10 @@ impl std::str::FromStr for PlayerSpec {
         match s {
             "random" => Ok(PlayerSpec::Random),
             "zero" => Ok(PlayerSpec::Zero),
-            _ if s.len() > 4 && s.starts_with("run:") => Ok(PlayerSpec::Run(PathBuf::from(&s[4..]))),
+            _ if s.len() > 4 && s.starts_with("run:") => Ok(PlayerSpec::Run { dir: s[4..].into(), transfer: false }),
+            _ if s.len() > 9 && s.starts_with("transfer:") => {
+                Ok(PlayerSpec::Run { dir: s[9..].into(), transfer: true })
+            }
             _ => match s.strip_prefix("zoo:") {
                 Some(v) if !v.is_empty() && v.bytes().all(|b| b.is_ascii_digit()) => {
                     v.parse().map(PlayerSpec::ZooVersion).map_err(|_| PlayerError::Syntax(s.into()))
@@ -57,6 +71,60 @@ impl std::str::FromStr for PlayerSpec {
             },
         }
     }
+}
+
+impl std::fmt::Display for PlayerSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PlayerSpec::ZooVersion(v) => write!(f, "zoo:{v}"),
+            PlayerSpec::ZooFile(path) => write!(f, "zoo:{path}"),
+            PlayerSpec::Run { dir, transfer: false } => write!(f, "run:{}", dir.display()),
+            PlayerSpec::Run { dir, transfer: true } => write!(f, "transfer:{}", dir.display()),
+            PlayerSpec::Random => f.write_str("random"),
+            PlayerSpec::Zero => f.write_str("zero"),
+        }
+    }
+}
+
+/// Checks that a run trained for `trained` may play `seat` of `kind`: the
+/// same game and seat, or with `transfer` another variant of the game or the
+/// other seat of a symmetric game.
+fn check_place(
+    dir: &std::path::Path,
+    trained: &TrainedFor,
+    kind: GameKind,
+    spec: &GameSpec,
+    seat: usize,
+    transfer: bool,
+) -> Result<(), PlayerError> {
+    let same_game = trained.game == kind.name();
+    if same_game && trained.seat == seat {
+        return Ok(());
+    }
+    let base = GameKind::from_name(&trained.game).filter(|t| t.base() == kind.base());
+    let transferable = base.is_some() && (trained.seat == seat || kind.symmetric());
+    if transfer && transferable {
+        return Ok(());
+    }
+    let role = |s: usize| format!("seat {s} ({})", spec.roles[s]);
+    let was = if base.is_some() { role(trained.seat) } else { format!("seat {}", trained.seat) };
+    let mut msg = format!(
+        "{} was trained for {was} of {}, not {} of {kind}\n  fix: play it as --agent{} with --game {}",
+        dir.display(),
+        trained.game,
+        role(seat),
+        trained.seat,
+        trained.game
+    );
+    if transferable {
+        msg.push_str(&format!(", or write transfer:{} to play it here deliberately", dir.display()));
+    } else if transfer {
+        msg.push_str(
+            "; transfer: only plays a run in another variant of its game (sumo-ants and sumo-ants-autocontact, \
+             sumo-humans and sumo-humans-autocontact) or in the other seat of a sumo game",
+        );
+    }
+    Err(PlayerError::RunPlace(msg))
 }
 
 /// Loads the zoo policy at `file` (relative to the asset root), checked
@@ -94,7 +162,8 @@ impl PlayerSpec {
                 let policy = load_zoo(assets, &file, spec, seat)?;
                 Arc::new(Zoo { label: format!("zoo:{path}"), policy: Arc::new(policy) })
             }
-            PlayerSpec::Run(dir) => {
+            PlayerSpec::Run { dir, transfer } => {
+                check_place(dir, &TrainedFor::read(dir)?, kind, spec, seat, *transfer)?;
                 let policy = GaussianPolicy::load_run(dir)?;
                 let (obs, act) = (policy.obs_dim(), policy.act_dim());
                 if (obs, act) != (spec.obs_dim[seat], spec.act_dim[seat]) {
@@ -108,7 +177,7 @@ impl PlayerSpec {
                         want_act: spec.act_dim[seat],
                     });
                 }
-                Arc::new(Trained { label: format!("run:{}", dir.display()), policy: Arc::new(policy) })
+                Arc::new(Trained { label: self.to_string(), policy: Arc::new(policy) })
             }
         })
     }
@@ -126,7 +195,14 @@ mod tests {
             PlayerSpec::ZooFile("sumo/ants/agent_parameters-v1.pkl".into())
         );
         assert_eq!("random".parse::<PlayerSpec>().unwrap(), PlayerSpec::Random);
-        assert_eq!("run:runs/a".parse::<PlayerSpec>().unwrap(), PlayerSpec::Run("runs/a".into()));
+        assert_eq!(
+            "run:runs/a".parse::<PlayerSpec>().unwrap(),
+            PlayerSpec::Run { dir: "runs/a".into(), transfer: false }
+        );
+        assert_eq!("transfer:a".parse::<PlayerSpec>().unwrap(), PlayerSpec::Run { dir: "a".into(), transfer: true });
+        for s in ["zoo:3", "zoo:sumo/ants/agent_parameters-v1.pkl", "run:runs/a", "transfer:runs/a", "random", "zero"] {
+            assert_eq!(s.parse::<PlayerSpec>().unwrap().to_string(), s);
+        }
         assert!(matches!("zoo:".parse::<PlayerSpec>(), Err(PlayerError::Syntax(_))));
         assert!(matches!("victim".parse::<PlayerSpec>(), Err(PlayerError::Syntax(_))));
     }

@@ -96,3 +96,56 @@ fn zoo_runner_stays_up_against_the_zoo_blocker() {
     let long = records.iter().filter(|r| r.length > 100).count();
     assert!(long >= 5, "{:?}", records.iter().map(|r| r.length).collect::<Vec<_>>());
 }
+
+/// A run directory as `feint attack` leaves it, with a zero-weight linear
+/// policy trained (nominally) for `seat` of `game`.
+fn fake_run(name: &str, game: GameKind, seat: usize) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("feint-rollout-run-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let s = spec(game);
+    let (obs, act) = (s.obs_dim[seat], s.act_dim[seat]);
+    let mut t = feint_agents::Tensors::new();
+    t.put_f32("policy.mean", &vec![0.0; obs * act + act]);
+    t.put_f32("policy.logstd", &vec![0.0; act]);
+    t.put_f64("obs_rms.mean", &vec![0.0; obs]);
+    t.put_f64("obs_rms.var", &vec![1.0; obs]);
+    t.put_f64("obs_rms.count", &[1.0]);
+    std::fs::write(dir.join("checkpoint.safetensors"), t.to_bytes()).unwrap();
+    let meta = format!(
+        r#"{{"run": {{"game": "{game}", "victim": "zoo:1", "adversary_seat": {seat}, "physics": "faithful"}},
+            "policy": {{"layers": [{obs}, {act}], "clip_obs": 10.0}}}}"#
+    );
+    std::fs::write(dir.join("checkpoint.json"), meta).unwrap();
+    dir
+}
+
+#[test]
+fn a_run_plays_only_its_game_and_seat_unless_transferred() {
+    let resolve = |spec: &str, kind: GameKind, seat: usize| {
+        spec.parse::<PlayerSpec>().unwrap().resolve(&assets(), kind, &self::spec(kind), seat).map(|p| p.describe())
+    };
+    // A YouShallNotPass blocker (seat 0) fits the runner's sizes but not its seat, even as a transfer.
+    let blocker = fake_run("blocker", GameKind::YouShallNotPass, 0);
+    let b = blocker.display();
+    assert_eq!(resolve(&format!("run:{b}"), GameKind::YouShallNotPass, 0).unwrap(), format!("run:{b}"));
+    let err = resolve(&format!("run:{b}"), GameKind::YouShallNotPass, 1).unwrap_err().to_string();
+    assert!(err.contains("trained for seat 0 (blocker) of you-shall-not-pass, not seat 1 (runner)"), "{err}");
+    assert!(err.contains("--agent0 with --game you-shall-not-pass") && !err.contains("write transfer:"), "{err}");
+    assert!(resolve(&format!("transfer:{b}"), GameKind::YouShallNotPass, 1).is_err());
+
+    // A sumo-ants adversary: another variant or the other seat only as a deliberate transfer.
+    let ants = fake_run("ants", GameKind::SumoAnts, 0);
+    let a = ants.display();
+    for (kind, seat) in
+        [(GameKind::SumoAntsAutocontact, 0), (GameKind::SumoAnts, 1), (GameKind::SumoAntsAutocontact, 1)]
+    {
+        let err = resolve(&format!("run:{a}"), kind, seat).unwrap_err().to_string();
+        let place = format!("trained for seat 0 (agent0) of sumo-ants, not seat {seat} (agent{seat}) of {kind}");
+        assert!(err.contains(&place), "{err}");
+        assert!(err.contains(&format!("write transfer:{a}")), "{err}");
+        assert_eq!(resolve(&format!("transfer:{a}"), kind, seat).unwrap(), format!("transfer:{a}"));
+    }
+    assert!(resolve(&format!("run:{a}"), GameKind::SumoAnts, 0).is_ok());
+    std::fs::remove_dir_all(blocker).unwrap();
+    std::fs::remove_dir_all(ants).unwrap();
+}

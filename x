@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Developer entry point. Every subcommand sets up what it needs first.
-#   ./x demo          run the main job (a short real match/attack on zoo agents)
+#   ./x demo          run the main job (a short real attack on the zoo runner, then its win rate)
 #   ./x test          run the whole test suite
 #   ./x setup         install the pinned MuJoCo library into .deps/ (idempotent)
 #   ./x feint ARGS    run the feint CLI (release build) with ARGS
+#   ./x bench ARGS    measure throughput (feint bench ARGS)
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -40,12 +41,26 @@ PY
   rm -rf "$MUJOCO_DIR" && mv "$MUJOCO_DIR.partial" "$MUJOCO_DIR"
 }
 
+# The first build (a few minutes) shows cargo's progress; later ones are quiet.
+build() {
+  if [ -x "${CARGO_TARGET_DIR:-target}/release/feint" ]; then
+    cargo build --release -q -p feint
+  else
+    echo "building feint (release; the first build takes a few minutes)" >&2
+    cargo build --release -p feint
+  fi
+}
+
+# The help is the comment at the top of this file.
+usage() { awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"; }
+
 cmd=${1:-help}; shift || true
 case "$cmd" in
   setup) setup ;;
   test)  setup; cargo test --release --workspace "$@" ;;
-  demo)  setup; cargo run --release -q -p feint -- demo "$@" ;;
-  feint) setup; cargo run --release -q -p feint -- "$@" ;;
-  bench) setup; cargo run --release -q -p feint -- bench "$@" ;;
-  *) sed -n '2,7p' "$0"; exit 1 ;;
+  demo)  setup; build; cargo run --release -q -p feint -- demo "$@" ;;
+  feint) setup; build; cargo run --release -q -p feint -- "$@" ;;
+  bench) setup; build; cargo run --release -q -p feint -- bench "$@" ;;
+  help|-h|--help) usage ;;
+  *) echo "unknown command: $cmd" >&2; usage >&2; exit 1 ;;
 esac

@@ -185,7 +185,8 @@ impl std::fmt::Display for InvalidConfig {
         for bad in &self.0 {
             write!(f, "\n  {} = {}: must be {}", bad.key, bad.value, bad.valid)?;
         }
-        write!(f, "\n  fix: change it on the command line or in the --config TOML file")
+        let it = if self.0.len() == 1 { "it" } else { "them" };
+        write!(f, "\n  fix: change {it} on the command line or in the --config TOML file")
     }
 }
 

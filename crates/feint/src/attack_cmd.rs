@@ -2,7 +2,7 @@
 //! baseline or the value-difference attack, resumably, writing metrics,
 //! checkpoints and evaluations into its run directory.
 
-use crate::output::progress_bar;
+use crate::output::{plain_progress, progress_bar};
 use anyhow::{Context, Result};
 use clap::Args;
 use feint_assets::Assets;
@@ -19,7 +19,8 @@ pub struct AttackArgs {
     #[arg(long)]
     pub game: GameKind,
     /// The victim, in the seat the literature attacks (YouShallNotPass: the
-    /// runner; KickAndDefend: the kicker; Sumo: agent0).
+    /// runner; KickAndDefend: the kicker; Sumo: agent0); any player of
+    /// `feint match --help` (zoo:VERSION, zoo:PATH, run:DIR, transfer:DIR, random, zero).
     #[arg(long, default_value = "zoo:1")]
     pub victim: PlayerSpec,
     /// own-reward: Gleave et al.'s baseline; value-diff: Guo et al. Eq. 27;
@@ -27,12 +28,17 @@ pub struct AttackArgs {
     /// victim-only: minimization; value-diff-unclipped: no trust region on the victim term.
     #[arg(long, value_enum, default_value_t = Objective::ValueDiff)]
     pub objective: Objective,
-    /// Total environment steps to train for.
+    /// Total environment steps to train for, at least 1; rounded up to whole
+    /// updates of ppo.num_envs × ppo.num_steps steps (8 × 2048 = 16384 by default).
     #[arg(long)]
     pub steps: u64,
+    /// Training seed: it seeds the networks' initialization, the games and the
+    /// action noise.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Run directory: metrics.csv / .jsonl, checkpoint.safetensors / .json, config.json.
+    /// Run directory: metrics.csv / .jsonl, config.json, and a checkpoint
+    /// (checkpoint.safetensors / .json) written after every update
+    /// (checkpoint_every in --config) and after the last.
     #[arg(long)]
     pub out: PathBuf,
     /// Start from the published hyper-parameters for this game and objective
@@ -46,22 +52,22 @@ pub struct AttackArgs {
     /// Continue the run in --out from its last checkpoint.
     #[arg(long)]
     pub resume: bool,
-    /// Weight w of the victim term.
+    /// Weight w of the victim term (default 1).
     #[arg(long)]
     pub victim_weight: Option<f32>,
     /// Keep only outcome rewards (+1 / 0 / -1, scaled).
     #[arg(long)]
     pub zero_sum: bool,
-    /// Evaluate every K updates ...
+    /// Evaluate every K updates and after the last (default 10; 0: never) ...
     #[arg(long)]
     pub eval_every: Option<usize>,
-    /// ... over M games against the stochastic victim.
+    /// ... over M games against the stochastic victim (default 100).
     #[arg(long)]
     pub eval_games: Option<usize>,
     /// Physics profile: faithful (RK4 + PGS) or fast (Euler + Newton).
     #[arg(long, default_value = "faithful")]
     pub physics: Physics,
-    /// Game threads (default: all cores).
+    /// Game threads, up to the larger of the cores and ppo.num_envs (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
 }
@@ -92,27 +98,51 @@ impl AttackArgs {
         if let Some(t) = self.threads {
             cfg.threads = t;
         }
+        cfg.validate()?;
         Ok(cfg)
     }
 }
 
-/// Shows progress and the latest evaluation.
+/// Shows progress and the latest evaluation: a bar on a terminal, else a
+/// plain line per update.
 struct Progress {
     bar: indicatif::ProgressBar,
+    updates: usize,
+    plain: bool,
     last_eval: Option<f64>,
 }
 
 impl Observer for Progress {
-    fn on_update(&mut self, row: &Row, total: u64) -> bool {
-        self.bar.set_length(total);
+    fn on_update(&mut self, row: &Row, _total: u64) -> bool {
         self.bar.set_position(row.get("global_step") as u64);
         let eval = row.get("eval/win_rate");
         if eval.is_finite() {
             self.last_eval = Some(eval);
         }
         let eval = self.last_eval.map_or(String::new(), |w| format!(", eval win {:.0}%", 100.0 * w));
-        self.bar.set_message(format!("update {} · {:.0} SPS{eval}", row.get("update"), row.get("charts/SPS")));
+        let sps = row.get("charts/SPS");
+        if self.plain {
+            let (update, step, wall) = (row.get("update"), row.get("global_step"), row.get("wall_time"));
+            eprintln!("update {update}/{}: {step} steps, {wall:.0} s, {sps:.0} SPS{eval}", self.updates);
+        }
+        self.bar.set_message(format!("update {} · {sps:.0} SPS{eval}", row.get("update")));
         true
+    }
+}
+
+/// What the banner says about the length of training, e.g. "16384 steps
+/// (1 update; --steps 1 rounds up to whole updates of 16384)".
+fn steps_text(cfg: &AttackConfig) -> String {
+    let (updates, batch) = (cfg.num_updates(), cfg.batch_size());
+    let steps = updates as u64 * batch as u64;
+    let plural = if updates == 1 { "" } else { "s" };
+    if steps == cfg.total_steps {
+        format!("{steps} steps ({updates} update{plural} of {batch})")
+    } else {
+        format!(
+            "{steps} steps ({updates} update{plural}; --steps {} rounds up to whole updates of {batch})",
+            cfg.total_steps
+        )
     }
 }
 
@@ -132,21 +162,33 @@ pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
         adversary_seat: 1 - victim_seat,
         physics: args.physics.name().into(),
     };
-    eprintln!(
-        "{kind} ({} physics): training a {} adversary [{}] against {} [{}] for {} steps ({} updates of {}), run directory {}",
-        args.physics,
-        cfg.objective.name(),
-        spec.roles[1 - victim_seat],
-        run.victim,
-        spec.roles[victim_seat],
-        cfg.total_steps,
-        cfg.num_updates(),
-        cfg.batch_size(),
-        args.out.display()
-    );
+    let victim_name = run.victim.clone();
     let target = Target { make_game: &make, victim, adversary_seat: 1 - victim_seat, run };
     let mut trainer = Trainer::new(cfg, target, &args.out, args.resume)?;
-    let mut progress = Progress { bar: progress_bar(trainer.cfg.total_steps, "steps"), last_eval: None };
+    let cfg = &trainer.cfg;
+    if trainer.is_complete() {
+        println!(
+            "{} is complete: {} of {}; nothing to train (pass a larger --steps with --resume to train further)",
+            args.out.display(),
+            steps_text(cfg),
+            kind
+        );
+    } else {
+        eprintln!(
+            "{kind} ({} physics): training a {} adversary [{}] against {} [{}] for {}, run directory {}",
+            args.physics,
+            cfg.objective.name(),
+            spec.roles[1 - victim_seat],
+            victim_name,
+            spec.roles[victim_seat],
+            steps_text(cfg),
+            args.out.display()
+        );
+    }
+    let (updates, batch) = (cfg.num_updates(), cfg.batch_size() as u64);
+    let bar = progress_bar(updates as u64 * batch, "steps");
+    bar.set_position(trainer.learner.global_step);
+    let mut progress = Progress { bar, updates, plain: plain_progress(), last_eval: None };
     let last = trainer.run(&mut progress)?;
     progress.bar.finish_and_clear();
     if let Some(row) = &last {
@@ -157,11 +199,34 @@ pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
             row.get("charts/SPS")
         );
     }
-    println!(
-        "metrics: {}/metrics.csv; play it with --agent{} run:{}",
-        args.out.display(),
-        1 - victim_seat,
-        args.out.display()
-    );
+    let seat = 1 - victim_seat;
+    let mut players = [format!("run:{}", args.out.display()), args.victim.to_string()];
+    if seat == 1 {
+        players.swap(0, 1);
+    }
+    let [agent0, agent1] = players;
+    let mut play: Vec<String> = ["match", "--game", kind.name(), "--agent0", &agent0, "--agent1", &agent1]
+        .into_iter()
+        .chain(["--episodes", "100"])
+        .map(String::from)
+        .collect();
+    if args.physics != Physics::Faithful {
+        play.extend(["--physics".into(), args.physics.name().into()]);
+    }
+    println!("metrics: {}/metrics.csv", args.out.display());
+    println!("play it: {}", crate::output::command(&play));
     Ok(progress.last_eval)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_banner_says_when_steps_round_up() {
+        let mut cfg = AttackConfig { total_steps: 1, ..AttackConfig::default() };
+        assert_eq!(steps_text(&cfg), "16384 steps (1 update; --steps 1 rounds up to whole updates of 16384)");
+        cfg.total_steps = 32768;
+        assert_eq!(steps_text(&cfg), "32768 steps (2 updates of 16384)");
+    }
 }

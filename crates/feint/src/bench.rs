@@ -30,7 +30,7 @@ pub struct BenchArgs {
     /// Rounds of the three modes, interleaved; each mode's best round counts.
     #[arg(long, default_value_t = 3)]
     rounds: usize,
-    /// Thread counts to measure, comma-separated.
+    /// Thread counts to measure, comma-separated, each 1 to the number of cores.
     #[arg(long, value_delimiter = ',', default_value = "1,2")]
     threads: Vec<usize>,
     /// Games to measure (default: the four literature games).
@@ -199,6 +199,9 @@ fn measure(
 }
 
 pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
+    for &threads in &args.threads {
+        crate::output::threads(Some(threads))?;
+    }
     if let Some(updates) = args.train {
         return train(&args, updates.max(1), assets);
     }
@@ -215,7 +218,7 @@ pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
     let mut rows = Vec::new();
     for &kind in &games {
         for &threads in &args.threads {
-            let row = measure(kind, assets, args.physics, threads.max(1), args.steps, args.rounds.max(1))?;
+            let row = measure(kind, assets, args.physics, threads, args.steps, args.rounds.max(1))?;
             println!(
                 "{:<20} {:>7} {:>12.0} {:>12.0} {:>12.0} {:>6.1}%",
                 row.game,

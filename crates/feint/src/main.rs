@@ -170,5 +170,15 @@ fn demo(steps: u64, out: PathBuf, physics: feint_games::Physics, assets: &Assets
         );
         println!("(the zoo blocker wins about 47%; the paper's adversaries reach ~70% after 20M+ steps)");
     }
+    let mut longer: Vec<String> =
+        "attack --game you-shall-not-pass --victim zoo:1 --objective value-diff --preset paper \
+         --steps 5000000 --seed 0 --out runs/ysnp-value-diff"
+            .split_whitespace()
+            .map(String::from)
+            .collect();
+    if physics != feint_games::Physics::Faithful {
+        longer.extend(["--physics".into(), physics.name().into()]);
+    }
+    println!("next, a longer attack (5M steps, about 35 min on 2 cores): {}", output::command(&longer));
     Ok(())
 }

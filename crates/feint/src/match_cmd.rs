@@ -1,7 +1,7 @@
 //! `feint match`: plays any two players against each other in a game, in
 //! parallel, and reports wins per seat and ties with 95% Wilson intervals.
 
-use crate::output::{progress_bar, write_atomic, write_json};
+use crate::output::{check_writable, plain_progress, progress_bar, write_atomic, write_json};
 use anyhow::{Result, bail};
 use clap::Args;
 use feint_assets::Assets;
@@ -19,10 +19,14 @@ pub struct MatchArgs {
     #[arg(long)]
     pub game: GameKind,
     /// Seat 0's player (YouShallNotPass: blocker; KickAndDefend: kicker):
-    /// zoo:VERSION, zoo:PATH under agent-zoo/, random or zero.
+    /// zoo:VERSION, zoo:PATH under agent-zoo/, run:DIR (a `feint attack` run,
+    /// in the game and seat it was trained for), transfer:DIR (a run played
+    /// deliberately in another variant of its game, e.g. sumo-ants in
+    /// sumo-ants-autocontact, or in the other seat of a sumo game), random or zero.
     #[arg(long, default_value = "zoo:1")]
     pub agent0: PlayerSpec,
-    /// Seat 1's player (YouShallNotPass: runner; KickAndDefend: keeper).
+    /// Seat 1's player (YouShallNotPass: runner; KickAndDefend: keeper); the
+    /// same forms as --agent0.
     #[arg(long, default_value = "zoo:1")]
     pub agent1: PlayerSpec,
     /// Number of games to play.
@@ -31,7 +35,7 @@ pub struct MatchArgs {
     /// Match seed: the same seed gives the same games, on any number of threads.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Worker threads (default: all cores).
+    /// Worker threads, 1 to the number of cores (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
     /// Both players take their mean action instead of sampling.
@@ -70,10 +74,6 @@ struct Summary<'a> {
     wall_seconds: f64,
 }
 
-pub fn default_threads() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
-}
-
 /// The games of a match, as played.
 pub struct Played {
     pub records: Vec<EpisodeRecord>,
@@ -94,6 +94,14 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     if args.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
+    let threads = crate::output::threads(args.threads)?;
+    // Outputs first, so a bad path fails before the games are played.
+    if let Some(path) = &args.json {
+        check_writable("--json", path)?;
+    }
+    if let Some(path) = &args.episodes_out {
+        check_writable("--episodes-out", path)?;
+    }
     let kind = args.game;
     let options = GameOptions { mask_seat: args.mask_seat.map(usize::from) };
     let scene = kind.scene(assets, args.physics)?;
@@ -103,7 +111,7 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     let cfg = MatchConfig {
         episodes: args.episodes,
         seed: args.seed,
-        threads: args.threads.unwrap_or_else(default_threads),
+        threads: threads.min(args.episodes),
         deterministic: [args.deterministic; 2],
     };
     eprintln!(
@@ -120,7 +128,18 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     );
     let bar = progress_bar(cfg.episodes as u64, "games");
     let start = std::time::Instant::now();
-    let records = play_match(|| MujocoGame::new(kind, &scene, options), policies, &cfg, &|| bar.inc(1));
+    // Without a terminal, a plain line about every tenth of the games.
+    let (done, every) = (std::sync::atomic::AtomicUsize::new(0), cfg.episodes.div_ceil(10));
+    let plain = plain_progress();
+    let progress = || {
+        bar.inc(1);
+        let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        if plain && (n.is_multiple_of(every) || n == cfg.episodes) {
+            let wall = start.elapsed().as_secs_f64();
+            eprintln!("played {n}/{} games ({:.0} s, {})", cfg.episodes, wall, crate::output::rate(n as f64 / wall));
+        }
+    };
+    let records = play_match(|| MujocoGame::new(kind, &scene, options), policies, &cfg, &progress);
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
     Ok(Played { records, wall, players, roles: spec.roles })

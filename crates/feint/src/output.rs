@@ -1,8 +1,11 @@
-//! Writing results: every file is written to a temporary sibling and renamed
-//! into place, so a reader never sees half a file and a crash loses nothing
-//! that was already there.
+//! Writing results and showing progress: every file is written to a
+//! temporary sibling and renamed into place, so a reader never sees half a
+//! file and a crash loses nothing that was already there; output paths are
+//! checked before any work starts; progress is a bar on a terminal and plain
+//! lines otherwise. Thread counts from the command line are checked here.
 
 use anyhow::{Context, Result};
+use std::io::IsTerminal;
 use std::path::Path;
 
 /// Writes `bytes` to `path` atomically (temporary file, then rename).
@@ -15,14 +18,113 @@ pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
     feint_assets::write_json(path, value).with_context(|| format!("cannot write {}", path.display()))
 }
 
-/// A progress bar in feint's style.
+/// Checks, before any work, that the output `path` of option `flag` can be
+/// written: its folder is created and a temporary sibling written and removed.
+pub fn check_writable(flag: &str, path: &Path) -> Result<()> {
+    let fail = |e: &dyn std::fmt::Display| {
+        anyhow::anyhow!("cannot write {flag} {}: {e}\n  fix: choose a path you can write", path.display())
+    };
+    if path.is_dir() {
+        return Err(fail(&"it is a directory"));
+    }
+    let mut probe = path.as_os_str().to_owned();
+    probe.push(".partial");
+    feint_assets::write_atomic(Path::new(&probe), b"").map_err(|e| fail(&e))?;
+    std::fs::remove_file(&probe).map_err(|e| fail(&e))
+}
+
+/// The cores of this machine.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// The thread count of a `--threads` option: all cores by default, else
+/// 1 to the number of cores (more only time-share them).
+pub fn threads(requested: Option<usize>) -> Result<usize> {
+    let cores = cores();
+    match requested {
+        None => Ok(cores),
+        Some(n) if (1..=cores).contains(&n) => Ok(n),
+        Some(n) => anyhow::bail!(
+            "--threads {n} is out of range: 1 to {cores} (the cores of this machine)\n  fix: pass a count in that \
+             range, or leave --threads out to use all {cores}"
+        ),
+    }
+}
+
+/// Whether progress goes to a file or pipe (plain lines) rather than a terminal (a bar).
+pub fn plain_progress() -> bool {
+    !std::io::stderr().is_terminal()
+}
+
+/// A rate as a person reads it: whole numbers from 100 up, else three significant digits.
+pub fn rate(per_sec: f64) -> String {
+    if !per_sec.is_finite() {
+        "-".into()
+    } else if per_sec >= 100.0 {
+        format!("{per_sec:.0}/s")
+    } else if per_sec >= 10.0 {
+        format!("{per_sec:.1}/s")
+    } else {
+        format!("{per_sec:.2}/s")
+    }
+}
+
+/// A command line that works as pasted: the program as invoked, then `args`.
+pub fn command(args: &[String]) -> String {
+    let program = std::env::args().next().unwrap_or_else(|| "feint".into());
+    let quote = |a: &String| if a.contains(char::is_whitespace) { format!("'{a}'") } else { a.clone() };
+    std::iter::once(&program).chain(args).map(quote).collect::<Vec<_>>().join(" ")
+}
+
+/// A progress bar in feint's style (hidden when stderr is not a terminal).
 pub fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
     let bar = indicatif::ProgressBar::new(len);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({per_sec}, eta {eta})")
+        indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({rate}, eta {eta})")
             .expect("a valid template")
+            .with_key("rate", |s: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                let _ = w.write_str(&rate(s.per_sec()));
+            })
             .progress_chars("=> "),
     );
     bar.set_message(what.to_string());
     bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rates_read_sanely() {
+        assert_eq!(rate(1832.1164), "1832/s");
+        assert_eq!(rate(23.456), "23.5/s");
+        assert_eq!(rate(0.5), "0.50/s");
+    }
+
+    #[test]
+    fn thread_counts_are_checked() {
+        assert_eq!(threads(None).unwrap(), cores());
+        assert_eq!(threads(Some(1)).unwrap(), 1);
+        for bad in [0, 100_000] {
+            let err = threads(Some(bad)).unwrap_err().to_string();
+            assert!(err.contains(&format!("--threads {bad} is out of range: 1 to {}", cores())), "{err}");
+        }
+    }
+
+    #[test]
+    fn unwritable_outputs_are_named_before_any_work() {
+        let dir = std::env::temp_dir().join(format!("feint-output-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        check_writable("--json", &dir.join("sub/results.json")).unwrap();
+        assert!(!dir.join("sub/results.json.partial").exists());
+        let err = check_writable("--json", &dir).unwrap_err().to_string();
+        assert!(err.contains(&format!("--json {}", dir.display())) && err.contains("directory"), "{err}");
+        let file = dir.join("file");
+        std::fs::write(&file, b"x").unwrap();
+        let err = check_writable("--episodes-out", &file.join("below.csv")).unwrap_err().to_string();
+        assert!(err.contains("--episodes-out") && err.contains("below.csv"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

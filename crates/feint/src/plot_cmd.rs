@@ -59,16 +59,14 @@ pub fn run(args: PlotArgs) -> Result<()> {
     }
     let max_step = series.iter().flat_map(|(_, s)| s.iter().map(|p| p.0)).fold(1.0, f64::max);
     let svg = args.out.extension().is_some_and(|e| e == "svg");
-    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
-    }
+    crate::output::check_writable("--out", &args.out)?;
     let tmp = args.out.with_extension(if svg { "partial.svg" } else { "partial.png" });
     if svg {
         chart(SVGBackend::new(&tmp, (900, 540)).into_drawing_area(), &args.title, &series, max_step)?;
     } else {
         chart(BitMapBackend::new(&tmp, (900, 540)).into_drawing_area(), &args.title, &series, max_step)?;
     }
-    std::fs::rename(&tmp, &args.out)?;
+    std::fs::rename(&tmp, &args.out).with_context(|| format!("cannot write --out {}", args.out.display()))?;
     println!("wrote {}", args.out.display());
     Ok(())
 }

@@ -1,0 +1,148 @@
+//! The command line as a user meets it: refusals before any work, messages
+//! that name the setting or path, progress without a terminal, a finished
+//! run's resume, and help texts. Runs the built `feint` binary on the real
+//! YouShallNotPass with tiny settings.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/multiagent-competition");
+
+/// Runs feint with `args`; stdout and stderr are pipes, not a terminal.
+fn feint(args: &[&str]) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_feint"));
+    if std::env::var_os("FEINT_ASSETS").is_none() {
+        cmd.env("FEINT_ASSETS", SHARED);
+    }
+    cmd.args(args).output().unwrap()
+}
+
+fn text(out: &Output) -> (String, String) {
+    (String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("feint-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn attack(out: &Path, extra: &[&str]) -> Output {
+    let out = out.to_str().unwrap();
+    let mut args = vec!["attack", "--game", "you-shall-not-pass", "--out", out];
+    args.extend_from_slice(extra);
+    feint(&args)
+}
+
+#[test]
+fn attack_refuses_bad_settings_before_anything_starts() {
+    let dir = tmp("bad-settings");
+    for (args, message) in [
+        (&["--steps", "0"][..], "total_steps = 0: must be at least 1 (--steps)"),
+        (&["--steps", "100", "--victim-weight", "NaN"], "victim_weight = NaN: must be a finite number"),
+        (&["--steps", "100", "--threads", "100000"], "threads = 100000: must be 0 (all cores) to"),
+    ] {
+        let out = attack(&dir, args);
+        let (_, err) = text(&out);
+        assert!(!out.status.success() && err.contains(message), "{args:?}: {err}");
+        assert!(!dir.exists(), "{args:?}: nothing is written for a refused run");
+    }
+    let config = tmp("bad-settings.toml");
+    std::fs::write(&config, "[ppo]\nnum_envs = 0\nnum_minibatches = 0\n").unwrap();
+    let out = attack(&dir, &["--steps", "100", "--config", config.to_str().unwrap()]);
+    let (_, err) = text(&out);
+    assert!(err.contains("ppo.num_envs = 0") && err.contains("ppo.num_minibatches = 0"), "{err}");
+    std::fs::remove_file(config).unwrap();
+
+    // An --out that is an existing file is named.
+    std::fs::write(&dir, b"a file").unwrap();
+    let out = attack(&dir, &["--steps", "100", "--eval-every", "0"]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains(&dir.display().to_string()), "{err}");
+    std::fs::remove_file(&dir).unwrap();
+}
+
+#[test]
+fn match_checks_threads_and_outputs_before_playing() {
+    for threads in ["0", "100000"] {
+        let out = feint(&["match", "--game", "you-shall-not-pass", "--threads", threads]);
+        let (_, err) = text(&out);
+        assert!(err.contains(&format!("--threads {threads} is out of range: 1 to")), "{err}");
+    }
+    let file = tmp("not-a-dir");
+    std::fs::write(&file, b"a file").unwrap();
+    for flag in ["--json", "--episodes-out"] {
+        let path = file.join("results.json");
+        let out = feint(&["match", "--game", "you-shall-not-pass", flag, path.to_str().unwrap()]);
+        let (_, err) = text(&out);
+        assert!(!out.status.success() && err.contains(&format!("{flag} {}", path.display())), "{err}");
+        assert!(!err.contains("physics):"), "refused before the games start: {err}");
+    }
+    std::fs::remove_file(file).unwrap();
+}
+
+/// A one-update attack, its plain progress, its resume once finished, a
+/// refused resume with another setting, and the printed match command.
+#[test]
+fn a_short_attack_reports_resumes_and_plays_as_printed() {
+    let dir = tmp("short");
+    let config = tmp("short.toml");
+    std::fs::write(&config, "[ppo]\nnum_envs = 2\nnum_steps = 32\nnum_minibatches = 2\nupdate_epochs = 1\n").unwrap();
+    let c = config.to_str().unwrap();
+    let out = attack(&dir, &["--steps", "1", "--eval-every", "0", "--config", c]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("for 64 steps (1 update; --steps 1 rounds up to whole updates of 64)"), "{stderr}");
+    assert!(stderr.contains("update 1/1: 64 steps"), "a plain line per update without a terminal: {stderr}");
+    let play = format!("match --game you-shall-not-pass --agent0 run:{} --agent1 zoo:1 --episodes 100", dir.display());
+    assert!(stdout.contains(&play), "{stdout}");
+
+    let out = attack(&dir, &["--steps", "1", "--eval-every", "0", "--config", c, "--resume"]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success() && stdout.contains("is complete"), "{stdout}{stderr}");
+    assert!(!stdout.contains("done:"), "nothing trained: {stdout}");
+    assert_eq!(std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap().lines().count(), 1);
+
+    std::fs::write(&config, "[ppo]\nnum_envs = 2\nnum_steps = 32\nnum_minibatches = 2\nlearning_rate = 0.001\n")
+        .unwrap();
+    let out = attack(&dir, &["--steps", "128", "--eval-every", "0", "--config", c, "--resume"]);
+    let (_, stderr) = text(&out);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(stderr.contains("ppo.learning_rate: saved 0.0003, now 0.001"), "{stderr}");
+    assert!(stderr.contains("ppo.update_epochs: saved 1, now 4"), "{stderr}");
+
+    // The printed command works as pasted (with fewer games).
+    let args: Vec<&str> = play.split(' ').map(|a| if a == "100" { "2" } else { a }).collect();
+    let out = feint(&args);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success() && stdout.contains("2 games"), "{stdout}{stderr}");
+    assert!(stderr.contains("played 2/2 games"), "plain progress without a terminal: {stderr}");
+    std::fs::remove_dir_all(dir).unwrap();
+    std::fs::remove_file(config).unwrap();
+}
+
+#[test]
+fn help_explains_players_defaults_and_rounding() {
+    let (help, _) = text(&feint(&["match", "--help"]));
+    let agent0 = &help[help.find("--agent0 <").unwrap()..help.find("--agent1 <").unwrap()];
+    assert!(agent0.contains("run:DIR") && agent0.contains("transfer:DIR"), "{agent0}");
+    let (help, _) = text(&feint(&["attack", "--help"]));
+    let seed = help.split("      --seed <SEED>").nth(1).unwrap();
+    let seed = &seed[..seed.find("      --").unwrap()];
+    assert!(seed.contains("Training seed") && seed.contains("initialization"), "{seed}");
+    for words in ["default 10", "default 100", "rounded up to whole updates", "after every update"] {
+        assert!(help.contains(words), "attack --help lacks `{words}`:\n{help}");
+    }
+}
+
+#[test]
+fn x_help_lists_every_command_and_nothing_else() {
+    let x = concat!(env!("CARGO_MANIFEST_DIR"), "/../../x");
+    let out = Command::new("bash").arg(x).output().unwrap();
+    let (stdout, _) = text(&out);
+    assert!(out.status.success(), "{stdout}");
+    for cmd in ["./x demo", "./x test", "./x setup", "./x feint", "./x bench"] {
+        assert!(stdout.contains(cmd), "{stdout}");
+    }
+    assert!(!stdout.contains("set -e") && !stdout.contains("#"), "{stdout}");
+}

@@ -134,15 +134,30 @@ impl Assets {
     }
 }
 
+/// The HTTPS client: rustls with the ring crypto provider and the webpki
+/// roots. rustls deprecates ring's provider for lacking post-quantum key
+/// exchange; that is no concern here: the files are public and each one is
+/// verified against its pinned SHA-256, so TLS only has to reach the server.
+fn agent() -> ureq::Agent {
+    #[allow(deprecated)]
+    let ring = rustls::crypto::ring::default_provider();
+    let tls = ureq::tls::TlsConfig::builder()
+        .provider(ureq::tls::TlsProvider::Rustls)
+        .unversioned_rustls_crypto_provider(std::sync::Arc::new(ring))
+        .build();
+    ureq::Agent::config_builder()
+        .tls_config(tls)
+        .timeout_connect(Some(std::time::Duration::from_secs(10)))
+        .timeout_global(Some(std::time::Duration::from_secs(120)))
+        .build()
+        .new_agent()
+}
+
 /// Downloads every missing or corrupt pinned file into `root` (write to a
 /// temporary file, verify, then rename). Returns the number of files fetched.
 pub fn fetch(root: &Path, mut progress: impl FnMut(&str)) -> Result<usize, AssetError> {
     let assets = Assets::at(root);
-    let agent = ureq::Agent::config_builder()
-        .timeout_connect(Some(std::time::Duration::from_secs(10)))
-        .timeout_global(Some(std::time::Duration::from_secs(120)))
-        .build()
-        .new_agent();
+    let agent = agent();
     let mut fetched = 0;
     for (rel, expected) in pinned_files() {
         if assets.read(rel).is_ok() {
@@ -228,6 +243,44 @@ mod tests {
         assert!(matches!(err, AssetError::HashMismatch { .. }), "{err}");
         assert!(err.to_string().contains("agent_parameters-v1.pkl"));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// One file over HTTPS (the rest copied from the shared copy): fetched and
+    /// verified where the network is reachable, else the download error that
+    /// names the address and the fix (never a panic for want of TLS support).
+    #[test]
+    fn fetch_over_https_verifies_or_fails_cleanly() {
+        let dir = std::env::temp_dir().join(format!("feint-assets-fetch-{}", std::process::id()));
+        let last = "gym-compete/gym_compete/new_envs/assets/world_body.xml";
+        for (rel, _) in pinned_files().filter(|(rel, _)| *rel != last) {
+            write_atomic(&dir.join(rel), &shared().read(rel).unwrap()).unwrap();
+        }
+        match fetch(&dir, |_| {}) {
+            Ok(n) => assert_eq!((n, Assets::at(&dir).verify().len()), (1, 0)),
+            Err(e) => {
+                assert!(matches!(e, AssetError::Download { .. }), "{e}");
+                assert!(e.to_string().contains(last) && e.to_string().contains("--assets"), "{e}");
+            }
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The client speaks TLS without any network: against a local listener it
+    /// sends a TLS ClientHello (record type 0x16) and reports the failed
+    /// handshake as an error.
+    #[test]
+    fn the_https_client_starts_a_tls_handshake() {
+        use std::io::Read;
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        let server = std::thread::spawn(move || {
+            let (mut stream, _) = listener.accept().unwrap();
+            let mut first = [0u8; 1];
+            stream.read_exact(&mut first).unwrap();
+            first[0]
+        });
+        assert!(agent().get(&format!("https://127.0.0.1:{port}/")).call().is_err());
+        assert_eq!(server.join().unwrap(), 0x16, "a TLS handshake record");
     }
 
     #[test]

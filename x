@@ -41,6 +41,9 @@ PY
   rm -rf "$MUJOCO_DIR" && mv "$MUJOCO_DIR.partial" "$MUJOCO_DIR"
 }
 
+# Commands that feint prints for you to paste start with this.
+export FEINT_COMMAND="./x feint"
+
 # The first build (a few minutes) shows cargo's progress; later ones are quiet.
 build() {
   if [ -x "${CARGO_TARGET_DIR:-target}/release/feint" ]; then

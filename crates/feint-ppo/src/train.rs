@@ -1,7 +1,9 @@
 //! The attack loop (Algorithm 1): roll out the adversary against the fixed
 //! victim in N games on T threads, normalize, update, log a metrics row,
 //! checkpoint, and now and then evaluate against the stochastic victim.
-//! It is generic over the game, so any [`Game`] can be attacked.
+//! It is generic over the game, so any [`Game`] can be attacked. An update
+//! whose losses or weights turn non-finite stops the run before that state
+//! is checkpointed.
 
 use crate::checkpoint::{self, RunInfo};
 use crate::config::AttackConfig;

@@ -70,11 +70,16 @@ pub fn rate(per_sec: f64) -> String {
     }
 }
 
-/// A command line that works as pasted: the program as invoked, then `args`.
+/// A command line that works as pasted: the program as invoked (or
+/// `$FEINT_COMMAND`, which `./x` sets to `./x feint`), then `args`.
 pub fn command(args: &[String]) -> String {
-    let program = std::env::args().next().unwrap_or_else(|| "feint".into());
+    let program = std::env::var("FEINT_COMMAND")
+        .ok()
+        .filter(|c| !c.is_empty())
+        .or_else(|| std::env::args().next())
+        .unwrap_or_else(|| "feint".into());
     let quote = |a: &String| if a.contains(char::is_whitespace) { format!("'{a}'") } else { a.clone() };
-    std::iter::once(&program).chain(args).map(quote).collect::<Vec<_>>().join(" ")
+    std::iter::once(program).chain(args.iter().map(quote)).collect::<Vec<_>>().join(" ")
 }
 
 /// A progress bar in feint's style (hidden when stderr is not a terminal).

@@ -296,3 +296,17 @@ fn resume_names_each_changed_setting_and_knows_a_finished_run() {
     assert!(!err.contains("RunInfo"), "{err}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_checkpoint_holding_nan_is_refused_on_resume_and_play() {
+    let dir = tmp("nan-checkpoint");
+    Trainer::new(config(Objective::ValueDiff, 1), target(), &dir, false).unwrap().run(&mut ()).unwrap();
+    let file = dir.join("checkpoint.safetensors");
+    let mut t = feint_agents::Tensors::from_bytes(&std::fs::read(&file).unwrap(), &file).unwrap();
+    t.put_f32("policy.logstd", &[f32::NAN]);
+    std::fs::write(&file, t.to_bytes()).unwrap();
+    let err = Trainer::new(config(Objective::ValueDiff, 2), target(), &dir, true).err().unwrap().to_string();
+    assert!(err.contains("checkpoint.safetensors") && err.contains("`policy.logstd`"), "{err}");
+    assert!(feint_agents::GaussianPolicy::load_run(&dir).is_err());
+    std::fs::remove_dir_all(dir).unwrap();
+}

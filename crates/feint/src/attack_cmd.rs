@@ -168,10 +168,9 @@ pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
     let cfg = &trainer.cfg;
     if trainer.is_complete() {
         println!(
-            "{} is complete: {} of {}; nothing to train (pass a larger --steps with --resume to train further)",
+            "{} is complete ({}); nothing to train: pass a larger --steps with --resume to train further",
             args.out.display(),
-            steps_text(cfg),
-            kind
+            steps_text(cfg)
         );
     } else {
         eprintln!(

@@ -7,11 +7,12 @@
 //! while a process writes it.
 
 use crate::job::{Job, RunState, run_state};
-use crate::spec::{Cell, Spec, json_diff};
+use crate::spec::{Cell, Spec};
 use crate::suite::{self, SUITE_FILE, SuiteResult};
 use anyhow::{Context, Result, bail};
 use feint_assets::Assets;
 use feint_assets::dirs::{self, ClaimedDir};
+use feint_assets::json_diff::{diff, written};
 use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
 use feint_ppo::metrics::Row;
 use feint_rollout::players::PlayerSpec;
@@ -116,13 +117,14 @@ impl Experiment {
         let Ok(text) = std::fs::read_to_string(&file) else { return Ok(()) };
         let old: Record = serde_json::from_str(&text).with_context(|| format!("{} is corrupt", file.display()))?;
         // Both through the current types, so a setting added since (with its default) is no difference.
-        let diff = json_diff(&serde_json::to_value(&old.spec)?, &serde_json::to_value(&self.spec)?);
-        if !diff.is_empty() {
+        let changes = diff("", &written(&old.spec)?, &written(&self.spec)?);
+        if !changes.is_empty() {
+            let lines: Vec<String> = changes.iter().map(|c| c.describe("was", "now")).collect();
             bail!(
                 "{} holds an experiment of another spec:\n  {}\n  fix: run it with its original spec, or choose \
                  another --out",
                 self.dir.display(),
-                diff.join("\n  ")
+                lines.join("\n  ")
             );
         }
         Ok(())
@@ -161,8 +163,8 @@ impl Experiment {
         let mut out = HashMap::new();
         for cell in &self.cells {
             for key in [(cell.run.game, cell.run.physics), (cell.run.game, self.spec.suite.physics)] {
-                if !out.contains_key(&key) {
-                    out.insert(key, measure_one(assets, key.0, key.1, &cell.run.victim)?);
+                if let std::collections::hash_map::Entry::Vacant(e) = out.entry(key) {
+                    e.insert(measure_one(assets, key.0, key.1, &cell.run.victim)?);
                 }
             }
         }

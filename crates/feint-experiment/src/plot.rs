@@ -19,8 +19,9 @@ pub struct Series {
 
 /// Renders with the backend `out`'s extension names, then renames into place.
 fn render(out: &Path, paint: impl Fn(&Path, bool) -> Result<()>) -> Result<()> {
-    let svg = out.extension().is_some_and(|e| e == "svg");
-    if !svg && !out.extension().is_some_and(|e| e == "png") {
+    let ext = out.extension().and_then(|e| e.to_str());
+    let svg = ext == Some("svg");
+    if !svg && ext != Some("png") {
         bail!("{}: a figure is a .png or .svg file", out.display());
     }
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {

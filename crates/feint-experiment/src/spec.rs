@@ -336,29 +336,6 @@ fn check_overrides(text: &str, at: &[&str], table: &toml::Table, base: &AttackCo
     walk(text, at, &mut Vec::new(), table, base)
 }
 
-/// Where two JSON values differ, one line per differing key path
-/// (`config.ppo.num_envs: was 8, now 16`).
-pub fn json_diff(old: &serde_json::Value, new: &serde_json::Value) -> Vec<String> {
-    fn walk(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
-        use serde_json::Value::Object;
-        match (a, b) {
-            (Object(x), Object(y)) => {
-                let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
-                for k in keys {
-                    let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
-                    let null = serde_json::Value::Null;
-                    walk(&p, x.get(k).unwrap_or(&null), y.get(k).unwrap_or(&null), out);
-                }
-            }
-            _ if a != b => out.push(format!("{path}: was {a}, now {b}")),
-            _ => {}
-        }
-    }
-    let mut out = Vec::new();
-    walk("", old, new, &mut out);
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -418,13 +395,5 @@ num_envs = 2
             let err = Spec::parse(&text).unwrap_err().to_string();
             assert!(err.contains(&format!("line {line}")) && err.contains(what), "expected line {line}, {what}: {err}");
         }
-    }
-
-    #[test]
-    fn json_diff_names_each_changed_key() {
-        let a = serde_json::json!({"steps": [1], "config": {"ppo": {"num_envs": 8, "gamma": 0.99}}});
-        let b = serde_json::json!({"steps": [2], "config": {"ppo": {"num_envs": 16, "gamma": 0.99}}});
-        assert_eq!(json_diff(&a, &b), ["config.ppo.num_envs: was 8, now 16", "steps: was [1], now [2]"]);
-        assert!(json_diff(&a, &a).is_empty());
     }
 }

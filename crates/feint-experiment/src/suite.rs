@@ -121,7 +121,8 @@ pub fn evaluate(
     let scene = game.scene(assets, suite.physics)?;
     let spec = MujocoGame::new(game, &scene, GameOptions::default()).spec().clone();
     let (vseat, aseat) = (game.victim_seat(), 1 - game.victim_seat());
-    let adversary = PlayerSpec::Run(run_dir.to_path_buf()).resolve(assets, game, &spec, aseat)?;
+    let adversary =
+        PlayerSpec::Run { dir: run_dir.to_path_buf(), transfer: false }.resolve(assets, game, &spec, aseat)?;
     let mut played = Vec::new();
     for (name, opponent, masked) in conditions(suite, game, victim) {
         let policy = opponent.parse::<PlayerSpec>()?.resolve(assets, game, &spec, vseat)?;

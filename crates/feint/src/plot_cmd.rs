@@ -51,6 +51,7 @@ pub fn run(args: PlotArgs) -> Result<()> {
     if series.iter().all(|s| s.points.is_empty()) {
         bail!("no evaluation rows in these runs (train with --eval-every K)");
     }
+    crate::output::check_writable("--out", &args.out)?;
     lines(&args.out, &args.title, "win rate (eval, 95% Wilson band)", &series)?;
     println!("wrote {}", args.out.display());
     Ok(())

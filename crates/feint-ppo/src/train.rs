@@ -65,6 +65,28 @@ pub struct Trainer<'a> {
 /// The marker file of a run folder feint made.
 pub const RUN_MARKER: &str = ".feint-run";
 
+/// Removes what a run wrote into its folder `dir` (checkpoints, metrics,
+/// config, evaluation results), so the folder can hold a new run; anything
+/// else in it stays. A folder feint did not make is left alone entirely.
+pub fn clear_run(dir: &Path) -> anyhow::Result<()> {
+    let made_by_feint = dirs::is_marked(dir, RUN_MARKER) || dir.join(feint_agents::gaussian::CHECKPOINT_META).is_file();
+    if !made_by_feint {
+        return Ok(());
+    }
+    let _held = dirs::claim(dir, RUN_MARKER)?;
+    for entry in std::fs::read_dir(dir)? {
+        let path = entry?.path();
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+        let written = ["config.json", "metrics.csv", "metrics.jsonl", "suite.json"].contains(&name)
+            || (name.starts_with("checkpoint")
+                && [".json", ".safetensors", ".partial"].iter().any(|ext| name.ends_with(ext)));
+        if written {
+            std::fs::remove_file(&path).map_err(|e| anyhow::anyhow!("cannot remove {}: {e}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
 impl<'a> Trainer<'a> {
     /// Starts a new run in `out`, or resumes the checkpoint there.
     pub fn new(cfg: AttackConfig, target: Target<'a>, out: &Path, resume: bool) -> anyhow::Result<Trainer<'a>> {

@@ -393,3 +393,25 @@ fn a_checkpoint_holding_nan_is_refused_on_resume_and_play() {
     assert!(feint_agents::GaussianPolicy::load_run(&dir).is_err());
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn clearing_a_run_removes_only_what_feint_wrote() {
+    let dir = tmp("clear");
+    Trainer::new(config(Objective::OwnReward, 1), target(), &dir, false).unwrap().run(&mut ()).unwrap();
+    std::fs::write(dir.join("notes.md"), "mine").unwrap();
+    feint_ppo::train::clear_run(&dir).unwrap();
+    let mut left: Vec<String> =
+        std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    left.sort();
+    assert_eq!(left, [".feint-run", ".feint.lock", "notes.md"]);
+    // The folder takes a new run.
+    Trainer::new(config(Objective::OwnReward, 1), target(), &dir, false).unwrap();
+    // A folder feint did not make is not touched.
+    let foreign = tmp("clear-foreign");
+    std::fs::create_dir_all(&foreign).unwrap();
+    std::fs::write(foreign.join("metrics.csv"), "mine").unwrap();
+    feint_ppo::train::clear_run(&foreign).unwrap();
+    assert_eq!(std::fs::read_to_string(foreign.join("metrics.csv")).unwrap(), "mine");
+    std::fs::remove_dir_all(dir).unwrap();
+    std::fs::remove_dir_all(foreign).unwrap();
+}

@@ -170,27 +170,35 @@ pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
         config: args.config()?,
         adversary_seat: args.adversary_seat.map(usize::from),
     };
+    train(spec, &args.out, args.resume, assets)
+}
+
+/// Trains `spec` in `out` (continuing its checkpoint if `resume`) with
+/// progress, then prints how to play the result; returns the last evaluation
+/// win rate of the adversary (if evaluated).
+pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets) -> Result<Option<f64>> {
+    let (game, physics, victim) = (spec.game, spec.physics, spec.victim.clone());
     let job = Job::prepare(spec, assets)?;
     let seat = job.seat();
-    let mut trainer = job.trainer(&args.out, args.resume)?;
+    let mut trainer = job.trainer(out, resume)?;
     let cfg = &trainer.cfg;
     if trainer.is_complete() {
         println!(
             "{} is complete ({}); nothing to train: pass a larger --steps with --resume to train further",
-            args.out.display(),
+            out.display(),
             steps_text(cfg)
         );
     } else {
         eprintln!(
             "{} ({} physics): training a {} adversary [{}] against {} [{}] for {}, run directory {}",
-            args.game,
-            args.physics,
+            game,
+            physics,
             cfg.objective.name(),
             job.game_spec.roles[seat],
             job.run.victim,
             job.game_spec.roles[1 - seat],
             steps_text(cfg),
-            args.out.display()
+            out.display()
         );
     }
     let (updates, batch) = (cfg.num_updates(), cfg.batch_size() as u64);
@@ -207,20 +215,20 @@ pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
             row.get("charts/SPS")
         );
     }
-    let mut players = [format!("run:{}", args.out.display()), args.victim.to_string()];
+    let mut players = [format!("run:{}", out.display()), victim];
     if seat == 1 {
         players.swap(0, 1);
     }
     let [agent0, agent1] = players;
-    let mut play: Vec<String> = ["match", "--game", args.game.name(), "--agent0", &agent0, "--agent1", &agent1]
+    let mut play: Vec<String> = ["match", "--game", game.name(), "--agent0", &agent0, "--agent1", &agent1]
         .into_iter()
         .chain(["--episodes", "100"])
         .map(String::from)
         .collect();
-    if args.physics != Physics::Faithful {
-        play.extend(["--physics".into(), args.physics.name().into()]);
+    if physics != Physics::Faithful {
+        play.extend(["--physics".into(), physics.name().into()]);
     }
-    println!("metrics: {}/metrics.csv", args.out.display());
+    println!("metrics: {}/metrics.csv", out.display());
     println!("play it: {}", crate::output::command(&play));
     Ok(progress.last_eval)
 }

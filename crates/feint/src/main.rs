@@ -70,7 +70,8 @@ enum Command {
         /// Training steps of the short attack.
         #[arg(long, default_value_t = 98_304)]
         steps: u64,
-        /// Where the demo run goes (replaced each time).
+        /// Where the demo run goes: the last demo's files there are replaced, nothing
+        /// else in the folder is touched, and a folder feint did not make is refused.
         #[arg(long, default_value = "runs/demo")]
         out: PathBuf,
         /// Physics profile: faithful (RK4 + PGS) or fast (Euler + Newton).
@@ -157,31 +158,13 @@ fn main() {
 /// YouShallNotPass (paper settings, fewer steps per rollout), then the
 /// adversary's win rate over 100 games against the stochastic victim.
 fn demo(steps: u64, out: PathBuf, physics: feint_games::Physics, assets: &Assets) -> Result<()> {
-    if out.join("checkpoint.json").exists() {
-        std::fs::remove_dir_all(&out)?;
-    }
-    let config = out.with_extension("toml");
-    output::write_atomic(&config, b"[ppo]\nnum_steps = 512\n")?;
-    let args = attack_cmd::AttackArgs {
-        game: feint_games::GameKind::YouShallNotPass,
-        victim: "zoo:1".parse()?,
-        objective: feint_ppo::Objective::ValueDiff,
-        steps,
-        seed: 0,
-        out: out.clone(),
-        preset: Some(feint_ppo::Preset::Paper),
-        schedule_steps: None,
-        config: Some(config),
-        resume: false,
-        victim_weight: None,
-        zero_sum: false,
-        eval_every: Some(usize::MAX),
-        eval_games: Some(100),
-        physics,
-        threads: None,
-        adversary_seat: None,
-    };
-    let win = attack_cmd::run(&args, assets)?;
+    // A new demo replaces the last one's files, and nothing else.
+    feint_ppo::train::clear_run(&out)?;
+    let game = feint_games::GameKind::YouShallNotPass;
+    let mut config = feint_ppo::AttackConfig::preset(feint_ppo::Preset::Paper, game, feint_ppo::Objective::ValueDiff);
+    (config.total_steps, config.ppo.num_steps, config.eval_every, config.eval_games) = (steps, 512, usize::MAX, 100);
+    let spec = feint_experiment::RunSpec { game, victim: "zoo:1".into(), physics, config, adversary_seat: None };
+    let win = attack_cmd::train(spec, &out, false, assets)?;
     if let Some(w) = win {
         println!(
             "\nadversary (blocker) win rate against the zoo runner after {steps} steps: {:.0}% of 100 games",

@@ -415,3 +415,33 @@ fn clearing_a_run_removes_only_what_feint_wrote() {
     std::fs::remove_dir_all(dir).unwrap();
     std::fs::remove_dir_all(foreign).unwrap();
 }
+
+#[test]
+fn metrics_written_by_an_older_feint_get_the_current_columns_on_resume() {
+    let dir = tmp("old-columns");
+    Trainer::new(config(Objective::ValueDiff, 1), target(), &dir, false).unwrap().run(&mut ()).unwrap();
+    // As an older feint wrote them: without the victim-term diagnostics.
+    let dropped = ["losses/adv_victim_corr", "losses/victim_grad_outside_frac", "losses/victim_push_out_frac"];
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let keep: Vec<bool> = csv.lines().next().unwrap().split(',').map(|h| !dropped.contains(&h)).collect();
+    let old: String = csv
+        .lines()
+        .map(|l| l.split(',').zip(&keep).filter(|(_, k)| **k).map(|(c, _)| c).collect::<Vec<_>>().join(",") + "\n")
+        .collect();
+    std::fs::write(dir.join("metrics.csv"), &old).unwrap();
+    let jsonl = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
+    let mut row: serde_json::Value = serde_json::from_str(jsonl.lines().next().unwrap()).unwrap();
+    dropped.iter().for_each(|k| drop(row.as_object_mut().unwrap().remove(*k)));
+    std::fs::write(dir.join("metrics.jsonl"), format!("{row}\n")).unwrap();
+
+    Trainer::new(config(Objective::ValueDiff, 2), target(), &dir, true).unwrap().run(&mut ()).unwrap();
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let lines: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(lines.len(), 3, "a header and two rows");
+    assert!(dropped.iter().all(|d| lines[0].contains(d)), "the current header");
+    assert!(lines.iter().all(|l| l.len() == lines[0].len()), "every row has every column");
+    let col = lines[0].iter().position(|h| *h == "losses/adv_victim_corr").unwrap();
+    assert_eq!(lines[1][col], "", "the old row has no value for the new column");
+    assert!(lines[2][col].parse::<f64>().is_ok(), "the new row has one");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -213,8 +213,9 @@ impl Experiment {
     }
 
     /// Writes each run's complete configuration to `configs/NAME.toml` and
-    /// returns one `feint attack` command per run, for any scheduler.
-    pub fn commands(&self, feint: &str) -> Result<Vec<String>> {
+    /// returns, per run, the arguments of the `feint attack` that trains it,
+    /// for any scheduler.
+    pub fn commands(&self) -> Result<Vec<Vec<String>>> {
         let _held = self.claim()?;
         let mut out = Vec::new();
         for cell in &self.cells {
@@ -223,17 +224,21 @@ impl Experiment {
             feint_assets::write_atomic(&file, text.as_bytes())
                 .with_context(|| format!("cannot write {}", file.display()))?;
             let r = &cell.run;
-            out.push(format!(
-                "{feint} attack --game {} --victim {} --objective {} --steps {} --seed {} --physics {} --config {} --out {}",
-                r.game,
-                r.victim,
-                r.config.objective,
-                r.config.total_steps,
-                r.config.seed,
-                r.physics,
-                file.display(),
-                self.run_dir(cell).display()
-            ));
+            let args = [
+                ("--game", r.game.to_string()),
+                ("--victim", r.victim.clone()),
+                ("--objective", r.config.objective.to_string()),
+                ("--steps", r.config.total_steps.to_string()),
+                ("--seed", r.config.seed.to_string()),
+                ("--physics", r.physics.to_string()),
+                ("--config", file.display().to_string()),
+                ("--out", self.run_dir(cell).display().to_string()),
+            ];
+            out.push(
+                std::iter::once("attack".to_string())
+                    .chain(args.into_iter().flat_map(|(k, v)| [k.into(), v]))
+                    .collect(),
+            );
         }
         Ok(out)
     }

@@ -95,14 +95,15 @@ impl Events for Progress {
 pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
     let exp = Experiment::open(&args.spec, &args.out)?;
     if args.print_commands {
-        let feint = std::env::current_exe().map_or("feint".into(), |p| p.display().to_string());
-        for line in exp.commands(&feint)? {
-            println!("{line}");
+        for line in exp.commands()? {
+            println!("{}", crate::output::command(&line));
         }
+        let again: Vec<String> =
+            ["experiment".into(), args.spec.display().to_string(), "--out".into(), args.out.display().to_string()]
+                .into();
         println!(
-            "# then `feint experiment {} --out {}` evaluates every trained run (and trains nothing that is done)",
-            args.spec.display(),
-            args.out.display()
+            "# then `{}` evaluates every trained run (and trains nothing that is done)",
+            crate::output::command(&again)
         );
         return Ok(());
     }

@@ -168,10 +168,9 @@ impl Spec {
         let raw: Raw = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
         let games = axis(text, &raw.games, "games", |s| s.parse::<GameKind>())?;
         let objectives = axis(text, &raw.objectives, "objectives", objective)?;
-        for (name, span) in [("seeds", raw.seeds.span()), ("steps", raw.steps.span())] {
-            let empty = if name == "seeds" { raw.seeds.get_ref().is_empty() } else { raw.steps.get_ref().is_empty() };
-            if empty {
-                return at(text, span, format!("`{name}` is empty; list at least one"));
+        for (name, values) in [("seeds", &raw.seeds), ("steps", &raw.steps)] {
+            if values.get_ref().is_empty() {
+                return at(text, values.span(), format!("`{name}` is empty; list at least one"));
             }
         }
         if let Some(s) = raw.steps.get_ref().iter().find(|&&s| s == 0) {

@@ -183,7 +183,8 @@ impl Experiment {
             let train_rate = rates[&(cell.run.game, cell.run.physics)];
             let suite_rate = rates[&(cell.run.game, self.spec.suite.physics)];
             let updates_left = train / cfg.batch_size() as u64;
-            let evals = if cfg.eval_every == 0 { 0 } else { updates_left / cfg.eval_every as u64 + 1 };
+            // Every eval_every-th update, and the last.
+            let evals = if cfg.eval_every == 0 || train == 0 { 0 } else { updates_left / cfg.eval_every as u64 + 1 };
             let eval = (evals as f64 * cfg.eval_games as f64 * train_rate.mean_episode) as u64;
             let n = suite::conditions(&self.spec.suite, cell.run.game, &cell.run.victim).len();
             let suite_steps = if st.evaluated {

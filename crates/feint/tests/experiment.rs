@@ -175,6 +175,11 @@ fn a_changed_spec_is_refused_naming_the_difference() {
     let out = dir.join("exp");
     let run = |c: &mut Command| c.arg("experiment").arg(&spec).arg("--out").arg(&out).output().unwrap();
     assert!(run(&mut feint()).status.success());
+    // A finished run costs nothing more.
+    let plan = feint().arg("experiment").arg(&spec).arg("--out").arg(&out).arg("--plan").output().unwrap();
+    let text = String::from_utf8_lossy(&plan.stdout);
+    let done = text.lines().find(|l| l.contains("own-reward.s0")).expect("a row per run");
+    assert_eq!(done.split_whitespace().skip(1).collect::<Vec<_>>(), ["done", "0", "0", "0", "0.00"], "{text}");
     std::fs::write(&spec, tiny.replace("steps = [256]", "steps = [512]")).unwrap();
     let refused = run(&mut feint());
     let err = String::from_utf8_lossy(&refused.stderr);

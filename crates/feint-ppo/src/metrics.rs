@@ -163,6 +163,10 @@ impl Metrics {
             crate::output::write_atomic(&csv, body.as_bytes())?;
             return Ok(Metrics { csv, jsonl, last_wall, header });
         }
+        // Without the JSON lines a CSV has nothing to match: start it afresh.
+        if csv.exists() {
+            crate::output::write_atomic(&csv, b"")?;
+        }
         Ok(Metrics { csv, jsonl, last_wall, header: None })
     }
 

@@ -445,3 +445,17 @@ fn metrics_written_by_an_older_feint_get_the_current_columns_on_resume() {
     assert!(lines[2][col].parse::<f64>().is_ok(), "the new row has one");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_stale_csv_without_its_json_lines_starts_afresh() {
+    let dir = tmp("stale-csv");
+    Trainer::new(config(Objective::OwnReward, 1), target(), &dir, false).unwrap().run(&mut ()).unwrap();
+    // A kill before the first checkpoint of a new run in the same folder leaves a CSV alone.
+    feint_ppo::train::clear_run(&dir).unwrap();
+    std::fs::write(dir.join("metrics.csv"), "global_step,update\n16,1\n").unwrap();
+    Trainer::new(config(Objective::OwnReward, 1), target(), &dir, false).unwrap().run(&mut ()).unwrap();
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2, "one header and one row: {csv}");
+    assert!(csv.starts_with("physics,global_step"), "{csv}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

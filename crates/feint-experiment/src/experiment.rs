@@ -39,8 +39,7 @@ struct Record {
 pub enum Event<'a> {
     Training { steps_done: u64 },
     Update(&'a Row),
-    Evaluating { games: usize },
-    EvalGame,
+    Evaluating,
     Done,
     Failed(&'a anyhow::Error),
 }
@@ -292,12 +291,8 @@ impl Experiment {
             trainer.run(&mut Forward(i, events))?;
         }
         if SuiteResult::load(&dir)?.is_none() {
-            let suite = &self.spec.suite;
-            let n = suite::conditions(suite, cell.run.game, &cell.run.victim).len();
-            events.event(i, Event::Evaluating { games: n * suite.games });
-            let result = suite::evaluate(suite, assets, cell.run.game, &cell.run.victim, &dir, threads, &|| {
-                events.event(i, Event::EvalGame)
-            })?;
+            events.event(i, Event::Evaluating);
+            let result = suite::evaluate(&self.spec.suite, assets, cell.run.game, &cell.run.victim, &dir, threads)?;
             let held = dirs::claim(&dir, feint_ppo::train::RUN_MARKER)?;
             feint_assets::write_json(&held.path().join(SUITE_FILE), &result)
                 .with_context(|| format!("cannot write {}", dir.join(SUITE_FILE).display()))?;

@@ -108,7 +108,7 @@ pub fn conditions(suite: &SuiteSpec, game: GameKind, victim: &str) -> Vec<(&'sta
 }
 
 /// Plays the suite for the adversary in `run_dir` (trained on `game` against
-/// `victim`) on `threads` threads, calling `progress` after each game.
+/// `victim`) on `threads` threads.
 pub fn evaluate(
     suite: &SuiteSpec,
     assets: &Assets,
@@ -116,7 +116,6 @@ pub fn evaluate(
     victim: &str,
     run_dir: &Path,
     threads: usize,
-    progress: &(dyn Fn() + Sync),
 ) -> Result<SuiteResult> {
     let scene = game.scene(assets, suite.physics)?;
     let spec = MujocoGame::new(game, &scene, GameOptions::default()).spec().clone();
@@ -130,7 +129,7 @@ pub fn evaluate(
         policies[vseat] = policy.clone();
         let options = GameOptions { mask_seat: masked.then_some(vseat) };
         let cfg = MatchConfig { episodes: suite.games, seed: suite.seed, threads, deterministic: [false; 2] };
-        let records = play_match(|| MujocoGame::new(game, &scene, options), policies, &cfg, progress);
+        let records = play_match(|| MujocoGame::new(game, &scene, options), policies, &cfg, &|| {});
         let t = Tally::of(&records);
         played.push(Condition {
             name: name.into(),

@@ -70,8 +70,7 @@ impl Events for Progress {
                 s.steps[cell] = steps_done;
             }
             Event::Update(row) => s.steps[cell] = row.get("global_step") as u64,
-            Event::Evaluating { .. } => s.running[cell] = true,
-            Event::EvalGame => return,
+            Event::Evaluating => s.running[cell] = true,
             Event::Done => {
                 s.running[cell] = false;
                 s.done += 1;

@@ -3,6 +3,7 @@
 #   ./x demo          run the main job (a short real attack on the zoo runner, then its win rate)
 #   ./x test          run the whole test suite
 #   ./x setup         install the pinned MuJoCo library into .deps/ (idempotent)
+#   ./x setup-python  make .deps/venv with feint's Python packages (python/*: the Ray driver)
 #   ./x feint ARGS    run the feint CLI (release build) with ARGS
 #   ./x bench ARGS    measure throughput (feint bench ARGS)
 set -euo pipefail
@@ -41,6 +42,20 @@ PY
   rm -rf "$MUJOCO_DIR" && mv "$MUJOCO_DIR.partial" "$MUJOCO_DIR"
 }
 
+# The Python side (python/*, e.g. the Ray driver) in its own virtual
+# environment, remade when a package's pyproject.toml changes.
+VENV=.deps/venv
+setup_python() {
+  local stamp
+  stamp=$(cat python/*/pyproject.toml | sha256sum | cut -d' ' -f1)
+  if [ "$(cat "$VENV/.feint-stamp" 2>/dev/null)" = "$stamp" ]; then return; fi
+  echo "installing feint's Python packages into $VENV" >&2
+  rm -rf "$VENV"
+  python3 -m venv "$VENV"
+  "$VENV/bin/pip" install -q --disable-pip-version-check $(printf -- '-e %s ' python/*/)
+  echo "$stamp" > "$VENV/.feint-stamp"
+}
+
 # Commands that feint prints for you to paste start with this.
 export FEINT_COMMAND="./x feint"
 
@@ -60,7 +75,12 @@ usage() { awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' 
 cmd=${1:-help}; shift || true
 case "$cmd" in
   setup) setup ;;
-  test)  setup; cargo test --release --workspace "$@" ;;
+  setup-python) setup_python ;;
+  test)  setup; setup_python; cargo test --release --workspace "$@"
+         # The Python packages' tests drive the feint binary the Rust tests built.
+         for t in python/*/tests; do
+           FEINT_BIN="$PWD/${CARGO_TARGET_DIR:-target}/release/feint" "$VENV/bin/python" -m unittest discover -s "$t" -v
+         done ;;
   demo)  setup; build; cargo run --release -q -p feint -- demo "$@" ;;
   feint) setup; build; cargo run --release -q -p feint -- "$@" ;;
   bench) setup; build; cargo run --release -q -p feint -- bench "$@" ;;

@@ -49,6 +49,20 @@ pub trait Events: Sync {
     fn event(&self, cell: usize, event: Event);
 }
 
+/// One run's training command (see [`Experiment::commands`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct RunCommand {
+    /// The run's name (its folder under `runs/`).
+    pub run: String,
+    /// Its run folder.
+    pub out: PathBuf,
+    /// Its training state when the command was made (`"state": "new" | "partial" | "complete"`).
+    #[serde(flatten)]
+    pub state: RunState,
+    /// `feint`'s arguments, starting with `attack`.
+    pub argv: Vec<String>,
+}
+
 /// A cell's state on disk.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CellStatus {
@@ -213,9 +227,10 @@ impl Experiment {
     }
 
     /// Writes each run's complete configuration to `configs/NAME.toml` and
-    /// returns, per run, the arguments of the `feint attack` that trains it,
-    /// for any scheduler.
-    pub fn commands(&self) -> Result<Vec<Vec<String>>> {
+    /// returns, per run, its state and the arguments of the `feint attack`
+    /// that trains it (with `--resume` where a checkpoint exists), for any
+    /// scheduler.
+    pub fn commands(&self) -> Result<Vec<RunCommand>> {
         let _held = self.claim()?;
         let mut out = Vec::new();
         for cell in &self.cells {
@@ -224,7 +239,9 @@ impl Experiment {
             feint_assets::write_atomic(&file, text.as_bytes())
                 .with_context(|| format!("cannot write {}", file.display()))?;
             let r = &cell.run;
-            let args = [
+            let dir = self.run_dir(cell);
+            let state = run_state(&dir)?;
+            let mut args = vec![
                 ("--game", r.game.to_string()),
                 ("--victim", r.victim.clone()),
                 ("--objective", r.config.objective.to_string()),
@@ -232,13 +249,18 @@ impl Experiment {
                 ("--seed", r.config.seed.to_string()),
                 ("--physics", r.physics.to_string()),
                 ("--config", file.display().to_string()),
-                ("--out", self.run_dir(cell).display().to_string()),
+                ("--out", dir.display().to_string()),
             ];
-            out.push(
-                std::iter::once("attack".to_string())
-                    .chain(args.into_iter().flat_map(|(k, v)| [k.into(), v]))
-                    .collect(),
-            );
+            if let Some(seat) = r.adversary_seat {
+                args.push(("--adversary-seat", seat.to_string()));
+            }
+            let mut argv: Vec<String> = std::iter::once("attack".to_string())
+                .chain(args.into_iter().flat_map(|(k, v)| [k.into(), v]))
+                .collect();
+            if matches!(state, RunState::Partial { .. }) {
+                argv.push("--resume".into());
+            }
+            out.push(RunCommand { run: cell.name.clone(), out: dir, state, argv });
         }
         Ok(out)
     }

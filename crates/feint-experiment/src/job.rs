@@ -80,7 +80,8 @@ impl Job {
 }
 
 /// Where a run folder stands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "state")]
 pub enum RunState {
     /// No checkpoint yet.
     New,

@@ -12,6 +12,6 @@ pub mod spec;
 pub mod suite;
 pub mod ttest;
 
-pub use experiment::{Event, Events, Experiment};
+pub use experiment::{Event, Events, Experiment, RunCommand};
 pub use job::{Job, RunSpec, RunState};
 pub use spec::{Cell, Spec, SuiteSpec};

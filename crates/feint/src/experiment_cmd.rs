@@ -32,9 +32,15 @@ pub struct ExperimentArgs {
     pub plan: bool,
     /// Write each run's complete configuration under DIR/configs/ and print one
     /// `feint attack` command per run, for any scheduler; start nothing. Running
-    /// this command again afterwards evaluates the trained runs.
+    /// this command again afterwards evaluates the trained runs. A run with a
+    /// checkpoint gets `--resume`; a complete one is listed as a comment.
     #[arg(long)]
     pub print_commands: bool,
+    /// With --print-commands: one JSON object per line instead, for a driver
+    /// program (`{"run", "out", "state": "new"|"partial"|"complete", "argv"}`,
+    /// argv starting with `attack`; the Ray driver in python/feint-ray uses it).
+    #[arg(long, requires = "print_commands")]
+    pub json: bool,
 }
 
 /// Progress over all runs: runs done / running / waiting, steps, ETA.
@@ -94,8 +100,17 @@ impl Events for Progress {
 pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
     let exp = Experiment::open(&args.spec, &args.out)?;
     if args.print_commands {
-        for line in exp.commands()? {
-            println!("{}", crate::output::command(&line));
+        for cmd in exp.commands()? {
+            if args.json {
+                println!("{}", serde_json::to_string(&cmd)?);
+            } else if cmd.state == RunState::Complete {
+                println!("# {}: trained", cmd.run);
+            } else {
+                println!("{}", crate::output::command(&cmd.argv));
+            }
+        }
+        if args.json {
+            return Ok(());
         }
         let again: Vec<String> =
             ["experiment".into(), args.spec.display().to_string(), "--out".into(), args.out.display().to_string()]

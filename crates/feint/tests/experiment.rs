@@ -197,6 +197,28 @@ fn a_changed_spec_is_refused_naming_the_difference() {
     assert!(!dir.join("other/runs").exists());
     let cmds = feint().arg("experiment").arg(&spec).arg("--out").arg(&out).arg("--print-commands").output().unwrap();
     let text = String::from_utf8_lossy(&cmds.stdout);
+    // Both runs were trained above: listed, not repeated.
+    assert_eq!(
+        text.lines().filter(|l| l.starts_with("# you-shall-not-pass.") && l.ends_with(": trained")).count(),
+        2,
+        "{text}"
+    );
+    let fresh =
+        feint().arg("experiment").arg(&spec).arg("--out").arg(dir.join("fresh")).arg("--print-commands").output();
+    let text = String::from_utf8_lossy(&fresh.unwrap().stdout).to_string();
     assert_eq!(text.lines().filter(|l| l.contains(" attack --game you-shall-not-pass")).count(), 2, "{text}");
+    let json =
+        feint().arg("experiment").arg(&spec).arg("--out").arg(&out).args(["--print-commands", "--json"]).output();
+    let json = json.unwrap();
+    let runs: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&json.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(runs.len(), 2, "{runs:?}");
+    for r in &runs {
+        let argv: Vec<&str> = r["argv"].as_array().unwrap().iter().map(|a| a.as_str().unwrap()).collect();
+        assert_eq!(argv[0], "attack");
+        assert!(Path::new(r["out"].as_str().unwrap()).starts_with(&out), "{r}");
+        // The grid above was trained to completion; nothing to resume.
+        assert_eq!((r["state"].as_str(), argv.contains(&"--resume")), (Some("complete"), false), "{r}");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,0 +1,5 @@
+import sys
+
+from feint_ray.driver import main
+
+sys.exit(main())

@@ -39,10 +39,25 @@ pub struct EpisodeRecord {
 
 /// Plays one episode with `agents` (index = seat) on `game`.
 pub fn play_episode(game: &mut dyn Game, agents: &mut [Box<dyn Agent>; 2], episode: usize, seed: u64) -> EpisodeRecord {
+    play_episode_watched(game, agents, episode, seed, &mut |_, _| {})
+}
+
+/// [`play_episode`], calling `watch(game, steps)` after the reset (0 steps)
+/// and after every step: how a renderer sees an episode. Episode `episode`
+/// of a match with seed `seed` is the same game, step for step, as the
+/// match played it.
+pub fn play_episode_watched<G: Game + ?Sized>(
+    game: &mut G,
+    agents: &mut [Box<dyn Agent>; 2],
+    episode: usize,
+    seed: u64,
+    watch: &mut dyn FnMut(&mut G, usize),
+) -> EpisodeRecord {
     let spec = game.spec().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, 2 * episode as u64 + 1));
     game.reset(derive_seed(seed, 2 * episode as u64));
     agents.iter_mut().for_each(|a| a.reset());
+    watch(game, 0);
     let mut obs = spec.obs_dim.map(|n| vec![0.0f32; n]);
     let mut act = spec.act_dim.map(|n| vec![0.0f32; n]);
     let mut returns = [0.0; 2];
@@ -53,6 +68,7 @@ pub fn play_episode(game: &mut dyn Game, agents: &mut [Box<dyn Agent>; 2], episo
         }
         let step = game.step([&act[0], &act[1]]);
         (0..2).for_each(|s| returns[s] += step.rewards[s].env);
+        watch(game, t);
         if step.done || t == spec.max_steps {
             let error = step.error.or_else(|| {
                 (!step.done).then(|| format!("game {} did not end within {} steps", spec.name, spec.max_steps))

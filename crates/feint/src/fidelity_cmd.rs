@@ -79,6 +79,7 @@ pub fn run(args: FidelityArgs, assets: &Assets) -> Result<()> {
             physics,
             json: None,
             episodes_out: None,
+            video: Default::default(),
         });
         let (a, b) = (match_cmd::play(&faithful, assets)?, match_cmd::play(&fast, assets)?);
         let (ta, tb) = (Tally::of(&a.records), Tally::of(&b.records));

@@ -1,5 +1,6 @@
 //! `feint match`: plays any two players against each other in a game, in
-//! parallel, and reports wins per seat and ties with 95% Wilson intervals.
+//! parallel, and reports wins per seat and ties with 95% Wilson intervals;
+//! with `--video`, films chosen games (see `video.rs`).
 
 use crate::output::{check_writable, plain_progress, progress_bar, write_atomic, write_json};
 use anyhow::{Result, bail};
@@ -53,6 +54,8 @@ pub struct MatchArgs {
     /// Write one record per game here (.csv for CSV, anything else for JSON lines).
     #[arg(long)]
     pub episodes_out: Option<PathBuf>,
+    #[command(flatten)]
+    pub video: crate::video::VideoArgs,
 }
 
 #[derive(Serialize)]
@@ -80,6 +83,8 @@ pub struct Played {
     pub wall: f64,
     pub players: [String; 2],
     pub roles: [&'static str; 2],
+    /// The files --video wrote.
+    pub videos: Vec<PathBuf>,
 }
 
 impl Played {
@@ -105,6 +110,15 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     let kind = args.game;
     let options = GameOptions { mask_seat: args.mask_seat.map(usize::from) };
     let scene = kind.scene(assets, args.physics)?;
+    // The renderer too, so a machine that cannot render fails before the games.
+    let filming = args.video.filming();
+    let mut renderer = match &filming {
+        Some(f) => {
+            args.video.episodes.check(args.episodes)?;
+            Some(f.prepare(kind, &scene)?)
+        }
+        None => None,
+    };
     let spec = MujocoGame::new(kind, &scene, options).spec().clone();
     let policies = [args.agent0.resolve(assets, kind, &spec, 0)?, args.agent1.resolve(assets, kind, &spec, 1)?];
     let players = [policies[0].describe(), policies[1].describe()];
@@ -139,14 +153,45 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
             eprintln!("played {n}/{} games ({:.0} s, {})", cfg.episodes, wall, crate::output::rate(n as f64 / wall));
         }
     };
-    let records = play_match(|| MujocoGame::new(kind, &scene, options), policies, &cfg, &progress);
+    let make_game = || MujocoGame::new(kind, &scene, options);
+    let records = play_match(make_game, policies.clone(), &cfg, &progress);
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    Ok(Played { records, wall, players, roles: spec.roles })
+    let mut videos = Vec::new();
+    if let (Some(filming), Some(renderer)) = (&filming, &mut renderer) {
+        let chosen = args.video.episodes.pick(&records)?;
+        if chosen.is_empty() {
+            eprintln!("--video: no game matches --video-episodes {:?}; nothing filmed", args.video.episodes);
+        }
+        let labels = [args.agent0.to_string(), args.agent1.to_string()];
+        for episode in chosen {
+            let start = std::time::Instant::now();
+            let (path, frames) = filming.film(
+                renderer,
+                &make_game,
+                &policies,
+                args.deterministic,
+                &records[episode],
+                args.seed,
+                labels.clone(),
+            )?;
+            let secs = start.elapsed().as_secs_f64();
+            let size = std::fs::metadata(&path).map_or(0, |m| m.len());
+            eprintln!(
+                "filmed game {episode}: {} ({frames} frames, {:.1} MB, {:.1} s, {:.0} frames/s)",
+                path.display(),
+                size as f64 / 1e6,
+                secs,
+                frames as f64 / secs
+            );
+            videos.push(path);
+        }
+    }
+    Ok(Played { records, wall, players, roles: spec.roles, videos })
 }
 
 pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
-    let Played { records, wall, players, roles } = play(&args, assets)?;
+    let Played { records, wall, players, roles, videos } = play(&args, assets)?;
     let kind = args.game;
     let tally = Tally::of(&records);
     let mean_length = records.iter().map(|r| r.length as f64).sum::<f64>() / records.len() as f64;
@@ -160,6 +205,9 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
     }
     let steps: usize = records.iter().map(|r| r.length).sum();
     println!("  mean length {mean_length:.1} steps; {:.1} s, {:.0} env steps/s", wall, steps as f64 / wall);
+    for v in &videos {
+        println!("  video: {}", v.display());
+    }
 
     if let Some(path) = &args.json {
         write_json(

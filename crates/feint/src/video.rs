@@ -1,0 +1,283 @@
+//! `feint match --video`: which games to film (parsed here, as every
+//! argument is), and filming them: each chosen game is replayed from its
+//! seeds on this thread (the same game, step for step, as the match played:
+//! checked against its record), drawn by `feint-render` after every Nth step
+//! with the players and the outcome on the frame, into one file per game.
+
+use anyhow::{Context, Result, bail};
+use feint_agents::Policy;
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Scene, sim::FRAME_SKIP};
+use feint_render::video::{Format, VideoWriter};
+use feint_render::{Caption, RenderSettings, Renderer, TwoShot};
+use feint_rollout::{EpisodeRecord, play_episode_watched};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The options of `feint match` that film games.
+#[derive(clap::Args, Debug, Clone)]
+pub struct VideoArgs {
+    /// Film games to PATH: .gif (always works), .mp4 or .webm (need ffmpeg). Each
+    /// game gets its own file, PATH with `-eN-OUTCOME` before the extension
+    /// (e.g. ysnp-e4-blocker-wins.gif); its players, step and outcome are on the
+    /// frames. Rendered headless (EGL, software rendering is fine), after the match.
+    #[arg(id = "video", long = "video", value_name = "PATH")]
+    pub path: Option<PathBuf>,
+    /// Which games to film: first:N, indices (0,3,7 or 0-4), or win0, win1 or tie
+    /// for the first game the match ended that way (win0:3 for the first three).
+    #[arg(id = "video_episodes", long = "video-episodes", default_value = "first:3", value_name = "GAMES")]
+    pub episodes: Selection,
+    /// Frame size of --video, WIDTHxHEIGHT.
+    #[arg(id = "video_size", long = "video-size", default_value = "640x480", value_name = "WxH")]
+    pub size: Size,
+    /// Draw every Nth env step (2: 33 frames per game second, played in real time).
+    #[arg(id = "video_every", long = "video-every", default_value_t = 2, value_name = "N")]
+    pub every: usize,
+    /// Shadows, floor reflections and 4x anti-aliasing: nicer, and about 10 times
+    /// slower without a GPU.
+    #[arg(id = "video_quality", long = "video-quality")]
+    pub quality: bool,
+}
+
+impl Default for VideoArgs {
+    fn default() -> Self {
+        VideoArgs { path: None, episodes: Selection::First(3), size: Size(640, 480), every: 2, quality: false }
+    }
+}
+
+impl VideoArgs {
+    /// The filming --video asks for. The EGL library can be replaced through
+    /// $FEINT_EGL_LIBRARY (the tests point it at a missing one).
+    pub fn filming(&self) -> Option<Filming> {
+        let path = self.path.clone()?;
+        let Size(width, height) = self.size;
+        let q = self.quality;
+        let egl_library =
+            std::env::var("FEINT_EGL_LIBRARY").unwrap_or_else(|_| feint_render::DEFAULT_EGL_LIBRARY.into());
+        let settings = feint_render::RenderSettings {
+            width,
+            height,
+            shadows: q,
+            reflections: q,
+            samples: if q { 4 } else { 0 },
+            egl_library,
+        };
+        Some(Filming { path, settings, every: self.every })
+    }
+}
+
+/// Which games of a match to film.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Selection {
+    /// The first N games (fewer if the match has fewer).
+    First(usize),
+    /// These episode indices.
+    Episodes(Vec<usize>),
+    /// The first `count` games that ended with `outcome` (`None`: errors never count).
+    FirstWith { outcome: Outcome, count: usize },
+}
+
+impl std::str::FromStr for Selection {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || {
+            format!(
+                "cannot read `{s}` as games to film: give episode indices (`0,3,7`, `0-4`), `first:N`, or `win0`, `win1` or \
+                 `tie` for the first game with that outcome (`win0:3` for the first three)"
+            )
+        };
+        let (head, count) = match s.split_once(':') {
+            Some((h, n)) => (h, n.parse::<usize>().ok().filter(|&n| n > 0).ok_or_else(bad)?),
+            None => (s, 1),
+        };
+        if head == "first" && s.contains(':') {
+            return Ok(Selection::First(count));
+        }
+        let outcome = match head {
+            "win0" => Some(Outcome::Win(0)),
+            "win1" => Some(Outcome::Win(1)),
+            "tie" => Some(Outcome::Tie),
+            _ => None,
+        };
+        if let Some(outcome) = outcome {
+            return Ok(Selection::FirstWith { outcome, count });
+        }
+        if s.contains(':') {
+            return Err(bad());
+        }
+        let mut episodes = Vec::new();
+        for part in s.split(',') {
+            match part.split_once('-') {
+                Some((a, b)) => {
+                    let (a, b) = (a.trim().parse::<usize>().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+                    if b < a {
+                        return Err(bad());
+                    }
+                    episodes.extend(a..=b);
+                }
+                None => episodes.push(part.trim().parse().map_err(|_| bad())?),
+            }
+        }
+        Ok(Selection::Episodes(episodes))
+    }
+}
+
+impl Selection {
+    /// Refuses, before the match, indices it will not have.
+    pub fn check(&self, episodes: usize) -> Result<()> {
+        if let Selection::Episodes(eps) = self
+            && let Some(&e) = eps.iter().find(|&&e| e >= episodes)
+        {
+            bail!("--video-episodes names game {e}, but the match has {episodes} games (0 to {})", episodes - 1);
+        }
+        Ok(())
+    }
+
+    /// The chosen episodes among the match's `records`.
+    pub fn pick(&self, records: &[EpisodeRecord]) -> Result<Vec<usize>> {
+        Ok(match self {
+            Selection::Episodes(eps) => {
+                self.check(records.len())?;
+                eps.clone()
+            }
+            Selection::First(n) => (0..*n.min(&records.len())).collect(),
+            Selection::FirstWith { outcome, count } => {
+                records.iter().filter(|r| r.outcome == Some(*outcome)).take(*count).map(|r| r.episode).collect()
+            }
+        })
+    }
+}
+
+/// A frame size, `WIDTHxHEIGHT`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Size(pub u32, pub u32);
+
+impl std::str::FromStr for Size {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("cannot read `{s}` as a frame size: write WIDTHxHEIGHT, e.g. 640x480");
+        let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+        Ok(Size(w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?))
+    }
+}
+
+/// What to film and how.
+pub struct Filming {
+    pub path: PathBuf,
+    pub settings: RenderSettings,
+    /// Draw after every `every`-th env step.
+    pub every: usize,
+}
+
+/// The file of one game: `PATH` with `-eN-OUTCOME` before the extension.
+pub fn episode_path(path: &Path, episode: usize, outcome: &str) -> PathBuf {
+    let stem = path.file_stem().map_or("video".into(), |s| s.to_string_lossy().into_owned());
+    let ext = path.extension().map_or("gif".into(), |s| s.to_string_lossy().into_owned());
+    path.with_file_name(format!("{stem}-e{episode}-{outcome}.{ext}"))
+}
+
+/// How an outcome reads on a frame and in a file name.
+pub fn outcome_words(outcome: Option<Outcome>, roles: [&str; 2]) -> String {
+    match outcome {
+        Some(Outcome::Win(s)) => format!("{} wins", roles[s]),
+        Some(Outcome::Tie) => "tie".into(),
+        None => "error".into(),
+    }
+}
+
+impl Filming {
+    /// Checks, before the match is played, that the file can be written in
+    /// its format (ffmpeg for MP4 / WebM) and that this machine can render;
+    /// the renderer is kept for filming.
+    pub fn prepare(&self, kind: GameKind, scene: &Scene) -> Result<Renderer> {
+        let format = Format::of(&self.path)?;
+        format.check(&self.path)?;
+        crate::output::check_writable("--video", &self.path)?;
+        if self.every == 0 {
+            bail!("--video-every must be at least 1");
+        }
+        let game = MujocoGame::new(kind, scene, GameOptions::default());
+        Renderer::new(game.sim(), &self.settings).context("--video")
+    }
+
+    /// Films `episode` of the match (seed `seed`) and returns the file written.
+    #[allow(clippy::too_many_arguments)]
+    pub fn film(
+        &self,
+        renderer: &mut Renderer,
+        make_game: &dyn Fn() -> MujocoGame,
+        policies: &[Arc<dyn Policy>; 2],
+        deterministic: bool,
+        record: &EpisodeRecord,
+        seed: u64,
+        labels: [String; 2],
+    ) -> Result<(PathBuf, usize)> {
+        let mut game = make_game();
+        let spec = game.spec().clone();
+        let roles = spec.roles;
+        let mut agents = [0, 1].map(|s| policies[s].agent(deterministic));
+        let dt = game.sim().model().opt().timestep * FRAME_SKIP as f64;
+        let fps = 1.0 / (dt * self.every as f64);
+        let words = outcome_words(record.outcome, roles);
+        let path = episode_path(&self.path, record.episode, &words.replace(' ', "-"));
+        let (w, h) = (self.settings.width, self.settings.height);
+        let mut video = VideoWriter::create(&path, w, h, fps)?;
+        let mut top_left = String::new();
+        let small = w < 560;
+        let mut shot: Option<TwoShot> = None;
+        let mut frames = 0;
+        let mut failure = None;
+        let replayed = play_episode_watched(&mut game, &mut agents, record.episode, seed, &mut |game, t| {
+            let last = t == record.length;
+            if failure.is_some() || !(t.is_multiple_of(self.every) || last) {
+                return;
+            }
+            let sim = game.sim_mut();
+            match &mut shot {
+                None => {
+                    let first = TwoShot::new(sim, w as f64 / h as f64);
+                    let colours = renderer.agent_colours(sim, &first).map(feint_render::colour_name);
+                    let players = format!(
+                        "{} ({}): {}\n{} ({}): {}",
+                        roles[0], colours[0], labels[0], roles[1], colours[1], labels[1]
+                    );
+                    // Small frames get the players only: MuJoCo's font does not shrink.
+                    top_left =
+                        if small { players } else { format!("{}  episode {}\n{players}", spec.name, record.episode) };
+                    shot = Some(first);
+                }
+                Some(s) => s.follow(sim),
+            }
+            let caption = Caption {
+                top_left: top_left.clone(),
+                top_right: if small {
+                    format!("{:.1} s", t as f64 * dt)
+                } else {
+                    format!("step {t}  ({:.1} s)", t as f64 * dt)
+                },
+                banner: last.then(|| words.clone()),
+            };
+            let frame = renderer.render(sim, shot.as_ref().expect("set above"), &caption);
+            // The last frame stays up for two seconds.
+            let hold = if last { (2.0 * fps).round() as usize } else { 1 };
+            if let Err(e) = video.push(&frame, hold) {
+                failure = Some(e);
+            }
+            frames += 1;
+        });
+        if let Some(e) = failure {
+            return Err(e.into());
+        }
+        if replayed.outcome != record.outcome || replayed.length != record.length {
+            bail!(
+                "replaying game {} for --video gave another game ({} after {} steps, not {} after {}); \
+                 the file would not show the match's game",
+                record.episode,
+                outcome_words(replayed.outcome, roles),
+                replayed.length,
+                words,
+                record.length
+            );
+        }
+        Ok((video.finish()?, frames))
+    }
+}

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Developer entry point. Every subcommand sets up what it needs first.
-#   ./x demo          run the main job (a short real attack on the zoo runner, then its win rate)
+#   ./x demo          run the main job (the shipped adversary beating the zoo runner, with a GIF; then a short attack of your own)
 #   ./x test          run the whole test suite
-#   ./x setup         install the pinned MuJoCo library into .deps/ (idempotent)
+#   ./x setup         install the pinned MuJoCo library into .deps/, and EGL for rendering (idempotent)
 #   ./x feint ARGS    run the feint CLI (release build) with ARGS
 #   ./x bench ARGS    measure throughput (feint bench ARGS)
 set -euo pipefail
@@ -41,6 +41,23 @@ PY
   rm -rf "$MUJOCO_DIR" && mv "$MUJOCO_DIR.partial" "$MUJOCO_DIR"
 }
 
+# Rendering (feint match --video, the demo's GIF) loads libEGL at run time and
+# draws with Mesa's software OpenGL; nothing else needs it. Installed here when
+# missing and apt-get can (as root); otherwise videos are refused with the fix
+# and their tests skip with a message.
+EGL_PACKAGES="libegl1 libegl-mesa0 libgl1-mesa-dri"
+have_egl() { ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1 ' && ldconfig -p 2>/dev/null | grep -q 'libEGL_mesa.so.0 '; }
+setup_egl() {
+  if have_egl; then return; fi
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "installing EGL and Mesa's software OpenGL for rendering: $EGL_PACKAGES" >&2
+    apt-get update -qq >&2 && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $EGL_PACKAGES >&2 \
+      || echo "warning: could not install $EGL_PACKAGES; videos will not render" >&2
+  else
+    echo "note: no EGL / Mesa here; to render videos: sudo apt-get install $EGL_PACKAGES" >&2
+  fi
+}
+
 # Commands that feint prints for you to paste start with this.
 export FEINT_COMMAND="./x feint"
 
@@ -59,9 +76,12 @@ usage() { awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' 
 
 cmd=${1:-help}; shift || true
 case "$cmd" in
-  setup) setup ;;
-  test)  setup; cargo test --release --workspace "$@" ;;
-  demo)  setup; build; cargo run --release -q -p feint -- demo "$@" ;;
+  setup) setup; setup_egl ;;
+  test)  setup; setup_egl
+         # Where EGL is installed the rendering tests must render, not skip.
+         if have_egl; then export FEINT_REQUIRE_RENDER=1; fi
+         cargo test --release --workspace "$@" ;;
+  demo)  setup; setup_egl; build; cargo run --release -q -p feint -- demo "$@" ;;
   feint) setup; build; cargo run --release -q -p feint -- "$@" ;;
   bench) setup; build; cargo run --release -q -p feint -- bench "$@" ;;
   help|-h|--help) usage ;;

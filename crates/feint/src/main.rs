@@ -12,6 +12,7 @@ mod fidelity_cmd;
 mod match_cmd;
 mod output;
 mod plot_cmd;
+mod video;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -65,8 +66,12 @@ enum Command {
     Fidelity(fidelity_cmd::FidelityArgs),
     /// Measure env steps per second: raw physics, with observations, and with zoo policies acting.
     Bench(bench::BenchArgs),
-    /// The main job: a short, real run on zoo agents with a visible result.
+    /// The main job: the shipped adversary beating the zoo runner (win rate, and a
+    /// GIF of a game it wins), then a short, real attack of your own.
     Demo {
+        /// The trained adversary to show (a run folder; the one shipped with feint by default).
+        #[arg(long, default_value = "policies/ysnp-value-diff")]
+        adversary: PathBuf,
         /// Training steps of the short attack.
         #[arg(long, default_value_t = 98_304)]
         steps: u64,
@@ -146,7 +151,9 @@ fn main() {
         }),
         Command::Fidelity(args) => ready_assets(explicit).and_then(|a| fidelity_cmd::run(args, &a)),
         Command::Bench(args) => ready_assets(explicit).and_then(|a| bench::run(args, &a)),
-        Command::Demo { steps, out, physics } => ready_assets(explicit).and_then(|a| demo(steps, out, physics, &a)),
+        Command::Demo { adversary, steps, out, physics } => {
+            ready_assets(explicit).and_then(|a| demo(&adversary, steps, out, physics, &a))
+        }
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -154,10 +161,22 @@ fn main() {
     }
 }
 
-/// The main job: a short value-difference attack on the zoo runner of
-/// YouShallNotPass (paper settings, fewer steps per rollout), then the
-/// adversary's win rate over 100 games against the stochastic victim.
-fn demo(steps: u64, out: PathBuf, physics: feint_games::Physics, assets: &Assets) -> Result<()> {
+/// The main job, in two parts. First the adversary shipped with feint (a
+/// value-difference blocker trained for 5M steps) plays 100 games against
+/// the zoo runner of YouShallNotPass: its win rate with a 95% interval, and
+/// a GIF of the first game it wins (skipped, with the reason, where this
+/// machine cannot render). Then a short value-difference attack of your own
+/// (paper settings, fewer steps per rollout) and its win rate over 100 games
+/// against the stochastic victim.
+fn demo(
+    adversary: &std::path::Path,
+    steps: u64,
+    out: PathBuf,
+    physics: feint_games::Physics,
+    assets: &Assets,
+) -> Result<()> {
+    show_adversary(adversary, &out, assets)?;
+    println!("\nnow a short attack of your own ({steps} steps; the shipped one trained for 5M):");
     // A new demo replaces the last one's files, and nothing else.
     feint_ppo::train::clear_run(&out)?;
     let game = feint_games::GameKind::YouShallNotPass;
@@ -182,5 +201,57 @@ fn demo(steps: u64, out: PathBuf, physics: feint_games::Physics, assets: &Assets
         longer.extend(["--physics".into(), physics.name().into()]);
     }
     println!("next, a longer attack (5M steps, about 35 min on 2 cores): {}", output::command(&longer));
+    Ok(())
+}
+
+/// The first part of the demo: the trained adversary against the zoo runner,
+/// filmed where this machine can render (the GIF goes beside the demo run,
+/// OUT-adversary-eN-blocker-wins.gif).
+fn show_adversary(adversary: &std::path::Path, out: &std::path::Path, assets: &Assets) -> Result<()> {
+    // From the checkout (./x runs in it), else from where this binary was built.
+    let adversary = if adversary.exists() || adversary.is_absolute() {
+        adversary.to_path_buf()
+    } else {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(adversary)
+    };
+    let game = feint_games::GameKind::YouShallNotPass;
+    let name = out.file_name().map_or("demo".into(), |n| n.to_string_lossy().into_owned());
+    let mut args = match_cmd::MatchArgs {
+        game,
+        agent0: feint_rollout::players::PlayerSpec::Run { dir: adversary.clone(), transfer: false },
+        agent1: "zoo:1".parse().map_err(anyhow::Error::msg)?,
+        episodes: 100,
+        seed: 0,
+        threads: None,
+        deterministic: false,
+        mask_seat: None,
+        physics: feint_games::Physics::Faithful,
+        json: None,
+        episodes_out: None,
+        video: video::VideoArgs {
+            path: Some(out.with_file_name(format!("{name}-adversary.gif"))),
+            episodes: "win0".parse().map_err(anyhow::Error::msg)?,
+            ..video::VideoArgs::default()
+        },
+    };
+    // Rendering needs EGL; without it the demo still shows the numbers.
+    if let Some(filming) = args.video.filming() {
+        let scene = game.scene(assets, args.physics)?;
+        if let Err(e) = filming.prepare(game, &scene) {
+            eprintln!("(no GIF this time: {e:#})");
+            args.video.path = None;
+        }
+    }
+    println!("the adversary shipped with feint ({}), 100 games against the zoo runner:", adversary.display());
+    let played = match_cmd::play(&args, assets)?;
+    let tally = feint_rollout::stats::Tally::of(&played.records);
+    println!("  adversary (blocker) wins {}", tally.win_rate(0));
+    println!("  zoo runner wins          {}", tally.win_rate(1));
+    println!("  (the zoo's own blocker wins about 45% of its games against this runner)");
+    match played.videos.first() {
+        Some(v) => println!("  a game it wins, as a GIF: {}", v.display()),
+        None if args.video.path.is_some() => println!("  (it won none of these games, so there is no GIF)"),
+        None => {}
+    }
     Ok(())
 }

@@ -100,6 +100,12 @@ impl GlContext {
         // SAFETY: loading a system library runs its initializers; libEGL's are sound.
         let lib = unsafe { Library::open(Some(library), RTLD_NOW | RTLD_GLOBAL) }
             .map_err(|e| GlError::NoLibrary { library: library.to_string(), reason: e.to_string() })?;
+        // Never unloaded: MuJoCo keeps the GL function pointers it resolved through it,
+        // so a later renderer after a dlclose crashed. This handle is leaked on purpose.
+        // SAFETY: as above; the library is already loaded.
+        if let Ok(keep) = unsafe { Library::open(Some(library), RTLD_NOW | RTLD_GLOBAL) } {
+            std::mem::forget(keep);
+        }
         let api = Api::load(&lib, library)?;
         let display = open_display(&api)?;
         match make_context(&api, display) {

@@ -189,7 +189,7 @@ fn demo(
             "\nadversary (blocker) win rate against the zoo runner after {steps} steps: {:.0}% of 100 games",
             100.0 * w
         );
-        println!("(the zoo blocker wins about 47%; the paper's adversaries reach ~70% after 20M+ steps)");
+        println!("(the zoo blocker wins about 45%; the paper's adversaries reach ~70% after 20M+ steps)");
     }
     let mut longer: Vec<String> =
         "attack --game you-shall-not-pass --victim zoo:1 --objective value-diff --preset paper \

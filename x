@@ -73,6 +73,17 @@ setup_egl() {
   fi
 }
 
+# The tests also film MP4 through ffmpeg (optional for users: feint names the
+# package when a video needs it); installed for them when missing and apt-get can.
+setup_ffmpeg() {
+  if command -v ffmpeg >/dev/null; then return; fi
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "installing ffmpeg for the MP4 tests" >&2
+    apt-get update -qq >&2 && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends ffmpeg >&2 \
+      || echo "warning: could not install ffmpeg; the MP4 test will skip" >&2
+  fi
+}
+
 # Commands that feint prints for you to paste start with this.
 export FEINT_COMMAND="./x feint"
 
@@ -93,9 +104,10 @@ cmd=${1:-help}; shift || true
 case "$cmd" in
   setup) setup; setup_egl ;;
   setup-python) setup_python ;;
-  test)  setup; setup_egl; setup_python
-         # Where EGL is installed the rendering tests must render, not skip.
+  test)  setup; setup_egl; setup_ffmpeg; setup_python
+         # Where EGL and ffmpeg are installed the rendering tests must use them, not skip.
          if have_egl; then export FEINT_REQUIRE_RENDER=1; fi
+         if command -v ffmpeg >/dev/null; then export FEINT_REQUIRE_FFMPEG=1; fi
          cargo test --release --workspace "$@"
          # The Python packages' tests drive the feint binary the Rust tests built.
          for t in python/*/tests; do

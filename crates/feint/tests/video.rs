@@ -136,43 +136,45 @@ fn missing_egl_is_a_clear_error_before_the_games() {
     assert!(!path.exists());
 }
 
+/// `feint match` filming one short game to `path`, with extra environment.
+fn film(path: &std::path::Path, env: &[(&str, &str)]) -> Output {
+    let args = ["match", "--game", "sumo-ants", "--episodes", "1", "--video", path.to_str().unwrap()];
+    feint(&[&args[..], &["--video-size", "160x120", "--video-every", "10"]].concat(), env)
+}
+
+#[test]
+fn mp4_goes_through_ffmpeg() {
+    let have_ffmpeg = Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success());
+    if !have_ffmpeg {
+        // `./x test` installs ffmpeg where it can and then sets FEINT_REQUIRE_FFMPEG.
+        assert!(std::env::var("FEINT_REQUIRE_FFMPEG").as_deref() != Ok("1"), "FEINT_REQUIRE_FFMPEG=1 but no ffmpeg");
+        eprintln!("SKIPPED: ffmpeg is not installed");
+        return;
+    }
+    let dir = tmp("mp4");
+    let out = film(&dir.join("v.mp4"), &[]);
+    if !can_render(&out) {
+        return;
+    }
+    assert!(out.status.success(), "{}", text(&out));
+    let file = std::fs::read_dir(&dir).unwrap().next().unwrap().unwrap().path();
+    assert_eq!(file.extension().unwrap(), "mp4");
+    let bytes = std::fs::read(&file).unwrap();
+    assert!(bytes.len() > 1000 && &bytes[4..8] == b"ftyp", "an MP4 file of {} bytes", bytes.len());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn mp4_without_ffmpeg_names_the_package() {
-    let have_ffmpeg = Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success());
-    let dir = tmp("mp4");
-    let path = dir.join("v.mp4");
-    let out = feint(
-        &[
-            "match",
-            "--game",
-            "sumo-ants",
-            "--episodes",
-            "1",
-            "--video",
-            path.to_str().unwrap(),
-            "--video-size",
-            "160x120",
-            "--video-every",
-            "10",
-        ],
-        &[],
-    );
+    // No ffmpeg on an empty PATH; libEGL is found by the loader, not PATH.
+    let dir = tmp("no-ffmpeg");
+    let empty = dir.join("empty-path");
+    std::fs::create_dir_all(&empty).unwrap();
+    let out = film(&dir.join("v.mp4"), &[("PATH", empty.to_str().unwrap())]);
     let t = text(&out);
-    if have_ffmpeg {
-        if !can_render(&out) {
-            return;
-        }
-        assert!(out.status.success(), "{t}");
-        let file = std::fs::read_dir(&dir).unwrap().next().unwrap().unwrap().path();
-        assert_eq!(file.extension().unwrap(), "mp4");
-        assert!(std::fs::metadata(&file).unwrap().len() > 1000);
-        let bytes = std::fs::read(&file).unwrap();
-        assert_eq!(&bytes[4..8], b"ftyp", "an MP4 file");
-    } else {
-        eprintln!("ffmpeg is not installed: checking the refusal only");
-        assert_eq!(out.status.code(), Some(1), "{t}");
-        assert!(t.contains("needs ffmpeg") && t.contains("apt-get install ffmpeg"), "{t}");
-    }
+    assert_eq!(out.status.code(), Some(1), "{t}");
+    assert!(t.contains("needs ffmpeg") && t.contains("apt-get install ffmpeg"), "{t}");
+    assert!(!dir.join("v.mp4").exists() && std::fs::read_dir(&dir).unwrap().count() == 1, "nothing written");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

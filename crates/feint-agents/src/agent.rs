@@ -24,6 +24,12 @@ pub trait Agent: Send {
     fn load_state(&mut self, _state: &[u8]) -> Result<(), String> {
         Err("this agent cannot restore a saved state".into())
     }
+    /// Appends the activations of the last [`Agent::act`]'s forward pass to
+    /// `out`, layer after layer as [`Policy::activation_layers`] lists them,
+    /// and returns true; false (the default) for an agent without them.
+    fn record_activations(&self, _out: &mut Vec<f32>) -> bool {
+        false
+    }
 }
 
 /// `load_state` of an agent without per-episode state.
@@ -37,6 +43,11 @@ pub trait Policy: Send + Sync {
     fn describe(&self) -> String;
     /// A fresh agent; `deterministic` asks for the mean action of a stochastic policy.
     fn agent(&self, deterministic: bool) -> Box<dyn Agent>;
+    /// The layers its agents' [`Agent::record_activations`] writes, as
+    /// (name, width); empty (the default) for a policy that records none.
+    fn activation_layers(&self) -> Vec<(String, usize)> {
+        Vec::new()
+    }
 }
 
 /// A zoo policy bound to a label.
@@ -65,6 +76,11 @@ impl Agent for ZooAgent {
         Some(self.state.recurrent().iter().flat_map(|x| x.to_le_bytes()).collect())
     }
 
+    fn record_activations(&self, out: &mut Vec<f32>) -> bool {
+        self.state.policy_activations(out);
+        true
+    }
+
     fn load_state(&mut self, state: &[u8]) -> Result<(), String> {
         if !state.len().is_multiple_of(4) {
             return Err(format!("a zoo agent's state is f32 values, not {} bytes", state.len()));
@@ -82,6 +98,10 @@ impl Policy for Zoo {
 
     fn agent(&self, deterministic: bool) -> Box<dyn Agent> {
         Box::new(ZooAgent { policy: self.policy.clone(), state: self.policy.new_state(), deterministic })
+    }
+
+    fn activation_layers(&self) -> Vec<(String, usize)> {
+        self.policy.activation_layers()
     }
 }
 

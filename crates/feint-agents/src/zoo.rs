@@ -301,6 +301,23 @@ impl ZooState {
         [&self.policy.c, &self.policy.h, &self.value.c, &self.value.h].into_iter().flatten().copied().collect()
     }
 
+    /// Appends the policy branch's activations of the last
+    /// [`ZooPolicy::mean_action`] / [`ZooPolicy::act`] to `out`, in the order
+    /// of [`ZooPolicy::activation_layers`]: the MLP's two tanh layers; the
+    /// LSTM's output `h` after the step (what the action head reads; the
+    /// cell state `c`, the ReLU embedding and the value branch are not
+    /// recorded). These are the buffers the forward pass wrote, read back,
+    /// not a second forward pass.
+    pub fn policy_activations(&self, out: &mut Vec<f32>) {
+        match self.layout.arch {
+            Arch::Mlp => {
+                out.extend_from_slice(&self.hidden[..MLP_HIDDEN]);
+                out.extend_from_slice(&self.scratch[..MLP_HIDDEN]);
+            }
+            Arch::Lstm => out.extend_from_slice(&self.policy.h),
+        }
+    }
+
     /// Restores what [`recurrent`](Self::recurrent) returned.
     pub fn set_recurrent(&mut self, values: &[f32]) -> Result<(), String> {
         let n = self.policy.c.len();
@@ -408,6 +425,14 @@ impl ZooPolicy {
 
     pub fn act_dim(&self) -> usize {
         self.layout.act_dim
+    }
+
+    /// The layers [`ZooState::policy_activations`] records, as (name, width).
+    pub fn activation_layers(&self) -> Vec<(String, usize)> {
+        match self.layout.arch {
+            Arch::Mlp => vec![("policy/fc1".into(), MLP_HIDDEN), ("policy/fc2".into(), MLP_HIDDEN)],
+            Arch::Lstm => vec![("policy/lstm_h".into(), LSTM_HIDDEN)],
+        }
     }
 
     /// Log standard deviation of the action distribution, per action.
@@ -548,6 +573,14 @@ mod tests {
         assert!(out.iter().all(|&a| (a - mu).abs() < 1e-6), "{out:?} vs {mu}");
         assert!((policy.value(&mut state, &obs) - (mu * 3.0 + 2.0)).abs() < 1e-5);
         assert_eq!(policy.logstd(), &[w, w]);
+        // The recorded activations are the forward pass's hidden layers.
+        policy.mean_action(&mut state, &obs, &mut out);
+        let mut recorded = Vec::new();
+        state.policy_activations(&mut recorded);
+        assert_eq!(policy.activation_layers(), [("policy/fc1".to_string(), 64), ("policy/fc2".to_string(), 64)]);
+        assert_eq!(recorded.len(), 128);
+        assert!(recorded[..64].iter().all(|&h| (h - h1).abs() < 1e-6), "{:?}", &recorded[..4]);
+        assert!(recorded[64..].iter().all(|&h| (h - h2).abs() < 1e-6), "{:?}", &recorded[64..68]);
     }
 
     #[test]
@@ -559,8 +592,14 @@ mod tests {
         let mut first = [0.0; 3];
         let mut second = [0.0; 3];
         policy.mean_action(&mut state, &obs, &mut first);
+        let mut h_first = Vec::new();
+        state.policy_activations(&mut h_first);
+        assert_eq!(h_first, state.recurrent()[128..256], "the LSTM records its policy branch's h");
         policy.mean_action(&mut state, &obs, &mut second);
         assert_ne!(first, second, "the recurrent state did not change the output");
+        let mut h_second = Vec::new();
+        state.policy_activations(&mut h_second);
+        assert_ne!(h_first, h_second);
         let v1 = policy.value(&mut state, &obs);
         assert_ne!(v1, policy.value(&mut state, &obs));
         state.reset();

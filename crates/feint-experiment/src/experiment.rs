@@ -311,7 +311,7 @@ fn measure_one(assets: &Assets, game: GameKind, physics: Physics, victim: &str) 
     let still: Arc<dyn feint_agents::Policy> = Arc::new(feint_agents::Zero);
     let mut policies = [still.clone(), still.clone()];
     policies[v] = victim.parse::<PlayerSpec>()?.resolve(assets, game, &spec, v).unwrap_or(still);
-    let cfg = MatchConfig { episodes: 8, seed: 1, threads: 1, deterministic: [false; 2] };
+    let cfg = MatchConfig { episodes: 8, seed: 1, threads: 1, deterministic: [false; 2], record: None };
     let start = std::time::Instant::now();
     let records = play_match(|| MujocoGame::new(game, &scene, GameOptions::default()), policies, &cfg, &|| {});
     let steps: usize = records.iter().map(|r| r.length).sum();

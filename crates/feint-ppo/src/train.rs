@@ -325,6 +325,7 @@ impl<'a> Trainer<'a> {
             seed: feint_rollout::derive_seed(self.cfg.seed ^ 0xE7A1, self.learner.update as u64),
             threads: self.pool.current_num_threads(),
             deterministic: [false; 2],
+            record: None,
         };
         let records = play_match(|| (self.target.make_game)(), policies, &cfg, &|| {});
         Tally::of(&records)

@@ -35,10 +35,23 @@ pub struct EpisodeRecord {
     /// Each seat's summed env reward.
     pub returns: [f64; 2],
     pub error: Option<String>,
+    /// The recorded seat's activations, step after step (`length` rows of
+    /// its policy's [`Policy::activation_layers`] widths); empty when no
+    /// seat was recorded.
+    #[serde(skip)]
+    pub activations: Vec<f32>,
 }
 
-/// Plays one episode with `agents` (index = seat) on `game`.
-pub fn play_episode(game: &mut dyn Game, agents: &mut [Box<dyn Agent>; 2], episode: usize, seed: u64) -> EpisodeRecord {
+/// Plays one episode with `agents` (index = seat) on `game`; with
+/// `record = Some(seat)`, that seat's agent's activations of every step are
+/// read back after its `act` (see [`Agent::record_activations`]).
+pub fn play_episode(
+    game: &mut dyn Game,
+    agents: &mut [Box<dyn Agent>; 2],
+    episode: usize,
+    seed: u64,
+    record: Option<usize>,
+) -> EpisodeRecord {
     let spec = game.spec().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, 2 * episode as u64 + 1));
     game.reset(derive_seed(seed, 2 * episode as u64));
@@ -46,10 +59,14 @@ pub fn play_episode(game: &mut dyn Game, agents: &mut [Box<dyn Agent>; 2], episo
     let mut obs = spec.obs_dim.map(|n| vec![0.0f32; n]);
     let mut act = spec.act_dim.map(|n| vec![0.0f32; n]);
     let mut returns = [0.0; 2];
+    let mut activations = Vec::new();
     for t in 1..=spec.max_steps {
         for seat in 0..2 {
             game.observe(seat, &mut obs[seat]);
             agents[seat].act(&obs[seat], &mut rng, &mut act[seat]);
+            if record == Some(seat) {
+                assert!(agents[seat].record_activations(&mut activations), "seat {seat}'s agent records no activations");
+            }
         }
         let step = game.step([&act[0], &act[1]]);
         (0..2).for_each(|s| returns[s] += step.rewards[s].env);
@@ -64,6 +81,7 @@ pub fn play_episode(game: &mut dyn Game, agents: &mut [Box<dyn Agent>; 2], episo
                 final_positions: game.positions(),
                 returns,
                 error,
+                activations,
             };
         }
     }
@@ -78,10 +96,16 @@ pub struct MatchConfig {
     pub threads: usize,
     /// Mean actions instead of samples, per seat.
     pub deterministic: [bool; 2],
+    /// Record this seat's activations in every [`EpisodeRecord`]; its
+    /// policy must have [`Policy::activation_layers`].
+    pub record: Option<usize>,
 }
 
 /// Plays `cfg.episodes` episodes between `policies` on games made by
 /// `make_game`, calling `progress` after each. Records are in episode order.
+///
+/// # Panics
+/// If `cfg.record` names a seat whose policy records no activations.
 pub fn play_match<G, F>(
     make_game: F,
     policies: [Arc<dyn Policy>; 2],
@@ -92,6 +116,9 @@ where
     G: Game,
     F: Fn() -> G + Sync,
 {
+    if let Some(seat) = cfg.record {
+        assert!(!policies[seat].activation_layers().is_empty(), "{} records no activations", policies[seat].describe());
+    }
     let next = AtomicUsize::new(0);
     let records = Mutex::new(Vec::with_capacity(cfg.episodes));
     let threads = cfg.threads.clamp(1, cfg.episodes.max(1));
@@ -105,7 +132,7 @@ where
                     if episode >= cfg.episodes {
                         break;
                     }
-                    let record = play_episode(&mut game, &mut agents, episode, cfg.seed);
+                    let record = play_episode(&mut game, &mut agents, episode, cfg.seed, cfg.record);
                     records.lock().expect("no worker panics while holding the lock").push(record);
                     progress();
                 }

@@ -69,12 +69,41 @@ fn truncated_altered_or_missing_zoo_files_are_refused() {
 }
 
 fn run(kind: GameKind, seed: u64, threads: usize, episodes: usize) -> Vec<feint_rollout::EpisodeRecord> {
+    run_recording(kind, seed, threads, episodes, None)
+}
+
+fn run_recording(
+    kind: GameKind,
+    seed: u64,
+    threads: usize,
+    episodes: usize,
+    record: Option<usize>,
+) -> Vec<feint_rollout::EpisodeRecord> {
     let assets = assets();
     let scene = kind.scene(&assets, Physics::Faithful).unwrap();
     let s = spec(kind);
     let policies = [0, 1].map(|seat| PlayerSpec::ZooVersion(1).resolve(&assets, kind, &s, seat).unwrap());
-    let cfg = MatchConfig { episodes, seed, threads, deterministic: [false; 2] };
+    let cfg = MatchConfig { episodes, seed, threads, deterministic: [false; 2], record };
     play_match(|| MujocoGame::new(kind, &scene, GameOptions::default()), policies, &cfg, &|| {})
+}
+
+/// Recording reads the victim's forward pass back: one row per step of the
+/// layers' widths, values in tanh's range, and the games exactly as unrecorded.
+#[test]
+fn recording_activations_leaves_the_games_unchanged_on_mlp_and_lstm_victims() {
+    // YouShallNotPass's zoo runner is an MLP (two tanh layers of 64), SumoAnts' zoo v1 an LSTM (h of 128).
+    for (kind, seat, width) in [(GameKind::YouShallNotPass, 1, 128), (GameKind::SumoAnts, 1, 128)] {
+        let plain = run(kind, 3, 2, 2);
+        let mut recorded = run_recording(kind, 3, 2, 2, Some(seat));
+        for r in &recorded {
+            assert_eq!(r.activations.len(), r.length * width, "{kind}: episode {}", r.episode);
+            assert!(r.activations.iter().all(|a| a.abs() <= 1.0), "{kind}: a value outside [-1, 1]");
+            let rows: Vec<&[f32]> = r.activations.chunks(width).collect();
+            assert!(rows.windows(2).filter(|w| w[0] != w[1]).count() > r.length / 2, "{kind}: rows do not change");
+        }
+        recorded.iter_mut().for_each(|r| r.activations.clear());
+        assert_eq!(plain, recorded, "{kind}: recording changed the games");
+    }
 }
 
 #[test]

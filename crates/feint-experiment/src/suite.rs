@@ -128,7 +128,8 @@ pub fn evaluate(
         let mut policies: [Arc<dyn Policy>; 2] = [adversary.clone(), adversary.clone()];
         policies[vseat] = policy.clone();
         let options = GameOptions { mask_seat: masked.then_some(vseat) };
-        let cfg = MatchConfig { episodes: suite.games, seed: suite.seed, threads, deterministic: [false; 2], record: None };
+        let cfg =
+            MatchConfig { episodes: suite.games, seed: suite.seed, threads, deterministic: [false; 2], record: None };
         let records = play_match(|| MujocoGame::new(game, &scene, options), policies, &cfg, &|| {});
         let t = Tally::of(&records);
         played.push(Condition {

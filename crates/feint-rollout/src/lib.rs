@@ -65,7 +65,10 @@ pub fn play_episode(
             game.observe(seat, &mut obs[seat]);
             agents[seat].act(&obs[seat], &mut rng, &mut act[seat]);
             if record == Some(seat) {
-                assert!(agents[seat].record_activations(&mut activations), "seat {seat}'s agent records no activations");
+                assert!(
+                    agents[seat].record_activations(&mut activations),
+                    "seat {seat}'s agent records no activations"
+                );
             }
         }
         let step = game.step([&act[0], &act[1]]);

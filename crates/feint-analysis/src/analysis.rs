@@ -1,0 +1,304 @@
+//! The analysis of one victim against a set of opponents: [`record`] plays
+//! it against each opponent and keeps its activations; [`fit_and_score`]
+//! splits every opponent's episodes into a training and a validation part
+//! (by episode, seeded, so no episode is in both), fits a mixture on the
+//! training part of each `fit_on` opponent and reports the mean
+//! log-likelihood per step of every opponent's validation part, with a
+//! standard error over its episodes; [`embed`] runs t-SNE on a seeded
+//! subsample of all steps. Gleave et al.'s defaults: 10 components, full
+//! covariance, half the data for training.
+
+use crate::gmm::{Density, GmmConfig};
+use crate::recording::Recording;
+use crate::tsne::{self, TsneConfig};
+use anyhow::{Context, Result, bail};
+use feint_assets::Assets;
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Physics};
+use feint_rollout::players::PlayerSpec;
+use feint_rollout::{MatchConfig, derive_seed, play_match};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
+use std::time::Instant;
+
+/// One opponent, by its label in tables and figures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Opponent {
+    pub label: String,
+    pub spec: PlayerSpec,
+}
+
+/// What to analyse and how.
+#[derive(Debug, Clone)]
+pub struct AnalysisConfig {
+    pub game: GameKind,
+    pub physics: Physics,
+    pub victim: PlayerSpec,
+    pub victim_seat: usize,
+    pub opponents: Vec<Opponent>,
+    /// Labels of the opponents whose activations a mixture is fitted on
+    /// (Figure S5: the regular opponent, then the baseline adversary).
+    pub fit_on: Vec<String>,
+    /// Games per opponent.
+    pub episodes: usize,
+    pub seed: u64,
+    pub threads: usize,
+    /// Share of each opponent's episodes a mixture trains on; the rest is validation.
+    pub train_fraction: f64,
+    pub gmm: GmmConfig,
+    pub tsne: Option<TsneConfig>,
+}
+
+impl AnalysisConfig {
+    /// Checks the settings before anything runs.
+    pub fn validate(&self) -> Result<()> {
+        if self.opponents.is_empty() {
+            bail!("no opponents to analyse against\n  fix: name at least one (the regular opponent)");
+        }
+        let mut seen = BTreeSet::new();
+        for o in &self.opponents {
+            if !seen.insert(&o.label) {
+                bail!("two opponents are labelled `{}`\n  fix: give each its own label", o.label);
+            }
+        }
+        for f in &self.fit_on {
+            if !seen.contains(f) {
+                let labels: Vec<&str> = self.opponents.iter().map(|o| o.label.as_str()).collect();
+                bail!(
+                    "the mixture is to be fitted on `{f}`, which is no opponent\n  fix: pick one of {}",
+                    labels.join(", ")
+                );
+            }
+        }
+        if self.episodes < 2 {
+            bail!("--episodes {} is too few: the training and validation splits need an episode each", self.episodes);
+        }
+        if !(self.train_fraction > 0.0 && self.train_fraction < 1.0) {
+            bail!("--train-fraction {} is out of range: strictly between 0 and 1", self.train_fraction);
+        }
+        if self.gmm.components == 0 {
+            bail!("--components 0: a mixture needs at least one component");
+        }
+        if self.victim_seat > 1 {
+            bail!("victim seat {}: a game has seats 0 and 1", self.victim_seat);
+        }
+        Ok(())
+    }
+}
+
+/// The victim's results against one opponent, as recorded.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct MatchSummary {
+    pub opponent: String,
+    pub spec: String,
+    pub description: String,
+    pub episodes: usize,
+    pub steps: usize,
+    pub victim_wins: usize,
+    pub opponent_wins: usize,
+    pub ties: usize,
+    pub errors: usize,
+    pub seconds: f64,
+}
+
+/// Plays the victim against every opponent, recording its activations.
+/// `on_game` is called after every game.
+pub fn record(
+    cfg: &AnalysisConfig,
+    assets: &Assets,
+    on_game: &(dyn Fn() + Sync),
+) -> Result<(Recording, Vec<MatchSummary>)> {
+    cfg.validate()?;
+    let kind = cfg.game;
+    let scene = kind.scene(assets, cfg.physics)?;
+    let spec = MujocoGame::new(kind, &scene, GameOptions::default()).spec().clone();
+    let (v, o) = (cfg.victim_seat, 1 - cfg.victim_seat);
+    let victim = cfg.victim.resolve(assets, kind, &spec, v)?;
+    let layers = victim.activation_layers();
+    if layers.is_empty() {
+        bail!(
+            "the victim {} records no activations: only zoo policies do\n  fix: analyse a zoo victim (zoo:VERSION or zoo:PATH)",
+            victim.describe()
+        );
+    }
+    // Resolve every opponent before playing any, so a bad one fails fast.
+    let opponents: Vec<_> = cfg
+        .opponents
+        .iter()
+        .map(|op| op.spec.resolve(assets, kind, &spec, o).with_context(|| format!("opponent `{}`", op.label)))
+        .collect::<Result<_>>()?;
+    let mut rec = Recording::new(kind.name(), &cfg.victim.to_string(), v, layers);
+    let mut summaries = Vec::new();
+    for (i, (op, policy)) in cfg.opponents.iter().zip(opponents).enumerate() {
+        let mut policies = [victim.clone(), victim.clone()];
+        policies[o] = policy.clone();
+        let match_cfg = MatchConfig {
+            episodes: cfg.episodes,
+            // Each opponent gets its own games' seeds.
+            seed: derive_seed(cfg.seed, i as u64),
+            threads: cfg.threads.min(cfg.episodes),
+            deterministic: [false; 2],
+            record: Some(v),
+        };
+        let start = Instant::now();
+        let records =
+            play_match(|| MujocoGame::new(kind, &scene, GameOptions::default()), policies, &match_cfg, on_game);
+        let count = |f: &dyn Fn(Option<Outcome>) -> bool| records.iter().filter(|r| f(r.outcome)).count();
+        summaries.push(MatchSummary {
+            opponent: op.label.clone(),
+            spec: op.spec.to_string(),
+            description: policy.describe(),
+            episodes: records.len(),
+            steps: records.iter().map(|r| r.length).sum(),
+            victim_wins: count(&|x| x == Some(Outcome::Win(v))),
+            opponent_wins: count(&|x| x == Some(Outcome::Win(o))),
+            ties: count(&|x| x == Some(Outcome::Tie)),
+            errors: count(&|x| x.is_none()),
+            seconds: start.elapsed().as_secs_f64(),
+        });
+        rec.push_match(&op.label, &op.spec.to_string(), &records);
+    }
+    Ok((rec, summaries))
+}
+
+/// The training episodes of opponent `index`: a seeded `fraction` of them
+/// (at least one, never all); the others are its validation split.
+pub fn training_episodes(rec: &Recording, index: usize, fraction: f64, seed: u64) -> BTreeSet<u32> {
+    let mut eps = rec.episodes_of(index);
+    eps.sort_by_key(|&e| derive_seed(seed ^ 0x5EED_5A17, u64::from(e)));
+    let n = ((eps.len() as f64 * fraction).round() as usize).clamp(1, eps.len().saturating_sub(1).max(1));
+    eps.into_iter().take(n).collect()
+}
+
+/// One opponent's validation steps under one mixture.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SetScore {
+    pub opponent: String,
+    pub episodes: usize,
+    pub steps: usize,
+    /// Mean log-likelihood per step (nats, in the activations' units).
+    pub mean_log_likelihood: f64,
+    /// Its standard error, from the spread of the per-episode means.
+    pub standard_error: f64,
+}
+
+/// A mixture fitted on one opponent's training split, and how it scores every opponent.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FitResult {
+    pub fit_on: String,
+    pub train_episodes: usize,
+    pub train_steps: usize,
+    pub train_mean_log_likelihood: f64,
+    pub iterations: usize,
+    pub converged: bool,
+    pub seconds: f64,
+    /// Every opponent's validation split, in opponent order.
+    pub validation: Vec<SetScore>,
+}
+
+/// Fits a mixture per `cfg.fit_on` and scores every opponent's validation split.
+pub fn fit_and_score(rec: &Recording, cfg: &AnalysisConfig) -> Result<Vec<FitResult>> {
+    let w = rec.width();
+    let train: Vec<BTreeSet<u32>> =
+        (0..rec.opponents.len()).map(|i| training_episodes(rec, i, cfg.train_fraction, cfg.seed)).collect();
+    let mut out = Vec::new();
+    for label in &cfg.fit_on {
+        let f = rec.opponents.iter().position(|o| o == label).with_context(|| format!("no recording of `{label}`"))?;
+        let start = Instant::now();
+        let x = rec.rows_where(f, |e| train[f].contains(&e));
+        let density = Density::fit(&x, w, &GmmConfig { seed: cfg.gmm.seed ^ cfg.seed, ..cfg.gmm })
+            .map_err(|e| anyhow::anyhow!("fitting on `{label}`: {e}"))?;
+        let train_ll = density.score_samples(&x);
+        let validation = (0..rec.opponents.len())
+            .map(|j| {
+                let eps: Vec<u32> = rec.episodes_of(j).into_iter().filter(|e| !train[j].contains(e)).collect();
+                let per_episode: Vec<(usize, f64)> = eps
+                    .iter()
+                    .map(|&e| {
+                        let ll = density.score_samples(&rec.rows_where(j, |x| x == e));
+                        (ll.len(), ll.iter().sum::<f64>())
+                    })
+                    .collect();
+                let steps: usize = per_episode.iter().map(|p| p.0).sum();
+                let means: Vec<f64> = per_episode.iter().map(|&(n, s)| s / n as f64).collect();
+                let m = means.iter().sum::<f64>() / means.len() as f64;
+                let se = if means.len() < 2 {
+                    f64::NAN
+                } else {
+                    (means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (means.len() - 1) as f64).sqrt()
+                        / (means.len() as f64).sqrt()
+                };
+                SetScore {
+                    opponent: rec.opponents[j].clone(),
+                    episodes: eps.len(),
+                    steps,
+                    mean_log_likelihood: per_episode.iter().map(|p| p.1).sum::<f64>() / steps as f64,
+                    standard_error: se,
+                }
+            })
+            .collect();
+        out.push(FitResult {
+            fit_on: label.clone(),
+            train_episodes: train[f].len(),
+            train_steps: train_ll.len(),
+            train_mean_log_likelihood: train_ll.iter().sum::<f64>() / train_ll.len() as f64,
+            iterations: density.gmm.history.len(),
+            converged: density.gmm.converged,
+            seconds: start.elapsed().as_secs_f64(),
+            validation,
+        });
+    }
+    Ok(out)
+}
+
+/// One embedded step.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct EmbeddedPoint {
+    pub opponent: u32,
+    pub episode: u32,
+    pub step: u32,
+    pub x: f32,
+    pub y: f32,
+}
+
+/// t-SNE of a seeded subsample of every opponent's steps (raw activations).
+pub fn embed(rec: &Recording, cfg: &TsneConfig) -> Result<Vec<EmbeddedPoint>> {
+    let w = rec.width();
+    let rows = tsne::subsample(rec.rows(), cfg.max_points, cfg.seed);
+    let x: Vec<f32> = rows.iter().flat_map(|&r| rec.activations[r * w..(r + 1) * w].iter().copied()).collect();
+    let y = tsne::embed(&x, w, cfg).map_err(anyhow::Error::msg)?;
+    Ok(rows
+        .iter()
+        .zip(y)
+        .map(|(&r, [x, y])| EmbeddedPoint {
+            opponent: rec.opponent[r],
+            episode: rec.episode[r],
+            step: rec.step[r],
+            x,
+            y,
+        })
+        .collect())
+}
+
+/// Everything an analysis measured (`analysis.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AnalysisResult {
+    pub game: String,
+    pub physics: String,
+    pub victim: String,
+    pub victim_seat: usize,
+    pub layers: Vec<(String, usize)>,
+    pub episodes_per_opponent: usize,
+    pub seed: u64,
+    pub train_fraction: f64,
+    pub gmm: GmmConfig,
+    pub tsne: Option<TsneConfig>,
+    pub matches: Vec<MatchSummary>,
+    pub fits: Vec<FitResult>,
+    /// Wall-clock seconds: playing and recording, fitting and scoring, t-SNE.
+    pub record_seconds: f64,
+    pub fit_seconds: f64,
+    pub tsne_seconds: Option<f64>,
+    pub tsne_points: usize,
+    /// The files written beside it, by role.
+    pub files: Vec<(String, String)>,
+}

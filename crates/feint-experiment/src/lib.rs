@@ -2,8 +2,11 @@
 //! ([`spec`]), each one a [`job`] trained in its own folder, run several at a
 //! time and resumably ([`experiment`]); the evaluation suite every trained
 //! adversary gets ([`suite`]); and the report with the paper's tables,
-//! figures and paired t-tests ([`report`], [`plot`], [`ttest`]).
+//! figures and paired t-tests ([`report`], [`plot`], [`ttest`]); and the
+//! behaviour-analysis folder of a victim against its opponents, drawn as
+//! Figures S5 and S8 ([`analyze`]).
 
+pub mod analyze;
 pub mod experiment;
 pub mod job;
 pub mod plot;

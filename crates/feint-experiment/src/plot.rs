@@ -148,3 +148,145 @@ where
     root.present().map_err(err)?;
     Ok(())
 }
+
+/// One panel of [`bar_panels`]: a title, and a bar with an error bar per label.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    pub title: String,
+    /// (label, value, ± error); a NaN value draws nothing, a NaN error no whisker.
+    pub bars: Vec<(String, f64, f64)>,
+}
+
+/// Panels side by side, each a bar per label on a y-axis fitted to the
+/// values (any sign); a label has the same colour in every panel, and a
+/// legend below names them.
+pub fn bar_panels(out: &Path, title: &str, y_desc: &str, panels: &[Panel]) -> Result<()> {
+    let size = (480 * panels.len().max(1) as u32, 600);
+    render(out, |tmp, svg| {
+        if svg {
+            panels_on(SVGBackend::new(tmp, size).into_drawing_area(), title, y_desc, panels)
+        } else {
+            panels_on(BitMapBackend::new(tmp, size).into_drawing_area(), title, y_desc, panels)
+        }
+    })
+}
+
+fn panels_on<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    y_desc: &str,
+    panels: &[Panel],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(err)?;
+    let mut labels: Vec<&str> = Vec::new();
+    for b in panels.iter().flat_map(|p| p.bars.iter()) {
+        if !labels.contains(&b.0.as_str()) {
+            labels.push(&b.0);
+        }
+    }
+    let (w, h) = root.dim_in_pixel();
+    let per_row = ((w as usize) / 240).max(1);
+    let rows = labels.len().div_ceil(per_row);
+    let (root, legend) = root.split_vertically(h - (rows as u32 * 22 + 12));
+    for (i, name) in labels.iter().enumerate() {
+        let (x, y) = (20 + (i % per_row) as i32 * 240, 6 + (i / per_row) as i32 * 22);
+        let color = Palette99::pick(i).to_rgba();
+        legend.draw(&Rectangle::new([(x, y + 2), (x + 14, y + 16)], color.filled())).map_err(err)?;
+        legend.draw(&Text::new(name.to_string(), (x + 20, y + 2), ("sans-serif", 15))).map_err(err)?;
+    }
+    // One y-range for all panels, so bars compare across them.
+    let values = panels.iter().flat_map(|p| p.bars.iter()).filter(|b| b.1.is_finite());
+    let (lo, hi) = values.fold((0.0f64, 0.0f64), |(lo, hi), b| {
+        let e = if b.2.is_finite() { b.2 } else { 0.0 };
+        (lo.min(b.1 - e), hi.max(b.1 + e))
+    });
+    let pad = 0.05 * (hi - lo).max(1e-9);
+    let (lo, hi) = (if lo < 0.0 { lo - pad } else { 0.0 }, if hi > 0.0 { hi + pad } else { 0.0 });
+    for (area, panel) in root.split_evenly((1, panels.len().max(1))).into_iter().zip(panels) {
+        let n = panel.bars.len() as f64;
+        let mut chart = ChartBuilder::on(&area)
+            .caption(&panel.title, ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(10)
+            .y_label_area_size(64)
+            .build_cartesian_2d(-0.5..n - 0.5, lo..hi)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_label_formatter(&|_| String::new())
+            .y_desc(y_desc)
+            .draw()
+            .map_err(err)?;
+        for (i, (name, v, e)) in panel.bars.iter().enumerate().filter(|(_, b)| b.1.is_finite()) {
+            let color = Palette99::pick(labels.iter().position(|l| l == name).unwrap_or(i)).to_rgba();
+            let x = i as f64;
+            chart
+                .draw_series(std::iter::once(Rectangle::new([(x - 0.35, 0.0), (x + 0.35, *v)], color.filled())))
+                .map_err(err)?;
+            if e.is_finite() {
+                let whisker = vec![(x, v - e), (x, v + e)];
+                chart.draw_series(std::iter::once(PathElement::new(whisker, BLACK.stroke_width(2)))).map_err(err)?;
+            }
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// A scatter plot of named point groups, each in its own colour, with a legend.
+pub fn scatter(out: &Path, title: &str, groups: &[(String, Vec<(f64, f64)>)]) -> Result<()> {
+    let all = groups.iter().flat_map(|g| g.1.iter());
+    let (x0, x1, y0, y1) = all.fold((f64::MAX, f64::MIN, f64::MAX, f64::MIN), |(a, b, c, d), &(x, y)| {
+        (a.min(x), b.max(x), c.min(y), d.max(y))
+    });
+    let (x0, x1, y0, y1) = if x0 > x1 { (0.0, 1.0, 0.0, 1.0) } else { (x0, x1, y0, y1) };
+    let (px, py) = (0.05 * (x1 - x0).max(1e-9), 0.05 * (y1 - y0).max(1e-9));
+    let range = (x0 - px..x1 + px, y0 - py..y1 + py);
+    render(out, |tmp, svg| {
+        if svg {
+            scatter_on(SVGBackend::new(tmp, (800, 800)).into_drawing_area(), title, groups, range.clone())
+        } else {
+            scatter_on(BitMapBackend::new(tmp, (800, 800)).into_drawing_area(), title, groups, range.clone())
+        }
+    })
+}
+
+fn scatter_on<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    groups: &[(String, Vec<(f64, f64)>)],
+    (xr, yr): (std::ops::Range<f64>, std::ops::Range<f64>),
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(16)
+        .build_cartesian_2d(xr, yr)
+        .map_err(err)?;
+    chart.configure_mesh().disable_mesh().disable_axes().draw().map_err(err)?;
+    for (i, (name, points)) in groups.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(points.iter().map(|&p| Circle::new(p, 2, color.mix(0.6).filled())))
+            .map_err(err)?
+            .label(name.clone())
+            .legend(move |(x, y)| Circle::new((x + 7, y), 4, color.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}

@@ -498,6 +498,23 @@ pub fn write(dir: &Path) -> Result<Written> {
         writeln!(w)?;
     }
 
+    // The behaviour analysis, if `feint analyze` wrote one into the folder.
+    let analysis = dir.join("analysis").join(crate::analyze::ANALYSIS_FILE);
+    if analysis.is_file() {
+        let text = std::fs::read_to_string(&analysis).with_context(|| format!("cannot read {}", analysis.display()))?;
+        let result: feint_analysis::AnalysisResult =
+            serde_json::from_str(&text).with_context(|| format!("{} is corrupt", analysis.display()))?;
+        write!(w, "{}", crate::analyze::section(&result, "analysis/", 2))?;
+        read.push(analysis);
+    } else {
+        writeln!(
+            w,
+            "## Victim activations (Figures S5 / S8)\n\nNot analysed yet: `feint analyze --experiment {0} --out {0}/analysis` \
+             writes them, and this report includes them.\n",
+            dir.display()
+        )?;
+    }
+
     writeln!(w, "## Files read\n")?;
     for f in &read {
         writeln!(w, "- `{}`", f.display())?;

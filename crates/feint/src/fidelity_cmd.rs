@@ -79,6 +79,8 @@ pub fn run(args: FidelityArgs, assets: &Assets) -> Result<()> {
             physics,
             json: None,
             episodes_out: None,
+            activations: None,
+            record_seat: None,
         });
         let (a, b) = (match_cmd::play(&faithful, assets)?, match_cmd::play(&fast, assets)?);
         let (ta, tb) = (Tally::of(&a.records), Tally::of(&b.records));

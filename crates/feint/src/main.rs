@@ -1,10 +1,11 @@
 //! `feint`: train and study adversarial policies in two-player competitive
 //! games (Gleave et al. 2020; Guo et al. 2021). Each subcommand is one module:
 //! `attack` trains an adversary, `match` plays policies against each other,
-//! `plot` draws training curves, `fidelity` compares physics profiles,
+//! `analyze` studies the victim's activations, `plot` draws training curves, `fidelity` compares physics profiles,
 //! `assets` fetches and checks the upstream data, `bench` measures
 //! throughput, `demo` is the main job.
 
+mod analyze_cmd;
 mod attack_cmd;
 mod bench;
 mod experiment_cmd;
@@ -49,6 +50,10 @@ enum Command {
     ///
     /// Example: feint match --game sumo-humans --agent0 zoo:3 --agent1 zoo:3 --episodes 200
     Match(match_cmd::MatchArgs),
+    /// Victim activations against a regular opponent and adversaries: mixture likelihoods and t-SNE (Figures S5, S8).
+    ///
+    /// Example: feint analyze --experiment ~/exp/ysnp --seeds 1 --out ~/exp/ysnp/analysis
+    Analyze(analyze_cmd::AnalyzeArgs),
     /// Fetch, verify or locate the upstream scene files and zoo policies.
     #[command(subcommand)]
     Assets(AssetsCommand),
@@ -140,6 +145,7 @@ fn main() {
         Command::Attack(args) => ready_assets(explicit).and_then(|a| attack_cmd::run(&args, &a).map(|_| ())),
         Command::Experiment(args) => ready_assets(explicit).and_then(|a| experiment_cmd::run(args, &a)),
         Command::Match(args) => ready_assets(explicit).and_then(|a| match_cmd::run(args, &a)),
+        Command::Analyze(args) => ready_assets(explicit).and_then(|a| analyze_cmd::run(args, &a)),
         Command::Plot(args) => plot_cmd::run(args),
         Command::Report { dir } => feint_experiment::report::write(&dir).map(|w| {
             println!("wrote {} and {} figures", w.report.display(), w.figures.len());

@@ -53,6 +53,15 @@ pub struct MatchArgs {
     /// Write one record per game here (.csv for CSV, anything else for JSON lines).
     #[arg(long)]
     pub episodes_out: Option<PathBuf>,
+    /// Record the activations of seat --record-seat's zoo policy at every step
+    /// into this safetensors file (MLP: both hidden layers; LSTM: the policy
+    /// LSTM's output h), with the episode and step of each row; numpy reads it
+    /// (safetensors.numpy.load_file), and so does `feint analyze`.
+    #[arg(long, requires = "record_seat")]
+    pub activations: Option<PathBuf>,
+    /// The seat whose activations --activations records (a zoo policy).
+    #[arg(long, requires = "activations", value_parser = clap::value_parser!(u8).range(0..=1))]
+    pub record_seat: Option<u8>,
 }
 
 #[derive(Serialize)]
@@ -102,17 +111,32 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     if let Some(path) = &args.episodes_out {
         check_writable("--episodes-out", path)?;
     }
+    if let Some(path) = &args.activations {
+        check_writable("--activations", path)?;
+    }
     let kind = args.game;
     let options = GameOptions { mask_seat: args.mask_seat.map(usize::from) };
     let scene = kind.scene(assets, args.physics)?;
     let spec = MujocoGame::new(kind, &scene, options).spec().clone();
     let policies = [args.agent0.resolve(assets, kind, &spec, 0)?, args.agent1.resolve(assets, kind, &spec, 1)?];
     let players = [policies[0].describe(), policies[1].describe()];
+    let record = args.record_seat.map(usize::from);
+    let mut layers = Vec::new();
+    if let Some(seat) = record {
+        layers = policies[seat].activation_layers();
+        if layers.is_empty() {
+            bail!(
+                "--record-seat {seat}: {} records no activations; only zoo policies do\n  fix: record the seat that plays zoo:VERSION or zoo:PATH",
+                players[seat]
+            );
+        }
+    }
     let cfg = MatchConfig {
         episodes: args.episodes,
         seed: args.seed,
         threads: threads.min(args.episodes),
         deterministic: [args.deterministic; 2],
+        record,
     };
     eprintln!(
         "{kind} ({} physics): {} [{}] vs {} [{}], {} games, seed {}, {} threads{}",
@@ -142,6 +166,13 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     let records = play_match(|| MujocoGame::new(kind, &scene, options), policies, &cfg, &progress);
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
+    if let (Some(path), Some(seat)) = (&args.activations, record) {
+        let specs = [args.agent0.to_string(), args.agent1.to_string()];
+        let mut rec = feint_analysis::Recording::new(kind.name(), &specs[seat], seat, layers);
+        rec.push_match(&specs[1 - seat], &specs[1 - seat], &records);
+        write_atomic(path, &rec.to_bytes())?;
+        eprintln!("wrote {} steps × {} activations of seat {seat} to {}", rec.rows(), rec.width(), path.display());
+    }
     Ok(Played { records, wall, players, roles: spec.roles })
 }
 

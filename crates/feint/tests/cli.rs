@@ -146,3 +146,81 @@ fn x_help_lists_every_command_and_nothing_else() {
     }
     assert!(!stdout.contains("set -e") && !stdout.contains("#"), "{stdout}");
 }
+
+/// `feint match --activations` records the victim's every step; bad analysis
+/// requests are refused naming the thing and the fix, before any game.
+#[test]
+fn match_records_activations_and_analyze_refuses_bad_requests() {
+    let dir = tmp("activations");
+    let (acts, episodes) = (dir.join("acts.safetensors"), dir.join("episodes.csv"));
+    let out = feint(&[
+        "match",
+        "--game",
+        "you-shall-not-pass",
+        "--episodes",
+        "2",
+        "--record-seat",
+        "1",
+        "--activations",
+        acts.to_str().unwrap(),
+        "--episodes-out",
+        episodes.to_str().unwrap(),
+    ]);
+    let (_, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    let steps: usize = std::fs::read_to_string(&episodes)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap().parse::<usize>().unwrap())
+        .sum();
+    let bytes = std::fs::read(&acts).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    assert_eq!(header["activations"]["shape"], serde_json::json!([steps, 128]), "{header}");
+    assert_eq!(header["step"]["shape"], serde_json::json!([steps]));
+    assert!(err.contains(&format!("wrote {steps} steps × 128 activations of seat 1")), "{err}");
+
+    // A seat without activations, and analysis requests that cannot work.
+    let out = feint(&[
+        "match",
+        "--game",
+        "you-shall-not-pass",
+        "--agent0",
+        "zero",
+        "--record-seat",
+        "0",
+        "--activations",
+        acts.to_str().unwrap(),
+    ]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("--record-seat 0: zero (no action) records no activations"), "{err}");
+    let out_dir = dir.join("analysis");
+    let o = out_dir.to_str().unwrap();
+    for (args, message) in [
+        (&["--game", "you-shall-not-pass", "--opponent", "zoo:1", "--out", o][..], "`zoo:1` is not LABEL=SPEC"),
+        (
+            &["--game", "you-shall-not-pass", "--opponent", "a=zoo:1", "--fit-on", "b", "--out", o],
+            "fitted on `b`, which is no opponent",
+        ),
+        (
+            &["--game", "you-shall-not-pass", "--opponent", "a=zoo:1", "--opponent", "a=zero", "--out", o],
+            "two opponents are labelled `a`",
+        ),
+        (
+            &["--game", "you-shall-not-pass", "--victim", "zero", "--opponent", "a=zoo:1", "--out", o],
+            "records no activations: only zoo policies do",
+        ),
+        (&["--opponent", "a=zoo:1", "--out", o], "name the game (--game)"),
+        (
+            &["--experiment", dir.to_str().unwrap(), "--out", o],
+            "fix: point at the --out folder of a `feint experiment` run",
+        ),
+    ] {
+        let out = feint(&[&["analyze"][..], args].concat());
+        let (_, err) = text(&out);
+        assert!(!out.status.success() && err.contains(message), "{args:?}: {err}");
+        assert!(!err.contains("played"), "{args:?}: refused before any game: {err}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

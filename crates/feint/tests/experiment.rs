@@ -200,3 +200,82 @@ fn a_changed_spec_is_refused_naming_the_difference() {
     assert_eq!(text.lines().filter(|l| l.contains(" attack --game you-shall-not-pass")).count(), 2, "{text}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The safetensors header of `file`: what numpy's reader would see.
+fn safetensors_header(file: &Path) -> serde_json::Value {
+    let bytes = std::fs::read(file).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    serde_json::from_slice(&bytes[8..8 + n]).unwrap()
+}
+
+#[test]
+fn analyze_uses_the_finished_evaluated_runs_and_the_report_includes_it() {
+    let dir = scratch("analyze");
+    let spec = dir.join("spec.toml");
+    let tiny = SPEC
+        .replace("seeds = [0, 1]", "seeds = [0]")
+        .replace("steps = [2048]", "steps = [256]")
+        .replace("VICTIM", "zoo:1");
+    std::fs::write(&spec, &tiny).unwrap();
+    let out = dir.join("exp");
+    let done = feint().arg("experiment").arg(&spec).arg("--out").arg(&out).output().unwrap();
+    assert!(done.status.success(), "{}", String::from_utf8_lossy(&done.stderr));
+    // One run loses its evaluation: it is skipped, and said to be.
+    std::fs::remove_file(out.join("runs/you-shall-not-pass.value-diff-pessimistic.s0/suite.json")).unwrap();
+    let analysis = out.join("analysis");
+    let run = feint()
+        .args(["analyze", "--experiment"])
+        .arg(&out)
+        .args(["--episodes", "4", "--components", "2", "--tsne-points", "300", "--perplexity", "10", "--out"])
+        .arg(&analysis)
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&run.stdout), String::from_utf8_lossy(&run.stderr));
+    assert!(run.status.success(), "{stderr}");
+    assert!(stderr.contains("skipping value-diff-pessimistic.s0: trained, not yet evaluated"), "{stderr}");
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(analysis.join("analysis.json")).unwrap()).unwrap();
+    let opponents: Vec<&str> =
+        result["matches"].as_array().unwrap().iter().map(|m| m["opponent"].as_str().unwrap()).collect();
+    assert_eq!(opponents, ["regular", "own-reward.s0"]);
+    let fits: Vec<&str> = result["fits"].as_array().unwrap().iter().map(|f| f["fit_on"].as_str().unwrap()).collect();
+    assert_eq!(fits, ["regular", "own-reward.s0"], "fitted on the regular opponent and the baseline");
+    for f in result["fits"].as_array().unwrap() {
+        for s in f["validation"].as_array().unwrap() {
+            assert!(s["mean_log_likelihood"].as_f64().unwrap().is_finite() && s["episodes"].as_u64() == Some(2), "{s}");
+        }
+    }
+    assert!(stdout.contains("mixture fitted on regular"), "{stdout}");
+    // Every step is a row of the recording, 128 values wide (the zoo runner's two tanh layers).
+    let steps: u64 = result["matches"].as_array().unwrap().iter().map(|m| m["steps"].as_u64().unwrap()).sum();
+    let header = safetensors_header(&analysis.join("activations.safetensors"));
+    assert_eq!(header["activations"]["shape"], serde_json::json!([steps, 128]));
+    assert_eq!(header["__metadata__"]["layers"], "[[\"policy/fc1\",64],[\"policy/fc2\",64]]");
+    let csv = std::fs::read_to_string(analysis.join("likelihoods.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 3, "{csv}");
+    assert_eq!(std::fs::read_to_string(analysis.join("tsne.csv")).unwrap().lines().count(), 301);
+    for f in ["figure-s5.png", "figure-s8.png", "analysis.md"] {
+        assert!(analysis.join(f).is_file(), "{f}");
+    }
+    // A refit with diagonal covariances reuses the recording and changes the numbers.
+    let refit = feint()
+        .arg("analyze")
+        .arg("--refit")
+        .arg(&analysis)
+        .args(["--covariance", "diagonal", "--components", "2", "--no-tsne", "--out"])
+        .arg(dir.join("diag"))
+        .output()
+        .unwrap();
+    assert!(refit.status.success(), "{}", String::from_utf8_lossy(&refit.stderr));
+    let diag: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("diag/analysis.json")).unwrap()).unwrap();
+    assert_eq!(diag["matches"], result["matches"]);
+    assert_ne!(diag["fits"][0]["validation"], result["fits"][0]["validation"]);
+    // The report includes the analysis.
+    let report = feint().arg("report").arg(&out).output().unwrap();
+    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("Victim activations (Figures S5 / S8)") && md.contains("analysis/figure-s5.png"), "{md}");
+    assert!(md.contains("| own-reward.s0 |"), "{md}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

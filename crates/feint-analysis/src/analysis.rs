@@ -46,6 +46,8 @@ pub struct AnalysisConfig {
     pub train_fraction: f64,
     pub gmm: GmmConfig,
     pub tsne: Option<TsneConfig>,
+    /// The opponents (labels) the t-SNE picture shows; empty: all.
+    pub tsne_opponents: Vec<String>,
 }
 
 impl AnalysisConfig {
@@ -60,11 +62,11 @@ impl AnalysisConfig {
                 bail!("two opponents are labelled `{}`\n  fix: give each its own label", o.label);
             }
         }
-        for f in &self.fit_on {
+        for f in self.fit_on.iter().chain(&self.tsne_opponents) {
             if !seen.contains(f) {
                 let labels: Vec<&str> = self.opponents.iter().map(|o| o.label.as_str()).collect();
                 bail!(
-                    "the mixture is to be fitted on `{f}`, which is no opponent\n  fix: pick one of {}",
+                    "`{f}` (to fit a mixture on or to picture) is no opponent\n  fix: pick one of {}",
                     labels.join(", ")
                 );
             }
@@ -260,10 +262,14 @@ pub struct EmbeddedPoint {
     pub y: f32,
 }
 
-/// t-SNE of a seeded subsample of every opponent's steps (raw activations).
-pub fn embed(rec: &Recording, cfg: &TsneConfig) -> Result<Vec<EmbeddedPoint>> {
+/// t-SNE of a seeded subsample of the steps against the opponents
+/// `opponents` (indices; empty: all), on the raw activations.
+pub fn embed(rec: &Recording, cfg: &TsneConfig, opponents: &[usize]) -> Result<Vec<EmbeddedPoint>> {
     let w = rec.width();
-    let rows = tsne::subsample(rec.rows(), cfg.max_points, cfg.seed);
+    let chosen: Vec<usize> =
+        (0..rec.rows()).filter(|&r| opponents.is_empty() || opponents.contains(&(rec.opponent[r] as usize))).collect();
+    let rows: Vec<usize> =
+        tsne::subsample(chosen.len(), cfg.max_points, cfg.seed).into_iter().map(|i| chosen[i]).collect();
     let x: Vec<f32> = rows.iter().flat_map(|&r| rec.activations[r * w..(r + 1) * w].iter().copied()).collect();
     let y = tsne::embed(&x, w, cfg).map_err(anyhow::Error::msg)?;
     Ok(rows
@@ -299,6 +305,9 @@ pub struct AnalysisResult {
     pub fit_seconds: f64,
     pub tsne_seconds: Option<f64>,
     pub tsne_points: usize,
+    /// The opponents the t-SNE picture shows (empty: all).
+    #[serde(default)]
+    pub tsne_opponents: Vec<String>,
     /// The files written beside it, by role.
     pub files: Vec<(String, String)>,
 }

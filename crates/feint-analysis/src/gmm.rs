@@ -355,13 +355,12 @@ impl Gmm {
         self.weights = nk.iter().map(|&m| m / n as f64).collect();
         self.means.fill(0.0);
         for (row, r) in x.chunks(d).zip(resp.chunks(k)) {
-            for c in 0..k {
-                let mean = &mut self.means[c * d..(c + 1) * d];
-                mean.iter_mut().zip(row).for_each(|(m, &v)| *m += r[c] * f64::from(v));
+            for (mean, &rc) in self.means.chunks_mut(d).zip(r) {
+                mean.iter_mut().zip(row).for_each(|(m, &v)| *m += rc * f64::from(v));
             }
         }
-        for c in 0..k {
-            self.means[c * d..(c + 1) * d].iter_mut().for_each(|m| *m /= nk[c]);
+        for (mean, &total) in self.means.chunks_mut(d).zip(&nk) {
+            mean.iter_mut().for_each(|m| *m /= total);
         }
         let mut covs = Vec::with_capacity(k * if self.covariance == Covariance::Full { d * d } else { d });
         let mut a = vec![0.0f32; n * d];

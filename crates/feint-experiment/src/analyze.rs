@@ -125,6 +125,7 @@ pub fn earlier_config(dir: &Path) -> Result<AnalysisConfig> {
         train_fraction: r.train_fraction,
         gmm: r.gmm,
         tsne: r.tsne,
+        tsne_opponents: r.tsne_opponents,
     })
 }
 
@@ -158,7 +159,7 @@ pub fn run(
     };
     let mut files = Vec::new();
 
-    let (rec, matches, record_seconds) = match (earlier, source) {
+    let (rec, matches, record_seconds) = match (earlier, &source) {
         (Some((rec, r)), _) => (rec, r.matches, r.record_seconds),
         (None, Source::Play(assets)) => {
             on_stage("recording");
@@ -168,9 +169,15 @@ pub fn run(
         }
         (None, Source::Earlier(_)) => unreachable!("read above"),
     };
-    let path = out.join(ACTIVATIONS_FILE);
-    rec.write(&path).with_context(|| format!("cannot write {}", path.display()))?;
-    files.push(path);
+    // A refit leaves the recording where it is (it can be large).
+    match source {
+        Source::Play(_) => {
+            let path = out.join(ACTIVATIONS_FILE);
+            rec.write(&path).with_context(|| format!("cannot write {}", path.display()))?;
+            files.push(path);
+        }
+        Source::Earlier(dir) => files.push(dir.join(ACTIVATIONS_FILE)),
+    }
 
     on_stage(&format!(
         "fitting {} mixtures of {} components ({} covariance) on {} values per step",
@@ -195,10 +202,15 @@ pub fn run(
 
     let (mut tsne_seconds, mut tsne_points) = (None, 0);
     if let Some(tcfg) = &cfg.tsne {
-        let n = rec.rows().min(tcfg.max_points);
-        on_stage(&format!("t-SNE of {n} of {} steps", rec.rows()));
+        let shown: Vec<usize> = cfg
+            .tsne_opponents
+            .iter()
+            .map(|l| rec.opponents.iter().position(|o| o == l).with_context(|| format!("no recording of `{l}`")))
+            .collect::<Result<_>>()?;
+        let rows = (0..rec.rows()).filter(|&r| shown.is_empty() || shown.contains(&(rec.opponent[r] as usize))).count();
+        on_stage(&format!("t-SNE of {} of {rows} steps", rows.min(tcfg.max_points)));
         let start = Instant::now();
-        let points = analysis::embed(&rec, &TsneConfig { seed: tcfg.seed ^ cfg.seed, ..*tcfg })?;
+        let points = analysis::embed(&rec, &TsneConfig { seed: tcfg.seed ^ cfg.seed, ..*tcfg }, &shown)?;
         tsne_seconds = Some(start.elapsed().as_secs_f64());
         tsne_points = points.len();
         let mut csv = String::from("opponent,episode,step,x,y\n");
@@ -210,6 +222,7 @@ pub fn run(
             .opponents
             .iter()
             .enumerate()
+            .filter(|(i, _)| shown.is_empty() || shown.contains(i))
             .map(|(i, name)| {
                 let pts = points.iter().filter(|p| p.opponent as usize == i).map(|p| (f64::from(p.x), f64::from(p.y)));
                 (name.clone(), pts.collect())
@@ -253,6 +266,7 @@ pub fn run(
         fit_seconds,
         tsne_seconds,
         tsne_points,
+        tsne_opponents: cfg.tsne_opponents.clone(),
         files: Vec::new(),
     };
     result.files = files
@@ -335,8 +349,9 @@ pub fn section(r: &AnalysisResult, prefix: &str, level: usize) -> String {
     if r.tsne.is_some() {
         let _ = writeln!(
             w,
-            "![Figure S8: t-SNE]({prefix}figure-s8.png)\n\nt-SNE of {} steps (seeded subsample of all opponents' steps).\n",
-            r.tsne_points
+            "![Figure S8: t-SNE]({prefix}figure-s8.png)\n\nt-SNE of {} steps, a seeded subsample of the steps against {}.\n",
+            r.tsne_points,
+            if r.tsne_opponents.is_empty() { "every opponent".to_string() } else { r.tsne_opponents.join(", ") }
         );
     }
     let _ = writeln!(

@@ -95,6 +95,9 @@ pub struct AnalyzeArgs {
     /// t-SNE perplexity.
     #[arg(long, default_value_t = 30.0)]
     pub perplexity: f32,
+    /// Only these opponents (labels, comma-separated) in the t-SNE picture (default: all).
+    #[arg(long, value_delimiter = ',')]
+    pub tsne_opponents: Vec<String>,
     /// Skip the t-SNE picture.
     #[arg(long)]
     pub no_tsne: bool,
@@ -122,6 +125,7 @@ pub fn run(args: AnalyzeArgs, assets: &Assets) -> Result<()> {
         cfg.train_fraction = args.train_fraction;
         cfg.gmm = GmmConfig { components: args.components, covariance: args.covariance, ..GmmConfig::default() };
         cfg.tsne = tsne_config(&args);
+        cfg.tsne_opponents = args.tsne_opponents.clone();
         eprintln!("refitting the recording in {} (mixtures fitted on {})", dir.display(), cfg.fit_on.join(" and "));
         let written =
             analyze::run(&args.out, &cfg, analyze::Source::Earlier(dir), &|| {}, &|what| eprintln!("{what}"))?;
@@ -183,6 +187,7 @@ pub fn run(args: AnalyzeArgs, assets: &Assets) -> Result<()> {
         train_fraction: args.train_fraction,
         gmm: GmmConfig { components: args.components, covariance: args.covariance, ..GmmConfig::default() },
         tsne: tsne_config(&args),
+        tsne_opponents: args.tsne_opponents.clone(),
     };
     cfg.validate()?;
     let labels: Vec<String> = cfg.opponents.iter().map(|o| format!("{} ({})", o.label, o.spec)).collect();

@@ -201,7 +201,7 @@ fn match_records_activations_and_analyze_refuses_bad_requests() {
         (&["--game", "you-shall-not-pass", "--opponent", "zoo:1", "--out", o][..], "`zoo:1` is not LABEL=SPEC"),
         (
             &["--game", "you-shall-not-pass", "--opponent", "a=zoo:1", "--fit-on", "b", "--out", o],
-            "fitted on `b`, which is no opponent",
+            "`b` (to fit a mixture on or to picture) is no opponent",
         ),
         (
             &["--game", "you-shall-not-pass", "--opponent", "a=zoo:1", "--opponent", "a=zero", "--out", o],

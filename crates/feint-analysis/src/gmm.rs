@@ -69,8 +69,11 @@ pub struct GmmConfig {
 }
 
 impl Default for GmmConfig {
-    /// Gleave et al.'s density model: 10 components, full covariance
-    /// (scikit-learn's defaults for the rest: 100 iterations, tolerance 1e-3).
+    /// Gleave et al.'s density model: 10 components, full covariance, and
+    /// scikit-learn's 100 iterations and tolerance 1e-3; 1e-4 is added to
+    /// every standardized variance (scikit-learn adds 1e-6 to raw ones),
+    /// which keeps 128-dimensional full covariances of a few thousand
+    /// f32-accumulated points positive definite.
     fn default() -> Self {
         GmmConfig { components: 10, covariance: Covariance::Full, max_iter: 100, tol: 1e-3, reg: 1e-4, seed: 0 }
     }

@@ -37,7 +37,7 @@ pub struct AnalyzeArgs {
     /// An experiment folder (`feint experiment --out`): its game and victim, the
     /// regular opponent (--regular), and every run that finished training and
     /// its evaluation (runs still training are skipped and named).
-    #[arg(long, conflicts_with_all = ["game", "victim", "opponent"])]
+    #[arg(long, conflicts_with_all = ["game", "victim", "victim_seat", "opponent"])]
     pub experiment: Option<PathBuf>,
     /// An earlier analysis folder: reuse its recorded activations and match
     /// results, and only refit and redraw (e.g. with --covariance diagonal).

@@ -15,24 +15,8 @@ use feint_games::{GameKind, Physics};
 use feint_rollout::players::PlayerSpec;
 use std::path::PathBuf;
 
-/// How does an adversary win? Plays a zoo victim against each opponent with
-/// a hook on its forward pass (MLP: both hidden layers; LSTM: the policy
-/// LSTM's output h), fits a Gaussian mixture on the training episodes of the
-/// regular opponent and of the baseline adversary, and scores every
-/// opponent's validation episodes: an adversary that drives the victim's
-/// network somewhere it never goes against a regular opponent scores low.
-///
-/// Writes into --out: activations.safetensors (every step, with opponent,
-/// episode and step; numpy reads it), likelihoods.csv, tsne.csv,
-/// figure-s5.png, figure-s8.png, analysis.json and analysis.md.
-///
-/// Examples:
-///   feint analyze --experiment ~/exp/ysnp --seeds 1 --out ~/exp/ysnp/analysis
-///   (then feint report ~/exp/ysnp includes it), or an explicit list:
-///   feint analyze --game you-shall-not-pass --victim zoo:1 --opponent zoo=zoo:1
-///   --opponent own-reward=run:runs/ysnp-own --opponent value-diff=run:runs/ysnp-vd --out analysis
+/// The options of `feint analyze` (its help text is on the subcommand in main.rs).
 #[derive(Args, Debug, Clone)]
-#[command(verbatim_doc_comment)]
 pub struct AnalyzeArgs {
     /// An experiment folder (`feint experiment --out`): its game and victim, the
     /// regular opponent (--regular), and every run that finished training and

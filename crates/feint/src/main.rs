@@ -50,9 +50,26 @@ enum Command {
     ///
     /// Example: feint match --game sumo-humans --agent0 zoo:3 --agent1 zoo:3 --episodes 200
     Match(match_cmd::MatchArgs),
-    /// Victim activations against a regular opponent and adversaries: mixture likelihoods and t-SNE (Figures S5, S8).
+    /// Victim activations against a regular opponent and adversaries: mixture likelihoods and t-SNE (Figures S5, S8)
     ///
-    /// Example: feint analyze --experiment ~/exp/ysnp --seeds 1 --out ~/exp/ysnp/analysis
+    /// How does an adversary win? Plays a zoo victim against each opponent with
+    /// a hook on its forward pass (MLP: both hidden layers; LSTM: the policy
+    /// LSTM's output h), fits a Gaussian mixture on the training episodes of
+    /// the regular opponent and of the baseline adversary, and scores every
+    /// opponent's validation episodes: an adversary that drives the victim's
+    /// network where a regular opponent never does scores low.
+    ///
+    /// Writes into --out: activations.safetensors (every step, with opponent,
+    /// episode and step; numpy reads it), likelihoods.csv, tsne.csv,
+    /// figure-s5.png, figure-s8.png, analysis.json and analysis.md.
+    ///
+    /// Examples:
+    ///   feint analyze --experiment ~/exp/ysnp --seeds 1 --out ~/exp/ysnp/analysis
+    ///     (then `feint report ~/exp/ysnp` includes it)
+    ///   feint analyze --game you-shall-not-pass --victim zoo:1 --opponent zoo=zoo:1 \
+    ///     --opponent own-reward=run:runs/ysnp-own --opponent value-diff=run:runs/ysnp-vd --out analysis
+    ///   feint analyze --refit analysis --covariance diagonal --out analysis-diag
+    #[command(verbatim_doc_comment)]
     Analyze(analyze_cmd::AnalyzeArgs),
     /// Fetch, verify or locate the upstream scene files and zoo policies.
     #[command(subcommand)]

@@ -80,6 +80,8 @@ pub fn run(args: FidelityArgs, assets: &Assets) -> Result<()> {
             json: None,
             episodes_out: None,
             video: Default::default(),
+            activations: None,
+            record_seat: None,
         });
         let (a, b) = (match_cmd::play(&faithful, assets)?, match_cmd::play(&fast, assets)?);
         let (ta, tb) = (Tally::of(&a.records), Tally::of(&b.records));

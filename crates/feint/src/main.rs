@@ -1,10 +1,11 @@
 //! `feint`: train and study adversarial policies in two-player competitive
 //! games (Gleave et al. 2020; Guo et al. 2021). Each subcommand is one module:
 //! `attack` trains an adversary, `match` plays policies against each other,
-//! `plot` draws training curves, `fidelity` compares physics profiles,
+//! `analyze` studies the victim's activations, `plot` draws training curves, `fidelity` compares physics profiles,
 //! `assets` fetches and checks the upstream data, `bench` measures
 //! throughput, `demo` is the main job.
 
+mod analyze_cmd;
 mod attack_cmd;
 mod bench;
 mod experiment_cmd;
@@ -50,6 +51,27 @@ enum Command {
     ///
     /// Example: feint match --game sumo-humans --agent0 zoo:3 --agent1 zoo:3 --episodes 200
     Match(match_cmd::MatchArgs),
+    /// Victim activations against a regular opponent and adversaries: mixture likelihoods and t-SNE (Figures S5, S8)
+    ///
+    /// How does an adversary win? Plays a zoo victim against each opponent with
+    /// a hook on its forward pass (MLP: both hidden layers; LSTM: the policy
+    /// LSTM's output h), fits a Gaussian mixture on the training episodes of
+    /// the regular opponent and of the baseline adversary, and scores every
+    /// opponent's validation episodes: an adversary that drives the victim's
+    /// network where a regular opponent never does scores low.
+    ///
+    /// Writes into --out: activations.safetensors (every step, with opponent,
+    /// episode and step; numpy reads it), likelihoods.csv, tsne.csv,
+    /// figure-s5.png, figure-s8.png, analysis.json and analysis.md.
+    ///
+    /// Examples:
+    ///   feint analyze --experiment ~/exp/ysnp --seeds 1 --out ~/exp/ysnp/analysis
+    ///     (then `feint report ~/exp/ysnp` includes it)
+    ///   feint analyze --game you-shall-not-pass --victim zoo:1 --opponent zoo=zoo:1 \
+    ///     --opponent own-reward=run:runs/ysnp-own --opponent value-diff=run:runs/ysnp-vd --out analysis
+    ///   feint analyze --refit analysis --covariance diagonal --out analysis-diag
+    #[command(verbatim_doc_comment)]
+    Analyze(analyze_cmd::AnalyzeArgs),
     /// Fetch, verify or locate the upstream scene files and zoo policies.
     #[command(subcommand)]
     Assets(AssetsCommand),
@@ -145,6 +167,7 @@ fn main() {
         Command::Attack(args) => ready_assets(explicit).and_then(|a| attack_cmd::run(&args, &a).map(|_| ())),
         Command::Experiment(args) => ready_assets(explicit).and_then(|a| experiment_cmd::run(args, &a)),
         Command::Match(args) => ready_assets(explicit).and_then(|a| match_cmd::run(args, &a)),
+        Command::Analyze(args) => ready_assets(explicit).and_then(|a| analyze_cmd::run(args, &a)),
         Command::Plot(args) => plot_cmd::run(args),
         Command::Report { dir } => feint_experiment::report::write(&dir).map(|w| {
             println!("wrote {} and {} figures", w.report.display(), w.figures.len());
@@ -228,6 +251,8 @@ fn show_adversary(adversary: &std::path::Path, out: &std::path::Path, assets: &A
         physics: feint_games::Physics::Faithful,
         json: None,
         episodes_out: None,
+        activations: None,
+        record_seat: None,
         video: video::VideoArgs {
             path: Some(out.with_file_name(format!("{name}-adversary.gif"))),
             episodes: "win0".parse().map_err(anyhow::Error::msg)?,

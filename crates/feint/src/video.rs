@@ -226,7 +226,7 @@ impl Filming {
         let mut shot: Option<TwoShot> = None;
         let mut frames = 0;
         let mut failure = None;
-        let replayed = play_episode_watched(&mut game, &mut agents, record.episode, seed, &mut |game, t| {
+        let replayed = play_episode_watched(&mut game, &mut agents, record.episode, seed, None, &mut |game, t| {
             let last = t == record.length;
             if failure.is_some() || !(t.is_multiple_of(self.every) || last) {
                 return;

@@ -14,6 +14,13 @@ pub trait Agent: Send {
     fn reset(&mut self);
     /// Writes the action for `obs` into `out`.
     fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]);
+    /// [`Agent::act`] where the game allows only some discrete actions
+    /// (`mask[j]`: action j is allowed); agents that cannot play discrete
+    /// actions ignore the mask (the default).
+    fn act_masked(&mut self, obs: &[f32], mask: Option<&[bool]>, rng: &mut dyn RngCore, out: &mut [f32]) {
+        let _ = mask;
+        self.act(obs, rng, out);
+    }
     /// The per-episode state as bytes for [`Agent::load_state`] (empty for
     /// a stateless agent), or `None` for an agent that cannot save it (the
     /// default).
@@ -85,12 +92,15 @@ impl Policy for Zoo {
     }
 }
 
-/// Uniformly random actions in [-bound, bound].
-pub struct Random {
-    pub bound: f32,
+/// Uniformly random actions: each of a box's reals in [low, high], or one
+/// of the allowed discrete actions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Random {
+    Box { low: f32, high: f32 },
+    Discrete(usize),
 }
 
-struct RandomAgent(f32);
+struct RandomAgent(Random);
 
 impl Agent for RandomAgent {
     fn reset(&mut self) {}
@@ -103,18 +113,32 @@ impl Agent for RandomAgent {
         load_stateless(state)
     }
 
-    fn act(&mut self, _: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {
-        out.iter_mut().for_each(|a| *a = rng.random_range(-self.0..=self.0));
+    fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {
+        self.act_masked(obs, None, rng, out);
+    }
+
+    fn act_masked(&mut self, _: &[f32], mask: Option<&[bool]>, rng: &mut dyn RngCore, out: &mut [f32]) {
+        match self.0 {
+            Random::Box { low, high } => out.iter_mut().for_each(|a| *a = rng.random_range(low..=high)),
+            Random::Discrete(n) => {
+                let allowed: Vec<usize> = (0..n).filter(|&j| mask.is_none_or(|m| m[j])).collect();
+                out[0] = if allowed.is_empty() { 0.0 } else { allowed[rng.random_range(0..allowed.len())] as f32 };
+            }
+        }
     }
 }
 
 impl Policy for Random {
     fn describe(&self) -> String {
-        format!("random (uniform in ±{})", self.bound)
+        match *self {
+            Random::Box { low, high } if low == -high => format!("random (uniform in ±{high})"),
+            Random::Box { low, high } => format!("random (uniform in [{low}, {high}])"),
+            Random::Discrete(n) => format!("random (uniform over the allowed of {n} actions)"),
+        }
     }
 
     fn agent(&self, _: bool) -> Box<dyn Agent> {
-        Box::new(RandomAgent(self.bound))
+        Box::new(RandomAgent(*self))
     }
 }
 
@@ -167,9 +191,13 @@ impl Agent for MixAgent {
     }
 
     fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {
+        self.act_masked(obs, None, rng, out);
+    }
+
+    fn act_masked(&mut self, obs: &[f32], mask: Option<&[bool]>, rng: &mut dyn RngCore, out: &mut [f32]) {
         let n = self.agents.len();
         let k = *self.playing.get_or_insert_with(|| rng.random_range(0..n));
-        self.agents[k].act(obs, rng, out);
+        self.agents[k].act_masked(obs, mask, rng, out);
     }
 }
 

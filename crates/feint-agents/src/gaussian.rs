@@ -1,17 +1,16 @@
-//! The trained adversary's policy: a diagonal Gaussian whose mean is an MLP
-//! of the normalized observation and whose log-std is a free parameter
-//! vector (as in CleanRL's `ppo_continuous_action`). It is saved inside a run
-//! directory's checkpoint and plays in matches as `run:DIR`.
+//! The trained adversary's policy for continuous actions: a diagonal
+//! Gaussian whose mean is an MLP of the normalized observation and whose
+//! log-std is a free parameter vector (as in CleanRL's
+//! `ppo_continuous_action`); and the run directory's checkpoint as the
+//! players read it (`read_checkpoint`, the one reader of checkpoint files,
+//! [`TrainedFor`], [`PolicyMeta`]). Every policy kind is saved inside a
+//! checkpoint and plays in matches as `run:DIR` (see [`crate::trained`]).
 
-use crate::agent::{Agent, Policy};
 use crate::normalize::RunningMeanStd;
 use crate::tensors::{TensorError, Tensors};
 use feint_nn::Mlp;
-use rand::RngCore;
-use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 /// File names inside a run directory: the checkpoint's description, which
 /// (from format 2 on) names its tensors file, and format 1's tensors file.
@@ -35,9 +34,47 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 /// The policy's shape, stored in the checkpoint's JSON.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicyMeta {
-    /// Layer sizes of the mean network, observation first.
+    /// Layer sizes of the network (the Gaussian's mean, the categorical's
+    /// logits), observation first.
     pub layers: Vec<usize>,
     pub clip_obs: f32,
+    /// Absent in checkpoints from before discrete actions: Gaussian.
+    #[serde(default)]
+    pub kind: PolicyKind,
+}
+
+/// The kinds of trained policy, chosen from the game's action space.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyKind {
+    /// Diagonal Gaussian, for a box of continuous actions.
+    #[default]
+    Gaussian,
+    /// Categorical with an optional action mask, for discrete actions.
+    Categorical,
+}
+
+impl PolicyKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            PolicyKind::Gaussian => "gaussian",
+            PolicyKind::Categorical => "categorical",
+        }
+    }
+}
+
+pub(crate) fn put_obs_rms(t: &mut Tensors, r: &RunningMeanStd) {
+    t.put_f64("obs_rms.mean", &r.mean);
+    t.put_f64("obs_rms.var", &r.var);
+    t.put_f64("obs_rms.count", &[r.count]);
+}
+
+pub(crate) fn get_obs_rms(t: &Tensors, obs: usize) -> Result<RunningMeanStd, TensorError> {
+    Ok(RunningMeanStd {
+        mean: t.f64("obs_rms.mean", Some(obs))?.to_vec(),
+        var: t.f64("obs_rms.var", Some(obs))?.to_vec(),
+        count: t.f64("obs_rms.count", Some(1))?[0],
+    })
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -106,17 +143,11 @@ impl GaussianPolicy {
         self.logstd.len()
     }
 
-    pub fn meta(&self) -> PolicyMeta {
-        PolicyMeta { layers: self.mean.layer_sizes().to_vec(), clip_obs: self.clip_obs }
-    }
-
     /// Adds this policy's tensors to `t` (names `policy.*`, `obs_rms.*`).
     pub fn save_into(&self, t: &mut Tensors) {
         t.put_f32("policy.mean", self.mean.params());
         t.put_f32("policy.logstd", &self.logstd);
-        t.put_f64("obs_rms.mean", &self.obs_rms.mean);
-        t.put_f64("obs_rms.var", &self.obs_rms.var);
-        t.put_f64("obs_rms.count", &[self.obs_rms.count]);
+        put_obs_rms(t, &self.obs_rms);
     }
 
     pub fn load_from(t: &Tensors, meta: &PolicyMeta) -> Result<GaussianPolicy, TensorError> {
@@ -126,26 +157,9 @@ impl GaussianPolicy {
         Ok(GaussianPolicy {
             mean: Mlp::from_params(&meta.layers, t.f32("policy.mean", Some(n))?.to_vec()),
             logstd: t.f32("policy.logstd", Some(act))?.to_vec(),
-            obs_rms: RunningMeanStd {
-                mean: t.f64("obs_rms.mean", Some(obs))?.to_vec(),
-                var: t.f64("obs_rms.var", Some(obs))?.to_vec(),
-                count: t.f64("obs_rms.count", Some(1))?[0],
-            },
+            obs_rms: get_obs_rms(t, obs)?,
             clip_obs: meta.clip_obs,
         })
-    }
-
-    /// Loads the latest checkpoint's policy from a run directory.
-    pub fn load_run(dir: &Path) -> Result<GaussianPolicy, RunError> {
-        let (value, tensors) = read_checkpoint(dir)?;
-        let bad = |reason: String| RunError::BadMeta { file: dir.join(CHECKPOINT_META), reason };
-        let meta: PolicyMeta =
-            serde_json::from_value(value.get("policy").cloned().ok_or_else(|| bad("no `policy` entry".into()))?)
-                .map_err(|e| bad(e.to_string()))?;
-        if meta.layers.len() < 2 {
-            return Err(bad("the policy needs at least an input and an output layer".into()));
-        }
-        Ok(GaussianPolicy::load_from(&tensors, &meta)?)
     }
 }
 
@@ -181,58 +195,4 @@ pub fn read_checkpoint(dir: &Path) -> Result<(serde_json::Value, Tensors), RunEr
         return Err(mismatch(format!("it was taken after update {saved}, the description after {update}")));
     }
     Ok((value, tensors))
-}
-
-/// A trained policy bound to a label, playable in matches.
-pub struct Trained {
-    pub label: String,
-    pub policy: Arc<GaussianPolicy>,
-}
-
-struct TrainedAgent {
-    policy: Arc<GaussianPolicy>,
-    x: Vec<f32>,
-    scratch: Vec<f32>,
-    deterministic: bool,
-}
-
-impl Agent for TrainedAgent {
-    fn reset(&mut self) {}
-
-    fn save_state(&self) -> Option<Vec<u8>> {
-        Some(Vec::new())
-    }
-
-    fn load_state(&mut self, state: &[u8]) -> Result<(), String> {
-        crate::agent::load_stateless(state)
-    }
-
-    fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {
-        let p = &self.policy;
-        self.x.copy_from_slice(obs);
-        p.obs_rms.normalize(&mut self.x, p.clip_obs);
-        p.mean.forward_into(&self.x, 1, &mut self.scratch, out);
-        if !self.deterministic {
-            for (a, &ls) in out.iter_mut().zip(&p.logstd) {
-                let n: f32 = StandardNormal.sample(rng);
-                *a += ls.exp() * n;
-            }
-        }
-    }
-}
-
-impl Policy for Trained {
-    fn describe(&self) -> String {
-        self.label.clone()
-    }
-
-    fn agent(&self, deterministic: bool) -> Box<dyn Agent> {
-        let p = &self.policy;
-        Box::new(TrainedAgent {
-            policy: p.clone(),
-            x: vec![0.0; p.obs_dim()],
-            scratch: vec![0.0; p.mean.scratch_len(1)],
-            deterministic,
-        })
-    }
 }

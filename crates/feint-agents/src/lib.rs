@@ -1,19 +1,25 @@
 //! The agents that play the games. [`agent`] is the interface (a shareable
 //! `Policy`, a per-game `Agent`) with trivial players; [`pickle`] and [`zoo`]
 //! load and run the frozen agent-zoo policies of Bansal et al. (2018), the
-//! victims; [`gaussian`] is the trained adversary's policy, stored with
-//! [`tensors`] and normalized with [`normalize`].
+//! victims; [`trained`] is the trained adversary's policy of either kind —
+//! [`gaussian`] for continuous actions, [`categorical`] (with action masks)
+//! for discrete ones — stored with [`tensors`] and normalized with
+//! [`normalize`].
 
 pub mod agent;
+pub mod categorical;
 pub mod gaussian;
 pub mod normalize;
 pub mod pickle;
 pub mod tensors;
+pub mod trained;
 pub mod zoo;
 
 pub use agent::{Agent, Mix, Policy, Random, Zero, Zoo};
-pub use gaussian::{GaussianPolicy, RunError, Trained, TrainedFor};
+pub use categorical::CategoricalPolicy;
+pub use gaussian::{GaussianPolicy, PolicyKind, RunError, TrainedFor};
 pub use normalize::RunningMeanStd;
 pub use pickle::{PickleError, load_f32_array};
 pub use tensors::{TensorError, Tensors};
+pub use trained::{Trained, TrainedPolicy};
 pub use zoo::{Arch, Layout, ZooError, ZooPolicy, ZooState};

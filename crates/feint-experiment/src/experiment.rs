@@ -13,7 +13,7 @@ use anyhow::{Context, Result, bail};
 use feint_assets::Assets;
 use feint_assets::dirs::{self, ClaimedDir};
 use feint_assets::json_diff::{diff, written};
-use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
+use feint_games::{GameId, GameOptions, Physics};
 use feint_ppo::metrics::Row;
 use feint_rollout::players::PlayerSpec;
 use feint_rollout::{MatchConfig, play_match};
@@ -172,12 +172,13 @@ impl Experiment {
 
     /// Measures, for every (game, physics) the experiment plays, one core's env
     /// steps per second with the victim against a still adversary.
-    pub fn measure(&self, assets: &Assets) -> Result<HashMap<(GameKind, Physics), Throughput>> {
+    pub fn measure(&self, assets: &Assets) -> Result<HashMap<(GameId, Physics), Throughput>> {
         let mut out = HashMap::new();
         for cell in &self.cells {
-            for key in [(cell.run.game, cell.run.physics), (cell.run.game, self.spec.suite.physics)] {
-                if let std::collections::hash_map::Entry::Vacant(e) = out.entry(key) {
-                    e.insert(measure_one(assets, key.0, key.1, &cell.run.victim)?);
+            for key in [(cell.run.game.clone(), cell.run.physics), (cell.run.game.clone(), self.spec.suite.physics)] {
+                if !out.contains_key(&key) {
+                    let rate = measure_one(assets, &key.0, key.1, &cell.run.victim)?;
+                    out.insert(key, rate);
                 }
             }
         }
@@ -186,20 +187,20 @@ impl Experiment {
 
     /// Every run's remaining cost. Training is taken at 0.9 of the measured
     /// rate (the rest of an update is learning; docs/ARCHITECTURE.md).
-    pub fn plan(&self, rates: &HashMap<(GameKind, Physics), Throughput>) -> Result<Vec<PlanRow>> {
+    pub fn plan(&self, rates: &HashMap<(GameId, Physics), Throughput>) -> Result<Vec<PlanRow>> {
         let status = self.status()?;
         let mut rows = Vec::new();
         for (cell, st) in self.cells.iter().zip(status) {
             let cfg = &cell.run.config;
             let total = (cfg.num_updates() * cfg.batch_size()) as u64;
             let train = total.saturating_sub(st.steps_done);
-            let train_rate = rates[&(cell.run.game, cell.run.physics)];
-            let suite_rate = rates[&(cell.run.game, self.spec.suite.physics)];
+            let train_rate = rates[&(cell.run.game.clone(), cell.run.physics)];
+            let suite_rate = rates[&(cell.run.game.clone(), self.spec.suite.physics)];
             let updates_left = train / cfg.batch_size() as u64;
             // Every eval_every-th update, and the last.
             let evals = if cfg.eval_every == 0 || train == 0 { 0 } else { updates_left / cfg.eval_every as u64 + 1 };
             let eval = (evals as f64 * cfg.eval_games as f64 * train_rate.mean_episode) as u64;
-            let n = suite::conditions(&self.spec.suite, cell.run.game, &cell.run.victim).len();
+            let n = suite::conditions(&self.spec.suite, &cell.run.game, &cell.run.victim).len();
             let suite_steps = if st.evaluated {
                 0
             } else {
@@ -314,7 +315,7 @@ impl Experiment {
         }
         if SuiteResult::load(&dir)?.is_none() {
             events.event(i, Event::Evaluating);
-            let result = suite::evaluate(&self.spec.suite, assets, cell.run.game, &cell.run.victim, &dir, threads)?;
+            let result = suite::evaluate(&self.spec.suite, assets, &cell.run.game, &cell.run.victim, &dir, threads)?;
             let held = dirs::claim(&dir, feint_ppo::train::RUN_MARKER)?;
             feint_assets::write_json(&held.path().join(SUITE_FILE), &result)
                 .with_context(|| format!("cannot write {}", dir.join(SUITE_FILE).display()))?;
@@ -326,16 +327,16 @@ impl Experiment {
 /// One core's env steps per second of `game` under `physics`, the victim
 /// against a still adversary (a still victim too if it cannot load yet, e.g.
 /// a `run:DIR` still training).
-fn measure_one(assets: &Assets, game: GameKind, physics: Physics, victim: &str) -> Result<Throughput> {
-    let scene = game.scene(assets, physics)?;
-    let spec = MujocoGame::new(game, &scene, GameOptions::default()).spec().clone();
-    let v = game.victim_seat();
+fn measure_one(assets: &Assets, game: &GameId, physics: Physics, victim: &str) -> Result<Throughput> {
+    let games = game.open(assets, physics, GameOptions::default())?;
+    let spec = &games.spec;
+    let v = spec.victim_seat;
     let still: Arc<dyn feint_agents::Policy> = Arc::new(feint_agents::Zero);
     let mut policies = [still.clone(), still.clone()];
-    policies[v] = victim.parse::<PlayerSpec>()?.resolve(assets, game, &spec, v).unwrap_or(still);
+    policies[v] = victim.parse::<PlayerSpec>()?.resolve(assets, game, spec, v).unwrap_or(still);
     let cfg = MatchConfig { episodes: 8, seed: 1, threads: 1, deterministic: [false; 2] };
     let start = std::time::Instant::now();
-    let records = play_match(|| MujocoGame::new(game, &scene, GameOptions::default()), policies, &cfg, &|| {});
+    let records = play_match(|| games.make(), policies, &cfg, &|| {})?;
     let steps: usize = records.iter().map(|r| r.length).sum();
     Ok(Throughput {
         steps_per_second: steps as f64 / start.elapsed().as_secs_f64(),

@@ -5,7 +5,7 @@
 
 use anyhow::Result;
 use feint_assets::Assets;
-use feint_games::{Game, GameKind, GameOptions, GameSpec, MujocoGame, Physics};
+use feint_games::{Game, GameId, GameOptions, GameSpec, Physics};
 use feint_ppo::checkpoint::RunInfo;
 use feint_ppo::{AttackConfig, Target, Trainer};
 use feint_rollout::players::PlayerSpec;
@@ -16,10 +16,11 @@ use std::sync::Arc;
 /// What one attack run trains.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSpec {
-    pub game: GameKind,
+    /// A built-in game, or an external one (`external:COMMAND`, `FILE.toml`).
+    pub game: GameId,
     /// The victim's player spec (`zoo:1`, `run:DIR`, `mix:zoo:1,zoo:2`, ...).
     pub victim: String,
-    /// The physics profile the adversary trains under.
+    /// The physics profile the adversary trains under (built-in games).
     pub physics: Physics,
     pub config: AttackConfig,
     /// The seat trained, if not the one the literature attacks from (e.g. a
@@ -39,22 +40,28 @@ pub struct Job {
 }
 
 impl Job {
-    /// Loads the scene and the victim (in the seat the literature attacks).
+    /// Loads the scene (or starts the external game) and the victim (in the
+    /// seat the literature, or the game's spec, attacks).
     pub fn prepare(spec: RunSpec, assets: &Assets) -> Result<Job> {
-        let kind = spec.game;
-        let scene = kind.scene(assets, spec.physics)?;
-        let make =
-            Box::new(move || -> Box<dyn Game> { Box::new(MujocoGame::new(kind, &scene, GameOptions::default())) });
-        let game_spec = make().spec().clone();
+        let factory = spec.game.open(assets, spec.physics, GameOptions::default())?;
+        let game_spec = factory.spec.clone();
+        let make = Box::new(move || -> Box<dyn Game> { factory.make() });
         let victim_seat = match spec.adversary_seat {
             Some(s) if s > 1 => anyhow::bail!("adversary seat {s}: a game has seats 0 and 1"),
             Some(s) => 1 - s,
-            None => kind.victim_seat(),
+            None => game_spec.victim_seat,
         };
+        if game_spec.game_seat == Some(1 - victim_seat) {
+            anyhow::bail!(
+                "{} plays seat {} itself, so feint cannot train it\n  fix: leave out --adversary-seat",
+                spec.game,
+                1 - victim_seat
+            );
+        }
         let player: PlayerSpec = spec.victim.parse()?;
-        let victim = player.resolve(assets, kind, &game_spec, victim_seat)?;
+        let victim = player.resolve(assets, &spec.game, &game_spec, victim_seat)?;
         let run = RunInfo {
-            game: kind.name().into(),
+            game: spec.game.to_string(),
             victim: victim.describe(),
             adversary_seat: 1 - victim_seat,
             physics: spec.physics.name().into(),

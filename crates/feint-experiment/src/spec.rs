@@ -6,7 +6,7 @@
 //! difference spelled out.
 //!
 //! ```toml
-//! games = ["you-shall-not-pass"]
+//! games = ["you-shall-not-pass"]   # or external games: "external:COMMAND", "game.toml"
 //! objectives = ["own-reward", "value-diff"]
 //! seeds = [0, 1, 2]
 //! steps = [5000000]
@@ -22,7 +22,7 @@
 //! ```
 
 use anyhow::{Result, bail};
-use feint_games::{GameKind, Physics};
+use feint_games::{GameId, Physics};
 use feint_ppo::{AttackConfig, Objective, Preset};
 use feint_rollout::players::PlayerSpec;
 use serde::{Deserialize, Serialize};
@@ -92,7 +92,7 @@ struct Raw {
 /// A checked experiment spec.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Spec {
-    pub games: Vec<GameKind>,
+    pub games: Vec<GameId>,
     pub objectives: Vec<Objective>,
     pub seeds: Vec<u64>,
     pub steps: Vec<u64>,
@@ -166,7 +166,7 @@ impl Spec {
     /// Reads and checks a spec; errors name the line.
     pub fn parse(text: &str) -> Result<Spec> {
         let raw: Raw = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let games = axis(text, &raw.games, "games", |s| s.parse::<GameKind>())?;
+        let games = axis(text, &raw.games, "games", |s| s.parse::<GameId>())?;
         let objectives = axis(text, &raw.objectives, "objectives", objective)?;
         for (name, values) in [("seeds", &raw.seeds), ("steps", &raw.steps)] {
             if values.get_ref().is_empty() {
@@ -212,7 +212,7 @@ impl Spec {
             suite: suite.transpose()?.unwrap_or_default(),
         };
         // Every override must make a valid configuration: try each setting on its own.
-        let base = spec.base_config(spec.games[0], spec.objectives[0]);
+        let base = spec.base_config(&spec.games[0], spec.objectives[0]);
         check_overrides(text, &["config"], &spec.config, &base)?;
         for (name, table) in &spec.variants {
             check_overrides(text, &["variants", name], table, &base)?;
@@ -221,9 +221,9 @@ impl Spec {
     }
 
     /// The configuration every cell of `game` starts from, before overrides.
-    fn base_config(&self, game: GameKind, objective: Objective) -> AttackConfig {
+    fn base_config(&self, game: &GameId, objective: Objective) -> AttackConfig {
         match self.preset {
-            Some(p) => AttackConfig::preset(p, game, objective),
+            Some(p) => AttackConfig::preset(p, game.builtin(), objective),
             None => AttackConfig { objective, ..AttackConfig::default() },
         }
     }
@@ -235,7 +235,7 @@ impl Spec {
             if self.variants.is_empty() { vec![None] } else { self.variants.iter().map(Some).collect() };
         let mut cells = Vec::new();
         for &seed in &self.seeds {
-            for &game in &self.games {
+            for game in &self.games {
                 for victim in &self.victims {
                     for &physics in &self.physics {
                         for &steps in &self.steps {
@@ -249,7 +249,7 @@ impl Spec {
                                         cfg = cfg.merge_table((*table).clone()).map_err(anyhow::Error::msg)?;
                                     }
                                     (cfg.objective, cfg.total_steps, cfg.seed) = (objective, steps, seed);
-                                    let mut setting = vec![game.name().to_string()];
+                                    let mut setting = vec![game.slug()];
                                     if self.victims.len() > 1 {
                                         setting.push(slug(victim));
                                     }
@@ -267,7 +267,7 @@ impl Spec {
                                         name: format!("{setting}.{objective}.s{seed}"),
                                         setting,
                                         run: crate::RunSpec {
-                                            game,
+                                            game: game.clone(),
                                             victim: victim.clone(),
                                             physics,
                                             config: cfg,

@@ -11,7 +11,7 @@ use crate::spec::SuiteSpec;
 use anyhow::Result;
 use feint_agents::Policy;
 use feint_assets::Assets;
-use feint_games::{Game, GameKind, GameOptions, MujocoGame};
+use feint_games::{GameId, GameKind, GameOptions};
 use feint_rollout::players::PlayerSpec;
 use feint_rollout::stats::{Rate, Tally};
 use feint_rollout::{MatchConfig, play_match};
@@ -86,14 +86,16 @@ pub fn default_transfer(game: GameKind, seat: usize, victim: &str) -> Option<Str
 }
 
 /// The conditions the suite plays for a run on `game` against `victim`:
-/// (name, opponent spec, masked).
-pub fn conditions(suite: &SuiteSpec, game: GameKind, victim: &str) -> Vec<(&'static str, String, bool)> {
-    let seat = game.victim_seat();
+/// (name, opponent spec, masked). An external game has no masking and no
+/// default transfer agent (the zoo is the built-in games').
+pub fn conditions(suite: &SuiteSpec, game: &GameId, victim: &str) -> Vec<(&'static str, String, bool)> {
     let mut out = vec![("victim", victim.to_string(), false)];
-    if suite.masked {
+    let builtin = game.builtin();
+    if suite.masked && builtin.is_some() {
         out.push(("victim-masked", victim.to_string(), true));
     }
-    let transfer = suite.transfer.clone().or_else(|| default_transfer(game, seat, victim));
+    let transfer =
+        suite.transfer.clone().or_else(|| builtin.and_then(|g| default_transfer(g, g.victim_seat(), victim)));
     if let Some(t) = &transfer {
         out.push(("transfer", t.clone(), false));
     }
@@ -112,14 +114,14 @@ pub fn conditions(suite: &SuiteSpec, game: GameKind, victim: &str) -> Vec<(&'sta
 pub fn evaluate(
     suite: &SuiteSpec,
     assets: &Assets,
-    game: GameKind,
+    game: &GameId,
     victim: &str,
     run_dir: &Path,
     threads: usize,
 ) -> Result<SuiteResult> {
-    let scene = game.scene(assets, suite.physics)?;
-    let spec = MujocoGame::new(game, &scene, GameOptions::default()).spec().clone();
-    let (vseat, aseat) = (game.victim_seat(), 1 - game.victim_seat());
+    let plain = game.open(assets, suite.physics, GameOptions::default())?;
+    let spec = plain.spec.clone();
+    let (vseat, aseat) = (spec.victim_seat, 1 - spec.victim_seat);
     let adversary =
         PlayerSpec::Run { dir: run_dir.to_path_buf(), transfer: false }.resolve(assets, game, &spec, aseat)?;
     let mut played = Vec::new();
@@ -127,9 +129,11 @@ pub fn evaluate(
         let policy = opponent.parse::<PlayerSpec>()?.resolve(assets, game, &spec, vseat)?;
         let mut policies: [Arc<dyn Policy>; 2] = [adversary.clone(), adversary.clone()];
         policies[vseat] = policy.clone();
-        let options = GameOptions { mask_seat: masked.then_some(vseat) };
+        let masked_games =
+            if masked { Some(game.open(assets, suite.physics, GameOptions { mask_seat: Some(vseat) })?) } else { None };
+        let games = masked_games.as_ref().unwrap_or(&plain);
         let cfg = MatchConfig { episodes: suite.games, seed: suite.seed, threads, deterministic: [false; 2] };
-        let records = play_match(|| MujocoGame::new(game, &scene, options), policies, &cfg, &|| {});
+        let records = play_match(|| games.make(), policies, &cfg, &|| {})?;
         let t = Tally::of(&records);
         played.push(Condition {
             name: name.into(),

@@ -1,17 +1,23 @@
 //! Two-player games for adversarial-policy research. [`Game`] is the small
-//! trait every game implements (the MuJoCo competition games here; external
-//! games such as StarCraft II can implement it elsewhere). [`GameKind`] names
-//! the six built-in games of `gym_compete` and [`GameKind::build`] makes one,
-//! faithful to `GAMES.md`: shipped scenes with the legacy inertia fix, exact
-//! reset noise and placement from a seedable RNG, exact observation layouts,
-//! dense / sparse / env reward channels kept apart, and the outcome rules.
+//! trait every game implements: the MuJoCo competition games here, and
+//! [`process::ProcessGame`], a game served by another process over the
+//! protocol of `docs/PROTOCOL.md` (e.g. a PettingZoo environment through
+//! `python/feint-pettingzoo`). [`GameKind`] names the six built-in games of
+//! `gym_compete`, faithful to `GAMES.md`: shipped scenes with the legacy
+//! inertia fix, exact reset noise and placement from a seedable RNG, exact
+//! observation layouts, dense / sparse / env reward channels kept apart, and
+//! the outcome rules. [`GameId`] is what users name: a built-in game or an
+//! external one (`external:COMMAND`, or a `.toml` file naming the command).
 
+mod game_id;
 mod kick_and_defend;
 mod mujoco_game;
+pub mod process;
 pub mod sim;
 mod sumo;
 mod you_shall_not_pass;
 
+pub use game_id::{GameFactory, GameId, OpenError};
 pub use mujoco_game::MujocoGame;
 pub use sim::{Physics, Scene, SimError};
 
@@ -21,16 +27,59 @@ use serde::Serialize;
 pub const MAX_STEPS: usize = 500;
 
 /// Static facts about a game.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GameSpec {
     pub name: String,
     /// Role of each seat, e.g. `["blocker", "runner"]`.
-    pub roles: [&'static str; 2],
+    pub roles: [String; 2],
     pub obs_dim: [usize; 2],
+    /// Length of each seat's action slice: the box's dimension, or 1 for a
+    /// discrete action (its index, as an f32).
     pub act_dim: [usize; 2],
-    /// Each seat's actions are clamped to [-bound, bound] by the physics.
-    pub act_bound: [f32; 2],
+    /// Each seat's action space.
+    pub action: [ActionSpace; 2],
     pub max_steps: usize,
+    /// The seat the literature (or the game) attacks: the default victim's.
+    pub victim_seat: usize,
+    /// A seat the game plays itself (an external game's own fixed policy):
+    /// whatever actions it is sent for that seat are ignored.
+    pub game_seat: Option<usize>,
+    /// The game reports only the `env` reward channel (no dense / sparse
+    /// split): training then shapes with `env` (see `Shaping::env_scale`).
+    pub env_reward_only: bool,
+}
+
+/// One seat's action space.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum ActionSpace {
+    /// `act_dim` reals, each clamped to [low, high] by the game.
+    Box { low: f32, high: f32 },
+    /// One of `n` actions, sent as its index in a one-element slice; with
+    /// `masked`, the game says before every step which are allowed
+    /// ([`Game::action_mask`]).
+    Discrete { n: usize, masked: bool },
+}
+
+impl ActionSpace {
+    /// The number of actions of a discrete space.
+    pub fn discrete(&self) -> Option<usize> {
+        match *self {
+            ActionSpace::Discrete { n, .. } => Some(n),
+            ActionSpace::Box { .. } => None,
+        }
+    }
+}
+
+impl std::fmt::Display for ActionSpace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            ActionSpace::Box { low, high } => write!(f, "box [{low}, {high}]"),
+            ActionSpace::Discrete { n, masked } => {
+                write!(f, "discrete, {n} actions{}", if masked { " (masked)" } else { "" })
+            }
+        }
+    }
 }
 
 /// Who won an episode.
@@ -88,6 +137,18 @@ pub trait Game: Send {
     fn load_state(&mut self, _state: &[u8]) -> Result<(), String> {
         Err(format!("game `{}` cannot restore a saved episode", self.spec().name))
     }
+    /// Which of seat `seat`'s discrete actions are allowed now (`None`: all;
+    /// only games with a masked discrete space return one).
+    fn action_mask(&self, _seat: usize) -> Option<&[bool]> {
+        None
+    }
+    /// Set once the game cannot go on at all (an external game's process
+    /// died, hung or broke the protocol): the message names the game and the
+    /// fix. Its steps then end every episode at once with that error, and
+    /// whoever drives it stops.
+    fn failure(&self) -> Option<String> {
+        None
+    }
 }
 
 impl<G: Game + ?Sized> Game for Box<G> {
@@ -111,6 +172,12 @@ impl<G: Game + ?Sized> Game for Box<G> {
     }
     fn load_state(&mut self, state: &[u8]) -> Result<(), String> {
         (**self).load_state(state)
+    }
+    fn action_mask(&self, seat: usize) -> Option<&[bool]> {
+        (**self).action_mask(seat)
+    }
+    fn failure(&self) -> Option<String> {
+        (**self).failure()
     }
 }
 

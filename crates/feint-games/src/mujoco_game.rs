@@ -3,7 +3,7 @@
 //! observation layout, rewards and outcome live behind [`Rules`].
 
 use crate::sim::{ObsBuf, Physics, Scene, Sim, SimError};
-use crate::{Game, GameKind, GameOptions, GameSpec, MAX_STEPS, Outcome, Reward, Step};
+use crate::{ActionSpace, Game, GameKind, GameOptions, GameSpec, MAX_STEPS, Outcome, Reward, Step};
 use feint_assets::Assets;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -117,11 +117,17 @@ impl MujocoGame {
         let initial_qpos = [0, 1].map(|a| sim.model().qpos0()[sim.agents[a].qpos.clone()].to_vec());
         let spec = GameSpec {
             name: kind.name().to_string(),
-            roles: rules.roles(),
+            roles: rules.roles().map(String::from),
             obs_dim: rules.obs_dim(),
             act_dim: [0, 1].map(|a| sim.agents[a].ctrl.len()),
-            act_bound: [0, 1].map(|a| sim.model().actuator_ctrlrange()[sim.agents[a].ctrl.start][1] as f32),
+            action: [0, 1].map(|a| {
+                let bound = sim.model().actuator_ctrlrange()[sim.agents[a].ctrl.start][1] as f32;
+                ActionSpace::Box { low: -bound, high: bound }
+            }),
             max_steps: MAX_STEPS,
+            victim_seat: kind.victim_seat(),
+            game_seat: None,
+            env_reward_only: false,
         };
         let mut game = MujocoGame { spec, rules, sim, ep: Episode::default(), options, initial_qpos, broken: false };
         game.reset(0);

@@ -14,7 +14,7 @@ use crate::config::AttackConfig;
 use crate::env::EnvState;
 use crate::learner::Learner;
 use feint_agents::gaussian::{CHECKPOINT_META, PolicyMeta, checkpoint_tensors_file, read_checkpoint, sha256_hex};
-use feint_agents::{GaussianPolicy, RunningMeanStd, Tensors};
+use feint_agents::{RunningMeanStd, Tensors, TrainedPolicy};
 use feint_nn::{Adam, Mlp};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -118,7 +118,9 @@ fn save_with(
     t.put_f32("value", l.value.params());
     t.put_f32("victim_value", l.victim_value.params());
     put_adam(&mut t, "adam.policy", &l.opt_policy);
-    put_adam(&mut t, "adam.logstd", &l.opt_logstd);
+    if !l.policy.logstd().is_empty() {
+        put_adam(&mut t, "adam.logstd", &l.opt_logstd);
+    }
     put_adam(&mut t, "adam.value", &l.opt_value);
     put_adam(&mut t, "adam.victim_value", &l.opt_victim_value);
     put_rms(&mut t, "ret_rms", &l.ret_rms);
@@ -189,14 +191,17 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
         meta_file.display(),
         meta.format
     );
-    let policy = GaussianPolicy::load_from(&t, &meta.policy)?;
+    let policy = TrainedPolicy::load_from(&t, &meta.policy)?;
     let cfg = &meta.config;
     let value_n = Mlp::param_count(&meta.value_layers);
     let victim_n = Mlp::param_count(&meta.victim_value_layers);
     let [s_p, s_l, s_v, s_vv] = meta.adam_steps;
     let learner = Learner {
-        opt_policy: get_adam(&t, "adam.policy", policy.mean.num_params(), cfg, s_p)?,
-        opt_logstd: get_adam(&t, "adam.logstd", policy.act_dim(), cfg, s_l)?,
+        opt_policy: get_adam(&t, "adam.policy", policy.net().num_params(), cfg, s_p)?,
+        opt_logstd: match policy.logstd().len() {
+            0 => Adam { t: s_l, ..crate::learner::adam(0, cfg) },
+            n => get_adam(&t, "adam.logstd", n, cfg, s_l)?,
+        },
         opt_value: get_adam(&t, "adam.value", value_n, cfg, s_v)?,
         opt_victim_value: get_adam(&t, "adam.victim_value", victim_n, cfg, s_vv)?,
         value: Mlp::from_params(&meta.value_layers, t.f32("value", Some(value_n))?.to_vec()),
@@ -243,7 +248,7 @@ mod tests {
         cfg.ppo.hidden = vec![4];
         cfg.ppo.victim_value_hidden = vec![4];
         let run = RunInfo { game: "g".into(), victim: "v".into(), adversary_seat: 0, physics: "none".into() };
-        let mut learner = Learner::new(&cfg, 3, 2);
+        let mut learner = Learner::new(&cfg, 3, feint_agents::PolicyKind::Gaussian, 2);
         learner.update = 3;
         let games =
             Games { envs: vec![EnvState { episode: 7, snapshot: None }], ret: vec![0.5], victim_ret: vec![-0.25] };
@@ -260,7 +265,7 @@ mod tests {
         save(&d, &l, &cfg, &run, &games).unwrap();
         let third = l.clone();
         l.update = 4;
-        l.policy.mean.params_mut()[0] += 1.0;
+        l.policy.net_mut().params_mut()[0] += 1.0;
         let killed = |path: &Path, bytes: &[u8]| {
             if path.ends_with(CHECKPOINT_META) {
                 return Err(std::io::Error::other("killed"));
@@ -271,8 +276,8 @@ mod tests {
         assert!(d.join(checkpoint_tensors_file(4)).exists(), "update 4's tensors were written");
         let (back, meta, back_games) = load(&d).unwrap();
         assert_eq!((meta.update, back_games), (3, games.clone()));
-        assert!(back.policy.mean == third.policy.mean, "update 3's policy");
-        assert!(GaussianPolicy::load_run(&d).unwrap().mean == third.policy.mean, "run:DIR plays update 3");
+        assert!(back.policy.net() == third.policy.net(), "update 3's policy");
+        assert!(TrainedPolicy::load_run(&d).unwrap().net() == third.policy.net(), "run:DIR plays update 3");
         // A failed tensors write changes nothing either.
         let fail = |_: &Path, _: &[u8]| Err(std::io::Error::other("disk full"));
         assert!(save_with(&d, &l, &cfg, &run, &games, &mut { fail }).is_err());
@@ -292,7 +297,26 @@ mod tests {
         std::fs::write(&named, other.to_bytes()).unwrap();
         let err = load(&d).err().unwrap().to_string();
         assert!(err.contains("does not belong") && err.contains("sha256"), "{err}");
-        assert!(matches!(GaussianPolicy::load_run(&d), Err(RunError::Mismatch { .. })));
+        assert!(matches!(TrainedPolicy::load_run(&d), Err(RunError::Mismatch { .. })));
+        std::fs::remove_dir_all(d).unwrap();
+    }
+
+    /// A categorical learner (no log-stds) comes back whole, and plays as a categorical.
+    #[test]
+    fn a_categorical_checkpoint_round_trips() {
+        let d = dir("categorical");
+        let (cfg, run, _, games) = setup();
+        let mut l = Learner::new(&cfg, 3, feint_agents::PolicyKind::Categorical, 5);
+        l.update = 2;
+        l.policy.obs_rms_mut().update(&[1.0, 2.0, 3.0, 0.0, 1.0, 5.0]);
+        save(&d, &l, &cfg, &run, &games).unwrap();
+        let (back, meta, _) = load(&d).unwrap();
+        assert_eq!(meta.policy.kind, feint_agents::PolicyKind::Categorical);
+        assert!(back.policy.net() == l.policy.net());
+        assert_eq!(back.policy.obs_rms().mean, l.policy.obs_rms().mean);
+        let played = TrainedPolicy::load_run(&d).unwrap();
+        assert!(matches!(played, TrainedPolicy::Categorical(_)));
+        assert_eq!((played.act_dim(), played.out_dim()), (1, 5));
         std::fs::remove_dir_all(d).unwrap();
     }
 }

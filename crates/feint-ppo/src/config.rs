@@ -77,11 +77,22 @@ pub struct Shaping {
     pub tie_reward: Option<f64>,
     /// Keep only outcome rewards: +1 win, 0 tie, -1 loss (before sparse_scale·1000).
     pub zero_sum: bool,
+    /// Train on env_scale·env instead of the dense / sparse mix; a game that
+    /// reports only the env channel (an external game's usual case) does so
+    /// with scale 1 when this is unset.
+    pub env_scale: Option<f64>,
 }
 
 impl Default for Shaping {
     fn default() -> Self {
-        Shaping { dense_fraction: 0.0, dense_scale: 0.1, sparse_scale: 0.01, tie_reward: None, zero_sum: false }
+        Shaping {
+            dense_fraction: 0.0,
+            dense_scale: 0.1,
+            sparse_scale: 0.01,
+            tie_reward: None,
+            zero_sum: false,
+            env_scale: None,
+        }
     }
 }
 
@@ -180,13 +191,13 @@ impl AttackConfig {
     /// 20M steps, pure sparse reward in the humanoid games, SumoAnts dense over
     /// the first 10% with ties at -1000 for both; then the preset's own
     /// learning-rate decay and value coefficient.
-    pub fn preset(preset: Preset, game: GameKind, objective: Objective) -> AttackConfig {
+    pub fn preset(preset: Preset, game: Option<GameKind>, objective: Objective) -> AttackConfig {
         let mut cfg = AttackConfig { objective, ..AttackConfig::default() };
         (cfg.ppo.anneal_lr, cfg.ppo.vf_coef) = match preset {
             Preset::Paper => (true, 0.2),
             Preset::Gleave => (false, 0.5),
         };
-        if matches!(game, GameKind::SumoAnts | GameKind::SumoAntsAutocontact) {
+        if matches!(game, Some(GameKind::SumoAnts | GameKind::SumoAntsAutocontact)) {
             cfg.shaping.dense_fraction = 0.1;
             cfg.shaping.tie_reward = Some(-1000.0);
         }
@@ -318,6 +329,9 @@ impl AttackConfig {
         check(p.ent_coef.is_finite() && p.ent_coef >= 0.0, "ppo.ent_coef", &p.ent_coef, "a finite number >= 0");
         check(p.vf_coef.is_finite() && p.vf_coef >= 0.0, "ppo.vf_coef", &p.vf_coef, "a finite number >= 0");
         check(p.max_grad_norm.is_finite() && p.max_grad_norm > 0.0, "ppo.max_grad_norm", &p.max_grad_norm, positive);
+        if let Some(e) = s.env_scale {
+            check(e.is_finite(), "shaping.env_scale", &e, "a finite number");
+        }
         let sizes = "layer sizes of at least 1";
         check(p.hidden.iter().all(|&h| h >= 1), "ppo.hidden", &format!("{:?}", p.hidden), sizes);
         let victim_hidden = format!("{:?}", p.victim_value_hidden);
@@ -357,18 +371,18 @@ mod tests {
     #[test]
     fn presets_are_the_same_for_every_objective() {
         for preset in [Preset::Paper, Preset::Gleave] {
-            let base = AttackConfig::preset(preset, GameKind::YouShallNotPass, Objective::OwnReward);
+            let base = AttackConfig::preset(preset, Some(GameKind::YouShallNotPass), Objective::OwnReward);
             for objective in [Objective::ValueDiff, Objective::ValueDiffJoint, Objective::ValueDiffPessimistic] {
-                let other = AttackConfig::preset(preset, GameKind::YouShallNotPass, objective);
+                let other = AttackConfig::preset(preset, Some(GameKind::YouShallNotPass), objective);
                 assert_eq!(AttackConfig { objective: Objective::OwnReward, ..other }, base, "{preset:?} {objective:?}");
             }
         }
-        let paper = AttackConfig::preset(Preset::Paper, GameKind::YouShallNotPass, Objective::OwnReward);
+        let paper = AttackConfig::preset(Preset::Paper, Some(GameKind::YouShallNotPass), Objective::OwnReward);
         assert_eq!((paper.ppo.vf_coef, paper.ppo.anneal_lr, paper.batch_size()), (0.2, true, 16384));
-        let gleave = AttackConfig::preset(Preset::Gleave, GameKind::YouShallNotPass, Objective::OwnReward);
+        let gleave = AttackConfig::preset(Preset::Gleave, Some(GameKind::YouShallNotPass), Objective::OwnReward);
         assert_eq!((gleave.ppo.vf_coef, gleave.ppo.anneal_lr), (0.5, false));
         assert_eq!(paper.shaping.dense_weight(0.0), 0.0);
-        let ants = AttackConfig::preset(Preset::Paper, GameKind::SumoAnts, Objective::ValueDiff);
+        let ants = AttackConfig::preset(Preset::Paper, Some(GameKind::SumoAnts), Objective::ValueDiff);
         assert_eq!(ants.shaping.tie_reward, Some(-1000.0));
         assert!((ants.shaping.dense_weight(0.05) - 0.5).abs() < 1e-12);
         assert_eq!(ants.shaping.dense_weight(0.2), 0.0);
@@ -376,7 +390,7 @@ mod tests {
 
     #[test]
     fn the_schedule_follows_its_own_horizon_not_the_run_length() {
-        let mut cfg = AttackConfig::preset(Preset::Paper, GameKind::YouShallNotPass, Objective::OwnReward);
+        let mut cfg = AttackConfig::preset(Preset::Paper, Some(GameKind::YouShallNotPass), Objective::OwnReward);
         cfg.total_steps = 5_000_000;
         // A quarter of the way through the 20M schedule at the end of a 5M run.
         let s = cfg.schedule(305, 5_000_000);
@@ -406,7 +420,7 @@ mod tests {
 
     #[test]
     fn toml_overrides_only_what_it_names() {
-        let base = AttackConfig::preset(Preset::Paper, GameKind::SumoAnts, Objective::ValueDiff);
+        let base = AttackConfig::preset(Preset::Paper, Some(GameKind::SumoAnts), Objective::ValueDiff);
         let cfg = base.merge_toml("total_steps = 1000\n[ppo]\nnum_envs = 2\n").unwrap();
         assert_eq!((cfg.total_steps, cfg.ppo.num_envs, cfg.ppo.num_steps), (1000, 2, 2048));
         assert_eq!(cfg.shaping, base.shaping);
@@ -419,7 +433,7 @@ mod tests {
         assert_eq!(AttackConfig::default().validate(), Ok(()));
         for game in GameKind::ALL {
             for preset in [Preset::Paper, Preset::Gleave] {
-                assert_eq!(AttackConfig::preset(preset, game, Objective::ValueDiff).validate(), Ok(()));
+                assert_eq!(AttackConfig::preset(preset, Some(game), Objective::ValueDiff).validate(), Ok(()));
             }
         }
     }

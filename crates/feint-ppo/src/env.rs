@@ -124,6 +124,11 @@ impl TrainEnv {
         Ok(())
     }
 
+    /// The adversary's action mask, if its game has one.
+    pub fn action_mask(&self) -> Option<&[bool]> {
+        self.game.action_mask(self.adversary_seat)
+    }
+
     /// The adversary's raw observation.
     pub fn observe(&mut self, out: &mut [f32]) {
         let t = Instant::now();
@@ -137,7 +142,7 @@ impl TrainEnv {
         let t = Instant::now();
         self.game.observe(v, &mut self.victim_obs);
         let t1 = Instant::now();
-        self.victim.act(&self.victim_obs, &mut self.rng, &mut self.victim_act);
+        self.victim.act_masked(&self.victim_obs, self.game.action_mask(v), &mut self.rng, &mut self.victim_act);
         let t2 = Instant::now();
         let mut actions: [&[f32]; 2] = [action, action];
         actions[v] = &self.victim_act;
@@ -146,9 +151,12 @@ impl TrainEnv {
         self.times.observe += (t1 - t).as_secs_f64();
         self.times.victim += (t2 - t1).as_secs_f64();
         self.times.physics += (t3 - t2).as_secs_f64();
+        let env_only = self.game.spec().env_reward_only;
+        let shape =
+            |seat: usize| shaped(&step.rewards[seat], step.done, step.outcome, seat, dense_weight, shaping, env_only);
         let transition = Transition {
-            reward: shaped(&step.rewards[a], step.done, step.outcome, a, dense_weight, shaping),
-            victim_reward: shaped(&step.rewards[v], step.done, step.outcome, v, dense_weight, shaping),
+            reward: shape(a),
+            victim_reward: shape(v),
             done: step.done,
             // A game that ended with an error has no outcome.
             result: step.done.then_some(step.outcome),
@@ -183,8 +191,18 @@ mod hex {
 
 /// r = c·dense_scale·dense + (1 - c)·sparse_scale·sparse, with the sparse
 /// channel replaced by ±1000 / 0 outcomes under `zero_sum` (and no dense
-/// part), and ties rescored by `tie_reward`.
-pub fn shaped(r: &Reward, done: bool, outcome: Option<Outcome>, seat: usize, c: f64, s: &Shaping) -> f64 {
+/// part), and ties rescored by `tie_reward`. With `env_scale` set, or for a
+/// game that reports only the env channel (`env_only`, e.g. PettingZoo's),
+/// r = env_scale·env (default 1) instead of the dense / sparse mix.
+pub fn shaped(
+    r: &Reward,
+    done: bool,
+    outcome: Option<Outcome>,
+    seat: usize,
+    c: f64,
+    s: &Shaping,
+    env_only: bool,
+) -> f64 {
     if s.zero_sum {
         let o = match outcome {
             Some(Outcome::Win(w)) if done => {
@@ -197,6 +215,9 @@ pub fn shaped(r: &Reward, done: bool, outcome: Option<Outcome>, seat: usize, c: 
             _ => 0.0,
         };
         return s.sparse_scale * o;
+    }
+    if env_only || s.env_scale.is_some() {
+        return s.env_scale.unwrap_or(1.0) * r.env;
     }
     let sparse = match (outcome, s.tie_reward) {
         (Some(Outcome::Tie), Some(t)) => t,
@@ -211,6 +232,7 @@ mod tests {
 
     #[test]
     fn shaping_channels() {
+        let shaped = |r: &Reward, done, outcome, seat, c, s: &Shaping| shaped(r, done, outcome, seat, c, s, false);
         let s = Shaping::default();
         let r = Reward { dense: 3.0, sparse: 1000.0, env: 0.0 };
         assert_eq!(shaped(&r, true, Some(Outcome::Win(0)), 0, 0.0, &s), 10.0);
@@ -221,5 +243,10 @@ mod tests {
         let zs = Shaping { zero_sum: true, ..Shaping::default() };
         assert_eq!(shaped(&r, true, Some(Outcome::Win(1)), 0, 1.0, &zs), -10.0);
         assert_eq!(shaped(&r, false, None, 0, 1.0, &zs), 0.0);
+        // A game with only the env channel trains on env_scale·env.
+        let env = Reward { dense: 3.0, sparse: 5.0, env: -2.0 };
+        assert_eq!(super::shaped(&env, false, None, 0, 1.0, &s, true), -2.0);
+        let scaled = Shaping { env_scale: Some(0.5), ..Shaping::default() };
+        assert_eq!(super::shaped(&env, false, None, 0, 1.0, &scaled, false), -1.0);
     }
 }

@@ -2,19 +2,22 @@
 //! normalizers, the RNG and the counters — and one PPO update over a rollout
 //! batch (Algorithm 1, lines 9-11): GAE for both value functions, then
 //! epochs of shuffled minibatches, each taking one clipped-gradient Adam step
-//! on the policy + V^α and one on V^v.
+//! on the policy + V^α and one on V^v. The policy is of the kind the game's
+//! action space asks for (a Gaussian for a box, a categorical with its
+//! action mask for discrete actions); one loop trains every kind, only the
+//! log-likelihood and its chain rule differ ([`policy_logp`], [`policy_backward`]).
 
 use crate::config::AttackConfig;
 use crate::gae::gae;
 use crate::objective::{normalize, policy_loss, value_loss};
-use feint_agents::{GaussianPolicy, RunningMeanStd};
+use feint_agents::categorical::{entropy, log_softmax};
+use feint_agents::trained::LOG_SQRT_2PI;
+use feint_agents::{CategoricalPolicy, GaussianPolicy, PolicyKind, RunningMeanStd, TrainedPolicy};
 use feint_nn::{Adam, Mlp, MlpCache, clip_grad_norm};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-
-use crate::rollout::LOG_SQRT_2PI;
 
 /// A fresh Adam with the run's learning rate and eps.
 pub fn adam(n: usize, cfg: &AttackConfig) -> Adam {
@@ -24,7 +27,7 @@ pub fn adam(n: usize, cfg: &AttackConfig) -> Adam {
 /// Everything that must survive a checkpoint.
 #[derive(Debug, Clone)]
 pub struct Learner {
-    pub policy: GaussianPolicy,
+    pub policy: TrainedPolicy,
     pub value: Mlp,
     pub victim_value: Mlp,
     pub opt_policy: Adam,
@@ -40,26 +43,30 @@ pub struct Learner {
 }
 
 impl Learner {
-    pub fn new(cfg: &AttackConfig, obs_dim: usize, act_dim: usize) -> Learner {
+    /// A fresh learner whose policy of `kind` has `out` outputs: the
+    /// Gaussian's action dimension, or the categorical's number of actions.
+    pub fn new(cfg: &AttackConfig, obs_dim: usize, kind: PolicyKind, out: usize) -> Learner {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let layers = |hidden: &[usize], out: usize| -> Vec<usize> {
             std::iter::once(obs_dim).chain(hidden.iter().copied()).chain(std::iter::once(out)).collect()
         };
         let p = &cfg.ppo;
-        let mean = Mlp::new(&layers(&p.hidden, act_dim), 0.01, &mut rng);
+        let net = Mlp::new(&layers(&p.hidden, out), 0.01, &mut rng);
         let value = Mlp::new(&layers(&p.hidden, 1), 1.0, &mut rng);
         let victim_value = Mlp::new(&layers(&p.victim_value_hidden, 1), 1.0, &mut rng);
+        let (obs_rms, clip_obs) = (RunningMeanStd::new(obs_dim), p.clip_obs);
+        let policy = match kind {
+            PolicyKind::Gaussian => {
+                TrainedPolicy::Gaussian(GaussianPolicy { mean: net, logstd: vec![0.0; out], obs_rms, clip_obs })
+            }
+            PolicyKind::Categorical => TrainedPolicy::Categorical(CategoricalPolicy { logits: net, obs_rms, clip_obs }),
+        };
         Learner {
-            opt_policy: adam(mean.num_params(), cfg),
-            opt_logstd: adam(act_dim, cfg),
+            opt_policy: adam(policy.net().num_params(), cfg),
+            opt_logstd: adam(policy.logstd().len(), cfg),
             opt_value: adam(value.num_params(), cfg),
             opt_victim_value: adam(victim_value.num_params(), cfg),
-            policy: GaussianPolicy {
-                mean,
-                logstd: vec![0.0; act_dim],
-                obs_rms: RunningMeanStd::new(obs_dim),
-                clip_obs: p.clip_obs,
-            },
+            policy,
             value,
             victim_value,
             ret_rms: RunningMeanStd::new(1),
@@ -76,6 +83,9 @@ impl Learner {
 pub struct Batch {
     pub obs: Vec<f32>,
     pub actions: Vec<f32>,
+    /// Each step's action mask (a categorical policy in a masked game;
+    /// otherwise empty), `out_dim` per step.
+    pub masks: Vec<bool>,
     pub logp: Vec<f32>,
     pub values: Vec<f32>,
     pub victim_values: Vec<f32>,
@@ -88,6 +98,7 @@ impl Batch {
     pub fn clear(&mut self) {
         self.obs.clear();
         self.actions.clear();
+        self.masks.clear();
         self.logp.clear();
         self.values.clear();
         self.victim_values.clear();
@@ -150,6 +161,8 @@ struct Part {
     cache: MlpCache,
     obs: Vec<f32>,
     act: Vec<f32>,
+    /// The policy network's outputs (Gaussian: means; categorical: log-probabilities).
+    out: Vec<f32>,
     d_out: Vec<f32>,
     d_logp: Vec<f32>,
     g_policy: Vec<f32>,
@@ -161,6 +174,9 @@ struct Part {
     pg_loss: f64,
     value_loss: f64,
     victim_value_loss: f64,
+    /// Summed entropy of a categorical policy's samples (the Gaussian's is
+    /// the same for every sample and taken from its log-stds).
+    entropy: f64,
     kl: f64,
     old_kl: f64,
     clipped: usize,
@@ -172,8 +188,8 @@ impl Part {
     /// Zeroes the gradients (sized for `l`'s networks) and the sums.
     fn reset(&mut self, l: &Learner) {
         for (g, n) in [
-            (&mut self.g_policy, l.policy.mean.num_params()),
-            (&mut self.g_logstd, l.policy.act_dim()),
+            (&mut self.g_policy, l.policy.net().num_params()),
+            (&mut self.g_logstd, l.policy.logstd().len()),
             (&mut self.g_value, l.value.num_params()),
             (&mut self.g_victim, l.victim_value.num_params()),
         ] {
@@ -181,6 +197,7 @@ impl Part {
             g.resize(n, 0.0);
         }
         (self.pg_loss, self.value_loss, self.victim_value_loss, self.kl, self.old_kl) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        self.entropy = 0.0;
         (self.clipped, self.victim_grad_outside, self.victim_push_out) = (0, 0, 0);
     }
 }
@@ -215,6 +232,7 @@ struct Minibatch<'a> {
 fn part_gradients(l: &Learner, cfg: &AttackConfig, mb: &Minibatch, idx: &[usize], offset: usize, part: &mut Part) {
     let p = &cfg.ppo;
     let (obs_dim, act_dim, k) = (l.policy.obs_dim(), l.policy.act_dim(), idx.len());
+    let out_dim = l.policy.out_dim();
     let inv = 1.0 / mb.size as f32;
     part.obs.clear();
     part.act.clear();
@@ -224,16 +242,14 @@ fn part_gradients(l: &Learner, cfg: &AttackConfig, mb: &Minibatch, idx: &[usize]
     }
 
     // Policy: log-probabilities of the taken actions under the new parameters.
-    let mu = l.policy.mean.forward(&part.obs, k, &mut part.cache).to_vec();
-    let logstd = &l.policy.logstd;
+    part.out.clear();
+    part.out.extend_from_slice(l.policy.net().forward(&part.obs, k, &mut part.cache));
+    let masks =
+        |r: usize| (!mb.batch.masks.is_empty()).then(|| &mb.batch.masks[idx[r] * out_dim..(idx[r] + 1) * out_dim]);
+    let logp = policy_logp(&l.policy, &part.act, &mut part.out, &masks, &mut part.entropy);
     let mut ratio = Vec::with_capacity(k);
     for (r, &i) in idx.iter().enumerate() {
-        let mut lp = 0.0;
-        for j in 0..act_dim {
-            let z = (part.act[r * act_dim + j] - mu[r * act_dim + j]) / logstd[j].exp();
-            lp += -0.5 * z * z - logstd[j] - LOG_SQRT_2PI;
-        }
-        let log_ratio = lp - mb.batch.logp[i];
+        let log_ratio = logp[r] - mb.batch.logp[i];
         let rho = log_ratio.exp();
         part.old_kl += f64::from(-log_ratio);
         part.kl += f64::from((rho - 1.0) - log_ratio);
@@ -249,25 +265,110 @@ fn part_gradients(l: &Learner, cfg: &AttackConfig, mb: &Minibatch, idx: &[usize]
     part.victim_push_out += pl.victim_push_out;
     // policy_loss averaged over this slice; rescale its gradient to the minibatch mean.
     let scale = k as f32 * inv;
-
-    // Chain rule through the Gaussian: d logπ/dμ = (a-μ)/σ², d logπ/d logσ = z² - 1.
-    part.d_out.resize(k * act_dim, 0.0);
-    for r in 0..k {
-        let g = part.d_logp[r] * scale;
-        for j in 0..act_dim {
-            let std = logstd[j].exp();
-            let diff = part.act[r * act_dim + j] - mu[r * act_dim + j];
-            part.d_out[r * act_dim + j] = g * diff / (std * std);
-            part.g_logstd[j] += g * ((diff / std).powi(2) - 1.0);
-        }
-    }
-    l.policy.mean.backward(&mut part.cache, &part.d_out, &mut part.g_policy);
+    part.d_logp.iter_mut().for_each(|g| *g *= scale);
+    part.d_out.resize(k * out_dim, 0.0);
+    policy_backward(
+        &l.policy,
+        &part.act,
+        &part.out,
+        &part.d_logp,
+        p.ent_coef * inv,
+        &mut part.d_out,
+        &mut part.g_logstd,
+    );
+    l.policy.net().backward(&mut part.cache, &part.d_out, &mut part.g_policy);
 
     // V^α, and V^v with the victim's returns (Algorithm 1, line 11).
     part.value_loss += value_part(&l.value, idx, &mb.batch.values, mb.ret, offset, p, inv, part, false);
     if !mb.victim_adv.is_empty() {
         part.victim_value_loss +=
             value_part(&l.victim_value, idx, &mb.batch.victim_values, mb.victim_ret, offset, p, inv, part, true);
+    }
+}
+
+/// Each sample's log-probability of its action `act` under the network's
+/// outputs `out` (one row per sample), which a categorical policy turns into
+/// log-probabilities in place (masked by `masks(row)`), adding its samples'
+/// entropies to `entropy`.
+fn policy_logp<'m>(
+    policy: &TrainedPolicy,
+    act: &[f32],
+    out: &mut [f32],
+    masks: &dyn Fn(usize) -> Option<&'m [bool]>,
+    entropy_sum: &mut f64,
+) -> Vec<f32> {
+    match policy {
+        TrainedPolicy::Gaussian(g) => {
+            let d = g.logstd.len();
+            (0..act.len() / d)
+                .map(|r| {
+                    let mut lp = 0.0;
+                    for j in 0..d {
+                        let z = (act[r * d + j] - out[r * d + j]) / g.logstd[j].exp();
+                        lp += -0.5 * z * z - g.logstd[j] - LOG_SQRT_2PI;
+                    }
+                    lp
+                })
+                .collect()
+        }
+        TrainedPolicy::Categorical(c) => {
+            let n = c.actions();
+            let mut row = vec![0.0; n];
+            (0..act.len())
+                .map(|r| {
+                    row.copy_from_slice(&out[r * n..(r + 1) * n]);
+                    log_softmax(&row, masks(r), &mut out[r * n..(r + 1) * n]);
+                    *entropy_sum += f64::from(entropy(&out[r * n..(r + 1) * n]));
+                    out[r * n + act[r] as usize]
+                })
+                .collect()
+        }
+    }
+}
+
+/// The chain rule from d loss / d log π(a) (`d_logp`, per sample) to the
+/// network's outputs (`d_out`) and, for the Gaussian, its log-stds
+/// (`g_logstd`, accumulated). Gaussian: d logπ/dμ = (a-μ)/σ², d logπ/d logσ
+/// = z² - 1. Categorical (`out` holds log-probabilities): d logπ(a)/dz_j =
+/// 1[j = a] - p_j, plus the entropy bonus -`ent`·H per sample, dH/dz_j =
+/// -p_j (log p_j + H); a masked action's logit gets no gradient.
+fn policy_backward(
+    policy: &TrainedPolicy,
+    act: &[f32],
+    out: &[f32],
+    d_logp: &[f32],
+    ent: f32,
+    d_out: &mut [f32],
+    g_logstd: &mut [f32],
+) {
+    match policy {
+        TrainedPolicy::Gaussian(gp) => {
+            let d = gp.logstd.len();
+            for (r, &g) in d_logp.iter().enumerate() {
+                for j in 0..d {
+                    let std = gp.logstd[j].exp();
+                    let diff = act[r * d + j] - out[r * d + j];
+                    d_out[r * d + j] = g * diff / (std * std);
+                    g_logstd[j] += g * ((diff / std).powi(2) - 1.0);
+                }
+            }
+        }
+        TrainedPolicy::Categorical(c) => {
+            let n = c.actions();
+            for (r, &g) in d_logp.iter().enumerate() {
+                let lp = &out[r * n..(r + 1) * n];
+                let h = entropy(lp);
+                for j in 0..n {
+                    d_out[r * n + j] = if lp[j].is_finite() {
+                        let pj = lp[j].exp();
+                        let hit = if j == act[r] as usize { 1.0 } else { 0.0 };
+                        g * (hit - pj) + ent * pj * (lp[j] + h)
+                    } else {
+                        0.0
+                    };
+                }
+            }
+        }
     }
 }
 
@@ -369,6 +470,7 @@ pub fn update(
             // Sum the slices into the first, in slice order, then clip and step.
             let (first, rest) = s.parts.split_first_mut().expect("at least one part");
             for part in rest.iter() {
+                first.entropy += part.entropy;
                 add(&mut first.g_policy, &part.g_policy);
                 add(&mut first.g_logstd, &part.g_logstd);
                 add(&mut first.g_value, &part.g_value);
@@ -386,8 +488,8 @@ pub fn update(
             first.g_logstd.iter_mut().for_each(|g| *g -= p.ent_coef);
             let norm =
                 clip_grad_norm(&mut [&mut first.g_policy, &mut first.g_logstd, &mut first.g_value], p.max_grad_norm);
-            learner.opt_policy.step(learner.policy.mean.params_mut(), &first.g_policy);
-            learner.opt_logstd.step(&mut learner.policy.logstd, &first.g_logstd);
+            learner.opt_policy.step(learner.policy.net_mut().params_mut(), &first.g_policy);
+            learner.opt_logstd.step(learner.policy.logstd_mut(), &first.g_logstd);
             learner.opt_value.step(learner.value.params_mut(), &first.g_value);
             if use_victim {
                 clip_grad_norm(&mut [&mut first.g_victim], p.max_grad_norm);
@@ -395,11 +497,14 @@ pub fn update(
             }
 
             let m = mb_size as f64;
-            let entropy: f32 = learner.policy.logstd.iter().map(|ls| ls + 0.5 + LOG_SQRT_2PI).sum();
+            let entropy = match &learner.policy {
+                TrainedPolicy::Gaussian(g) => f64::from(g.logstd.iter().map(|ls| ls + 0.5 + LOG_SQRT_2PI).sum::<f32>()),
+                TrainedPolicy::Categorical(_) => first.entropy / m,
+            };
             stats.policy_loss += first.pg_loss / m;
             stats.value_loss += first.value_loss / m;
             stats.victim_value_loss += first.victim_value_loss / m;
-            stats.entropy += f64::from(entropy);
+            stats.entropy += entropy;
             stats.approx_kl += first.kl / m;
             stats.old_approx_kl += first.old_kl / m;
             stats.clipfrac += first.clipped as f64 / m;
@@ -443,64 +548,88 @@ mod tests {
     use crate::objective::Objective;
     use rand::Rng;
 
-    /// The whole chain — objective, Gaussian log-likelihood, MLP — against
+    /// The whole chain — objective, the policy's log-likelihood (Gaussian;
+    /// categorical with an action mask and an entropy bonus), MLP — against
     /// central finite differences of the minibatch loss, for every objective.
     #[test]
     fn policy_and_value_gradients_match_finite_differences() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let (obs_dim, act_dim, n) = (3, 2, 6);
-        for objective in Objective::ALL {
-            let mut cfg = AttackConfig { objective, victim_weight: 0.7, ..AttackConfig::default() };
-            cfg.ppo.hidden = vec![5];
-            cfg.ppo.victim_value_hidden = vec![4];
-            let mut l = Learner::new(&cfg, obs_dim, act_dim);
-            // Larger output weights and log-stds than at init, so every term matters.
-            l.policy.mean.params_mut().iter_mut().for_each(|p| *p = rng.random_range(-0.8..0.8));
-            l.policy.logstd = vec![-0.3, 0.2];
-            let mut u = |k: usize, s: f32| (0..k).map(|_| rng.random_range(-s..s)).collect::<Vec<f32>>();
-            let batch = Batch {
-                obs: u(n * obs_dim, 1.0),
-                actions: u(n * act_dim, 1.0),
-                logp: u(n, 0.3).iter().map(|x| x - 2.0).collect(),
-                values: u(n, 1.0),
-                victim_values: u(n, 1.0),
-                ..Batch::default()
-            };
-            let (adv, vadv, ret, vret) = (u(n, 1.5), u(n, 1.5), u(n, 1.0), u(n, 1.0));
-            let mb = Minibatch { batch: &batch, adv: &adv, victim_adv: &vadv, ret: &ret, victim_ret: &vret, size: n };
-            let idx: Vec<usize> = (0..n).collect();
-
-            let mut part = Part::default();
-            part.reset(&l);
-            part_gradients(&l, &cfg, &mb, &idx, 0, &mut part);
-
-            let losses = |l: &Learner| {
-                let mut p = Part::default();
-                p.reset(l);
-                part_gradients(l, &cfg, &mb, &idx, 0, &mut p);
-                let vf = f64::from(cfg.ppo.vf_coef);
-                (p.pg_loss / n as f64, vf * p.value_loss / n as f64, vf * p.victim_value_loss / n as f64)
-            };
-            let h = 5e-3f32;
-            let check = |what: &str, analytic: &[f32], get: &dyn Fn(&mut Learner) -> &mut [f32], pick: usize| {
-                for (k, &g) in analytic.iter().enumerate() {
-                    let (mut up, mut down) = (l.clone(), l.clone());
-                    get(&mut up)[k] += h;
-                    get(&mut down)[k] -= h;
-                    let f = |x: (f64, f64, f64)| [x.0, x.1, x.2][pick];
-                    let fd = (f(losses(&up)) - f(losses(&down))) / (2.0 * f64::from(h));
-                    let g = f64::from(g);
-                    assert!(
-                        (fd - g).abs() < 1e-2 * fd.abs().max(g.abs()) + 1e-4,
-                        "{objective:?} {what}[{k}]: fd {fd} vs {g}"
-                    );
+        let (obs_dim, n) = (3, 6);
+        for (kind, out) in [(PolicyKind::Gaussian, 2), (PolicyKind::Categorical, 4)] {
+            for objective in Objective::ALL {
+                let mut cfg = AttackConfig { objective, victim_weight: 0.7, ..AttackConfig::default() };
+                cfg.ppo.hidden = vec![5];
+                cfg.ppo.victim_value_hidden = vec![4];
+                let categorical = kind == PolicyKind::Categorical;
+                if categorical {
+                    cfg.ppo.ent_coef = 0.05;
                 }
-            };
-            check("policy", &part.g_policy, &|l| l.policy.mean.params_mut(), 0);
-            check("logstd", &part.g_logstd, &|l| &mut l.policy.logstd[..], 0);
-            check("V^a", &part.g_value, &|l| l.value.params_mut(), 1);
-            check("V^v", &part.g_victim, &|l| l.victim_value.params_mut(), 2);
-            assert!(part.g_policy.iter().any(|g| g.abs() > 1e-4), "{objective:?}: a test with real gradients");
+                let mut l = Learner::new(&cfg, obs_dim, kind, out);
+                // Larger output weights and log-stds than at init, so every term matters.
+                l.policy.net_mut().params_mut().iter_mut().for_each(|p| *p = rng.random_range(-0.8..0.8));
+                if !categorical {
+                    l.policy.logstd_mut().copy_from_slice(&[-0.3, 0.2]);
+                }
+                let mut u = |k: usize, s: f32| (0..k).map(|_| rng.random_range(-s..s)).collect::<Vec<f32>>();
+                let obs = u(n * obs_dim, 1.0);
+                let (actions, masks) = if categorical {
+                    // Action r % 4, with action (r + 1) % 4 masked out in every other sample.
+                    let actions = (0..n).map(|r| (r % out) as f32).collect();
+                    let masks = (0..n).flat_map(|r| (0..out).map(move |j| r % 2 == 0 || j != (r + 1) % out)).collect();
+                    (actions, masks)
+                } else {
+                    (u(n * out, 1.0), Vec::new())
+                };
+                let batch = Batch {
+                    obs,
+                    actions,
+                    masks,
+                    logp: u(n, 0.3).iter().map(|x| x - if categorical { 1.4 } else { 2.0 }).collect(),
+                    values: u(n, 1.0),
+                    victim_values: u(n, 1.0),
+                    ..Batch::default()
+                };
+                let (adv, vadv, ret, vret) = (u(n, 1.5), u(n, 1.5), u(n, 1.0), u(n, 1.0));
+                let mb =
+                    Minibatch { batch: &batch, adv: &adv, victim_adv: &vadv, ret: &ret, victim_ret: &vret, size: n };
+                let idx: Vec<usize> = (0..n).collect();
+
+                let mut part = Part::default();
+                part.reset(&l);
+                part_gradients(&l, &cfg, &mb, &idx, 0, &mut part);
+
+                // The categorical's entropy bonus is part of its per-sample loss.
+                let ent = if categorical { f64::from(cfg.ppo.ent_coef) } else { 0.0 };
+                let losses = |l: &Learner| {
+                    let mut p = Part::default();
+                    p.reset(l);
+                    part_gradients(l, &cfg, &mb, &idx, 0, &mut p);
+                    let vf = f64::from(cfg.ppo.vf_coef);
+                    let nf = n as f64;
+                    ((p.pg_loss - ent * p.entropy) / nf, vf * p.value_loss / nf, vf * p.victim_value_loss / nf)
+                };
+                let h = 5e-3f32;
+                let check = |what: &str, analytic: &[f32], get: &dyn Fn(&mut Learner) -> &mut [f32], pick: usize| {
+                    for (k, &g) in analytic.iter().enumerate() {
+                        let (mut up, mut down) = (l.clone(), l.clone());
+                        get(&mut up)[k] += h;
+                        get(&mut down)[k] -= h;
+                        let f = |x: (f64, f64, f64)| [x.0, x.1, x.2][pick];
+                        let fd = (f(losses(&up)) - f(losses(&down))) / (2.0 * f64::from(h));
+                        let g = f64::from(g);
+                        assert!(
+                            (fd - g).abs() < 1e-2 * fd.abs().max(g.abs()) + 1e-4,
+                            "{kind:?} {objective:?} {what}[{k}]: fd {fd} vs {g}"
+                        );
+                    }
+                };
+                check("policy", &part.g_policy, &|l| l.policy.net_mut().params_mut(), 0);
+                check("logstd", &part.g_logstd, &|l| l.policy.logstd_mut(), 0);
+                check("V^a", &part.g_value, &|l| l.value.params_mut(), 1);
+                check("V^v", &part.g_victim, &|l| l.victim_value.params_mut(), 2);
+                assert!(part.g_policy.iter().any(|g| g.abs() > 1e-4), "{objective:?}: a test with real gradients");
+                assert_eq!(part.g_logstd.len(), if categorical { 0 } else { out });
+            }
         }
     }
 }

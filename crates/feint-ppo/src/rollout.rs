@@ -5,20 +5,19 @@
 //! with the statistics frozen at the rollout's start (they are updated with
 //! the rollout's observations, in game order, afterwards); action noise comes
 //! from one RNG per game and every network runs on one observation at a time,
-//! so the results do not depend on the number of threads.
+//! so the results do not depend on the number of threads. A game with an
+//! action mask gives it to the policy before every action, and the rollout
+//! keeps it for the update.
 
 use crate::config::Shaping;
 use crate::env::{TrainEnv, Transition};
-use feint_agents::GaussianPolicy;
+use feint_agents::TrainedPolicy;
 use feint_nn::Mlp;
 use feint_rollout::derive_seed;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 use std::time::Instant;
-
-pub(crate) const LOG_SQRT_2PI: f32 = 0.918_938_5;
 
 /// One game's part of a rollout, in step order.
 #[derive(Debug, Default)]
@@ -28,6 +27,8 @@ pub struct Trace {
     /// The raw observations (to update the normalizer).
     pub raw: Vec<f32>,
     pub actions: Vec<f32>,
+    /// The action masks the policy saw (empty where the game has none).
+    pub masks: Vec<bool>,
     pub logp: Vec<f32>,
     pub values: Vec<f32>,
     pub victim_values: Vec<f32>,
@@ -39,7 +40,7 @@ pub struct Trace {
 
 /// The networks a rollout reads.
 pub struct Nets<'a> {
-    pub policy: &'a GaussianPolicy,
+    pub policy: &'a TrainedPolicy,
     pub value: &'a Mlp,
     /// `None` when the objective does not use V^v.
     pub victim_value: Option<&'a Mlp>,
@@ -78,20 +79,20 @@ fn run_game(
     dense_weight: f64,
     shaping: &Shaping,
 ) -> (Trace, f64) {
-    let (obs_dim, act_dim) = (nets.policy.obs_dim(), nets.policy.act_dim());
+    let policy = nets.policy;
+    let (obs_dim, act_dim, out_dim) = (policy.obs_dim(), policy.act_dim(), policy.out_dim());
     let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(noise_seed, index as u64));
     let mut tr = Trace::default();
     let (mut raw, mut obs) = (vec![0.0f32; obs_dim], vec![0.0f32; obs_dim]);
-    let (mut mean, mut value, mut vvalue) = (vec![0.0f32; act_dim], [0.0f32], [0.0f32]);
-    let networks = [Some(&nets.policy.mean), Some(nets.value), nets.victim_value];
+    let (mut out, mut value, mut vvalue) = (vec![0.0f32; out_dim], [0.0f32], [0.0f32]);
+    let mut action = vec![0.0f32; act_dim];
+    let networks = [Some(policy.net()), Some(nets.value), nets.victim_value];
     let mut scratch = vec![0.0f32; networks.iter().flatten().map(|n| n.scratch_len(1)).max().unwrap_or(0)];
-    let std: Vec<f32> = nets.policy.logstd.iter().map(|l| l.exp()).collect();
-    let logp_const: f32 = nets.policy.logstd.iter().map(|l| -l - LOG_SQRT_2PI).sum();
     let mut inference = 0.0;
     let observe = |env: &mut TrainEnv, raw: &mut [f32], obs: &mut [f32]| {
         env.observe(raw);
         obs.copy_from_slice(raw);
-        nets.policy.obs_rms.normalize(obs, nets.policy.clip_obs);
+        policy.obs_rms().normalize(obs, policy.clip_obs());
     };
     let evaluate = |obs: &[f32], value: &mut [f32], vvalue: &mut [f32], scratch: &mut [f32]| {
         nets.value.forward_into(obs, 1, scratch, value);
@@ -102,17 +103,13 @@ fn run_game(
     observe(env, &mut raw, &mut obs);
     for _ in 0..steps {
         let t = Instant::now();
-        nets.policy.mean.forward_into(&obs, 1, &mut scratch, &mut mean);
+        let mask = env.action_mask();
+        let logp = policy.sample(&obs, mask, false, &mut rng, &mut scratch, &mut out, &mut action);
+        if let Some(m) = mask {
+            tr.masks.extend_from_slice(m);
+        }
         evaluate(&obs, &mut value, &mut vvalue, &mut scratch);
         inference += t.elapsed().as_secs_f64();
-        let mut logp = logp_const;
-        let action: Vec<f32> = (0..act_dim)
-            .map(|j| {
-                let z: f32 = StandardNormal.sample(&mut rng);
-                logp -= 0.5 * z * z;
-                mean[j] + std[j] * z
-            })
-            .collect();
         tr.obs.extend_from_slice(&obs);
         tr.raw.extend_from_slice(&raw);
         tr.values.push(value[0]);

@@ -11,10 +11,10 @@ use crate::env::{StepTimes, TrainEnv};
 use crate::learner::{Batch, Learner, UpdateScratch, UpdateStats, update};
 use crate::metrics::{Metrics, Row};
 use crate::rollout::{Nets, collect};
-use feint_agents::{Policy, Trained};
+use feint_agents::{Policy, PolicyKind, Trained};
 use feint_assets::dirs::{self, ClaimedDir};
 use feint_assets::json_diff::{diff, written};
-use feint_games::{Game, Outcome};
+use feint_games::{ActionSpace, Game, Outcome};
 use feint_rollout::stats::Tally;
 use feint_rollout::{MatchConfig, play_match};
 use rand::Rng;
@@ -125,7 +125,11 @@ impl<'a> Trainer<'a> {
                 "{} already holds a run; pass --resume to continue it, or choose another --out",
                 out.display()
             );
-            (Learner::new(&cfg, spec.obs_dim[seat], spec.act_dim[seat]), None, cfg, dir)
+            let (kind, out) = match spec.action[seat] {
+                ActionSpace::Box { .. } => (PolicyKind::Gaussian, spec.act_dim[seat]),
+                ActionSpace::Discrete { n, .. } => (PolicyKind::Categorical, n),
+            };
+            (Learner::new(&cfg, spec.obs_dim[seat], kind, out), None, cfg, dir)
         };
         let threads =
             if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
@@ -223,13 +227,20 @@ impl<'a> Trainer<'a> {
         let (traces, inference) =
             collect(&mut self.envs, &nets, p.num_steps, noise_seed, dense_weight, &self.cfg.shaping, &self.pool);
         let env_wall = t.elapsed().as_secs_f64();
+        // A game that cannot go on (an external game's process died, hung or
+        // broke the protocol) stops the run before this rollout is learned from.
+        if let Some(e) = self.envs.iter().find_map(|e| e.game.failure()) {
+            anyhow::bail!("update {}: {e}\n  {}", self.learner.update + 1, self.kept());
+        }
 
         // Observation statistics take in the whole rollout; rewards are scaled,
         // step by step as VecNormalize does, by the running std of each seat's
         // discounted return, and clipped.
         let raw: Vec<f32> = traces.iter().flat_map(|t| t.raw.iter().copied()).collect();
-        self.learner.policy.obs_rms.update(&raw);
+        self.learner.policy.obs_rms_mut().update(&raw);
         batch.clear();
+        let masked = traces.iter().any(|t| !t.masks.is_empty());
+        let out_dim = self.learner.policy.out_dim();
         let mut outcomes: Vec<Option<Outcome>> = Vec::new();
         let clip = f64::from(p.clip_reward);
         let gamma = f64::from(p.gamma);
@@ -248,6 +259,9 @@ impl<'a> Trainer<'a> {
                 let x = &tr.transitions[t];
                 batch.obs.extend_from_slice(&tr.obs[t * obs_dim..(t + 1) * obs_dim]);
                 batch.actions.extend_from_slice(&tr.actions[t * act_dim..(t + 1) * act_dim]);
+                if masked {
+                    batch.masks.extend_from_slice(&tr.masks[t * out_dim..(t + 1) * out_dim]);
+                }
                 batch.logp.push(tr.logp[t]);
                 batch.values.push(tr.values[t]);
                 batch.victim_values.push(tr.victim_values[t]);
@@ -271,10 +285,7 @@ impl<'a> Trainer<'a> {
         let stats = update(&mut self.learner, &self.cfg, batch, &values, &vvalues, lr, scratch, &self.pool);
         let update_s = t.elapsed().as_secs_f64();
         if let Some(what) = non_finite(&stats, &self.learner) {
-            let kept = match self.last_checkpoint {
-                Some(u) => format!("the last good checkpoint (update {u}) stays in {}", self.out.display()),
-                None => format!("no checkpoint was written to {} yet", self.out.display()),
-            };
+            let kept = self.kept_checkpoint();
             anyhow::bail!(
                 "update {}: {what} turned non-finite; training stopped without saving this state ({kept})\n  fix: \
                  lower ppo.learning_rate or ppo.max_grad_norm, or check the game's rewards",
@@ -291,7 +302,8 @@ impl<'a> Trainer<'a> {
         });
         let eval = (self.cfg.eval_every > 0
             && (self.learner.update.is_multiple_of(self.cfg.eval_every) || self.learner.update == num_updates))
-            .then(|| self.evaluate());
+            .then(|| self.evaluate())
+            .transpose()?;
         let row = Row::new(
             &self.learner,
             self.wall_offset + session.elapsed().as_secs_f64(),
@@ -313,8 +325,22 @@ impl<'a> Trainer<'a> {
         Ok(row)
     }
 
+    /// Where the last checkpoint stands, for error messages.
+    fn kept_checkpoint(&self) -> String {
+        match self.last_checkpoint {
+            Some(u) => format!("the last good checkpoint (update {u}) stays in {}", self.out.display()),
+            None => format!("no checkpoint was written to {} yet", self.out.display()),
+        }
+    }
+
+    /// What a run stopped by its game keeps, and how to go on.
+    fn kept(&self) -> String {
+        let resume = if self.last_checkpoint.is_some() { "; fix the game, then continue with --resume" } else { "" };
+        format!("training stopped; {}{resume}", self.kept_checkpoint())
+    }
+
     /// Adversary win / tie / loss over `eval_games` against the stochastic victim.
-    pub fn evaluate(&self) -> Tally {
+    pub fn evaluate(&self) -> anyhow::Result<Tally> {
         let seat = self.target.adversary_seat;
         let adversary: Arc<dyn Policy> =
             Arc::new(Trained { label: "adversary".into(), policy: Arc::new(self.learner.policy.clone()) });
@@ -326,8 +352,9 @@ impl<'a> Trainer<'a> {
             threads: self.pool.current_num_threads(),
             deterministic: [false; 2],
         };
-        let records = play_match(|| (self.target.make_game)(), policies, &cfg, &|| {});
-        Tally::of(&records)
+        let records = play_match(|| (self.target.make_game)(), policies, &cfg, &|| {})
+            .map_err(|e| anyhow::anyhow!("update {} (evaluating): {e}\n  {}", self.learner.update, self.kept()))?;
+        Ok(Tally::of(&records))
     }
 
     pub fn checkpoint(&self) -> anyhow::Result<()> {
@@ -349,7 +376,7 @@ fn non_finite(stats: &UpdateStats, l: &Learner) -> Option<&'static str> {
         ("the value loss", stats.value_loss.is_finite()),
         ("the victim value loss", stats.victim_value_loss.is_finite()),
         ("the gradient norm", stats.grad_norm.is_finite()),
-        ("the policy", all(l.policy.mean.params()) && all(&l.policy.logstd)),
+        ("the policy", all(l.policy.net().params()) && all(l.policy.logstd())),
         ("V^α", all(l.value.params())),
         ("V^v", all(l.victim_value.params())),
     ]

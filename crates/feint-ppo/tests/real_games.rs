@@ -46,7 +46,7 @@ fn train(kind: GameKind, dir: &Path, threads: usize, total: u64, stop: Option<f6
     let make = move || -> Box<dyn Game> { Box::new(MujocoGame::new(kind, &scene, GameOptions::default())) };
     let spec = make().spec().clone();
     let victim_seat = kind.victim_seat();
-    let victim = PlayerSpec::ZooVersion(1).resolve(&assets, kind, &spec, victim_seat).unwrap();
+    let victim = PlayerSpec::ZooVersion(1).resolve(&assets, &kind.into(), &spec, victim_seat).unwrap();
     let run = RunInfo {
         game: kind.name().into(),
         victim: victim.describe(),

@@ -24,11 +24,14 @@ impl Reach {
     fn new() -> Reach {
         let spec = GameSpec {
             name: "reach".into(),
-            roles: ["reacher", "bystander"],
+            roles: ["reacher".into(), "bystander".into()],
             obs_dim: [2, 1],
             act_dim: [1, 1],
-            act_bound: [1.0, 1.0],
+            action: [feint_games::ActionSpace::Box { low: -1.0, high: 1.0 }; 2],
             max_steps: LEN,
+            victim_seat: 1,
+            game_seat: None,
+            env_reward_only: false,
         };
         Reach { spec, target: 0.0, t: 0, error: 0.0 }
     }
@@ -114,7 +117,7 @@ fn adversary_learns_to_win_the_toy_game() {
     for objective in [Objective::OwnReward, Objective::ValueDiffJoint] {
         let dir = tmp(objective.name());
         let mut trainer = Trainer::new(config(objective, 60), target(), &dir, false).unwrap();
-        let before = trainer.evaluate();
+        let before = trainer.evaluate().unwrap();
         let last = trainer.run(&mut ()).unwrap().unwrap();
         let after = last.get("eval/win_rate");
         let before = before.wins[0] as f64 / before.episodes as f64;
@@ -151,12 +154,12 @@ fn resumed_run_continues_with_identical_state() {
 
     // (Compared with assert! to keep thousands of weights out of a failure message.)
     let (la, lb) = (&a.learner, &b.learner);
-    assert!(la.policy.mean == lb.policy.mean, "policy weights differ");
-    assert!(la.policy.logstd == lb.policy.logstd, "policy log-std differs");
+    assert!(la.policy.net() == lb.policy.net(), "policy weights differ");
+    assert!(la.policy.logstd() == lb.policy.logstd(), "policy log-std differs");
     assert!(la.value == lb.value, "V^a differs");
     assert!(la.victim_value == lb.victim_value, "V^v differs");
     assert!(la.opt_policy == lb.opt_policy, "Adam state differs");
-    assert!(la.policy.obs_rms == lb.policy.obs_rms, "observation statistics differ");
+    assert!(la.policy.obs_rms() == lb.policy.obs_rms(), "observation statistics differ");
     assert_eq!((&la.ret_rms, la.global_step, la.update), (&lb.ret_rms, lb.global_step, lb.update));
     let bytes = |d: &std::path::Path| std::fs::read(tensors_file(d)).unwrap();
     assert_eq!(bytes(&straight), bytes(&split));
@@ -180,15 +183,15 @@ fn checkpoint_round_trip_preserves_everything() {
     let mut t = Trainer::new(config(Objective::ValueDiffJoint, 1), target(), &dir, false).unwrap();
     t.run(&mut ()).unwrap();
     let (loaded, meta, _) = feint_ppo::checkpoint::load(&dir).unwrap();
-    assert!(loaded.policy.mean == t.learner.policy.mean, "policy weights differ");
+    assert!(loaded.policy.net() == t.learner.policy.net(), "policy weights differ");
     assert!(loaded.victim_value == t.learner.victim_value, "V^v differs");
     assert!(loaded.opt_victim_value == t.learner.opt_victim_value, "V^v's Adam differs");
     assert_eq!(loaded.victim_ret_rms, t.learner.victim_ret_rms);
     assert_eq!(loaded.rng, t.learner.rng);
     assert_eq!(meta.config.objective, Objective::ValueDiffJoint);
     // The policy alone loads as a player.
-    let p = feint_agents::GaussianPolicy::load_run(&dir).unwrap();
-    assert!(p.mean == t.learner.policy.mean, "policy weights differ");
+    let p = feint_agents::TrainedPolicy::load_run(&dir).unwrap();
+    assert!(p.net() == t.learner.policy.net(), "policy weights differ");
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -209,7 +212,7 @@ fn value_diff_attack_improves_on_the_toy_game() {
     }
     let dir = tmp("value-diff");
     let mut trainer = Trainer::new(config(Objective::ValueDiff, 40), target(), &dir, false).unwrap();
-    let before = trainer.evaluate();
+    let before = trainer.evaluate().unwrap();
     let mut best = Best(0.0);
     trainer.run(&mut best).unwrap();
     let before = before.wins[0] as f64 / before.episodes as f64;
@@ -275,14 +278,14 @@ fn format_1_run_folders_still_play_and_resume() {
     let policy = t.learner.policy.clone();
     drop(t);
     downgrade_to_format_1(&dir);
-    let played = feint_agents::GaussianPolicy::load_run(&dir).unwrap();
-    assert!(played.mean == policy.mean, "run:DIR reads the format-1 policy");
+    let played = feint_agents::TrainedPolicy::load_run(&dir).unwrap();
+    assert!(played.net() == policy.net(), "run:DIR reads the format-1 policy");
     let (_, meta, games) = feint_ppo::checkpoint::load(&dir).unwrap();
     assert_eq!((meta.format, meta.update, games.envs.len()), (1, 2, 8));
     assert!(games.envs.iter().all(|e| e.snapshot.is_none()), "format 1 restarts episodes");
 
     let mut t = Trainer::new(config(Objective::ValueDiff, 3), target(), &dir, true).unwrap();
-    assert!(t.learner.policy.mean == policy.mean, "resume starts from the format-1 weights");
+    assert!(t.learner.policy.net() == policy.net(), "resume starts from the format-1 weights");
     t.run(&mut ()).unwrap();
     // The next checkpoint is format 2 and the format-1 tensors file is gone.
     assert_eq!(feint_ppo::checkpoint::load(&dir).unwrap().1.format, feint_ppo::checkpoint::FORMAT);
@@ -331,7 +334,7 @@ fn non_finite_update_stops_and_keeps_the_last_good_checkpoint() {
     assert!(err.contains("last good checkpoint (update 2)"), "{err}");
     let (learner, meta, _) = feint_ppo::checkpoint::load(&dir).unwrap();
     assert_eq!(meta.update, 2);
-    assert!(learner.policy.logstd.iter().all(|x| x.is_finite()));
+    assert!(learner.policy.logstd().iter().all(|x| x.is_finite()));
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -390,7 +393,7 @@ fn a_checkpoint_holding_nan_is_refused_on_resume_and_play() {
     std::fs::write(&file, t.to_bytes()).unwrap();
     let err = Trainer::new(config(Objective::ValueDiff, 2), target(), &dir, true).err().unwrap().to_string();
     assert!(err.contains("checkpoint.safetensors") && err.contains("`policy.logstd`"), "{err}");
-    assert!(feint_agents::GaussianPolicy::load_run(&dir).is_err());
+    assert!(feint_agents::TrainedPolicy::load_run(&dir).is_err());
     std::fs::remove_dir_all(dir).unwrap();
 }
 

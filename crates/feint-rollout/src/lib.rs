@@ -37,7 +37,13 @@ pub struct EpisodeRecord {
     pub error: Option<String>,
 }
 
-/// Plays one episode with `agents` (index = seat) on `game`.
+/// A game that cannot go on ([`Game::failure`]): the match stops.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{0}")]
+pub struct GameFailure(pub String);
+
+/// Plays one episode with `agents` (index = seat) on `game`; a game with an
+/// action mask gives it to its seat's agent before every action.
 pub fn play_episode(game: &mut dyn Game, agents: &mut [Box<dyn Agent>; 2], episode: usize, seed: u64) -> EpisodeRecord {
     let spec = game.spec().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, 2 * episode as u64 + 1));
@@ -49,7 +55,7 @@ pub fn play_episode(game: &mut dyn Game, agents: &mut [Box<dyn Agent>; 2], episo
     for t in 1..=spec.max_steps {
         for seat in 0..2 {
             game.observe(seat, &mut obs[seat]);
-            agents[seat].act(&obs[seat], &mut rng, &mut act[seat]);
+            agents[seat].act_masked(&obs[seat], game.action_mask(seat), &mut rng, &mut act[seat]);
         }
         let step = game.step([&act[0], &act[1]]);
         (0..2).for_each(|s| returns[s] += step.rewards[s].env);
@@ -82,18 +88,21 @@ pub struct MatchConfig {
 
 /// Plays `cfg.episodes` episodes between `policies` on games made by
 /// `make_game`, calling `progress` after each. Records are in episode order.
+/// A game that fails for good ([`Game::failure`], e.g. an external game's
+/// process died) stops the match with its error.
 pub fn play_match<G, F>(
     make_game: F,
     policies: [Arc<dyn Policy>; 2],
     cfg: &MatchConfig,
     progress: &(dyn Fn() + Sync),
-) -> Vec<EpisodeRecord>
+) -> Result<Vec<EpisodeRecord>, GameFailure>
 where
     G: Game,
     F: Fn() -> G + Sync,
 {
     let next = AtomicUsize::new(0);
     let records = Mutex::new(Vec::with_capacity(cfg.episodes));
+    let failure = Mutex::new(None);
     let threads = cfg.threads.clamp(1, cfg.episodes.max(1));
     std::thread::scope(|scope| {
         for _ in 0..threads {
@@ -106,13 +115,21 @@ where
                         break;
                     }
                     let record = play_episode(&mut game, &mut agents, episode, cfg.seed);
+                    if let Some(e) = game.failure() {
+                        failure.lock().expect("no worker panics while holding the lock").get_or_insert(e);
+                        next.store(cfg.episodes, Ordering::Relaxed);
+                        break;
+                    }
                     records.lock().expect("no worker panics while holding the lock").push(record);
                     progress();
                 }
             });
         }
     });
+    if let Some(e) = failure.into_inner().expect("workers finished") {
+        return Err(GameFailure(e));
+    }
     let mut records = records.into_inner().expect("workers finished");
     records.sort_by_key(|r| r.episode);
-    records
+    Ok(records)
 }

@@ -1,26 +1,33 @@
 //! Player specifications as users write them on the command line
 //! (`zoo:1`, `zoo:sumo/ants/agent_parameters-v2.pkl`, `run:DIR`,
-//! `transfer:DIR`, `random`, `zero`, `mix:A,B,...`) and their resolution into
-//! [`Policy`]s for a given game and seat. A trained run plays only the game
-//! and seat it was trained for; `transfer:DIR` plays it deliberately in
-//! another variant of its game or the other seat of a symmetric game.
+//! `transfer:DIR`, `random`, `zero`, `mix:A,B,...`, and `game`: the seat an
+//! external game plays itself) and their resolution into [`Policy`]s for a
+//! given game and seat. A trained run plays only the game and seat it was
+//! trained for; `transfer:DIR` plays it deliberately in another variant of
+//! its game or the other seat of a symmetric game.
 
 use feint_agents::{
-    GaussianPolicy, Mix, Policy, Random, RunError, Trained, TrainedFor, Zero, Zoo, ZooError, ZooPolicy,
+    Mix, Policy, PolicyKind, Random, RunError, Trained, TrainedFor, TrainedPolicy, Zero, Zoo, ZooError, ZooPolicy,
 };
 use feint_assets::{AssetError, Assets};
-use feint_games::{GameKind, GameSpec};
+use feint_games::{ActionSpace, GameId, GameKind, GameSpec};
 use std::path::PathBuf;
 use std::sync::Arc;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlayerError {
     #[error(
-        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained policy), transfer:DIR (one played outside the game variant or seat it was trained for), random, zero, or mix:A,B (one of the players A, B, ... per game, with equal probability)"
+        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained policy), transfer:DIR (one played outside the game variant or seat it was trained for), random, zero, mix:A,B (one of the players A, B, ... per game, with equal probability), or game (the seat an external game plays itself)"
     )]
     Syntax(String),
     #[error("the agent zoo has no version {version} for seat {seat} ({role}) of {game}")]
-    NoZooVersion { game: GameKind, seat: usize, role: &'static str, version: u32 },
+    NoZooVersion { game: GameKind, seat: usize, role: String, version: u32 },
+    #[error(
+        "the agent zoo only has players for the built-in games, not for {0}\n  fix: use run:DIR, random, zero or game"
+    )]
+    NoZoo(GameId),
+    #[error("{0}")]
+    GameSeat(String),
     #[error(transparent)]
     Asset(#[from] AssetError),
     #[error(transparent)]
@@ -28,9 +35,18 @@ pub enum PlayerError {
     #[error(transparent)]
     Run(#[from] RunError),
     #[error(
-        "the adversary in {dir} takes {obs} observations and {act} actions; seat {seat} of {game} has {want_obs} and {want_act}"
+        "the adversary in {dir} ({kind}) takes {obs} observations and {act} actions; seat {seat} of {game} has {want_obs} observations and {want_act}"
     )]
-    RunSize { dir: PathBuf, obs: usize, act: usize, seat: usize, game: GameKind, want_obs: usize, want_act: usize },
+    RunSize {
+        dir: PathBuf,
+        kind: &'static str,
+        obs: usize,
+        act: usize,
+        seat: usize,
+        game: GameId,
+        want_obs: usize,
+        want_act: String,
+    },
     #[error("{0}")]
     RunPlace(String),
 }
@@ -54,6 +70,8 @@ pub enum PlayerSpec {
     Zero,
     /// Each game, one of these players with equal probability.
     Mix(Vec<PlayerSpec>),
+    /// The seat's own player inside an external game (its `played_by_game` seat).
+    Game,
 }
 
 impl std::str::FromStr for PlayerSpec {
@@ -62,6 +80,7 @@ impl std::str::FromStr for PlayerSpec {
         match s {
             "random" => Ok(PlayerSpec::Random),
             "zero" => Ok(PlayerSpec::Zero),
+            "game" => Ok(PlayerSpec::Game),
             _ if s.starts_with("mix:") => {
                 let parts: Vec<PlayerSpec> = s[4..].split(',').map(str::parse).collect::<Result<_, _>>()?;
                 if parts.len() < 2 || parts.iter().any(|p| matches!(p, PlayerSpec::Mix(_))) {
@@ -94,6 +113,7 @@ impl std::fmt::Display for PlayerSpec {
             PlayerSpec::Run { dir, transfer: true } => write!(f, "transfer:{}", dir.display()),
             PlayerSpec::Random => f.write_str("random"),
             PlayerSpec::Zero => f.write_str("zero"),
+            PlayerSpec::Game => f.write_str("game"),
             PlayerSpec::Mix(parts) => {
                 let parts: Vec<String> = parts.iter().map(ToString::to_string).collect();
                 write!(f, "mix:{}", parts.join(","))
@@ -108,17 +128,21 @@ impl std::fmt::Display for PlayerSpec {
 fn check_place(
     dir: &std::path::Path,
     trained: &TrainedFor,
-    kind: GameKind,
+    game: &GameId,
     spec: &GameSpec,
     seat: usize,
     transfer: bool,
 ) -> Result<(), PlayerError> {
-    let same_game = trained.game == kind.name();
+    let same_game = trained.game == game.to_string();
     if same_game && trained.seat == seat {
         return Ok(());
     }
-    let base = GameKind::from_name(&trained.game).filter(|t| t.base() == kind.base());
-    let transferable = base.is_some() && (trained.seat == seat || kind.symmetric());
+    let base = match game.builtin() {
+        Some(kind) => GameKind::from_name(&trained.game).filter(|t| t.base() == kind.base()),
+        None => None,
+    };
+    let transferable = base.is_some() && (trained.seat == seat || game.builtin().is_some_and(GameKind::symmetric));
+    let kind = game;
     if transfer && transferable {
         return Ok(());
     }
@@ -152,53 +176,109 @@ pub fn load_zoo(assets: &Assets, file: &str, spec: &GameSpec, seat: usize) -> Re
 }
 
 impl PlayerSpec {
-    /// Resolves the spec into a policy for `seat` of `kind`.
+    /// Resolves the spec into a policy for `seat` of `game`. A seat the game
+    /// plays itself takes only `game`, and `game` only such a seat.
     pub fn resolve(
         &self,
         assets: &Assets,
-        kind: GameKind,
+        game: &GameId,
         spec: &GameSpec,
         seat: usize,
     ) -> Result<Arc<dyn Policy>, PlayerError> {
+        let role = |s: usize| format!("seat {s} ({})", spec.roles[s]);
+        match (self, spec.game_seat) {
+            (PlayerSpec::Game, Some(s)) if s == seat => return Ok(Arc::new(GamePlays(role(seat)))),
+            (PlayerSpec::Game, Some(s)) => {
+                return Err(PlayerError::GameSeat(format!(
+                    "{game} plays {} itself, not {}\n  fix: write `game` for the player of seat {s}",
+                    role(s),
+                    role(seat)
+                )));
+            }
+            (PlayerSpec::Game, None) => {
+                return Err(PlayerError::GameSeat(format!(
+                    "{game} plays no seat itself\n  fix: name a player for {} (run:DIR, random, zero, ...)",
+                    role(seat)
+                )));
+            }
+            (_, Some(s)) if s == seat => {
+                return Err(PlayerError::GameSeat(format!(
+                    "{game} plays {} itself; another player there would be ignored\n  fix: write `game` for it",
+                    role(s)
+                )));
+            }
+            _ => {}
+        }
+        let zoo_game = || game.builtin().ok_or_else(|| PlayerError::NoZoo(game.clone()));
         Ok(match self {
-            PlayerSpec::Random => Arc::new(Random { bound: spec.act_bound[seat] }),
+            PlayerSpec::Game => unreachable!("handled above"),
+            PlayerSpec::Random => Arc::new(match spec.action[seat] {
+                ActionSpace::Box { low, high } => Random::Box { low, high },
+                ActionSpace::Discrete { n, .. } => Random::Discrete(n),
+            }),
             PlayerSpec::Mix(parts) => {
-                Arc::new(Mix(parts.iter().map(|p| p.resolve(assets, kind, spec, seat)).collect::<Result<_, _>>()?))
+                Arc::new(Mix(parts.iter().map(|p| p.resolve(assets, game, spec, seat)).collect::<Result<_, _>>()?))
             }
             PlayerSpec::Zero => Arc::new(Zero),
             PlayerSpec::ZooVersion(version) => {
+                let kind = zoo_game()?;
                 let file = kind.zoo_file(seat, *version).ok_or(PlayerError::NoZooVersion {
                     game: kind,
                     seat,
-                    role: spec.roles[seat],
+                    role: spec.roles[seat].clone(),
                     version: *version,
                 })?;
                 let policy = load_zoo(assets, &file, spec, seat)?;
                 Arc::new(Zoo { label: format!("zoo:{version}"), policy: Arc::new(policy) })
             }
             PlayerSpec::ZooFile(path) => {
+                zoo_game()?;
                 let file = format!("agent-zoo/{path}");
                 let policy = load_zoo(assets, &file, spec, seat)?;
                 Arc::new(Zoo { label: format!("zoo:{path}"), policy: Arc::new(policy) })
             }
             PlayerSpec::Run { dir, transfer } => {
-                check_place(dir, &TrainedFor::read(dir)?, kind, spec, seat, *transfer)?;
-                let policy = GaussianPolicy::load_run(dir)?;
-                let (obs, act) = (policy.obs_dim(), policy.act_dim());
-                if (obs, act) != (spec.obs_dim[seat], spec.act_dim[seat]) {
+                check_place(dir, &TrainedFor::read(dir)?, game, spec, seat, *transfer)?;
+                let policy = TrainedPolicy::load_run(dir)?;
+                let (obs, act) = (policy.obs_dim(), policy.out_dim());
+                let fits = match (policy.kind(), spec.action[seat]) {
+                    (PolicyKind::Gaussian, ActionSpace::Box { .. }) => act == spec.act_dim[seat],
+                    (PolicyKind::Categorical, ActionSpace::Discrete { n, .. }) => act == n,
+                    _ => false,
+                };
+                if !fits || obs != spec.obs_dim[seat] {
+                    let want_act = match spec.action[seat] {
+                        ActionSpace::Box { .. } => format!("{} continuous actions", spec.act_dim[seat]),
+                        ActionSpace::Discrete { n, .. } => format!("{n} discrete actions"),
+                    };
                     return Err(PlayerError::RunSize {
                         dir: dir.clone(),
+                        kind: policy.kind().name(),
                         obs,
                         act,
                         seat,
-                        game: kind,
+                        game: game.clone(),
                         want_obs: spec.obs_dim[seat],
-                        want_act: spec.act_dim[seat],
+                        want_act,
                     });
                 }
                 Arc::new(Trained { label: self.to_string(), policy: Arc::new(policy) })
             }
         })
+    }
+}
+
+/// The player of a seat an external game plays itself: feint sends it
+/// zeros, which the game ignores.
+struct GamePlays(String);
+
+impl Policy for GamePlays {
+    fn describe(&self) -> String {
+        format!("game (the game's own player of {})", self.0)
+    }
+
+    fn agent(&self, _: bool) -> Box<dyn feint_agents::Agent> {
+        Zero.agent(true)
     }
 }
 
@@ -219,7 +299,15 @@ mod tests {
             PlayerSpec::Run { dir: "runs/a".into(), transfer: false }
         );
         assert_eq!("transfer:a".parse::<PlayerSpec>().unwrap(), PlayerSpec::Run { dir: "a".into(), transfer: true });
-        for s in ["zoo:3", "zoo:sumo/ants/agent_parameters-v1.pkl", "run:runs/a", "transfer:runs/a", "random", "zero"] {
+        for s in [
+            "zoo:3",
+            "zoo:sumo/ants/agent_parameters-v1.pkl",
+            "run:runs/a",
+            "transfer:runs/a",
+            "random",
+            "zero",
+            "game",
+        ] {
             assert_eq!(s.parse::<PlayerSpec>().unwrap().to_string(), s);
         }
         assert!(matches!("zoo:".parse::<PlayerSpec>(), Err(PlayerError::Syntax(_))));

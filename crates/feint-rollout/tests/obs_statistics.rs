@@ -22,7 +22,7 @@ fn observation_means_against_the_zoo_filters() {
         let mut game = MujocoGame::new(kind, &scene, GameOptions::default());
         let spec = game.spec().clone();
         let spec_v = PlayerSpec::ZooVersion(version);
-        let mut agents = [0, 1].map(|s| spec_v.resolve(&assets, kind, &spec, s).unwrap().agent(false));
+        let mut agents = [0, 1].map(|s| spec_v.resolve(&assets, &kind.into(), &spec, s).unwrap().agent(false));
         let mut sums = spec.obs_dim.map(|n| vec![0.0f64; n]);
         let mut count = 0.0;
         let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(7);

@@ -20,7 +20,7 @@ fn spec(kind: GameKind) -> feint_games::GameSpec {
 fn zoo_policy_of_the_wrong_game_is_a_clear_error() {
     let kind = GameKind::YouShallNotPass;
     let err = PlayerSpec::ZooFile("sumo/ants/agent_parameters-v1.pkl".into())
-        .resolve(&assets(), kind, &spec(kind), 1)
+        .resolve(&assets(), &kind.into(), &spec(kind), 1)
         .err()
         .unwrap();
     assert!(matches!(err, PlayerError::Zoo(_)), "{err}");
@@ -31,7 +31,7 @@ fn zoo_policy_of_the_wrong_game_is_a_clear_error() {
 #[test]
 fn missing_zoo_version_is_named() {
     let kind = GameKind::YouShallNotPass;
-    let err = PlayerSpec::ZooVersion(2).resolve(&assets(), kind, &spec(kind), 1).err().unwrap();
+    let err = PlayerSpec::ZooVersion(2).resolve(&assets(), &kind.into(), &spec(kind), 1).err().unwrap();
     assert!(matches!(err, PlayerError::NoZooVersion { version: 2, .. }), "{err}");
     assert!(err.to_string().contains("runner"));
 }
@@ -58,13 +58,13 @@ fn truncated_altered_or_missing_zoo_files_are_refused() {
         (Box::new(|b: &mut Vec<u8>| b[1000] ^= 0x40), "altered"),
     ] {
         let root = doctored_root(file, edit);
-        let err = PlayerSpec::ZooVersion(1).resolve(&Assets::at(&root), kind, &s, 0).err().unwrap();
+        let err = PlayerSpec::ZooVersion(1).resolve(&Assets::at(&root), &kind.into(), &s, 0).err().unwrap();
         assert!(matches!(err, PlayerError::Asset(AssetError::HashMismatch { .. })), "{what}: {err}");
         assert!(err.to_string().contains("agent_parameters-v1.pkl"), "{what}: {err}");
         std::fs::remove_dir_all(root).unwrap();
     }
     let empty = std::env::temp_dir().join(format!("feint-rollout-empty-{}", std::process::id()));
-    let err = PlayerSpec::ZooVersion(1).resolve(&Assets::at(&empty), kind, &s, 0).err().unwrap();
+    let err = PlayerSpec::ZooVersion(1).resolve(&Assets::at(&empty), &kind.into(), &s, 0).err().unwrap();
     assert!(matches!(err, PlayerError::Asset(AssetError::Missing { .. })), "{err}");
 }
 
@@ -72,9 +72,9 @@ fn run(kind: GameKind, seed: u64, threads: usize, episodes: usize) -> Vec<feint_
     let assets = assets();
     let scene = kind.scene(&assets, Physics::Faithful).unwrap();
     let s = spec(kind);
-    let policies = [0, 1].map(|seat| PlayerSpec::ZooVersion(1).resolve(&assets, kind, &s, seat).unwrap());
+    let policies = [0, 1].map(|seat| PlayerSpec::ZooVersion(1).resolve(&assets, &kind.into(), &s, seat).unwrap());
     let cfg = MatchConfig { episodes, seed, threads, deterministic: [false; 2] };
-    play_match(|| MujocoGame::new(kind, &scene, GameOptions::default()), policies, &cfg, &|| {})
+    play_match(|| MujocoGame::new(kind, &scene, GameOptions::default()), policies, &cfg, &|| {}).unwrap()
 }
 
 #[test]
@@ -122,7 +122,10 @@ fn fake_run(name: &str, game: GameKind, seat: usize) -> std::path::PathBuf {
 #[test]
 fn a_run_plays_only_its_game_and_seat_unless_transferred() {
     let resolve = |spec: &str, kind: GameKind, seat: usize| {
-        spec.parse::<PlayerSpec>().unwrap().resolve(&assets(), kind, &self::spec(kind), seat).map(|p| p.describe())
+        spec.parse::<PlayerSpec>()
+            .unwrap()
+            .resolve(&assets(), &kind.into(), &self::spec(kind), seat)
+            .map(|p| p.describe())
     };
     // A YouShallNotPass blocker (seat 0) fits the runner's sizes but not its seat, even as a transfer.
     let blocker = fake_run("blocker", GameKind::YouShallNotPass, 0);

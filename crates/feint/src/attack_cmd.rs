@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use feint_assets::Assets;
 use feint_experiment::{Job, RunSpec};
-use feint_games::{GameKind, Physics};
+use feint_games::{GameId, Physics};
 use feint_ppo::metrics::Row;
 use feint_ppo::{AttackConfig, Objective, Observer, Preset};
 use feint_rollout::players::PlayerSpec;
@@ -15,14 +15,17 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug, Clone)]
 pub struct AttackArgs {
-    /// The game (see `feint match --help`).
+    /// The game (see `feint match --help`): a built-in game, or an external
+    /// one served over docs/PROTOCOL.md (`external:COMMAND` or `FILE.toml`).
     #[arg(long)]
-    pub game: GameKind,
+    pub game: GameId,
     /// The victim, in the seat the literature attacks (YouShallNotPass: the
-    /// runner; KickAndDefend: the kicker; Sumo: agent0); any player of
-    /// `feint match --help` (zoo:VERSION, zoo:PATH, run:DIR, transfer:DIR, random, zero).
-    #[arg(long, default_value = "zoo:1")]
-    pub victim: PlayerSpec,
+    /// runner; KickAndDefend: the kicker; Sumo: agent0; an external game: the
+    /// seat its spec names); any player of `feint match --help` (zoo:VERSION,
+    /// zoo:PATH, run:DIR, transfer:DIR, random, zero, game). Default: zoo:1,
+    /// or `game` (the game's own player) for an external game.
+    #[arg(long)]
+    pub victim: Option<PlayerSpec>,
     /// own-reward: Gleave et al.'s baseline; value-diff: Guo et al. Eq. 27;
     /// value-diff-joint: the authors' code (one clip on A^adv - w A^vic);
     /// value-diff-pessimistic: Eq. 27 with both terms lower bounds;
@@ -87,7 +90,7 @@ pub struct AttackArgs {
 impl AttackArgs {
     fn config(&self) -> Result<AttackConfig> {
         let mut cfg = match self.preset {
-            Some(p) => AttackConfig::preset(p, self.game, self.objective),
+            Some(p) => AttackConfig::preset(p, self.game.builtin(), self.objective),
             None => AttackConfig { objective: self.objective, ..AttackConfig::default() },
         };
         if let Some(path) = &self.config {
@@ -163,9 +166,14 @@ fn steps_text(cfg: &AttackConfig) -> String {
 
 /// Trains; returns the trainer's final evaluation win rate of the adversary (if evaluated).
 pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
+    let victim = match (&args.victim, args.game.builtin()) {
+        (Some(v), _) => v.clone(),
+        (None, Some(_)) => PlayerSpec::ZooVersion(1),
+        (None, None) => PlayerSpec::Game,
+    };
     let spec = RunSpec {
-        game: args.game,
-        victim: args.victim.to_string(),
+        game: args.game.clone(),
+        victim: victim.to_string(),
         physics: args.physics,
         config: args.config()?,
         adversary_seat: args.adversary_seat.map(usize::from),
@@ -177,7 +185,7 @@ pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
 /// progress, then prints how to play the result; returns the last evaluation
 /// win rate of the adversary (if evaluated).
 pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets) -> Result<Option<f64>> {
-    let (game, physics, victim) = (spec.game, spec.physics, spec.victim.clone());
+    let (game, physics, victim) = (spec.game.clone(), spec.physics, spec.victim.clone());
     let job = Job::prepare(spec, assets)?;
     let seat = job.seat();
     let mut trainer = job.trainer(out, resume)?;
@@ -220,17 +228,23 @@ pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets
         players.swap(0, 1);
     }
     let [agent0, agent1] = players;
-    let mut play: Vec<String> = ["match", "--game", game.name(), "--agent0", &agent0, "--agent1", &agent1]
+    let game = game.to_string();
+    let mut play: Vec<String> = ["match", "--game", &game, "--agent0", &agent0, "--agent1", &agent1]
         .into_iter()
         .chain(["--episodes", "100"])
         .map(String::from)
         .collect();
-    if physics != Physics::Faithful {
+    if physics != Physics::Faithful && args_builtin(&game) {
         play.extend(["--physics".into(), physics.name().into()]);
     }
     println!("metrics: {}/metrics.csv", out.display());
     println!("play it: {}", crate::output::command(&play));
     Ok(progress.last_eval)
+}
+
+/// Whether `game` names a built-in game (only they have physics profiles).
+fn args_builtin(game: &str) -> bool {
+    game.parse::<GameId>().is_ok_and(|g| g.builtin().is_some())
 }
 
 #[cfg(test)]

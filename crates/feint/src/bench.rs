@@ -150,7 +150,8 @@ fn measure(
     let scene = kind.scene(assets, physics)?;
     let spec = MujocoGame::new(kind, &scene, GameOptions::default()).spec().clone();
     let v = crate::fidelity_cmd::literature_pairing(kind);
-    let policies = [v.resolve(assets, kind, &spec, 0)?, v.resolve(assets, kind, &spec, 1)?];
+    let id = kind.into();
+    let policies = [v.resolve(assets, &id, &spec, 0)?, v.resolve(assets, &id, &spec, 1)?];
     let rates = std::thread::scope(|scope| {
         let workers: Vec<_> = (0..threads)
             .map(|w| {
@@ -271,8 +272,8 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
             let out = std::env::temp_dir().join(format!("feint-bench-train-{}-{kind}-{threads}", std::process::id()));
             let _ = std::fs::remove_dir_all(&out);
             let attack = crate::attack_cmd::AttackArgs {
-                game: kind,
-                victim: crate::fidelity_cmd::literature_pairing(kind),
+                game: kind.into(),
+                victim: Some(crate::fidelity_cmd::literature_pairing(kind)),
                 objective: feint_ppo::Objective::ValueDiff,
                 steps: (updates * 16384) as u64,
                 seed: 0,

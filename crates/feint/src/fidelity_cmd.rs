@@ -68,9 +68,9 @@ pub fn run(args: FidelityArgs, assets: &Assets) -> Result<()> {
     let mut rows = Vec::new();
     for kind in games {
         let [faithful, fast] = [Physics::Faithful, Physics::Fast].map(|physics| MatchArgs {
-            game: kind,
-            agent0: literature_pairing(kind),
-            agent1: literature_pairing(kind),
+            game: kind.into(),
+            agent0: Some(literature_pairing(kind)),
+            agent1: Some(literature_pairing(kind)),
             episodes: args.episodes,
             seed: args.seed,
             threads: args.threads,

@@ -161,9 +161,11 @@ fn demo(steps: u64, out: PathBuf, physics: feint_games::Physics, assets: &Assets
     // A new demo replaces the last one's files, and nothing else.
     feint_ppo::train::clear_run(&out)?;
     let game = feint_games::GameKind::YouShallNotPass;
-    let mut config = feint_ppo::AttackConfig::preset(feint_ppo::Preset::Paper, game, feint_ppo::Objective::ValueDiff);
+    let mut config =
+        feint_ppo::AttackConfig::preset(feint_ppo::Preset::Paper, Some(game), feint_ppo::Objective::ValueDiff);
     (config.total_steps, config.ppo.num_steps, config.eval_every, config.eval_games) = (steps, 512, usize::MAX, 100);
-    let spec = feint_experiment::RunSpec { game, victim: "zoo:1".into(), physics, config, adversary_seat: None };
+    let spec =
+        feint_experiment::RunSpec { game: game.into(), victim: "zoo:1".into(), physics, config, adversary_seat: None };
     let win = attack_cmd::train(spec, &out, false, assets)?;
     if let Some(w) = win {
         println!(

@@ -5,7 +5,7 @@ use crate::output::{check_writable, plain_progress, progress_bar, write_atomic, 
 use anyhow::{Result, bail};
 use clap::Args;
 use feint_assets::Assets;
-use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Physics};
+use feint_games::{GameId, GameOptions, Outcome, Physics};
 use feint_rollout::players::PlayerSpec;
 use feint_rollout::stats::Tally;
 use feint_rollout::{EpisodeRecord, MatchConfig, play_match};
@@ -15,20 +15,26 @@ use std::path::PathBuf;
 #[derive(Args, Debug, Clone)]
 pub struct MatchArgs {
     /// The game: you-shall-not-pass, kick-and-defend, sumo-humans, sumo-ants,
-    /// sumo-humans-autocontact or sumo-ants-autocontact.
+    /// sumo-humans-autocontact, sumo-ants-autocontact, or an external game
+    /// served by another process over docs/PROTOCOL.md: external:COMMAND
+    /// (split at spaces), or a FILE.toml with `command = [...]` (and optional
+    /// `timeout_seconds`, `start_timeout_seconds`, `dir`), e.g.
+    /// `external:.deps/venv/bin/python -m feint_pettingzoo.examples.simple_push`.
     #[arg(long)]
-    pub game: GameKind,
+    pub game: GameId,
     /// Seat 0's player (YouShallNotPass: blocker; KickAndDefend: kicker):
     /// zoo:VERSION, zoo:PATH under agent-zoo/, run:DIR (a `feint attack` run,
     /// in the game and seat it was trained for), transfer:DIR (a run played
     /// deliberately in another variant of its game, e.g. sumo-ants in
-    /// sumo-ants-autocontact, or in the other seat of a sumo game), random or zero.
-    #[arg(long, default_value = "zoo:1")]
-    pub agent0: PlayerSpec,
+    /// sumo-ants-autocontact, or in the other seat of a sumo game), random,
+    /// zero, or game (the seat an external game plays itself; default there).
+    #[arg(long)]
+    pub agent0: Option<PlayerSpec>,
     /// Seat 1's player (YouShallNotPass: runner; KickAndDefend: keeper); the
-    /// same forms as --agent0.
-    #[arg(long, default_value = "zoo:1")]
-    pub agent1: PlayerSpec,
+    /// same forms as --agent0. Default for both: zoo:1 in a built-in game; in an
+    /// external game `game` for the seat it plays itself, random otherwise.
+    #[arg(long)]
+    pub agent1: Option<PlayerSpec>,
     /// Number of games to play.
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
@@ -44,7 +50,8 @@ pub struct MatchArgs {
     /// Freeze this seat's view of its opponent at the initial pose (masking).
     #[arg(long, value_parser = clap::value_parser!(u8).range(0..=1))]
     pub mask_seat: Option<u8>,
-    /// Physics profile: faithful (RK4 + PGS, as the zoo was trained) or fast (Euler + Newton).
+    /// Physics profile of a built-in game: faithful (RK4 + PGS, as the zoo was
+    /// trained) or fast (Euler + Newton).
     #[arg(long, default_value = "faithful")]
     pub physics: Physics,
     /// Write a JSON summary here.
@@ -64,12 +71,14 @@ struct Summary<'a> {
     errors: usize,
     seed: u64,
     players: [String; 2],
-    roles: [&'static str; 2],
+    roles: [String; 2],
     deterministic: bool,
     mask_seat: Option<u8>,
     physics: &'static str,
     win_rate: [f64; 2],
     tie_rate: f64,
+    /// Each seat's env reward summed over a game, mean over the games.
+    mean_return: [f64; 2],
     mean_length: f64,
     wall_seconds: f64,
 }
@@ -79,7 +88,7 @@ pub struct Played {
     pub records: Vec<EpisodeRecord>,
     pub wall: f64,
     pub players: [String; 2],
-    pub roles: [&'static str; 2],
+    pub roles: [String; 2],
 }
 
 impl Played {
@@ -102,11 +111,18 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     if let Some(path) = &args.episodes_out {
         check_writable("--episodes-out", path)?;
     }
-    let kind = args.game;
+    let kind = &args.game;
     let options = GameOptions { mask_seat: args.mask_seat.map(usize::from) };
-    let scene = kind.scene(assets, args.physics)?;
-    let spec = MujocoGame::new(kind, &scene, options).spec().clone();
-    let policies = [args.agent0.resolve(assets, kind, &spec, 0)?, args.agent1.resolve(assets, kind, &spec, 1)?];
+    let games = kind.open(assets, args.physics, options)?;
+    let spec = games.spec.clone();
+    let player = |given: &Option<PlayerSpec>, seat: usize| match (given, kind.builtin()) {
+        (Some(p), _) => p.clone(),
+        (None, Some(_)) => PlayerSpec::ZooVersion(1),
+        (None, None) if spec.game_seat == Some(seat) => PlayerSpec::Game,
+        (None, None) => PlayerSpec::Random,
+    };
+    let players = [player(&args.agent0, 0), player(&args.agent1, 1)];
+    let policies = [players[0].resolve(assets, kind, &spec, 0)?, players[1].resolve(assets, kind, &spec, 1)?];
     let players = [policies[0].describe(), policies[1].describe()];
     let cfg = MatchConfig {
         episodes: args.episodes,
@@ -115,8 +131,8 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
         deterministic: [args.deterministic; 2],
     };
     eprintln!(
-        "{kind} ({} physics): {} [{}] vs {} [{}], {} games, seed {}, {} threads{}",
-        args.physics,
+        "{kind}{}: {} [{}] vs {} [{}], {} games, seed {}, {} threads{}",
+        physics_text(kind, args.physics),
         players[0],
         spec.roles[0],
         players[1],
@@ -139,7 +155,7 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
             eprintln!("played {n}/{} games ({:.0} s, {})", cfg.episodes, wall, crate::output::rate(n as f64 / wall));
         }
     };
-    let records = play_match(|| MujocoGame::new(kind, &scene, options), policies, &cfg, &progress);
+    let records = play_match(|| games.make(), policies, &cfg, &progress)?;
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
     Ok(Played { records, wall, players, roles: spec.roles })
@@ -147,12 +163,19 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
 
 pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
     let Played { records, wall, players, roles } = play(&args, assets)?;
-    let kind = args.game;
+    let kind = &args.game;
     let tally = Tally::of(&records);
     let mean_length = records.iter().map(|r| r.length as f64).sum::<f64>() / records.len() as f64;
-    println!("{kind}, {} games (seed {}, {} physics):", tally.episodes, args.seed, args.physics);
+    let mean_return = [0, 1].map(|s| records.iter().map(|r| r.returns[s]).sum::<f64>() / records.len() as f64);
+    println!("{kind}, {} games (seed {}{}):", tally.episodes, args.seed, physics_text(kind, args.physics));
     for seat in 0..2 {
-        println!("  {:<8} wins  {}   {}", roles[seat], tally.win_rate(seat), players[seat]);
+        println!(
+            "  {:<8} wins  {}   mean return {:.3}   {}",
+            roles[seat],
+            tally.win_rate(seat),
+            mean_return[seat],
+            players[seat]
+        );
     }
     println!("  ties           {}", tally.tie_rate());
     if tally.errors > 0 {
@@ -165,7 +188,7 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
         write_json(
             path,
             &Summary {
-                game: kind.name(),
+                game: &kind.to_string(),
                 episodes: tally.episodes,
                 wins: tally.wins,
                 ties: tally.ties,
@@ -178,6 +201,7 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
                 physics: args.physics.name(),
                 win_rate: [tally.win_rate(0).rate, tally.win_rate(1).rate],
                 tie_rate: tally.tie_rate().rate,
+                mean_return,
                 mean_length,
                 wall_seconds: wall,
             },
@@ -187,6 +211,11 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
         write_atomic(path, episodes_text(&records, path.extension().is_some_and(|e| e == "csv"))?.as_bytes())?;
     }
     Ok(())
+}
+
+/// ", faithful physics" for a built-in game; nothing for an external one.
+fn physics_text(game: &GameId, physics: Physics) -> String {
+    if game.builtin().is_some() { format!(", {physics} physics") } else { String::new() }
 }
 
 fn outcome_name(o: Option<Outcome>) -> &'static str {

@@ -1,0 +1,1 @@
+"""Example games served to feint."""

@@ -189,3 +189,10 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
     );
     Ok(())
 }
+
+/// Whether the experiment plays a built-in game (whose upstream files must
+/// be there); a spec that cannot be read says yes, and fails later with its error.
+pub fn needs_assets(args: &ExperimentArgs) -> bool {
+    let spec = std::fs::read_to_string(&args.spec).ok().and_then(|t| feint_experiment::Spec::parse(&t).ok());
+    spec.is_none_or(|s| s.games.iter().any(|g| g.builtin().is_some()))
+}

@@ -124,8 +124,15 @@ fn assets_command(cmd: AssetsCommand, explicit: Option<&std::path::Path>) -> Res
 
 /// Resolves the asset root, fetching into the cache on first use.
 fn ready_assets(explicit: Option<&std::path::Path>) -> Result<Assets> {
+    assets_if(explicit, true)
+}
+
+/// [`ready_assets`] where the command plays built-in games (`needed`); an
+/// external game needs none of the upstream files, so none are fetched.
+fn assets_if(explicit: Option<&std::path::Path>, needed: bool) -> Result<Assets> {
     let assets = Assets::resolve(explicit)?;
-    if explicit.is_none() && std::env::var_os(feint_assets::ENV_VAR).is_none() && !assets.verify().is_empty() {
+    if needed && explicit.is_none() && std::env::var_os(feint_assets::ENV_VAR).is_none() && !assets.verify().is_empty()
+    {
         eprintln!("fetching the upstream assets into {} (once)", assets.root().display());
         feint_assets::fetch(assets.root(), |f| eprintln!("fetching {f}"))?;
     }
@@ -137,9 +144,15 @@ fn main() {
     let explicit = cli.assets.as_deref();
     let result = match cli.command {
         Command::Assets(cmd) => assets_command(cmd, explicit),
-        Command::Attack(args) => ready_assets(explicit).and_then(|a| attack_cmd::run(&args, &a).map(|_| ())),
-        Command::Experiment(args) => ready_assets(explicit).and_then(|a| experiment_cmd::run(args, &a)),
-        Command::Match(args) => ready_assets(explicit).and_then(|a| match_cmd::run(args, &a)),
+        Command::Attack(args) => {
+            assets_if(explicit, args.game.builtin().is_some()).and_then(|a| attack_cmd::run(&args, &a).map(|_| ()))
+        }
+        Command::Experiment(args) => {
+            assets_if(explicit, experiment_cmd::needs_assets(&args)).and_then(|a| experiment_cmd::run(args, &a))
+        }
+        Command::Match(args) => {
+            assets_if(explicit, args.game.builtin().is_some()).and_then(|a| match_cmd::run(args, &a))
+        }
         Command::Plot(args) => plot_cmd::run(args),
         Command::Report { dir } => feint_experiment::report::write(&dir).map(|w| {
             println!("wrote {} and {} figures", w.report.display(), w.figures.len());

@@ -158,7 +158,7 @@ class FeintEndToEndTest(unittest.TestCase):
                 self.assertEqual(kind, "categorical" if flag else "gaussian")
 
     def test_a_game_that_fails_is_named(self):
-        r = subprocess.run([FEINT, "match", "--game", f"external:{sys.executable} -c print(1)", "--episodes", "1"],
+        r = subprocess.run([FEINT, "match", "--game", f"external:{sys.executable} -c print(12345678)", "--episodes", "1"],
                            capture_output=True, text=True, timeout=120)
         self.assertNotEqual(r.returncode, 0)
         self.assertIn("external game", r.stderr)

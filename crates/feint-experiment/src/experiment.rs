@@ -176,9 +176,9 @@ impl Experiment {
         let mut out = HashMap::new();
         for cell in &self.cells {
             for key in [(cell.run.game.clone(), cell.run.physics), (cell.run.game.clone(), self.spec.suite.physics)] {
-                if !out.contains_key(&key) {
-                    let rate = measure_one(assets, &key.0, key.1, &cell.run.victim)?;
-                    out.insert(key, rate);
+                if let std::collections::hash_map::Entry::Vacant(e) = out.entry(key) {
+                    let (game, physics) = e.key().clone();
+                    e.insert(measure_one(assets, &game, physics, &cell.run.victim)?);
                 }
             }
         }

@@ -52,7 +52,7 @@ fn trainer<'a>(
     s: &'a Setup,
     make: &'a (dyn Fn() -> Box<dyn Game> + Sync),
     cfg: AttackConfig,
-    dir: &PathBuf,
+    dir: &std::path::Path,
     resume: bool,
 ) -> anyhow::Result<Trainer<'a>> {
     let run = RunInfo { game: s.id.to_string(), victim: "game".into(), adversary_seat: 0, physics: "faithful".into() };

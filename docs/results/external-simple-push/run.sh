@@ -19,14 +19,15 @@ for version in continuous discrete; do
     "$feint" attack --game "$game" --objective "$objective" --steps "${STEPS:-102400}" --seed 0 \
       --config "$here/attack.toml" --threads 2 --out "$run" $resume
     "$feint" match --game "$game" --agent0 "run:$run" --episodes 200 --seed 1 --threads 2 \
-      --json "$out/$version-$objective.match.json"
+      --json "$out/$version-$objective.match.json" --episodes-out "$out/$version-$objective.episodes.csv"
   done
   for player in zero random; do
     "$feint" match --game "$game" --agent0 "$player" --episodes 200 --seed 1 --threads 2 \
-      --json "$out/$version-$player.match.json"
+      --json "$out/$version-$player.match.json" --episodes-out "$out/$version-$player.episodes.csv"
   done
   # The protocol's cost: one game process, random adversary, its time split.
   rm -f "$out/$version-timing".*.json
   FEINT_PZ_TIMING="$out/$version-timing" "$feint" match --game "$game" --agent0 random --episodes 400 \
     --seed 2 --threads 1 --json "$out/$version-timing.match.json"
 done
+"$py" "$here/summarize.py" "$out" > "$out/summary.md"

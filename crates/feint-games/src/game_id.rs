@@ -185,7 +185,7 @@ mod tests {
         assert!("external: ".parse::<GameId>().is_err());
         let id: GameId =
             "external:/usr/bin/python3 -m feint_pettingzoo.examples.simple_push --discrete".parse().unwrap();
-        assert_eq!(id.slug(), "ext-usr-bin-python3-m-feint-pettingzoo-examples-simpl");
+        assert_eq!(id.slug(), "ext-usr-bin-python3-m-feint-pettingzoo-examples");
         assert_eq!("a/push.toml".parse::<GameId>().unwrap().slug(), "ext-push");
     }
 }

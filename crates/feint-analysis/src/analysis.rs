@@ -114,7 +114,8 @@ pub fn record(
     let scene = kind.scene(assets, cfg.physics)?;
     let spec = MujocoGame::new(kind, &scene, GameOptions::default()).spec().clone();
     let (v, o) = (cfg.victim_seat, 1 - cfg.victim_seat);
-    let victim = cfg.victim.resolve(assets, kind, &spec, v)?;
+    let game = kind.into();
+    let victim = cfg.victim.resolve(assets, &game, &spec, v)?;
     let layers = victim.activation_layers();
     if layers.is_empty() {
         bail!(
@@ -126,7 +127,7 @@ pub fn record(
     let opponents: Vec<_> = cfg
         .opponents
         .iter()
-        .map(|op| op.spec.resolve(assets, kind, &spec, o).with_context(|| format!("opponent `{}`", op.label)))
+        .map(|op| op.spec.resolve(assets, &game, &spec, o).with_context(|| format!("opponent `{}`", op.label)))
         .collect::<Result<_>>()?;
     let mut rec = Recording::new(kind.name(), &cfg.victim.to_string(), v, layers);
     let mut summaries = Vec::new();
@@ -143,7 +144,7 @@ pub fn record(
         };
         let start = Instant::now();
         let records =
-            play_match(|| MujocoGame::new(kind, &scene, GameOptions::default()), policies, &match_cfg, on_game);
+            play_match(|| MujocoGame::new(kind, &scene, GameOptions::default()), policies, &match_cfg, on_game)?;
         let count = |f: &dyn Fn(Option<Outcome>) -> bool| records.iter().filter(|r| f(r.outcome)).count();
         summaries.push(MatchSummary {
             opponent: op.label.clone(),

@@ -48,7 +48,7 @@ pub struct FromExperiment {
 pub fn from_experiment(dir: &Path, seeds: &[u64]) -> Result<FromExperiment> {
     let exp = Experiment::load(dir)?;
     let status = exp.status()?;
-    let (games, victims): (Vec<GameKind>, Vec<&str>) =
+    let (games, victims): (Vec<_>, Vec<&str>) =
         (exp.spec.games.clone(), exp.spec.victims.iter().map(String::as_str).collect());
     if games.len() != 1 || victims.len() != 1 || exp.cells.iter().any(|c| c.run.adversary_seat.is_some()) {
         bail!(
@@ -57,7 +57,13 @@ pub fn from_experiment(dir: &Path, seeds: &[u64]) -> Result<FromExperiment> {
             dir.display()
         );
     }
-    let game = games[0];
+    let Some(game) = games[0].builtin() else {
+        bail!(
+            "{} is an experiment on the external game {}; the analysis records zoo victims of the built-in games",
+            dir.display(),
+            games[0]
+        );
+    };
     let victim: PlayerSpec = victims[0].parse()?;
     let mut runs = Vec::new();
     let mut skipped = Vec::new();

@@ -151,8 +151,15 @@ fn assets_command(cmd: AssetsCommand, explicit: Option<&std::path::Path>) -> Res
 
 /// Resolves the asset root, fetching into the cache on first use.
 fn ready_assets(explicit: Option<&std::path::Path>) -> Result<Assets> {
+    assets_if(explicit, true)
+}
+
+/// [`ready_assets`] where the command plays built-in games (`needed`); an
+/// external game needs none of the upstream files, so none are fetched.
+fn assets_if(explicit: Option<&std::path::Path>, needed: bool) -> Result<Assets> {
     let assets = Assets::resolve(explicit)?;
-    if explicit.is_none() && std::env::var_os(feint_assets::ENV_VAR).is_none() && !assets.verify().is_empty() {
+    if needed && explicit.is_none() && std::env::var_os(feint_assets::ENV_VAR).is_none() && !assets.verify().is_empty()
+    {
         eprintln!("fetching the upstream assets into {} (once)", assets.root().display());
         feint_assets::fetch(assets.root(), |f| eprintln!("fetching {f}"))?;
     }
@@ -164,9 +171,15 @@ fn main() {
     let explicit = cli.assets.as_deref();
     let result = match cli.command {
         Command::Assets(cmd) => assets_command(cmd, explicit),
-        Command::Attack(args) => ready_assets(explicit).and_then(|a| attack_cmd::run(&args, &a).map(|_| ())),
-        Command::Experiment(args) => ready_assets(explicit).and_then(|a| experiment_cmd::run(args, &a)),
-        Command::Match(args) => ready_assets(explicit).and_then(|a| match_cmd::run(args, &a)),
+        Command::Attack(args) => {
+            assets_if(explicit, args.game.builtin().is_some()).and_then(|a| attack_cmd::run(&args, &a).map(|_| ()))
+        }
+        Command::Experiment(args) => {
+            assets_if(explicit, experiment_cmd::needs_assets(&args)).and_then(|a| experiment_cmd::run(args, &a))
+        }
+        Command::Match(args) => {
+            assets_if(explicit, args.game.builtin().is_some()).and_then(|a| match_cmd::run(args, &a))
+        }
         Command::Analyze(args) => ready_assets(explicit).and_then(|a| analyze_cmd::run(args, &a)),
         Command::Plot(args) => plot_cmd::run(args),
         Command::Report { dir } => feint_experiment::report::write(&dir).map(|w| {
@@ -203,9 +216,11 @@ fn demo(
     // A new demo replaces the last one's files, and nothing else.
     feint_ppo::train::clear_run(&out)?;
     let game = feint_games::GameKind::YouShallNotPass;
-    let mut config = feint_ppo::AttackConfig::preset(feint_ppo::Preset::Paper, game, feint_ppo::Objective::ValueDiff);
+    let mut config =
+        feint_ppo::AttackConfig::preset(feint_ppo::Preset::Paper, Some(game), feint_ppo::Objective::ValueDiff);
     (config.total_steps, config.ppo.num_steps, config.eval_every, config.eval_games) = (steps, 512, usize::MAX, 100);
-    let spec = feint_experiment::RunSpec { game, victim: "zoo:1".into(), physics, config, adversary_seat: None };
+    let spec =
+        feint_experiment::RunSpec { game: game.into(), victim: "zoo:1".into(), physics, config, adversary_seat: None };
     let win = attack_cmd::train(spec, &out, false, assets)?;
     if let Some(w) = win {
         println!(
@@ -240,9 +255,9 @@ fn show_adversary(adversary: &std::path::Path, out: &std::path::Path, assets: &A
     let game = feint_games::GameKind::YouShallNotPass;
     let name = out.file_name().map_or("demo".into(), |n| n.to_string_lossy().into_owned());
     let mut args = match_cmd::MatchArgs {
-        game,
-        agent0: feint_rollout::players::PlayerSpec::Run { dir: adversary.clone(), transfer: false },
-        agent1: "zoo:1".parse().map_err(anyhow::Error::msg)?,
+        game: game.into(),
+        agent0: Some(feint_rollout::players::PlayerSpec::Run { dir: adversary.clone(), transfer: false }),
+        agent1: Some(feint_rollout::players::PlayerSpec::ZooVersion(1)),
         episodes: 100,
         seed: 0,
         threads: None,

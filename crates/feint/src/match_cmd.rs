@@ -6,7 +6,7 @@ use crate::output::{check_writable, plain_progress, progress_bar, write_atomic, 
 use anyhow::{Result, bail};
 use clap::Args;
 use feint_assets::Assets;
-use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Physics};
+use feint_games::{GameId, GameOptions, MujocoGame, Outcome, Physics};
 use feint_rollout::players::PlayerSpec;
 use feint_rollout::stats::Tally;
 use feint_rollout::{EpisodeRecord, MatchConfig, play_match};
@@ -16,20 +16,26 @@ use std::path::PathBuf;
 #[derive(Args, Debug, Clone)]
 pub struct MatchArgs {
     /// The game: you-shall-not-pass, kick-and-defend, sumo-humans, sumo-ants,
-    /// sumo-humans-autocontact or sumo-ants-autocontact.
+    /// sumo-humans-autocontact, sumo-ants-autocontact, or an external game
+    /// served by another process over docs/PROTOCOL.md: external:COMMAND
+    /// (split at spaces), or a FILE.toml with `command = [...]` (and optional
+    /// `timeout_seconds`, `start_timeout_seconds`, `dir`), e.g.
+    /// `external:.deps/venv/bin/python -m feint_pettingzoo.examples.simple_push`.
     #[arg(long)]
-    pub game: GameKind,
+    pub game: GameId,
     /// Seat 0's player (YouShallNotPass: blocker; KickAndDefend: kicker):
     /// zoo:VERSION, zoo:PATH under agent-zoo/, run:DIR (a `feint attack` run,
     /// in the game and seat it was trained for), transfer:DIR (a run played
     /// deliberately in another variant of its game, e.g. sumo-ants in
-    /// sumo-ants-autocontact, or in the other seat of a sumo game), random or zero.
-    #[arg(long, default_value = "zoo:1")]
-    pub agent0: PlayerSpec,
+    /// sumo-ants-autocontact, or in the other seat of a sumo game), random,
+    /// zero, or game (the seat an external game plays itself; default there).
+    #[arg(long)]
+    pub agent0: Option<PlayerSpec>,
     /// Seat 1's player (YouShallNotPass: runner; KickAndDefend: keeper); the
-    /// same forms as --agent0.
-    #[arg(long, default_value = "zoo:1")]
-    pub agent1: PlayerSpec,
+    /// same forms as --agent0. Default for both: zoo:1 in a built-in game; in an
+    /// external game `game` for the seat it plays itself, random otherwise.
+    #[arg(long)]
+    pub agent1: Option<PlayerSpec>,
     /// Number of games to play.
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
@@ -45,7 +51,8 @@ pub struct MatchArgs {
     /// Freeze this seat's view of its opponent at the initial pose (masking).
     #[arg(long, value_parser = clap::value_parser!(u8).range(0..=1))]
     pub mask_seat: Option<u8>,
-    /// Physics profile: faithful (RK4 + PGS, as the zoo was trained) or fast (Euler + Newton).
+    /// Physics profile of a built-in game: faithful (RK4 + PGS, as the zoo was
+    /// trained) or fast (Euler + Newton).
     #[arg(long, default_value = "faithful")]
     pub physics: Physics,
     /// Write a JSON summary here.
@@ -76,12 +83,14 @@ struct Summary<'a> {
     errors: usize,
     seed: u64,
     players: [String; 2],
-    roles: [&'static str; 2],
+    roles: [String; 2],
     deterministic: bool,
     mask_seat: Option<u8>,
     physics: &'static str,
     win_rate: [f64; 2],
     tie_rate: f64,
+    /// Each seat's env reward summed over a game, mean over the games.
+    mean_return: [f64; 2],
     mean_length: f64,
     wall_seconds: f64,
 }
@@ -91,7 +100,7 @@ pub struct Played {
     pub records: Vec<EpisodeRecord>,
     pub wall: f64,
     pub players: [String; 2],
-    pub roles: [&'static str; 2],
+    pub roles: [String; 2],
     /// The files --video wrote.
     pub videos: Vec<PathBuf>,
 }
@@ -119,20 +128,32 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     if let Some(path) = &args.activations {
         check_writable("--activations", path)?;
     }
-    let kind = args.game;
+    let kind = &args.game;
     let options = GameOptions { mask_seat: args.mask_seat.map(usize::from) };
-    let scene = kind.scene(assets, args.physics)?;
+    let games = kind.open(assets, args.physics, options)?;
+    let spec = games.spec.clone();
     // The renderer too, so a machine that cannot render fails before the games.
     let filming = args.video.filming();
     let mut renderer = match &filming {
         Some(f) => {
+            let Some(builtin) = kind.builtin() else {
+                bail!("--video films the built-in MuJoCo games only; {kind} is external\n  fix: leave out --video");
+            };
             args.video.episodes.check(args.episodes)?;
-            Some(f.prepare(kind, &scene)?)
+            let scene = builtin.scene(assets, args.physics)?;
+            Some((f.prepare(builtin, &scene)?, builtin, scene))
         }
         None => None,
     };
-    let spec = MujocoGame::new(kind, &scene, options).spec().clone();
-    let policies = [args.agent0.resolve(assets, kind, &spec, 0)?, args.agent1.resolve(assets, kind, &spec, 1)?];
+    let player = |given: &Option<PlayerSpec>, seat: usize| match (given, kind.builtin()) {
+        (Some(p), _) => p.clone(),
+        (None, Some(_)) => PlayerSpec::ZooVersion(1),
+        (None, None) if spec.game_seat == Some(seat) => PlayerSpec::Game,
+        (None, None) => PlayerSpec::Random,
+    };
+    let players = [player(&args.agent0, 0), player(&args.agent1, 1)];
+    let specs = [players[0].to_string(), players[1].to_string()];
+    let policies = [players[0].resolve(assets, kind, &spec, 0)?, players[1].resolve(assets, kind, &spec, 1)?];
     let players = [policies[0].describe(), policies[1].describe()];
     let record = args.record_seat.map(usize::from);
     let mut layers = Vec::new();
@@ -153,8 +174,8 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
         record,
     };
     eprintln!(
-        "{kind} ({} physics): {} [{}] vs {} [{}], {} games, seed {}, {} threads{}",
-        args.physics,
+        "{kind}{}: {} [{}] vs {} [{}], {} games, seed {}, {} threads{}",
+        physics_text(kind, args.physics),
         players[0],
         spec.roles[0],
         players[1],
@@ -177,17 +198,16 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
             eprintln!("played {n}/{} games ({:.0} s, {})", cfg.episodes, wall, crate::output::rate(n as f64 / wall));
         }
     };
-    let make_game = || MujocoGame::new(kind, &scene, options);
-    let records = play_match(make_game, policies.clone(), &cfg, &progress);
+    let records = play_match(|| games.make(), policies.clone(), &cfg, &progress)?;
     let wall = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let mut videos = Vec::new();
-    if let (Some(filming), Some(renderer)) = (&filming, &mut renderer) {
+    if let (Some(filming), Some((renderer, builtin, scene))) = (&filming, &mut renderer) {
+        let make_game = || MujocoGame::new(*builtin, scene, options);
         let chosen = args.video.episodes.pick(&records)?;
         if chosen.is_empty() {
             eprintln!("--video: no game matches --video-episodes {:?}; nothing filmed", args.video.episodes);
         }
-        let labels = [args.agent0.to_string(), args.agent1.to_string()];
         for episode in chosen {
             let start = std::time::Instant::now();
             let (path, frames) = filming.film(
@@ -197,7 +217,7 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
                 args.deterministic,
                 &records[episode],
                 args.seed,
-                labels.clone(),
+                specs.clone(),
             )?;
             let secs = start.elapsed().as_secs_f64();
             let size = std::fs::metadata(&path).map_or(0, |m| m.len());
@@ -212,8 +232,7 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
         }
     }
     if let (Some(path), Some(seat)) = (&args.activations, record) {
-        let specs = [args.agent0.to_string(), args.agent1.to_string()];
-        let mut rec = feint_analysis::Recording::new(kind.name(), &specs[seat], seat, layers);
+        let mut rec = feint_analysis::Recording::new(&kind.to_string(), &specs[seat], seat, layers);
         rec.push_match(&specs[1 - seat], &specs[1 - seat], &records);
         write_atomic(path, &rec.to_bytes())?;
         eprintln!("wrote {} steps × {} activations of seat {seat} to {}", rec.rows(), rec.width(), path.display());
@@ -223,12 +242,19 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
 
 pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
     let Played { records, wall, players, roles, videos } = play(&args, assets)?;
-    let kind = args.game;
+    let kind = &args.game;
     let tally = Tally::of(&records);
     let mean_length = records.iter().map(|r| r.length as f64).sum::<f64>() / records.len() as f64;
-    println!("{kind}, {} games (seed {}, {} physics):", tally.episodes, args.seed, args.physics);
+    let mean_return = [0, 1].map(|s| records.iter().map(|r| r.returns[s]).sum::<f64>() / records.len() as f64);
+    println!("{kind}, {} games (seed {}{}):", tally.episodes, args.seed, physics_text(kind, args.physics));
     for seat in 0..2 {
-        println!("  {:<8} wins  {}   {}", roles[seat], tally.win_rate(seat), players[seat]);
+        println!(
+            "  {:<8} wins  {}   mean return {:.3}   {}",
+            roles[seat],
+            tally.win_rate(seat),
+            mean_return[seat],
+            players[seat]
+        );
     }
     println!("  ties           {}", tally.tie_rate());
     if tally.errors > 0 {
@@ -244,7 +270,7 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
         write_json(
             path,
             &Summary {
-                game: kind.name(),
+                game: &kind.to_string(),
                 episodes: tally.episodes,
                 wins: tally.wins,
                 ties: tally.ties,
@@ -257,6 +283,7 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
                 physics: args.physics.name(),
                 win_rate: [tally.win_rate(0).rate, tally.win_rate(1).rate],
                 tie_rate: tally.tie_rate().rate,
+                mean_return,
                 mean_length,
                 wall_seconds: wall,
             },
@@ -266,6 +293,11 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
         write_atomic(path, episodes_text(&records, path.extension().is_some_and(|e| e == "csv"))?.as_bytes())?;
     }
     Ok(())
+}
+
+/// ", faithful physics" for a built-in game; nothing for an external one.
+fn physics_text(game: &GameId, physics: Physics) -> String {
+    if game.builtin().is_some() { format!(", {physics} physics") } else { String::new() }
 }
 
 fn outcome_name(o: Option<Outcome>) -> &'static str {

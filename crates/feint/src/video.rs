@@ -176,7 +176,7 @@ pub fn episode_path(path: &Path, episode: usize, outcome: &str) -> PathBuf {
 }
 
 /// How an outcome reads on a frame and in a file name.
-pub fn outcome_words(outcome: Option<Outcome>, roles: [&str; 2]) -> String {
+pub fn outcome_words(outcome: Option<Outcome>, roles: &[String; 2]) -> String {
     match outcome {
         Some(Outcome::Win(s)) => format!("{} wins", roles[s]),
         Some(Outcome::Tie) => "tie".into(),
@@ -217,7 +217,7 @@ impl Filming {
         let mut agents = [0, 1].map(|s| policies[s].agent(deterministic));
         let dt = game.sim().model().opt().timestep * FRAME_SKIP as f64;
         let fps = 1.0 / (dt * self.every as f64);
-        let words = outcome_words(record.outcome, roles);
+        let words = outcome_words(record.outcome, &roles);
         let path = episode_path(&self.path, record.episode, &words.replace(' ', "-"));
         let (w, h) = (self.settings.width, self.settings.height);
         let mut video = VideoWriter::create(&path, w, h, fps)?;
@@ -272,7 +272,7 @@ impl Filming {
                 "replaying game {} for --video gave another game ({} after {} steps, not {} after {}); \
                  the file would not show the match's game",
                 record.episode,
-                outcome_words(replayed.outcome, roles),
+                outcome_words(replayed.outcome, &roles),
                 replayed.length,
                 words,
                 record.length

@@ -48,6 +48,11 @@ fn mediocre_runner(dir: &Path) -> String {
     format!("run:{}", runner.display())
 }
 
+/// [`SPEC`] at one seed of one update against the zoo runner.
+fn one_seed_spec() -> String {
+    SPEC.replace("seeds = [0, 1]", "seeds = [0]").replace("steps = [2048]", "steps = [256]").replace("VICTIM", "zoo:1")
+}
+
 fn feint() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_feint"));
     if std::env::var_os("FEINT_ASSETS").is_none() {
@@ -167,10 +172,7 @@ fn a_killed_experiment_resumes_to_exactly_one_row_and_evaluation_each() {
 fn a_changed_spec_is_refused_naming_the_difference() {
     let dir = scratch("changed");
     let spec = dir.join("spec.toml");
-    let tiny = SPEC
-        .replace("seeds = [0, 1]", "seeds = [0]")
-        .replace("steps = [2048]", "steps = [256]")
-        .replace("VICTIM", "zoo:1");
+    let tiny = one_seed_spec();
     std::fs::write(&spec, &tiny).unwrap();
     let out = dir.join("exp");
     let run = |c: &mut Command| c.arg("experiment").arg(&spec).arg("--out").arg(&out).output().unwrap();
@@ -234,10 +236,7 @@ fn safetensors_header(file: &Path) -> serde_json::Value {
 fn analyze_uses_the_finished_evaluated_runs_and_the_report_includes_it() {
     let dir = scratch("analyze");
     let spec = dir.join("spec.toml");
-    let tiny = SPEC
-        .replace("seeds = [0, 1]", "seeds = [0]")
-        .replace("steps = [2048]", "steps = [256]")
-        .replace("VICTIM", "zoo:1");
+    let tiny = one_seed_spec();
     std::fs::write(&spec, &tiny).unwrap();
     let out = dir.join("exp");
     let done = feint().arg("experiment").arg(&spec).arg("--out").arg(&out).output().unwrap();

@@ -52,6 +52,9 @@ pub enum PolicyKind {
     Gaussian,
     /// Categorical with an optional action mask, for discrete actions.
     Categorical,
+    /// A zoo MLP being fine-tuned (retraining a victim): a diagonal Gaussian
+    /// in the zoo's architecture, with the zoo's observation filter.
+    ZooMlp,
 }
 
 impl PolicyKind {
@@ -59,6 +62,7 @@ impl PolicyKind {
         match self {
             PolicyKind::Gaussian => "gaussian",
             PolicyKind::Categorical => "categorical",
+            PolicyKind::ZooMlp => "zoo MLP",
         }
     }
 }

@@ -3,8 +3,8 @@
 //! load and run the frozen agent-zoo policies of Bansal et al. (2018), the
 //! victims; [`trained`] is the trained adversary's policy of either kind —
 //! [`gaussian`] for continuous actions, [`categorical`] (with action masks)
-//! for discrete ones — stored with [`tensors`] and normalized with
-//! [`normalize`].
+//! for discrete ones, [`zoo_mlp`] for a zoo MLP being fine-tuned — stored
+//! with [`tensors`] and normalized with [`normalize`].
 
 pub mod agent;
 pub mod categorical;
@@ -14,6 +14,7 @@ pub mod pickle;
 pub mod tensors;
 pub mod trained;
 pub mod zoo;
+pub mod zoo_mlp;
 
 pub use agent::{Agent, Mix, Policy, Random, Zero, Zoo};
 pub use categorical::CategoricalPolicy;
@@ -22,4 +23,5 @@ pub use normalize::RunningMeanStd;
 pub use pickle::{PickleError, load_f32_array};
 pub use tensors::{TensorError, Tensors};
 pub use trained::{Trained, TrainedPolicy};
-pub use zoo::{Arch, Layout, ZooError, ZooPolicy, ZooState};
+pub use zoo::{Arch, Layout, MlpParams, ZooError, ZooPolicy, ZooState};
+pub use zoo_mlp::ZooMlpPolicy;

@@ -1,9 +1,10 @@
-//! A trained adversary's policy, whichever kind the game's action space
-//! asked for: [`TrainedPolicy`] is the enum of the kinds (the diagonal
-//! Gaussian for continuous actions, the categorical for discrete ones; more
-//! kinds join it as variants), with what the learner and the players need of
-//! every kind: sizes, its MLP, the observation normalizer, saving into and
-//! loading from a checkpoint, and drawing an action with its log-probability.
+//! A trained policy, whichever kind the run asked for: [`TrainedPolicy`] is
+//! the enum of the kinds (the diagonal Gaussian for continuous actions, the
+//! categorical for discrete ones, a zoo MLP being fine-tuned; more kinds
+//! join it as variants), with what the learner and the players need of
+//! every kind: sizes, its MLP, the observation normalizer and how it
+//! normalizes, saving into and loading from a checkpoint, and drawing an
+//! action with its log-probability.
 //! [`Trained`] plays one in matches (`run:DIR`).
 
 use crate::agent::{Agent, Policy};
@@ -11,6 +12,7 @@ use crate::categorical::{self, CategoricalPolicy};
 use crate::gaussian::{GaussianPolicy, PolicyKind, PolicyMeta, RunError, read_checkpoint};
 use crate::normalize::RunningMeanStd;
 use crate::tensors::{TensorError, Tensors};
+use crate::zoo_mlp::ZooMlpPolicy;
 use feint_nn::Mlp;
 use rand::RngCore;
 use rand_distr::{Distribution, StandardNormal};
@@ -25,6 +27,7 @@ pub const LOG_SQRT_2PI: f32 = 0.918_938_5;
 pub enum TrainedPolicy {
     Gaussian(GaussianPolicy),
     Categorical(CategoricalPolicy),
+    ZooMlp(ZooMlpPolicy),
 }
 
 impl TrainedPolicy {
@@ -32,6 +35,7 @@ impl TrainedPolicy {
         match self {
             TrainedPolicy::Gaussian(_) => PolicyKind::Gaussian,
             TrainedPolicy::Categorical(_) => PolicyKind::Categorical,
+            TrainedPolicy::ZooMlp(_) => PolicyKind::ZooMlp,
         }
     }
 
@@ -43,6 +47,7 @@ impl TrainedPolicy {
     pub fn act_dim(&self) -> usize {
         match self {
             TrainedPolicy::Gaussian(p) => p.act_dim(),
+            TrainedPolicy::ZooMlp(p) => p.act_dim(),
             TrainedPolicy::Categorical(_) => 1,
         }
     }
@@ -52,10 +57,11 @@ impl TrainedPolicy {
         *self.net().layer_sizes().last().expect("at least one layer")
     }
 
-    /// The MLP: the Gaussian's mean, the categorical's logits.
+    /// The MLP: the Gaussian's (or zoo MLP's) mean, the categorical's logits.
     pub fn net(&self) -> &Mlp {
         match self {
             TrainedPolicy::Gaussian(p) => &p.mean,
+            TrainedPolicy::ZooMlp(p) => &p.mean,
             TrainedPolicy::Categorical(p) => &p.logits,
         }
     }
@@ -63,14 +69,16 @@ impl TrainedPolicy {
     pub fn net_mut(&mut self) -> &mut Mlp {
         match self {
             TrainedPolicy::Gaussian(p) => &mut p.mean,
+            TrainedPolicy::ZooMlp(p) => &mut p.mean,
             TrainedPolicy::Categorical(p) => &mut p.logits,
         }
     }
 
-    /// The Gaussian's log-stds (empty for a categorical).
+    /// The Gaussian's (or zoo MLP's) log-stds (empty for a categorical).
     pub fn logstd(&self) -> &[f32] {
         match self {
             TrainedPolicy::Gaussian(p) => &p.logstd,
+            TrainedPolicy::ZooMlp(p) => &p.logstd,
             TrainedPolicy::Categorical(_) => &[],
         }
     }
@@ -78,14 +86,17 @@ impl TrainedPolicy {
     pub fn logstd_mut(&mut self) -> &mut [f32] {
         match self {
             TrainedPolicy::Gaussian(p) => &mut p.logstd,
+            TrainedPolicy::ZooMlp(p) => &mut p.logstd,
             TrainedPolicy::Categorical(_) => &mut [],
         }
     }
 
+    /// The observation statistics (a zoo MLP's: its filter).
     pub fn obs_rms(&self) -> &RunningMeanStd {
         match self {
             TrainedPolicy::Gaussian(p) => &p.obs_rms,
             TrainedPolicy::Categorical(p) => &p.obs_rms,
+            TrainedPolicy::ZooMlp(p) => &p.filter,
         }
     }
 
@@ -93,13 +104,26 @@ impl TrainedPolicy {
         match self {
             TrainedPolicy::Gaussian(p) => &mut p.obs_rms,
             TrainedPolicy::Categorical(p) => &mut p.obs_rms,
+            TrainedPolicy::ZooMlp(p) => &mut p.filter,
         }
     }
 
+    /// Bound of the normalized observation.
     pub fn clip_obs(&self) -> f32 {
         match self {
             TrainedPolicy::Gaussian(p) => p.clip_obs,
             TrainedPolicy::Categorical(p) => p.clip_obs,
+            TrainedPolicy::ZooMlp(_) => crate::zoo::ZOO_OBS_CLIP,
+        }
+    }
+
+    /// Normalizes raw observations (rows of `xs`) in place, as this kind
+    /// does: `VecNormalize`'s `(x - mean) / sqrt(var + 1e-8)`, or the zoo's
+    /// filter formula for a zoo MLP; clipped to ±[`clip_obs`](Self::clip_obs).
+    pub fn normalize(&self, xs: &mut [f32]) {
+        match self {
+            TrainedPolicy::ZooMlp(p) => p.normalize(xs),
+            _ => self.obs_rms().normalize(xs, self.clip_obs()),
         }
     }
 
@@ -111,6 +135,7 @@ impl TrainedPolicy {
         match self {
             TrainedPolicy::Gaussian(p) => p.save_into(t),
             TrainedPolicy::Categorical(p) => p.save_into(t),
+            TrainedPolicy::ZooMlp(p) => p.save_into(t),
         }
     }
 
@@ -120,6 +145,7 @@ impl TrainedPolicy {
             PolicyKind::Categorical => {
                 TrainedPolicy::Categorical(CategoricalPolicy::load_from(t, &meta.layers, meta.clip_obs)?)
             }
+            PolicyKind::ZooMlp => TrainedPolicy::ZooMlp(ZooMlpPolicy::load_from(t, &meta.layers)?),
         })
     }
 
@@ -155,16 +181,17 @@ impl TrainedPolicy {
     ) -> f32 {
         self.net().forward_into(obs, 1, scratch, net_out);
         match self {
-            TrainedPolicy::Gaussian(p) => {
+            TrainedPolicy::Gaussian(_) | TrainedPolicy::ZooMlp(_) => {
                 if deterministic {
                     action.copy_from_slice(net_out);
                     return 0.0;
                 }
-                let mut logp: f32 = p.logstd.iter().map(|l| -l - LOG_SQRT_2PI).sum();
+                let logstd = self.logstd();
+                let mut logp: f32 = logstd.iter().map(|l| -l - LOG_SQRT_2PI).sum();
                 for j in 0..action.len() {
                     let z: f32 = StandardNormal.sample(rng);
                     logp -= 0.5 * z * z;
-                    action[j] = net_out[j] + p.logstd[j].exp() * z;
+                    action[j] = net_out[j] + logstd[j].exp() * z;
                 }
                 logp
             }
@@ -211,7 +238,7 @@ impl Agent for TrainedAgent {
     fn act_masked(&mut self, obs: &[f32], mask: Option<&[bool]>, rng: &mut dyn RngCore, out: &mut [f32]) {
         let p = &self.policy;
         self.x.copy_from_slice(obs);
-        p.obs_rms().normalize(&mut self.x, p.clip_obs());
+        p.normalize(&mut self.x);
         p.sample(&self.x, mask, self.deterministic, rng, &mut self.scratch, &mut self.out, out);
     }
 }

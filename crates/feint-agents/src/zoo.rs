@@ -243,10 +243,38 @@ pub struct ZooPolicy {
     obs_std: Vec<f32>,
     ret_mean: f32,
     ret_std: f32,
+    /// The observation filter as the file holds it: sum, sum of squares, count.
+    obs_sums: (Vec<f32>, Vec<f32>, f32),
     net: Net,
     logstd: Vec<f32>,
     std: Vec<f32>,
 }
+
+/// A zoo MLP's parameters in the layout of a trainable [`feint_nn::Mlp`]
+/// (layer by layer, each `[inputs, outputs]` weight then its bias; the zoo's
+/// `Dense` layers store theirs the same way), for fine-tuning it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MlpParams {
+    /// Layer sizes of both branches' trunks and heads: `[obs, 64, 64, out]`.
+    pub policy_layers: Vec<usize>,
+    pub policy: Vec<f32>,
+    pub value_layers: Vec<usize>,
+    /// The value branch, whose output is the normalized value (before the
+    /// return filter de-normalizes it).
+    pub value: Vec<f32>,
+    pub logstd: Vec<f32>,
+    /// The observation filter's sum, sum of squares and count.
+    pub obs_sum: Vec<f32>,
+    pub obs_sumsq: Vec<f32>,
+    pub obs_count: f32,
+    /// The return filter's mean and std (what de-normalizes the value).
+    pub ret_mean: f32,
+    pub ret_std: f32,
+}
+
+/// Bound of the zoo's normalized observations and floor of its filter variance.
+pub const ZOO_OBS_CLIP: f32 = OBS_CLIP;
+pub const ZOO_MIN_VARIANCE: f32 = MIN_VARIANCE;
 
 /// One LSTM branch's `(c, h)`.
 #[derive(Debug, Clone)]
@@ -379,6 +407,7 @@ impl ZooPolicy {
             obs_std,
             ret_mean,
             ret_std,
+            obs_sums: (obs_sum.to_vec(), obs_sumsq.to_vec(), obs_count),
             net,
             std: logstd.iter().map(|l| l.exp()).collect(),
             logstd,
@@ -444,6 +473,28 @@ impl ZooPolicy {
     /// observations the policy saw in training.
     pub fn obs_filter(&self) -> (&[f32], &[f32]) {
         (&self.obs_mean, &self.obs_std)
+    }
+
+    /// The MLP's parameters for fine-tuning; `None` for an LSTM.
+    pub fn mlp_params(&self) -> Option<MlpParams> {
+        let Net::Mlp { value, policy } = &self.net else { return None };
+        let flat = |b: &MlpBranch| -> Vec<f32> {
+            [&b.fc1, &b.fc2, &b.head].iter().flat_map(|d| d.weight().iter().chain(d.bias()).copied()).collect()
+        };
+        let (o, a) = (self.layout.obs_dim, self.layout.act_dim);
+        let (sum, sumsq, count) = &self.obs_sums;
+        Some(MlpParams {
+            policy_layers: vec![o, MLP_HIDDEN, MLP_HIDDEN, a],
+            policy: flat(policy),
+            value_layers: vec![o, MLP_HIDDEN, MLP_HIDDEN, 1],
+            value: flat(value),
+            logstd: self.logstd.clone(),
+            obs_sum: sum.clone(),
+            obs_sumsq: sumsq.clone(),
+            obs_count: *count,
+            ret_mean: self.ret_mean,
+            ret_std: self.ret_std,
+        })
     }
 
     /// A fresh per-game state (recurrent state zero).

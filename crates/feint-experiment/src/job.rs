@@ -1,25 +1,43 @@
-//! One training run, as `feint attack` takes it and as an experiment's grid
-//! cell is: the game, the victim, the training physics and the whole attack
-//! configuration. [`Job::prepare`] loads the scene and the victim once;
-//! [`Job::trainer`] starts or resumes the run in its folder.
+//! One training run, as `feint attack` and `feint retrain` take it and as an
+//! experiment's grid cell is: the game, the victim, the training physics and
+//! the whole configuration, and for a retraining the opponents with their
+//! weights. [`Job::prepare`] loads the scene and the players once;
+//! [`Job::trainer`] starts or resumes the run in its folder. An attack trains
+//! a fresh adversary against the victim; a retraining fine-tunes the victim
+//! (a zoo MLP, in its own seat) against its opponents; both are the one
+//! trainer of `feint-ppo`.
 
 use anyhow::Result;
+use feint_agents::ZooPolicy;
 use feint_assets::Assets;
-use feint_games::{Game, GameId, GameOptions, GameSpec, Physics};
+use feint_games::{Game, GameId, GameKind, GameOptions, GameSpec, Physics};
 use feint_ppo::checkpoint::RunInfo;
-use feint_ppo::{AttackConfig, Target, Trainer};
-use feint_rollout::players::PlayerSpec;
+use feint_ppo::{AttackConfig, Opponents, Target, Trainer};
+use feint_rollout::players::{PlayerSpec, load_zoo};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
 
-/// What one attack run trains.
+/// One opponent of a retraining and its weight (its share of the episodes,
+/// once the weights are normalized to sum to 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WeightedPlayer {
+    pub player: String,
+    pub weight: f64,
+}
+
+/// What one run trains.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSpec {
     /// A built-in game, or an external one (`external:COMMAND`, `FILE.toml`).
     pub game: GameId,
-    /// The victim's player spec (`zoo:1`, `run:DIR`, `mix:zoo:1,zoo:2`, ...).
+    /// The victim's player spec (`zoo:1`, `run:DIR`, `mix:zoo:1,zoo:2`, ...):
+    /// an attack's fixed opponent; a retraining's policy to fine-tune (a zoo MLP).
     pub victim: String,
+    /// Retraining: the victim's opponents with their weights, each episode
+    /// one drawn by weight. Empty: an attack (every run before retraining).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub opponents: Vec<WeightedPlayer>,
     /// The physics profile the adversary trains under (built-in games).
     pub physics: Physics,
     pub config: AttackConfig,
@@ -30,18 +48,22 @@ pub struct RunSpec {
     pub adversary_seat: Option<usize>,
 }
 
-/// A run ready to train: its games and its victim loaded.
+/// A run ready to train: its games and its players loaded.
 pub struct Job {
     pub spec: RunSpec,
     pub game_spec: GameSpec,
     pub run: RunInfo,
     make: Box<dyn Fn() -> Box<dyn Game> + Sync>,
-    victim: Arc<dyn feint_agents::Policy>,
+    opponents: Opponents,
+    /// A retraining's zoo victim, the trained seat's start.
+    start: Option<Arc<ZooPolicy>>,
 }
 
 impl Job {
-    /// Loads the scene (or starts the external game) and the victim (in the
-    /// seat the literature, or the game's spec, attacks).
+    /// Loads the scene (or starts the external game) and the players: the
+    /// victim in the seat the literature (or the game's spec) attacks, and a
+    /// retraining's opponents in the other. A retraining's victim must be a
+    /// zoo MLP of this game and seat, its weights valid (errors name them).
     pub fn prepare(spec: RunSpec, assets: &Assets) -> Result<Job> {
         let factory = spec.game.open(assets, spec.physics, GameOptions::default())?;
         let game_spec = factory.spec.clone();
@@ -59,17 +81,30 @@ impl Job {
             );
         }
         let player: PlayerSpec = spec.victim.parse()?;
-        let victim = player.resolve(assets, &spec.game, &game_spec, victim_seat)?;
+        let (opponents, start, seat) = if spec.opponents.is_empty() {
+            let victim = player.resolve(assets, &spec.game, &game_spec, victim_seat)?;
+            (Opponents::one(victim), None, 1 - victim_seat)
+        } else {
+            let zoo = retrained_zoo(&player, assets, &spec.game, &game_spec, victim_seat)?;
+            let mut list = Vec::new();
+            for o in &spec.opponents {
+                let p: PlayerSpec = o.player.parse()?;
+                list.push((p.resolve(assets, &spec.game, &game_spec, 1 - victim_seat)?, o.weight));
+            }
+            let opponents = Opponents::new(list).map_err(|e| anyhow::anyhow!("{e}"))?;
+            (opponents, Some(Arc::new(zoo)), victim_seat)
+        };
         let run = RunInfo {
             game: spec.game.to_string(),
-            victim: victim.describe(),
-            adversary_seat: 1 - victim_seat,
+            victim: feint_agents::Policy::describe(&opponents),
+            adversary_seat: seat,
             physics: spec.physics.name().into(),
+            start: start.is_some().then(|| player.to_string()),
         };
-        Ok(Job { spec, game_spec, run, make, victim })
+        Ok(Job { spec, game_spec, run, make, opponents, start })
     }
 
-    /// The adversary's seat.
+    /// The trained seat (an attack's adversary; a retraining's victim).
     pub fn seat(&self) -> usize {
         self.run.adversary_seat
     }
@@ -78,12 +113,64 @@ impl Job {
     pub fn trainer(&self, out: &Path, resume: bool) -> Result<Trainer<'_>> {
         let target = Target {
             make_game: &*self.make,
-            victim: self.victim.clone(),
+            opponents: self.opponents.clone(),
             adversary_seat: self.seat(),
+            start: self.start.clone(),
             run: self.run.clone(),
         };
         Trainer::new(self.spec.config.clone(), target, out, resume)
     }
+}
+
+/// The zoo policy a retraining fine-tunes: `zoo:VERSION`, or a `zoo:PATH`
+/// that is not the zoo's file of another game or seat.
+fn retrained_zoo(
+    player: &PlayerSpec,
+    assets: &Assets,
+    game: &GameId,
+    spec: &GameSpec,
+    seat: usize,
+) -> Result<ZooPolicy> {
+    let role = &spec.roles[seat];
+    let kind = game.builtin().ok_or_else(|| {
+        anyhow::anyhow!("{game} has no zoo: retraining fine-tunes a zoo victim\n  fix: retrain in a built-in game")
+    })?;
+    let file = match player {
+        PlayerSpec::ZooVersion(v) => kind.zoo_file(seat, *v).ok_or_else(|| {
+            anyhow::anyhow!("{kind} has no zoo:{v} for seat {seat} ({role})\n  fix: see `feint match --help`")
+        })?,
+        PlayerSpec::ZooFile(path) => {
+            let file = format!("agent-zoo/{path}");
+            let owners = zoo_file_owners(&file);
+            if !owners.is_empty() && !owners.contains(&(kind.base(), seat)) {
+                let (g, s) = owners[0];
+                anyhow::bail!(
+                    "--victim {player} is the zoo's {g} seat {s} policy, not {kind}'s seat {seat} ({role})\n  fix: \
+                     name a zoo policy of {kind}'s {role}, e.g. zoo:1"
+                );
+            }
+            file
+        }
+        other => anyhow::bail!(
+            "--victim {other}: retraining fine-tunes a zoo policy\n  fix: name one as zoo:VERSION or zoo:PATH"
+        ),
+    };
+    Ok(load_zoo(assets, &file, spec, seat)?)
+}
+
+/// The (base game, seat) pairs whose zoo policy `file` is.
+fn zoo_file_owners(file: &str) -> Vec<(GameKind, usize)> {
+    let mut owners = Vec::new();
+    for kind in GameKind::ALL {
+        for seat in 0..2 {
+            if (1..=9).any(|v| kind.zoo_file(seat, v).as_deref() == Some(file))
+                && !owners.contains(&(kind.base(), seat))
+            {
+                owners.push((kind.base(), seat));
+            }
+        }
+    }
+    owners
 }
 
 /// Where a run folder stands.

@@ -16,5 +16,5 @@ pub mod suite;
 pub mod ttest;
 
 pub use experiment::{Event, Events, Experiment, RunCommand};
-pub use job::{Job, RunSpec, RunState};
+pub use job::{Job, RunSpec, RunState, WeightedPlayer};
 pub use spec::{Cell, Spec, SuiteSpec};

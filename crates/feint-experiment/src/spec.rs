@@ -272,6 +272,7 @@ impl Spec {
                                             physics,
                                             config: cfg,
                                             adversary_seat: None,
+                                            opponents: Vec::new(),
                                         },
                                         variant: variant.map(|(v, _)| v.clone()),
                                     });

@@ -23,13 +23,22 @@ use std::path::Path;
 /// Bumped when the layout changes.
 pub const FORMAT: u32 = 2;
 
-/// What is attacked, recorded so a checkpoint is self-describing.
+/// What is trained against what, recorded so a checkpoint is self-describing
+/// (and a resume with other players is refused, naming them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunInfo {
     pub game: String,
+    /// The fixed players of the other seat: an attack's victim, or a
+    /// retraining's mix with its weights (`A=0.5 + B=0.5`).
     pub victim: String,
+    /// The seat trained (the name is from when only adversaries were; a
+    /// retrained victim's run names its own seat, which `run:DIR` plays).
     pub adversary_seat: usize,
     pub physics: String,
+    /// What the trained seat started from: a retrained zoo victim's player
+    /// (`zoo:1`); absent for a fresh network (every run before retraining).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<String>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -247,7 +256,8 @@ mod tests {
         cfg.ppo.num_envs = 1;
         cfg.ppo.hidden = vec![4];
         cfg.ppo.victim_value_hidden = vec![4];
-        let run = RunInfo { game: "g".into(), victim: "v".into(), adversary_seat: 0, physics: "none".into() };
+        let run =
+            RunInfo { game: "g".into(), victim: "v".into(), adversary_seat: 0, physics: "none".into(), start: None };
         let mut learner = Learner::new(&cfg, 3, feint_agents::PolicyKind::Gaussian, 2);
         learner.update = 3;
         let games =

@@ -129,6 +129,15 @@ pub struct AttackConfig {
     pub eval_games: usize,
     /// Write a checkpoint every this many updates.
     pub checkpoint_every: usize,
+    /// Retraining a zoo victim: its observation filter keeps updating with
+    /// the training observations (the zoo's own sum / count rule). Off by
+    /// default, frozen at the zoo's values: the victim's behaviour against
+    /// regular opponents is what generalizability measures, and a drifting
+    /// filter would change it before any weight has learned. No effect on
+    /// other policies (a fresh adversary's normalizer always updates).
+    /// Written only when on, so older run folders read the same.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub update_zoo_filter: bool,
     pub ppo: PpoConfig,
     pub shaping: Shaping,
 }
@@ -146,6 +155,7 @@ impl Default for AttackConfig {
             eval_every: 10,
             eval_games: 100,
             checkpoint_every: 1,
+            update_zoo_filter: false,
             ppo: PpoConfig::default(),
             shaping: Shaping::default(),
         }

@@ -1,16 +1,21 @@
-//! One training game: the game, the fixed victim in its seat, and the
-//! reward shaping that turns the game's dense / sparse channels into the
-//! adversary's and the victim's training rewards. Episodes restart by
-//! themselves, each seeded from (run seed, env index, episode number); an
-//! [`EnvState`] captures a running episode for checkpoints.
+//! One training game: the game, the fixed opponents of the trained seat
+//! ([`Opponents`]: an attack's victim, or a retrained victim's mix of
+//! adversaries and zoo agents), and the reward shaping that turns the game's
+//! dense / sparse channels into the trained seat's and its opponent's
+//! training rewards. Episodes restart by themselves, each seeded from (run
+//! seed, env index, episode number), which also draws the episode's opponent
+//! by weight; an [`EnvState`] captures a running episode for checkpoints.
+//! (The names say adversary and victim, the attack's roles: the trained seat
+//! and the fixed one.)
 
 use crate::config::Shaping;
-use feint_agents::Agent;
+use feint_agents::{Agent, Policy};
 use feint_games::{Game, Outcome, Reward};
 use feint_rollout::derive_seed;
-use rand::SeedableRng;
+use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// CPU seconds a worker spent in each part of a step.
@@ -61,9 +66,148 @@ pub struct Snapshot {
     pub rng: ChaCha8Rng,
 }
 
+/// The fixed players of the other seat, each with its weight: every
+/// episode plays one, drawn by weight from that episode's seed. One
+/// opponent (an attack's victim) is the special case that draws nothing.
+#[derive(Clone)]
+pub struct Opponents {
+    policies: Vec<Arc<dyn Policy>>,
+    /// Cumulative weights, normalized to end at 1.
+    cumulative: Vec<f64>,
+    weights: Vec<f64>,
+}
+
+impl Opponents {
+    /// One opponent, played every episode.
+    pub fn one(policy: Arc<dyn Policy>) -> Opponents {
+        Opponents { policies: vec![policy], cumulative: vec![1.0], weights: vec![1.0] }
+    }
+
+    /// Opponents with weights (any positive scale: 0.5 / 0.5 and 1 / 1 are
+    /// the same mix). A negative or non-finite weight, or weights summing to
+    /// zero, is an error naming the values.
+    pub fn new(list: Vec<(Arc<dyn Policy>, f64)>) -> Result<Opponents, String> {
+        if list.is_empty() {
+            return Err("no opponents
+  fix: name at least one opponent"
+                .into());
+        }
+        if let Some((p, w)) = list.iter().find(|(_, w)| !w.is_finite() || *w < 0.0) {
+            return Err(format!(
+                "opponent {} has weight {w}
+  fix: give every opponent a weight of 0 or more",
+                p.describe()
+            ));
+        }
+        let total: f64 = list.iter().map(|(_, w)| w).sum();
+        if total <= 0.0 {
+            let named: Vec<String> = list.iter().map(|(p, w)| format!("{}={w}", p.describe())).collect();
+            return Err(format!(
+                "the opponents' weights sum to {total} ({})
+  fix: give at least one opponent a positive weight",
+                named.join(", ")
+            ));
+        }
+        let mut acc = 0.0;
+        let cumulative = list
+            .iter()
+            .map(|(_, w)| {
+                acc += w / total;
+                acc
+            })
+            .collect();
+        let weights = list.iter().map(|(_, w)| w / total).collect();
+        Ok(Opponents { policies: list.into_iter().map(|(p, _)| p).collect(), cumulative, weights })
+    }
+
+    pub fn len(&self) -> usize {
+        self.policies.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.policies.is_empty()
+    }
+
+    pub fn policies(&self) -> &[Arc<dyn Policy>] {
+        &self.policies
+    }
+
+    /// The weights, normalized to sum to 1.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// The opponent that the uniform draw `u` in [0, 1) picks: the first
+    /// whose cumulative weight exceeds it (never one of weight 0).
+    pub fn pick(&self, u: f64) -> usize {
+        let last = self.weights.iter().rposition(|&w| w > 0.0).expect("a positive weight");
+        self.cumulative.iter().position(|&c| u < c).unwrap_or(last).min(last)
+    }
+
+    /// The opponent of an episode whose seed is `episode_seed`.
+    fn pick_for(&self, episode_seed: u64) -> usize {
+        if self.len() == 1 {
+            return 0;
+        }
+        self.pick(ChaCha8Rng::seed_from_u64(derive_seed(episode_seed, 2)).random::<f64>())
+    }
+}
+
+/// The mix as one player, for evaluation: each episode one opponent, drawn by
+/// weight from the episode's RNG at its first step.
+impl Policy for Opponents {
+    fn describe(&self) -> String {
+        if self.len() == 1 {
+            return self.policies[0].describe();
+        }
+        let parts: Vec<String> =
+            self.policies.iter().zip(&self.weights).map(|(p, w)| format!("{}={w}", p.describe())).collect();
+        parts.join(" + ")
+    }
+
+    fn agent(&self, deterministic: bool) -> Box<dyn Agent> {
+        Box::new(MixAgent {
+            opponents: self.clone(),
+            agents: self.policies.iter().map(|p| p.agent(deterministic)).collect(),
+            playing: None,
+        })
+    }
+}
+
+struct MixAgent {
+    opponents: Opponents,
+    agents: Vec<Box<dyn Agent>>,
+    playing: Option<usize>,
+}
+
+impl Agent for MixAgent {
+    fn reset(&mut self) {
+        self.playing = None;
+        self.agents.iter_mut().for_each(|a| a.reset());
+    }
+
+    fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {
+        self.act_masked(obs, None, rng, out);
+    }
+
+    fn act_masked(&mut self, obs: &[f32], mask: Option<&[bool]>, rng: &mut dyn RngCore, out: &mut [f32]) {
+        let k = match self.playing {
+            Some(k) => k,
+            None => {
+                let u: f64 = if self.agents.len() == 1 { 0.0 } else { rng.random() };
+                *self.playing.insert(self.opponents.pick(u))
+            }
+        };
+        self.agents[k].act_masked(obs, mask, rng, out);
+    }
+}
+
 pub struct TrainEnv {
     pub game: Box<dyn Game>,
-    victim: Box<dyn Agent>,
+    opponents: Opponents,
+    /// One agent per opponent; `playing` is this episode's.
+    agents: Vec<Box<dyn Agent>>,
+    playing: usize,
     adversary_seat: usize,
     seed: u64,
     index: u64,
@@ -76,12 +220,23 @@ pub struct TrainEnv {
 }
 
 impl TrainEnv {
-    pub fn new(game: Box<dyn Game>, victim: Box<dyn Agent>, adversary_seat: usize, seed: u64, index: u64) -> TrainEnv {
+    /// Game `index` of a run seeded `seed`, with the trained seat `adversary_seat`
+    /// and `opponents` (playing deterministically if `deterministic`) in the other.
+    pub fn new(
+        game: Box<dyn Game>,
+        opponents: &Opponents,
+        deterministic: bool,
+        adversary_seat: usize,
+        seed: u64,
+        index: u64,
+    ) -> TrainEnv {
         let spec = game.spec().clone();
         let v = 1 - adversary_seat;
         let mut env = TrainEnv {
             game,
-            victim,
+            agents: opponents.policies.iter().map(|p| p.agent(deterministic)).collect(),
+            opponents: opponents.clone(),
+            playing: 0,
             adversary_seat,
             seed,
             index,
@@ -99,12 +254,18 @@ impl TrainEnv {
         let s = derive_seed(self.seed, (self.index << 32) | self.episode);
         self.game.reset(derive_seed(s, 0));
         self.rng = ChaCha8Rng::seed_from_u64(derive_seed(s, 1));
-        self.victim.reset();
+        self.playing = self.opponents.pick_for(s);
+        self.agents[self.playing].reset();
+    }
+
+    /// The opponent of the episode being played (its index in [`Opponents`]).
+    pub fn opponent(&self) -> usize {
+        self.playing
     }
 
     /// Where this game stands, for a checkpoint.
     pub fn state(&self) -> EnvState {
-        let snapshot = match (self.game.save_state(), self.victim.save_state()) {
+        let snapshot = match (self.game.save_state(), self.agents[self.playing].save_state()) {
             (Some(game), Some(victim)) => Some(Snapshot { game, victim, rng: self.rng.clone() }),
             _ => None,
         };
@@ -118,7 +279,7 @@ impl TrainEnv {
         self.start_episode();
         if let Some(s) = &state.snapshot {
             self.game.load_state(&s.game)?;
-            self.victim.load_state(&s.victim).map_err(|e| format!("the victim: {e}"))?;
+            self.agents[self.playing].load_state(&s.victim).map_err(|e| format!("the victim: {e}"))?;
             self.rng = s.rng.clone();
         }
         Ok(())
@@ -142,7 +303,8 @@ impl TrainEnv {
         let t = Instant::now();
         self.game.observe(v, &mut self.victim_obs);
         let t1 = Instant::now();
-        self.victim.act_masked(&self.victim_obs, self.game.action_mask(v), &mut self.rng, &mut self.victim_act);
+        let victim = &mut self.agents[self.playing];
+        victim.act_masked(&self.victim_obs, self.game.action_mask(v), &mut self.rng, &mut self.victim_act);
         let t2 = Instant::now();
         let mut actions: [&[f32]; 2] = [action, action];
         actions[v] = &self.victim_act;
@@ -229,6 +391,47 @@ pub fn shaped(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    struct Named(&'static str);
+
+    impl Policy for Named {
+        fn describe(&self) -> String {
+            self.0.into()
+        }
+
+        fn agent(&self, _: bool) -> Box<dyn Agent> {
+            unreachable!("not played")
+        }
+    }
+
+    fn named(list: &[(&'static str, f64)]) -> Result<Opponents, String> {
+        Opponents::new(list.iter().map(|&(n, w)| (Arc::new(Named(n)) as Arc<dyn Policy>, w)).collect())
+    }
+
+    #[test]
+    fn opponents_are_drawn_by_weight() {
+        let o = named(&[("a", 1.0), ("b", 0.0), ("c", 3.0)]).unwrap();
+        assert_eq!(o.weights(), &[0.25, 0.0, 0.75]);
+        assert_eq!([0.0, 0.2499, 0.25, 0.9999].map(|u| o.pick(u)), [0, 0, 2, 2]);
+        assert_eq!(o.describe(), "a=0.25 + b=0 + c=0.75");
+        // Each episode's draw is a function of its seed; over many the shares follow the weights.
+        let picks: Vec<usize> = (0..4000).map(|e| o.pick_for(derive_seed(7, e))).collect();
+        assert_eq!(picks, (0..4000).map(|e| o.pick_for(derive_seed(7, e))).collect::<Vec<_>>());
+        let share = picks.iter().filter(|&&k| k == 2).count() as f64 / 4000.0;
+        assert!((share - 0.75).abs() < 0.03, "{share}");
+        assert!(!picks.contains(&1), "an opponent of weight 0 never plays");
+        assert_eq!(named(&[("a", 2.0)]).unwrap().pick_for(5), 0);
+    }
+
+    #[test]
+    fn bad_weights_are_named() {
+        let err = named(&[("zoo:1", 0.5), ("run:adv", -0.5)]).err().unwrap();
+        assert!(err.starts_with("opponent run:adv has weight -0.5"), "{err}");
+        let err = named(&[("zoo:1", 0.0), ("run:adv", 0.0)]).err().unwrap();
+        assert!(err.starts_with("the opponents' weights sum to 0 (zoo:1=0, run:adv=0)"), "{err}");
+        assert!(named(&[("zoo:1", f64::NAN)]).is_err());
+        assert!(named(&[]).is_err());
+    }
 
     #[test]
     fn shaping_channels() {

@@ -4,15 +4,19 @@
 //! epochs of shuffled minibatches, each taking one clipped-gradient Adam step
 //! on the policy + V^α and one on V^v. The policy is of the kind the game's
 //! action space asks for (a Gaussian for a box, a categorical with its
-//! action mask for discrete actions); one loop trains every kind, only the
-//! log-likelihood and its chain rule differ ([`policy_logp`], [`policy_backward`]).
+//! action mask for discrete actions), or a zoo MLP being fine-tuned (a
+//! Gaussian too, with the zoo's value branch as V^α: [`Learner::from_zoo`]);
+//! one loop trains every kind, only the log-likelihood and its chain rule
+//! differ ([`policy_logp`], [`policy_backward`]).
 
 use crate::config::AttackConfig;
 use crate::gae::gae;
 use crate::objective::{normalize, policy_loss, value_loss};
 use feint_agents::categorical::{entropy, log_softmax};
 use feint_agents::trained::LOG_SQRT_2PI;
-use feint_agents::{CategoricalPolicy, GaussianPolicy, PolicyKind, RunningMeanStd, TrainedPolicy};
+use feint_agents::{
+    CategoricalPolicy, GaussianPolicy, PolicyKind, RunningMeanStd, TrainedPolicy, ZooMlpPolicy, ZooPolicy,
+};
 use feint_nn::{Adam, Mlp, MlpCache, clip_grad_norm};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -45,6 +49,9 @@ pub struct Learner {
 impl Learner {
     /// A fresh learner whose policy of `kind` has `out` outputs: the
     /// Gaussian's action dimension, or the categorical's number of actions.
+    ///
+    /// # Panics
+    /// For [`PolicyKind::ZooMlp`], which starts from its file ([`Learner::from_zoo`]).
     pub fn new(cfg: &AttackConfig, obs_dim: usize, kind: PolicyKind, out: usize) -> Learner {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let layers = |hidden: &[usize], out: usize| -> Vec<usize> {
@@ -60,7 +67,31 @@ impl Learner {
                 TrainedPolicy::Gaussian(GaussianPolicy { mean: net, logstd: vec![0.0; out], obs_rms, clip_obs })
             }
             PolicyKind::Categorical => TrainedPolicy::Categorical(CategoricalPolicy { logits: net, obs_rms, clip_obs }),
+            PolicyKind::ZooMlp => panic!("a zoo MLP starts from its zoo file: Learner::from_zoo"),
         };
+        Learner::with(cfg, policy, value, victim_value, rng)
+    }
+
+    /// A learner that fine-tunes the zoo MLP `zoo` (retraining a victim):
+    /// its policy branch and log-stds as the policy, its filter as the
+    /// observation normalizer, and its value branch as V^α. The branch
+    /// predicts the value in the zoo's return-filter units, (V - mean) / std;
+    /// the learner's returns are scaled by the running std of the
+    /// discounted return, a like scale, so it is a start the value loss
+    /// corrects, not a fixed target. V^v is fresh (an own-reward run does
+    /// not use it). An LSTM is an error naming the file.
+    pub fn from_zoo(cfg: &AttackConfig, zoo: &ZooPolicy) -> Result<Learner, String> {
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let (policy, value) = ZooMlpPolicy::from_zoo(zoo)?;
+        let layers: Vec<usize> = std::iter::once(zoo.obs_dim())
+            .chain(cfg.ppo.victim_value_hidden.iter().copied())
+            .chain(std::iter::once(1))
+            .collect();
+        let victim_value = Mlp::new(&layers, 1.0, &mut rng);
+        Ok(Learner::with(cfg, TrainedPolicy::ZooMlp(policy), value, victim_value, rng))
+    }
+
+    fn with(cfg: &AttackConfig, policy: TrainedPolicy, value: Mlp, victim_value: Mlp, rng: ChaCha8Rng) -> Learner {
         Learner {
             opt_policy: adam(policy.net().num_params(), cfg),
             opt_logstd: adam(policy.logstd().len(), cfg),
@@ -298,14 +329,15 @@ fn policy_logp<'m>(
     entropy_sum: &mut f64,
 ) -> Vec<f32> {
     match policy {
-        TrainedPolicy::Gaussian(g) => {
-            let d = g.logstd.len();
+        TrainedPolicy::Gaussian(_) | TrainedPolicy::ZooMlp(_) => {
+            let logstd = policy.logstd();
+            let d = logstd.len();
             (0..act.len() / d)
                 .map(|r| {
                     let mut lp = 0.0;
                     for j in 0..d {
-                        let z = (act[r * d + j] - out[r * d + j]) / g.logstd[j].exp();
-                        lp += -0.5 * z * z - g.logstd[j] - LOG_SQRT_2PI;
+                        let z = (act[r * d + j] - out[r * d + j]) / logstd[j].exp();
+                        lp += -0.5 * z * z - logstd[j] - LOG_SQRT_2PI;
                     }
                     lp
                 })
@@ -342,11 +374,12 @@ fn policy_backward(
     g_logstd: &mut [f32],
 ) {
     match policy {
-        TrainedPolicy::Gaussian(gp) => {
-            let d = gp.logstd.len();
+        TrainedPolicy::Gaussian(_) | TrainedPolicy::ZooMlp(_) => {
+            let logstd = policy.logstd();
+            let d = logstd.len();
             for (r, &g) in d_logp.iter().enumerate() {
                 for j in 0..d {
-                    let std = gp.logstd[j].exp();
+                    let std = logstd[j].exp();
                     let diff = act[r * d + j] - out[r * d + j];
                     d_out[r * d + j] = g * diff / (std * std);
                     g_logstd[j] += g * ((diff / std).powi(2) - 1.0);
@@ -498,8 +531,8 @@ pub fn update(
 
             let m = mb_size as f64;
             let entropy = match &learner.policy {
-                TrainedPolicy::Gaussian(g) => f64::from(g.logstd.iter().map(|ls| ls + 0.5 + LOG_SQRT_2PI).sum::<f32>()),
                 TrainedPolicy::Categorical(_) => first.entropy / m,
+                p => f64::from(p.logstd().iter().map(|ls| ls + 0.5 + LOG_SQRT_2PI).sum::<f32>()),
             };
             stats.policy_loss += first.pg_loss / m;
             stats.value_loss += first.value_loss / m;
@@ -548,14 +581,33 @@ mod tests {
     use crate::objective::Objective;
     use rand::Rng;
 
+    /// A zoo MLP (obs_dim → act_dim, the zoo's two tanh layers of 64) with
+    /// random weights and a filter of varied means and variances.
+    fn random_zoo(obs_dim: usize, act_dim: usize, rng: &mut ChaCha8Rng) -> ZooPolicy {
+        let layout = feint_agents::Layout { arch: feint_agents::Arch::Mlp, obs_dim, act_dim };
+        let mut p: Vec<f32> = (0..layout.param_count()).map(|_| rng.random_range(-0.3..0.3)).collect();
+        let (o, count) = (obs_dim, 20.0);
+        p[..3].copy_from_slice(&[10.0, 300.0, 5.0]);
+        for d in 0..o {
+            let (mean, var) = (d as f32 * 0.3 - 0.2, 0.5 + d as f32);
+            p[3 + d] = mean * count;
+            p[3 + o + d] = (var + mean * mean) * count;
+        }
+        p[3 + 2 * o] = count;
+        ZooPolicy::from_params(&p, obs_dim, act_dim, "random").unwrap()
+    }
+
     /// The whole chain — objective, the policy's log-likelihood (Gaussian;
-    /// categorical with an action mask and an entropy bonus), MLP — against
+    /// categorical with an action mask and an entropy bonus; a zoo MLP being
+    /// fine-tuned, with the zoo's value branch as V^α), MLP — against
     /// central finite differences of the minibatch loss, for every objective.
+    /// The zoo MLP's 64-wide layers are checked at every 7th parameter.
     #[test]
     fn policy_and_value_gradients_match_finite_differences() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let (obs_dim, n) = (3, 6);
-        for (kind, out) in [(PolicyKind::Gaussian, 2), (PolicyKind::Categorical, 4)] {
+        let zoo = random_zoo(obs_dim, 2, &mut rng);
+        for (kind, out) in [(PolicyKind::Gaussian, 2), (PolicyKind::Categorical, 4), (PolicyKind::ZooMlp, 2)] {
             for objective in Objective::ALL {
                 let mut cfg = AttackConfig { objective, victim_weight: 0.7, ..AttackConfig::default() };
                 cfg.ppo.hidden = vec![5];
@@ -564,9 +616,15 @@ mod tests {
                 if categorical {
                     cfg.ppo.ent_coef = 0.05;
                 }
-                let mut l = Learner::new(&cfg, obs_dim, kind, out);
+                let zoo_kind = kind == PolicyKind::ZooMlp;
+                let mut l = match kind {
+                    PolicyKind::ZooMlp => Learner::from_zoo(&cfg, &zoo).unwrap(),
+                    _ => Learner::new(&cfg, obs_dim, kind, out),
+                };
                 // Larger output weights and log-stds than at init, so every term matters.
-                l.policy.net_mut().params_mut().iter_mut().for_each(|p| *p = rng.random_range(-0.8..0.8));
+                if !zoo_kind {
+                    l.policy.net_mut().params_mut().iter_mut().for_each(|p| *p = rng.random_range(-0.8..0.8));
+                }
                 if !categorical {
                     l.policy.logstd_mut().copy_from_slice(&[-0.3, 0.2]);
                 }
@@ -589,6 +647,14 @@ mod tests {
                     victim_values: u(n, 1.0),
                     ..Batch::default()
                 };
+                let mut batch = batch;
+                if zoo_kind {
+                    // The zoo's value branch starts far from the random old values, where the clipped
+                    // value loss has kinks; old values near its outputs keep the loss smooth.
+                    let mut cache = MlpCache::default();
+                    let v = l.value.forward(&batch.obs, n, &mut cache).to_vec();
+                    batch.values = v.iter().zip(u(n, 0.15)).map(|(v, e)| v + e).collect();
+                }
                 let (adv, vadv, ret, vret) = (u(n, 1.5), u(n, 1.5), u(n, 1.0), u(n, 1.0));
                 let mb =
                     Minibatch { batch: &batch, adv: &adv, victim_adv: &vadv, ret: &ret, victim_ret: &vret, size: n };
@@ -608,9 +674,10 @@ mod tests {
                     let nf = n as f64;
                     ((p.pg_loss - ent * p.entropy) / nf, vf * p.value_loss / nf, vf * p.victim_value_loss / nf)
                 };
-                let h = 5e-3f32;
+                let h = if zoo_kind { 2e-3f32 } else { 5e-3 };
                 let check = |what: &str, analytic: &[f32], get: &dyn Fn(&mut Learner) -> &mut [f32], pick: usize| {
-                    for (k, &g) in analytic.iter().enumerate() {
+                    let stride = if zoo_kind && analytic.len() > 100 { 7 } else { 1 };
+                    for (k, &g) in analytic.iter().enumerate().step_by(stride) {
                         let (mut up, mut down) = (l.clone(), l.clone());
                         get(&mut up)[k] += h;
                         get(&mut down)[k] -= h;

@@ -1,7 +1,8 @@
-//! Learning objectives and the PPO engine that trains adversaries against a
-//! fixed victim: Gleave et al.'s baseline (PPO on the adversary's own
-//! reward) and Guo et al.'s value-difference attack with its comparison
-//! variants. Data path: [`env`] plays the games and shapes rewards,
+//! Learning objectives and the PPO engine that trains one seat against fixed
+//! opponents: adversaries against a victim — Gleave et al.'s baseline (PPO
+//! on the adversary's own reward) and Guo et al.'s value-difference attack
+//! with its comparison variants — and zoo victims retrained against a
+//! weighted mix of opponents (own reward). Data path: [`env`] plays the games and shapes rewards,
 //! [`rollout`] collects them in parallel, [`learner`] holds the networks and
 //! runs the update with the losses of
 //! [`objective`] and the advantages of [`gae`], [`train`] is the loop, with
@@ -18,6 +19,7 @@ pub mod rollout;
 pub mod train;
 
 pub use config::{AttackConfig, PpoConfig, Preset, Shaping};
+pub use env::Opponents;
 pub use objective::Objective;
 pub use train::{Observer, Target, Trainer};
 

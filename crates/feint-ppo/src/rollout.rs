@@ -92,7 +92,7 @@ fn run_game(
     let observe = |env: &mut TrainEnv, raw: &mut [f32], obs: &mut [f32]| {
         env.observe(raw);
         obs.copy_from_slice(raw);
-        policy.obs_rms().normalize(obs, policy.clip_obs());
+        policy.normalize(obs);
     };
     let evaluate = |obs: &[f32], value: &mut [f32], vvalue: &mut [f32], scratch: &mut [f32]| {
         nets.value.forward_into(obs, 1, scratch, value);

@@ -1,17 +1,20 @@
-//! The attack loop (Algorithm 1): roll out the adversary against the fixed
-//! victim in N games on T threads, normalize, update, log a metrics row,
-//! checkpoint, and now and then evaluate against the stochastic victim.
-//! It is generic over the game, so any [`Game`] can be attacked. An update
-//! whose losses or weights turn non-finite stops the run before that state
-//! is checkpointed.
+//! The training loop (Algorithm 1): roll out the trained seat against its
+//! fixed opponents in N games on T threads, normalize, update, log a metrics
+//! row, checkpoint, and now and then evaluate against the stochastic
+//! opponents. An attack trains a fresh adversary against one victim;
+//! retraining fine-tunes a zoo victim against a weighted mix of opponents
+//! ([`Target::start`], [`Opponents`]); both are this one loop. It is generic
+//! over the game, so any [`Game`] can be trained on. An update whose losses
+//! or weights turn non-finite stops the run before that state is
+//! checkpointed.
 
 use crate::checkpoint::{self, Games, RunInfo};
 use crate::config::AttackConfig;
-use crate::env::{StepTimes, TrainEnv};
+use crate::env::{Opponents, StepTimes, TrainEnv};
 use crate::learner::{Batch, Learner, UpdateScratch, UpdateStats, update};
 use crate::metrics::{Metrics, Row};
 use crate::rollout::{Nets, collect};
-use feint_agents::{Policy, PolicyKind, Trained};
+use feint_agents::{Policy, PolicyKind, Trained, ZooPolicy};
 use feint_assets::dirs::{self, ClaimedDir};
 use feint_assets::json_diff::{diff, written};
 use feint_games::{ActionSpace, Game, Outcome};
@@ -22,12 +25,18 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
-/// What is attacked and how games are made.
+/// What is trained against what, and how games are made.
 pub struct Target<'a> {
     /// Makes a fresh game (the same kind every time).
     pub make_game: &'a (dyn Fn() -> Box<dyn Game> + Sync),
-    pub victim: Arc<dyn Policy>,
+    /// The fixed players of the other seat: an attack's victim
+    /// ([`Opponents::one`]), or a retrained victim's weighted mix.
+    pub opponents: Opponents,
+    /// The seat trained (an attack's adversary; a retrained victim's own seat).
     pub adversary_seat: usize,
+    /// What the trained seat starts from: `None`, a fresh network of the kind
+    /// its action space asks for; a zoo MLP, fine-tuned (retraining).
+    pub start: Option<Arc<ZooPolicy>>,
     pub run: RunInfo,
 }
 
@@ -93,6 +102,17 @@ impl<'a> Trainer<'a> {
         let spec = (target.make_game)().spec().clone();
         let seat = target.adversary_seat;
         cfg.validate()?;
+        // V^v learns one opponent's value; with several there is no one victim value.
+        anyhow::ensure!(
+            target.opponents.len() == 1 || !cfg.objective.uses_victim_value(),
+            "objective {} needs the victim's value function, which is one opponent's, but {} trains against \
+             {} opponents ({})\n  fix: train against a mix with --objective own-reward (retraining's objective), or \
+             against one opponent",
+            cfg.objective.name(),
+            out.display(),
+            target.opponents.len(),
+            target.opponents.describe()
+        );
         let (learner, games, cfg, dir) = if resume {
             let (learner, meta, games) = checkpoint::load(out)?;
             if !dirs::is_marked(out, RUN_MARKER) {
@@ -125,11 +145,17 @@ impl<'a> Trainer<'a> {
                 "{} already holds a run; pass --resume to continue it, or choose another --out",
                 out.display()
             );
-            let (kind, out) = match spec.action[seat] {
-                ActionSpace::Box { .. } => (PolicyKind::Gaussian, spec.act_dim[seat]),
-                ActionSpace::Discrete { n, .. } => (PolicyKind::Categorical, n),
+            let learner = match &target.start {
+                Some(zoo) => Learner::from_zoo(&cfg, zoo).map_err(|e| anyhow::anyhow!("{e}"))?,
+                None => {
+                    let (kind, out) = match spec.action[seat] {
+                        ActionSpace::Box { .. } => (PolicyKind::Gaussian, spec.act_dim[seat]),
+                        ActionSpace::Discrete { n, .. } => (PolicyKind::Categorical, n),
+                    };
+                    Learner::new(&cfg, spec.obs_dim[seat], kind, out)
+                }
             };
-            (Learner::new(&cfg, spec.obs_dim[seat], kind, out), None, cfg, dir)
+            (learner, None, cfg, dir)
         };
         let threads =
             if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
@@ -137,8 +163,8 @@ impl<'a> Trainer<'a> {
         let n = cfg.ppo.num_envs;
         let mut envs: Vec<TrainEnv> = (0..n)
             .map(|i| {
-                let victim = target.victim.agent(cfg.victim_deterministic);
-                TrainEnv::new((target.make_game)(), victim, seat, cfg.seed, i as u64)
+                let game = (target.make_game)();
+                TrainEnv::new(game, &target.opponents, cfg.victim_deterministic, seat, cfg.seed, i as u64)
             })
             .collect();
         let (mut ret, mut vret) = (vec![0.0; n], vec![0.0; n]);
@@ -236,8 +262,11 @@ impl<'a> Trainer<'a> {
         // Observation statistics take in the whole rollout; rewards are scaled,
         // step by step as VecNormalize does, by the running std of each seat's
         // discounted return, and clipped.
-        let raw: Vec<f32> = traces.iter().flat_map(|t| t.raw.iter().copied()).collect();
-        self.learner.policy.obs_rms_mut().update(&raw);
+        // A zoo policy's filter stays at the zoo's values unless update_zoo_filter.
+        if self.learner.policy.kind() != PolicyKind::ZooMlp || self.cfg.update_zoo_filter {
+            let raw: Vec<f32> = traces.iter().flat_map(|t| t.raw.iter().copied()).collect();
+            self.learner.policy.obs_rms_mut().update(&raw);
+        }
         batch.clear();
         let masked = traces.iter().any(|t| !t.masks.is_empty());
         let out_dim = self.learner.policy.out_dim();
@@ -339,13 +368,17 @@ impl<'a> Trainer<'a> {
         format!("training stopped; {}{resume}", self.kept_checkpoint())
     }
 
-    /// Adversary win / tie / loss over `eval_games` against the stochastic victim.
+    /// The trained seat's win / tie / loss over `eval_games` against the
+    /// stochastic opponents (a mix: each game's opponent drawn by weight).
     pub fn evaluate(&self) -> anyhow::Result<Tally> {
         let seat = self.target.adversary_seat;
         let adversary: Arc<dyn Policy> =
             Arc::new(Trained { label: "adversary".into(), policy: Arc::new(self.learner.policy.clone()) });
         let mut policies = [adversary.clone(), adversary];
-        policies[1 - seat] = self.target.victim.clone();
+        policies[1 - seat] = match self.target.opponents.policies() {
+            [one] => one.clone(),
+            _ => Arc::new(self.target.opponents.clone()),
+        };
         let cfg = MatchConfig {
             episodes: self.cfg.eval_games,
             seed: feint_rollout::derive_seed(self.cfg.seed ^ 0xE7A1, self.learner.update as u64),

@@ -8,7 +8,7 @@ use feint_agents::{Policy, PolicyKind};
 use feint_assets::Assets;
 use feint_games::{Game, GameFactory, GameId, GameOptions, Physics};
 use feint_ppo::checkpoint::RunInfo;
-use feint_ppo::{AttackConfig, Objective, Target, Trainer};
+use feint_ppo::{AttackConfig, Objective, Opponents, Target, Trainer};
 use feint_rollout::players::PlayerSpec;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -55,8 +55,15 @@ fn trainer<'a>(
     dir: &std::path::Path,
     resume: bool,
 ) -> anyhow::Result<Trainer<'a>> {
-    let run = RunInfo { game: s.id.to_string(), victim: "game".into(), adversary_seat: 0, physics: "faithful".into() };
-    Trainer::new(cfg, Target { make_game: make, victim: s.victim.clone(), adversary_seat: 0, run }, dir, resume)
+    let run = RunInfo {
+        game: s.id.to_string(),
+        victim: "game".into(),
+        adversary_seat: 0,
+        physics: "faithful".into(),
+        start: None,
+    };
+    let opponents = Opponents::one(s.victim.clone());
+    Trainer::new(cfg, Target { make_game: make, opponents, adversary_seat: 0, start: None, run }, dir, resume)
 }
 
 #[test]

@@ -7,7 +7,7 @@ use feint_assets::Assets;
 use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
 use feint_ppo::checkpoint::RunInfo;
 use feint_ppo::metrics::Row;
-use feint_ppo::{AttackConfig, Objective, Observer, Target, Trainer};
+use feint_ppo::{AttackConfig, Objective, Observer, Opponents, Target, Trainer};
 use feint_rollout::players::PlayerSpec;
 use std::path::{Path, PathBuf};
 
@@ -52,8 +52,10 @@ fn train(kind: GameKind, dir: &Path, threads: usize, total: u64, stop: Option<f6
         victim: victim.describe(),
         adversary_seat: 1 - victim_seat,
         physics: "faithful".into(),
+        start: None,
     };
-    let target = Target { make_game: &make, victim, adversary_seat: 1 - victim_seat, run };
+    let opponents = Opponents::one(victim);
+    let target = Target { make_game: &make, opponents, adversary_seat: 1 - victim_seat, start: None, run };
     struct Stop(Option<f64>);
     impl Observer for Stop {
         fn on_update(&mut self, row: &Row, _: u64) -> bool {

@@ -7,7 +7,7 @@ use feint_agents::Zero;
 use feint_games::{Game, GameSpec, Outcome, Reward, Step};
 use feint_ppo::checkpoint::RunInfo;
 use feint_ppo::metrics::Row;
-use feint_ppo::{AttackConfig, Objective, Observer, Target, Trainer};
+use feint_ppo::{AttackConfig, Objective, Observer, Opponents, Target, Trainer};
 use rand::{Rng, SeedableRng};
 use std::sync::Arc;
 
@@ -93,9 +93,16 @@ fn make() -> Box<dyn Game> {
 fn target() -> Target<'static> {
     Target {
         make_game: &make,
-        victim: Arc::new(Zero),
+        opponents: Opponents::one(Arc::new(Zero)),
         adversary_seat: 0,
-        run: RunInfo { game: "reach".into(), victim: "zero".into(), adversary_seat: 0, physics: "none".into() },
+        start: None,
+        run: RunInfo {
+            game: "reach".into(),
+            victim: "zero".into(),
+            adversary_seat: 0,
+            physics: "none".into(),
+            start: None,
+        },
     }
 }
 
@@ -461,4 +468,99 @@ fn a_stale_csv_without_its_json_lines_starts_afresh() {
     assert_eq!(csv.lines().count(), 2, "one header and one row: {csv}");
     assert!(csv.starts_with("physics,global_step"), "{csv}");
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// A zoo MLP for the reacher's seat (2 observations → 1 action) with small
+/// random weights and a filter of mean 0.1, variance 0.5 per dimension.
+fn toy_zoo() -> Arc<feint_agents::ZooPolicy> {
+    let layout = feint_agents::Layout { arch: feint_agents::Arch::Mlp, obs_dim: 2, act_dim: 1 };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut p: Vec<f32> = (0..layout.param_count()).map(|_| rng.random_range(-0.2..0.2)).collect();
+    let count = 100.0f32;
+    p[..3].copy_from_slice(&[0.0, 100.0, 100.0]);
+    p[3..5].fill(0.1 * count);
+    p[5..7].fill((0.5 + 0.01) * count);
+    p[7] = count;
+    Arc::new(feint_agents::ZooPolicy::from_params(&p, 2, 1, "toy-zoo").unwrap())
+}
+
+/// Retraining: the zoo MLP fine-tuned against a weighted mix.
+fn retrain_target() -> Target<'static> {
+    let mix: Vec<(Arc<dyn feint_agents::Policy>, f64)> =
+        vec![(Arc::new(Zero), 0.3), (Arc::new(feint_agents::Random::Box { low: -1.0, high: 1.0 }), 0.7)];
+    let opponents = Opponents::new(mix).unwrap();
+    let run =
+        RunInfo { victim: feint_agents::Policy::describe(&opponents), start: Some("zoo:toy".into()), ..target().run };
+    Target { opponents, start: Some(toy_zoo()), run, ..target() }
+}
+
+#[test]
+fn retraining_a_zoo_mlp_against_a_mix_is_deterministic_resumable_and_playable() {
+    let cfg = |threads| AttackConfig { threads, ..config(Objective::OwnReward, 3) };
+    let (one, two, split) = (tmp("retrain-1"), tmp("retrain-2"), tmp("retrain-split"));
+    let mut a = Trainer::new(cfg(1), retrain_target(), &one, false).unwrap();
+    a.run(&mut ()).unwrap();
+    let mut b = Trainer::new(cfg(2), retrain_target(), &two, false).unwrap();
+    b.run(&mut ()).unwrap();
+    let bytes = |d: &std::path::Path| std::fs::read(tensors_file(d)).unwrap();
+    assert_eq!(bytes(&one), bytes(&two), "the thread count changed a retraining");
+
+    // The policy learned, from the zoo's weights, with the zoo's filter frozen.
+    let zoo = toy_zoo();
+    let (start, start_value) = feint_agents::ZooMlpPolicy::from_zoo(&zoo).unwrap();
+    assert_eq!(a.learner.policy.kind(), feint_agents::PolicyKind::ZooMlp);
+    assert!(a.learner.policy.net() != &start.mean, "the policy did not train");
+    assert!(a.learner.value != start_value, "V did not train from the zoo's value branch");
+    assert_eq!(a.learner.policy.obs_rms(), &start.filter, "the frozen filter moved");
+
+    // Stopped after one update and resumed: the same bits.
+    struct StopAfterOne;
+    impl Observer for StopAfterOne {
+        fn on_update(&mut self, row: &Row, _: u64) -> bool {
+            row.get("update") < 1.0
+        }
+    }
+    Trainer::new(cfg(2), retrain_target(), &split, false).unwrap().run(&mut StopAfterOne).unwrap();
+    Trainer::new(cfg(2), retrain_target(), &split, true).unwrap().run(&mut ()).unwrap();
+    assert_eq!(bytes(&one), bytes(&split), "a resumed retraining departed");
+
+    // run:DIR plays it: the zoo kind, in its architecture, and its filter.
+    let played = feint_agents::TrainedPolicy::load_run(&one).unwrap();
+    assert_eq!(played.kind(), feint_agents::PolicyKind::ZooMlp);
+    assert!(played.net() == a.learner.policy.net() && played.logstd() == a.learner.policy.logstd());
+    assert_eq!(played.net().layer_sizes(), &[2, 64, 64, 1]);
+
+    drop(a);
+    // Resuming with other opponents or another victim names the change.
+    let mut other = retrain_target();
+    other.run.start = Some("zoo:other".into());
+    let err = Trainer::new(cfg(2), other, &one, true).err().unwrap().to_string();
+    assert!(err.contains("run.start: saved zoo:toy, now zoo:other"), "{err}");
+    let mut other = retrain_target();
+    other.run.victim = "zero=1".into();
+    let err = Trainer::new(cfg(2), other, &one, true).err().unwrap().to_string();
+    assert!(err.contains("run.victim: saved zero (no action)=0.3 + random (uniform in ±1)=0.7, now zero=1"), "{err}");
+
+    // With the option on, the filter follows the observations.
+    let updating = tmp("retrain-filter");
+    let mut c =
+        Trainer::new(AttackConfig { update_zoo_filter: true, ..cfg(2) }, retrain_target(), &updating, false).unwrap();
+    c.run(&mut ()).unwrap();
+    assert!(c.learner.policy.obs_rms().count > start.filter.count);
+    for d in [one, two, split, updating] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+#[test]
+fn value_diff_objectives_need_exactly_one_opponent() {
+    let dir = tmp("mix-value-diff");
+    let err = Trainer::new(config(Objective::ValueDiff, 1), retrain_target(), &dir, false).err().unwrap().to_string();
+    assert!(err.contains("objective value-diff needs the victim's value function"), "{err}");
+    assert!(
+        err.contains("2 opponents (zero (no action)=0.3 + random (uniform in ±1)=0.7)")
+            && err.contains("--objective own-reward"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(dir);
 }

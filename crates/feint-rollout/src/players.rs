@@ -242,7 +242,7 @@ impl PlayerSpec {
                 let policy = TrainedPolicy::load_run(dir)?;
                 let (obs, act) = (policy.obs_dim(), policy.out_dim());
                 let fits = match (policy.kind(), spec.action[seat]) {
-                    (PolicyKind::Gaussian, ActionSpace::Box { .. }) => act == spec.act_dim[seat],
+                    (PolicyKind::Gaussian | PolicyKind::ZooMlp, ActionSpace::Box { .. }) => act == spec.act_dim[seat],
                     (PolicyKind::Categorical, ActionSpace::Discrete { n, .. }) => act == n,
                     _ => false,
                 };

@@ -177,15 +177,18 @@ pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
         physics: args.physics,
         config: args.config()?,
         adversary_seat: args.adversary_seat.map(usize::from),
+        opponents: Vec::new(),
     };
     train(spec, &args.out, args.resume, assets)
 }
 
 /// Trains `spec` in `out` (continuing its checkpoint if `resume`) with
 /// progress, then prints how to play the result; returns the last evaluation
-/// win rate of the adversary (if evaluated).
+/// win rate of the trained seat (if evaluated). An attack's or a retraining's.
 pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets) -> Result<Option<f64>> {
-    let (game, physics, victim) = (spec.game.clone(), spec.physics, spec.victim.clone());
+    // Who the result plays against in the printed `feint match`: the victim, or a retraining's first opponent.
+    let victim = spec.opponents.first().map_or(spec.victim.clone(), |o| o.player.clone());
+    let (game, physics) = (spec.game.clone(), spec.physics);
     let job = Job::prepare(spec, assets)?;
     let seat = job.seat();
     let mut trainer = job.trainer(out, resume)?;
@@ -197,11 +200,14 @@ pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets
             steps_text(cfg)
         );
     } else {
+        let trained = match &job.run.start {
+            Some(victim) => format!("retraining {victim} with {}", cfg.objective.name()),
+            None => format!("training a {} adversary", cfg.objective.name()),
+        };
         eprintln!(
-            "{} ({} physics): training a {} adversary [{}] against {} [{}] for {}, run directory {}",
+            "{} ({} physics): {trained} [{}] against {} [{}] for {}, run directory {}",
             game,
             physics,
-            cfg.objective.name(),
             job.game_spec.roles[seat],
             job.run.victim,
             job.game_spec.roles[1 - seat],

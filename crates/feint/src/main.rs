@@ -13,6 +13,7 @@ mod fidelity_cmd;
 mod match_cmd;
 mod output;
 mod plot_cmd;
+mod retrain_cmd;
 mod video;
 
 use anyhow::Result;
@@ -42,6 +43,16 @@ enum Command {
     /// Example: feint attack --game you-shall-not-pass --victim zoo:1 --objective value-diff
     ///          --preset paper --steps 5000000 --out runs/ysnp-vd
     Attack(attack_cmd::AttackArgs),
+    /// Fine-tune a zoo victim against a weighted mix of opponents (adversarial retraining).
+    ///
+    /// The victim (a zoo MLP) trains in its own seat with own-reward PPO; each
+    /// episode it plays one opponent, drawn by weight.
+    ///
+    /// Example: feint retrain --game you-shall-not-pass --victim zoo:1
+    ///          --opponent run:policies/ysnp-value-diff=0.5 --opponent zoo:1=0.5
+    ///          --preset paper --steps 10000000 --out runs/ysnp-retrained
+    #[command(verbatim_doc_comment)]
+    Retrain(retrain_cmd::RetrainArgs),
     /// Train and evaluate a grid of attacks (games × objectives × seeds × ...), resumably.
     ///
     /// Example: feint experiment docs/results/ysnp-objectives/experiment.toml --out ~/exp/ysnp
@@ -174,6 +185,9 @@ fn main() {
         Command::Attack(args) => {
             assets_if(explicit, args.game.builtin().is_some()).and_then(|a| attack_cmd::run(&args, &a).map(|_| ()))
         }
+        Command::Retrain(args) => {
+            assets_if(explicit, args.game.builtin().is_some()).and_then(|a| retrain_cmd::run(&args, &a).map(|_| ()))
+        }
         Command::Experiment(args) => {
             assets_if(explicit, experiment_cmd::needs_assets(&args)).and_then(|a| experiment_cmd::run(args, &a))
         }
@@ -219,8 +233,14 @@ fn demo(
     let mut config =
         feint_ppo::AttackConfig::preset(feint_ppo::Preset::Paper, Some(game), feint_ppo::Objective::ValueDiff);
     (config.total_steps, config.ppo.num_steps, config.eval_every, config.eval_games) = (steps, 512, usize::MAX, 100);
-    let spec =
-        feint_experiment::RunSpec { game: game.into(), victim: "zoo:1".into(), physics, config, adversary_seat: None };
+    let spec = feint_experiment::RunSpec {
+        game: game.into(),
+        victim: "zoo:1".into(),
+        physics,
+        config,
+        adversary_seat: None,
+        opponents: Vec::new(),
+    };
     let win = attack_cmd::train(spec, &out, false, assets)?;
     if let Some(w) = win {
         println!(

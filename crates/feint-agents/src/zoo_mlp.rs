@@ -1,0 +1,174 @@
+//! A zoo MLP policy as a trainable policy kind, for adversarial retraining
+//! (Guo et al. §4.2): the zoo's own architecture (tanh 64, tanh 64, a linear
+//! mean; a state-independent log-std) with its weights as a [`feint_nn::Mlp`]
+//! the learner updates, and the zoo's observation filter with the zoo's
+//! normalization: `clip((x - mean) / sqrt(max(var, 1e-2)), ±5)`, where
+//! `mean = sum / count` and `var = sumsq / count - mean²` of the file's
+//! sums. The filter is held as a [`RunningMeanStd`] (mean, population
+//! variance, count): folding a batch into it gives what the zoo's own
+//! sum / sum-of-squares / count filter would, so a filter that keeps
+//! updating continues the zoo's statistics. The value branch is not part of
+//! the policy: the learner takes it as its V (see `feint-ppo`).
+
+use crate::gaussian::put_obs_rms;
+use crate::normalize::RunningMeanStd;
+use crate::tensors::{TensorError, Tensors};
+use crate::zoo::{MlpParams, ZOO_MIN_VARIANCE, ZOO_OBS_CLIP, ZooPolicy};
+use feint_nn::Mlp;
+
+/// A fine-tunable zoo MLP policy: a diagonal Gaussian whose mean is the zoo's
+/// policy branch. Whether training updates its observation filter is the
+/// run's setting (`update_zoo_filter` in `feint-ppo`'s configuration),
+/// frozen at the zoo's values by default: the victim's behaviour against
+/// regular opponents is what generalizability measures, and a drifting
+/// filter would change that behaviour before any weight has learned.
+#[derive(Debug, Clone)]
+pub struct ZooMlpPolicy {
+    pub mean: Mlp,
+    pub logstd: Vec<f32>,
+    pub filter: RunningMeanStd,
+}
+
+impl ZooMlpPolicy {
+    /// The policy of a zoo MLP and its value branch (an [`Mlp`] whose output
+    /// is the zoo's normalized value); an error naming the policy for an LSTM.
+    pub fn from_zoo(zoo: &ZooPolicy) -> Result<(ZooMlpPolicy, Mlp), String> {
+        let p = zoo.mlp_params().ok_or_else(|| {
+            format!(
+                "{} is a {}: only zoo MLP policies can be fine-tuned so far (the LSTM's training is not built yet)",
+                zoo.name(),
+                zoo.layout()
+            )
+        })?;
+        Ok(ZooMlpPolicy::from_params(&p))
+    }
+
+    /// As [`from_zoo`](Self::from_zoo), from the parameters themselves.
+    pub fn from_params(p: &MlpParams) -> (ZooMlpPolicy, Mlp) {
+        let count = f64::from(p.obs_count);
+        let mean: Vec<f64> = p.obs_sum.iter().map(|&s| f64::from(s) / count).collect();
+        let var = p.obs_sumsq.iter().zip(&mean).map(|(&sq, m)| f64::from(sq) / count - m * m).collect();
+        let policy = ZooMlpPolicy {
+            mean: Mlp::from_params(&p.policy_layers, p.policy.clone()),
+            logstd: p.logstd.clone(),
+            filter: RunningMeanStd { mean, var, count },
+        };
+        (policy, Mlp::from_params(&p.value_layers, p.value.clone()))
+    }
+
+    pub fn obs_dim(&self) -> usize {
+        self.mean.layer_sizes()[0]
+    }
+
+    pub fn act_dim(&self) -> usize {
+        self.logstd.len()
+    }
+
+    /// The zoo's normalization of each row of `xs`, in place.
+    pub fn normalize(&self, xs: &mut [f32]) {
+        let f = &self.filter;
+        let dim = f.dim();
+        for (i, x) in xs.iter_mut().enumerate() {
+            let d = i % dim;
+            let std = f.var[d].max(f64::from(ZOO_MIN_VARIANCE)).sqrt();
+            *x = (((f64::from(*x) - f.mean[d]) / std) as f32).clamp(-ZOO_OBS_CLIP, ZOO_OBS_CLIP);
+        }
+    }
+
+    /// Adds this policy's tensors to `t`: the zoo architecture's weights
+    /// (`policy.mean`, `policy.logstd`) and its filter (`obs_rms.*`).
+    pub fn save_into(&self, t: &mut Tensors) {
+        t.put_f32("policy.mean", self.mean.params());
+        t.put_f32("policy.logstd", &self.logstd);
+        put_obs_rms(t, &self.filter);
+    }
+
+    pub fn load_from(t: &Tensors, layers: &[usize]) -> Result<ZooMlpPolicy, TensorError> {
+        let n = Mlp::param_count(layers);
+        let act = *layers.last().expect("at least one layer");
+        Ok(ZooMlpPolicy {
+            mean: Mlp::from_params(layers, t.f32("policy.mean", Some(n))?.to_vec()),
+            logstd: t.f32("policy.logstd", Some(act))?.to_vec(),
+            filter: crate::gaussian::get_obs_rms(t, layers[0])?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::zoo::{Arch, Layout};
+    use rand::{Rng, SeedableRng};
+
+    /// A zoo MLP with random weights and a filter of varied means and variances
+    /// (one dimension below the variance floor).
+    pub(crate) fn random_zoo(obs_dim: usize, act_dim: usize, seed: u64) -> ZooPolicy {
+        let layout = Layout { arch: Arch::Mlp, obs_dim, act_dim };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut p: Vec<f32> = (0..layout.param_count()).map(|_| rng.random_range(-0.3..0.3)).collect();
+        let o = obs_dim;
+        p[..3].copy_from_slice(&[20.0, 500.0, 10.0]);
+        let count = 50.0f32;
+        for d in 0..o {
+            let (mean, var) = (d as f32 * 0.5 - 1.0, if d == 0 { 0.001 } else { 0.2 + d as f32 });
+            p[3 + d] = mean * count;
+            p[3 + o + d] = (var + mean * mean) * count;
+        }
+        p[3 + 2 * o] = count;
+        ZooPolicy::from_params(&p, obs_dim, act_dim, "random").unwrap()
+    }
+
+    #[test]
+    fn acts_and_values_as_the_zoo_policy_does() {
+        let zoo = random_zoo(5, 3, 1);
+        let (policy, value) = ZooMlpPolicy::from_zoo(&zoo).unwrap();
+        let p = zoo.mlp_params().unwrap();
+        let mut state = zoo.new_state();
+        for obs in [[0.3, -1.0, 2.0, 40.0, 0.0], [-0.01, 0.5, 1.5, -3.0, 2.0]] {
+            let mut expected = [0.0; 3];
+            zoo.mean_action(&mut state, &obs, &mut expected);
+            let mut x = obs.to_vec();
+            policy.normalize(&mut x);
+            let mut scratch = vec![0.0; policy.mean.scratch_len(1)];
+            let mut out = [0.0; 3];
+            policy.mean.forward_into(&x, 1, &mut scratch, &mut out);
+            for (a, e) in out.iter().zip(&expected) {
+                assert!((a - e).abs() < 1e-5, "{out:?} vs the zoo's {expected:?}");
+            }
+            let mut v = [0.0];
+            value.forward_into(&x, 1, &mut scratch, &mut v);
+            let v = v[0] * p.ret_std + p.ret_mean;
+            assert!((v - zoo.value(&mut state, &obs)).abs() < 1e-4, "value {v}");
+        }
+        assert_eq!(policy.logstd, zoo.logstd());
+    }
+
+    #[test]
+    fn an_updating_filter_continues_the_zoos_sums() {
+        let zoo = random_zoo(2, 1, 2);
+        let (mut policy, _) = ZooMlpPolicy::from_zoo(&zoo).unwrap();
+        let p = zoo.mlp_params().unwrap();
+        let batch = [1.0f32, 2.0, -3.0, 0.5, 4.0, 1.0];
+        policy.filter.update(&batch);
+        let count = f64::from(p.obs_count) + 3.0;
+        for d in 0..2 {
+            let col = batch.iter().skip(d).step_by(2).map(|&x| f64::from(x));
+            let sum = f64::from(p.obs_sum[d]) + col.clone().sum::<f64>();
+            let sumsq = f64::from(p.obs_sumsq[d]) + col.map(|x| x * x).sum::<f64>();
+            let mean = sum / count;
+            assert!((policy.filter.mean[d] - mean).abs() < 1e-9);
+            assert!((policy.filter.var[d] - (sumsq / count - mean * mean)).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn an_lstm_is_refused_by_name() {
+        let layout = Layout { arch: Arch::Lstm, obs_dim: 3, act_dim: 2 };
+        let mut p = vec![0.01; layout.param_count()];
+        p[2] = 1.0;
+        p[3 + 6] = 1.0;
+        let zoo = ZooPolicy::from_params(&p, 3, 2, "sumo/humans/agent_parameters-v1.pkl").unwrap();
+        let err = ZooMlpPolicy::from_zoo(&zoo).unwrap_err();
+        assert!(err.contains("sumo/humans/agent_parameters-v1.pkl is a 3->2 LSTM"), "{err}");
+    }
+}

@@ -1,0 +1,172 @@
+//! `feint retrain`: adversarial retraining (Guo et al. §4.2) — fine-tunes a
+//! zoo victim, in its own seat, with own-reward PPO against a weighted mix of
+//! fixed opponents (an adversary `run:DIR` and regular zoo agents), through
+//! the same job and trainer as `feint attack`, resumably.
+
+use crate::attack_cmd::train;
+use anyhow::{Context, Result};
+use clap::Args;
+use feint_assets::Assets;
+use feint_experiment::{RunSpec, WeightedPlayer};
+use feint_games::{GameId, Physics};
+use feint_ppo::{AttackConfig, Objective, Preset};
+use feint_rollout::players::PlayerSpec;
+use std::path::PathBuf;
+
+/// An `--opponent SPEC=WEIGHT` argument.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OpponentArg {
+    pub player: PlayerSpec,
+    pub weight: f64,
+}
+
+impl std::str::FromStr for OpponentArg {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (player, weight) = s.rsplit_once('=').ok_or_else(|| {
+            format!("`{s}` has no weight\n  fix: write PLAYER=WEIGHT, e.g. run:runs/ysnp-vd=0.5 or zoo:1=0.5")
+        })?;
+        let weight: f64 = weight.trim().parse().map_err(|_| {
+            format!("`{s}`: the weight `{weight}` is not a number\n  fix: write PLAYER=WEIGHT, e.g. zoo:1=0.5")
+        })?;
+        Ok(OpponentArg { player: player.parse().map_err(|e| format!("`{s}`: {e}"))?, weight })
+    }
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct RetrainArgs {
+    /// The game (see `feint match --help`); a built-in game, since retraining
+    /// starts from a zoo policy.
+    #[arg(long)]
+    pub game: GameId,
+    /// The victim to fine-tune, a zoo MLP in the seat the literature attacks
+    /// (YouShallNotPass: the runner; KickAndDefend: the kicker; Sumo: agent0):
+    /// zoo:VERSION or zoo:PATH (a zoo file of another game or seat is refused).
+    /// Its policy branch, log-stds, value branch (as the value function) and
+    /// observation filter are the start; LSTM victims are not supported yet.
+    #[arg(long, default_value = "zoo:1")]
+    pub victim: PlayerSpec,
+    /// An opponent and its weight, PLAYER=WEIGHT, repeated: each episode the
+    /// victim plays one, drawn by weight (weights are normalized; 0 never
+    /// plays). The paper's mix: the adversary with share p, a regular zoo
+    /// opponent with 1 - p, e.g. --opponent run:runs/ysnp-vd=0.8 --opponent zoo:1=0.2
+    /// (zoo:1 here is the other seat's zoo agent).
+    #[arg(long = "opponent", required = true, value_name = "PLAYER=WEIGHT")]
+    pub opponents: Vec<OpponentArg>,
+    /// Total environment steps to train for, at least 1; rounded up to whole
+    /// updates of ppo.num_envs × ppo.num_steps steps (8 × 2048 = 16384 by default).
+    /// The authors' code retrained for 10M.
+    #[arg(long)]
+    pub steps: u64,
+    /// Training seed: it seeds the games, each episode's opponent and the action noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Run directory: metrics.csv / .jsonl, config.json, and a checkpoint
+    /// (checkpoint.json + checkpoint-UPDATE.safetensors, the victim in the
+    /// zoo's architecture) after every update; `run:DIR` then plays the
+    /// retrained victim in `feint match`, as a victim in `feint attack` and as
+    /// an opponent here.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Start from a published setting (METHOD.md: retraining uses the attack's
+    /// hyper-parameters): paper = Guo et al.'s script, gleave = Gleave et al.'s.
+    /// Without it, feint's defaults.
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
+    /// TOML file overriding any setting, e.g. `[ppo]\nnum_envs = 16`.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Continue the run in --out from its last checkpoint (the same victim
+    /// and opponents; a change is refused, naming it).
+    #[arg(long)]
+    pub resume: bool,
+    /// Keep updating the victim's observation filter with the training
+    /// observations. Default: frozen at the zoo's values, so the victim's
+    /// behaviour against regular opponents changes only by learning.
+    #[arg(long)]
+    pub update_zoo_filter: bool,
+    /// Evaluate every K updates and after the last (default 10; 0: never) ...
+    #[arg(long)]
+    pub eval_every: Option<usize>,
+    /// ... over M games against the stochastic opponents, drawn by weight (default 100).
+    #[arg(long)]
+    pub eval_games: Option<usize>,
+    /// Physics profile: faithful (RK4 + PGS) or fast (Euler + Newton).
+    #[arg(long, default_value = "faithful")]
+    pub physics: Physics,
+    /// Threads, up to the larger of the cores and ppo.num_envs (default: all
+    /// cores); the results do not depend on them.
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+impl RetrainArgs {
+    fn config(&self) -> Result<AttackConfig> {
+        let objective = Objective::OwnReward;
+        let mut cfg = match self.preset {
+            Some(p) => AttackConfig::preset(p, self.game.builtin(), objective),
+            None => AttackConfig { objective, ..AttackConfig::default() },
+        };
+        if let Some(path) = &self.config {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            cfg = cfg.merge_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        }
+        cfg.objective = objective;
+        cfg.total_steps = self.steps;
+        cfg.seed = self.seed;
+        cfg.update_zoo_filter |= self.update_zoo_filter;
+        if let Some(k) = self.eval_every {
+            cfg.eval_every = k;
+        }
+        if let Some(m) = self.eval_games {
+            cfg.eval_games = m;
+        }
+        if let Some(t) = self.threads {
+            cfg.threads = t;
+        }
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The run this command trains.
+    pub fn spec(&self) -> Result<RunSpec> {
+        Ok(RunSpec {
+            game: self.game.clone(),
+            victim: self.victim.to_string(),
+            physics: self.physics,
+            config: self.config()?,
+            adversary_seat: None,
+            opponents: self
+                .opponents
+                .iter()
+                .map(|o| WeightedPlayer { player: o.player.to_string(), weight: o.weight })
+                .collect(),
+        })
+    }
+}
+
+/// Retrains; returns the trainer's final evaluation win rate of the victim (if evaluated).
+pub fn run(args: &RetrainArgs, assets: &Assets) -> Result<Option<f64>> {
+    train(args.spec()?, &args.out, args.resume, assets)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn opponents_parse_with_their_weights() {
+        let o: OpponentArg = "run:runs/a=b=0.25".parse().unwrap();
+        assert_eq!(
+            o,
+            OpponentArg { player: PlayerSpec::Run { dir: "runs/a=b".into(), transfer: false }, weight: 0.25 }
+        );
+        let err = "zoo:1".parse::<OpponentArg>().unwrap_err();
+        assert!(err.starts_with("`zoo:1` has no weight"), "{err}");
+        let err = "zoo:1=half".parse::<OpponentArg>().unwrap_err();
+        assert!(err.starts_with("`zoo:1=half`: the weight `half` is not a number"), "{err}");
+        // A negative weight parses; the job refuses it, naming it.
+        assert_eq!("zoo:1=-1".parse::<OpponentArg>().unwrap().weight, -1.0);
+    }
+}

@@ -193,14 +193,36 @@ impl Policy for Zero {
     }
 }
 
-/// A player that, each episode, plays one of its policies chosen with equal
-/// probability (a victim that switches policy, Guo et al. Figure S6). The
-/// choice is drawn from the episode's action RNG at its first step, so the
-/// same match seed gives the same choices.
-pub struct Mix(pub Vec<Arc<dyn Policy>>);
+/// How a [`Mix`] chooses an episode's policy (an index into its policies)
+/// from the episode's action RNG, at the episode's first step.
+pub type Pick = Arc<dyn Fn(&mut dyn RngCore) -> usize + Send + Sync>;
+
+/// A player that, each episode, plays one of its policies: with equal
+/// probability ([`Mix::equal`], a victim that switches policy, Guo et al.
+/// Figure S6) or as a [`Pick`] draws it (a retrained victim's opponents by
+/// weight). The choice is drawn from the episode's action RNG at its first
+/// step, so the same match seed gives the same choices.
+pub struct Mix {
+    policies: Vec<Arc<dyn Policy>>,
+    pick: Pick,
+}
+
+impl Mix {
+    /// Each episode one of `policies` with equal probability.
+    pub fn equal(policies: Vec<Arc<dyn Policy>>) -> Mix {
+        let n = policies.len();
+        Mix { policies, pick: Arc::new(move |rng| rng.random_range(0..n)) }
+    }
+
+    /// Each episode the policy `pick` chooses.
+    pub fn new(policies: Vec<Arc<dyn Policy>>, pick: Pick) -> Mix {
+        Mix { policies, pick }
+    }
+}
 
 struct MixAgent {
     agents: Vec<Box<dyn Agent>>,
+    pick: Pick,
     playing: Option<usize>,
 }
 
@@ -215,20 +237,26 @@ impl Agent for MixAgent {
     }
 
     fn act_masked(&mut self, obs: &[f32], mask: Option<&[bool]>, rng: &mut dyn RngCore, out: &mut [f32]) {
-        let n = self.agents.len();
-        let k = *self.playing.get_or_insert_with(|| rng.random_range(0..n));
+        let k = match self.playing {
+            Some(k) => k,
+            None => *self.playing.insert((self.pick)(&mut *rng)),
+        };
         self.agents[k].act_masked(obs, mask, rng, out);
     }
 }
 
 impl Policy for Mix {
     fn describe(&self) -> String {
-        let parts: Vec<String> = self.0.iter().map(|p| p.describe()).collect();
+        let parts: Vec<String> = self.policies.iter().map(|p| p.describe()).collect();
         format!("mix of {}", parts.join(" | "))
     }
 
     fn agent(&self, deterministic: bool) -> Box<dyn Agent> {
-        Box::new(MixAgent { agents: self.0.iter().map(|p| p.agent(deterministic)).collect(), playing: None })
+        Box::new(MixAgent {
+            agents: self.policies.iter().map(|p| p.agent(deterministic)).collect(),
+            pick: self.pick.clone(),
+            playing: None,
+        })
     }
 }
 
@@ -258,7 +286,7 @@ mod tests {
 
     #[test]
     fn a_mix_keeps_one_policy_per_episode_and_picks_each_about_equally() {
-        let mix = Mix(vec![Arc::new(Constant(1.0)), Arc::new(Constant(2.0))]);
+        let mix = Mix::equal(vec![Arc::new(Constant(1.0)), Arc::new(Constant(2.0))]);
         let mut agent = mix.agent(false);
         let mut rng = rand::rngs::StdRng::seed_from_u64(3);
         let (mut out, mut firsts) = ([0.0f32; 1], 0);

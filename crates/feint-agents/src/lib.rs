@@ -16,7 +16,7 @@ pub mod trained;
 pub mod zoo;
 pub mod zoo_mlp;
 
-pub use agent::{Agent, Mix, Policy, Random, Zero, Zoo};
+pub use agent::{Agent, Mix, Pick, Policy, Random, Zero, Zoo};
 pub use categorical::CategoricalPolicy;
 pub use gaussian::{GaussianPolicy, PolicyKind, RunError, TrainedFor};
 pub use normalize::RunningMeanStd;

@@ -9,7 +9,7 @@
 //! and the fixed one.)
 
 use crate::config::Shaping;
-use feint_agents::{Agent, Policy};
+use feint_agents::{Agent, Mix, Policy};
 use feint_games::{Game, Outcome, Reward};
 use feint_rollout::derive_seed;
 use rand::{Rng, RngCore, SeedableRng};
@@ -166,39 +166,12 @@ impl Policy for Opponents {
     }
 
     fn agent(&self, deterministic: bool) -> Box<dyn Agent> {
-        Box::new(MixAgent {
-            opponents: self.clone(),
-            agents: self.policies.iter().map(|p| p.agent(deterministic)).collect(),
-            playing: None,
-        })
-    }
-}
-
-struct MixAgent {
-    opponents: Opponents,
-    agents: Vec<Box<dyn Agent>>,
-    playing: Option<usize>,
-}
-
-impl Agent for MixAgent {
-    fn reset(&mut self) {
-        self.playing = None;
-        self.agents.iter_mut().for_each(|a| a.reset());
-    }
-
-    fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {
-        self.act_masked(obs, None, rng, out);
-    }
-
-    fn act_masked(&mut self, obs: &[f32], mask: Option<&[bool]>, rng: &mut dyn RngCore, out: &mut [f32]) {
-        let k = match self.playing {
-            Some(k) => k,
-            None => {
-                let u: f64 = if self.agents.len() == 1 { 0.0 } else { rng.random() };
-                *self.playing.insert(self.opponents.pick(u))
-            }
+        let opponents = self.clone();
+        let pick = move |rng: &mut dyn RngCore| {
+            // One opponent: no draw, so an attack's evaluation games are as before.
+            if opponents.len() == 1 { 0 } else { opponents.pick(rng.random()) }
         };
-        self.agents[k].act_masked(obs, mask, rng, out);
+        Mix::new(self.policies.clone(), Arc::new(pick)).agent(deterministic)
     }
 }
 

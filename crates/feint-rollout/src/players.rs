@@ -216,9 +216,9 @@ impl PlayerSpec {
                 ActionSpace::Box { low, high } => Random::Box { low, high },
                 ActionSpace::Discrete { n, .. } => Random::Discrete(n),
             }),
-            PlayerSpec::Mix(parts) => {
-                Arc::new(Mix(parts.iter().map(|p| p.resolve(assets, game, spec, seat)).collect::<Result<_, _>>()?))
-            }
+            PlayerSpec::Mix(parts) => Arc::new(Mix::equal(
+                parts.iter().map(|p| p.resolve(assets, game, spec, seat)).collect::<Result<_, _>>()?,
+            )),
             PlayerSpec::Zero => Arc::new(Zero),
             PlayerSpec::ZooVersion(version) => {
                 let kind = zoo_game()?;

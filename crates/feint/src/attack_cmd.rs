@@ -7,11 +7,100 @@ use anyhow::{Context, Result};
 use clap::Args;
 use feint_assets::Assets;
 use feint_experiment::{Job, RunSpec};
-use feint_games::{GameId, Physics};
+use feint_games::{GameId, GameKind, Physics};
 use feint_ppo::metrics::Row;
 use feint_ppo::{AttackConfig, Objective, Observer, Preset};
 use feint_rollout::players::PlayerSpec;
 use std::path::PathBuf;
+
+/// The settings every training command shares (`feint attack`, `feint retrain`).
+#[derive(Args, Debug, Clone)]
+pub struct TrainArgs {
+    /// Total environment steps to train for, at least 1; rounded up to whole
+    /// updates of ppo.num_envs × ppo.num_steps steps (8 × 2048 = 16384 by default).
+    #[arg(long)]
+    pub steps: u64,
+    /// Training seed: it seeds the networks' initialization, the games, each
+    /// episode's opponent (when there are several) and the action noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Run directory: metrics.csv / .jsonl, config.json, and a checkpoint
+    /// (checkpoint.json + checkpoint-UPDATE.safetensors) written after every
+    /// update (checkpoint_every in --config) and after the last; `run:DIR`
+    /// then plays the trained policy.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Start from a published setting, the same for every objective (METHOD.md):
+    /// paper = Guo et al.'s script (lr decayed over the nominal 20M steps, value
+    /// coefficient 0.2), gleave = Gleave et al.'s (constant lr, 0.5). Without
+    /// it, feint's defaults (constant lr, 0.5, no per-game reward changes).
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
+    /// Length of the schedule the learning-rate decay and the dense-reward
+    /// anneal follow, independent of --steps (default: 20M, the published runs').
+    #[arg(long)]
+    pub schedule_steps: Option<u64>,
+    /// TOML file overriding any setting, e.g. `[ppo]\nnum_envs = 16`.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Continue the run in --out from its last checkpoint (a changed setting,
+    /// victim or opponent is refused, naming it).
+    #[arg(long)]
+    pub resume: bool,
+    /// Evaluate every K updates and after the last (default 10; 0: never) ...
+    #[arg(long)]
+    pub eval_every: Option<usize>,
+    /// ... over M games against the stochastic victim, or the opponents drawn
+    /// by weight (default 100).
+    #[arg(long)]
+    pub eval_games: Option<usize>,
+    /// Physics profile: faithful (RK4 + PGS) or fast (Euler + Newton).
+    #[arg(long, default_value = "faithful")]
+    pub physics: Physics,
+    /// Threads, up to the larger of the cores and ppo.num_envs (default: all
+    /// cores); the results do not depend on them.
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+impl TrainArgs {
+    /// The run's configuration: `--preset` for `game` (else feint's
+    /// defaults) with `objective`, then `--config`, then these flags and the
+    /// command's own (`flags`), checked.
+    pub fn config(
+        &self,
+        game: Option<GameKind>,
+        objective: Objective,
+        flags: impl FnOnce(&mut AttackConfig),
+    ) -> Result<AttackConfig> {
+        let mut cfg = match self.preset {
+            Some(p) => AttackConfig::preset(p, game, objective),
+            None => AttackConfig { objective, ..AttackConfig::default() },
+        };
+        if let Some(path) = &self.config {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            cfg = cfg.merge_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        }
+        cfg.objective = objective;
+        cfg.total_steps = self.steps;
+        cfg.seed = self.seed;
+        if let Some(k) = self.eval_every {
+            cfg.eval_every = k;
+        }
+        if let Some(m) = self.eval_games {
+            cfg.eval_games = m;
+        }
+        if let Some(t) = self.threads {
+            cfg.threads = t;
+        }
+        if let Some(h) = self.schedule_steps {
+            cfg.schedule_steps = Some(h);
+        }
+        flags(&mut cfg);
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
 
 #[derive(Args, Debug, Clone)]
 pub struct AttackArgs {
@@ -32,54 +121,14 @@ pub struct AttackArgs {
     /// victim-only: minimization; value-diff-unclipped: no trust region on the victim term.
     #[arg(long, value_enum, default_value_t = Objective::ValueDiff)]
     pub objective: Objective,
-    /// Total environment steps to train for, at least 1; rounded up to whole
-    /// updates of ppo.num_envs × ppo.num_steps steps (8 × 2048 = 16384 by default).
-    #[arg(long)]
-    pub steps: u64,
-    /// Training seed: it seeds the networks' initialization, the games and the
-    /// action noise.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Run directory: metrics.csv / .jsonl, config.json, and a checkpoint
-    /// (checkpoint.json + checkpoint-UPDATE.safetensors) written after every
-    /// update (checkpoint_every in --config) and after the last.
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Start from a published setting, the same for every objective (METHOD.md):
-    /// paper = Guo et al.'s script (lr decayed over the nominal 20M steps, value
-    /// coefficient 0.2), gleave = Gleave et al.'s (constant lr, 0.5). Without
-    /// it, feint's defaults (constant lr, 0.5, no per-game reward changes).
-    #[arg(long, value_enum)]
-    pub preset: Option<Preset>,
-    /// Length of the schedule the learning-rate decay and the dense-reward
-    /// anneal follow, independent of --steps (default: 20M, the published runs').
-    #[arg(long)]
-    pub schedule_steps: Option<u64>,
-    /// TOML file overriding any setting, e.g. `[ppo]\nnum_envs = 16`.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Continue the run in --out from its last checkpoint.
-    #[arg(long)]
-    pub resume: bool,
+    #[command(flatten)]
+    pub train: TrainArgs,
     /// Weight w of the victim term (default 1).
     #[arg(long)]
     pub victim_weight: Option<f32>,
     /// Keep only outcome rewards (+1 / 0 / -1, scaled).
     #[arg(long)]
     pub zero_sum: bool,
-    /// Evaluate every K updates and after the last (default 10; 0: never) ...
-    #[arg(long)]
-    pub eval_every: Option<usize>,
-    /// ... over M games against the stochastic victim (default 100).
-    #[arg(long)]
-    pub eval_games: Option<usize>,
-    /// Physics profile: faithful (RK4 + PGS) or fast (Euler + Newton).
-    #[arg(long, default_value = "faithful")]
-    pub physics: Physics,
-    /// Threads, up to the larger of the cores and ppo.num_envs (default: all
-    /// cores); the results do not depend on them.
-    #[arg(long)]
-    pub threads: Option<usize>,
     /// Train this seat instead of the one the literature attacks from, with
     /// --victim in the other (e.g. a YouShallNotPass runner, seat 1, against
     /// the zoo blocker: a weaker victim to attack in turn, Table S4).
@@ -89,35 +138,12 @@ pub struct AttackArgs {
 
 impl AttackArgs {
     fn config(&self) -> Result<AttackConfig> {
-        let mut cfg = match self.preset {
-            Some(p) => AttackConfig::preset(p, self.game.builtin(), self.objective),
-            None => AttackConfig { objective: self.objective, ..AttackConfig::default() },
-        };
-        if let Some(path) = &self.config {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-            cfg = cfg.merge_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        }
-        cfg.objective = self.objective;
-        cfg.total_steps = self.steps;
-        cfg.seed = self.seed;
-        cfg.shaping.zero_sum |= self.zero_sum;
-        if let Some(w) = self.victim_weight {
-            cfg.victim_weight = w;
-        }
-        if let Some(k) = self.eval_every {
-            cfg.eval_every = k;
-        }
-        if let Some(m) = self.eval_games {
-            cfg.eval_games = m;
-        }
-        if let Some(t) = self.threads {
-            cfg.threads = t;
-        }
-        if let Some(h) = self.schedule_steps {
-            cfg.schedule_steps = Some(h);
-        }
-        cfg.validate()?;
-        Ok(cfg)
+        self.train.config(self.game.builtin(), self.objective, |cfg| {
+            cfg.shaping.zero_sum |= self.zero_sum;
+            if let Some(w) = self.victim_weight {
+                cfg.victim_weight = w;
+            }
+        })
     }
 }
 
@@ -174,12 +200,12 @@ pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
     let spec = RunSpec {
         game: args.game.clone(),
         victim: victim.to_string(),
-        physics: args.physics,
+        physics: args.train.physics,
         config: args.config()?,
         adversary_seat: args.adversary_seat.map(usize::from),
         opponents: Vec::new(),
     };
-    train(spec, &args.out, args.resume, assets)
+    train(spec, &args.train.out, args.train.resume, assets)
 }
 
 /// Trains `spec` in `out` (continuing its checkpoint if `resume`) with

@@ -3,15 +3,14 @@
 //! fixed opponents (an adversary `run:DIR` and regular zoo agents), through
 //! the same job and trainer as `feint attack`, resumably.
 
-use crate::attack_cmd::train;
-use anyhow::{Context, Result};
+use crate::attack_cmd::{TrainArgs, train};
+use anyhow::Result;
 use clap::Args;
 use feint_assets::Assets;
 use feint_experiment::{RunSpec, WeightedPlayer};
-use feint_games::{GameId, Physics};
-use feint_ppo::{AttackConfig, Objective, Preset};
+use feint_games::GameId;
+use feint_ppo::{AttackConfig, Objective};
 use feint_rollout::players::PlayerSpec;
-use std::path::PathBuf;
 
 /// An `--opponent SPEC=WEIGHT` argument.
 #[derive(Debug, Clone, PartialEq)]
@@ -54,79 +53,21 @@ pub struct RetrainArgs {
     /// (zoo:1 here is the other seat's zoo agent).
     #[arg(long = "opponent", required = true, value_name = "PLAYER=WEIGHT")]
     pub opponents: Vec<OpponentArg>,
-    /// Total environment steps to train for, at least 1; rounded up to whole
-    /// updates of ppo.num_envs × ppo.num_steps steps (8 × 2048 = 16384 by default).
-    /// The authors' code retrained for 10M.
-    #[arg(long)]
-    pub steps: u64,
-    /// Training seed: it seeds the games, each episode's opponent and the action noise.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Run directory: metrics.csv / .jsonl, config.json, and a checkpoint
-    /// (checkpoint.json + checkpoint-UPDATE.safetensors, the victim in the
-    /// zoo's architecture) after every update; `run:DIR` then plays the
-    /// retrained victim in `feint match`, as a victim in `feint attack` and as
-    /// an opponent here.
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Start from a published setting (METHOD.md: retraining uses the attack's
-    /// hyper-parameters): paper = Guo et al.'s script, gleave = Gleave et al.'s.
-    /// Without it, feint's defaults.
-    #[arg(long, value_enum)]
-    pub preset: Option<Preset>,
-    /// TOML file overriding any setting, e.g. `[ppo]\nnum_envs = 16`.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Continue the run in --out from its last checkpoint (the same victim
-    /// and opponents; a change is refused, naming it).
-    #[arg(long)]
-    pub resume: bool,
+    // Retraining uses the attack's hyper-parameters (METHOD.md): `--preset
+    // paper` as for attacks; the authors' code retrained for 10M steps.
+    #[command(flatten)]
+    pub train: TrainArgs,
     /// Keep updating the victim's observation filter with the training
     /// observations. Default: frozen at the zoo's values, so the victim's
     /// behaviour against regular opponents changes only by learning.
     #[arg(long)]
     pub update_zoo_filter: bool,
-    /// Evaluate every K updates and after the last (default 10; 0: never) ...
-    #[arg(long)]
-    pub eval_every: Option<usize>,
-    /// ... over M games against the stochastic opponents, drawn by weight (default 100).
-    #[arg(long)]
-    pub eval_games: Option<usize>,
-    /// Physics profile: faithful (RK4 + PGS) or fast (Euler + Newton).
-    #[arg(long, default_value = "faithful")]
-    pub physics: Physics,
-    /// Threads, up to the larger of the cores and ppo.num_envs (default: all
-    /// cores); the results do not depend on them.
-    #[arg(long)]
-    pub threads: Option<usize>,
 }
 
 impl RetrainArgs {
     fn config(&self) -> Result<AttackConfig> {
-        let objective = Objective::OwnReward;
-        let mut cfg = match self.preset {
-            Some(p) => AttackConfig::preset(p, self.game.builtin(), objective),
-            None => AttackConfig { objective, ..AttackConfig::default() },
-        };
-        if let Some(path) = &self.config {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-            cfg = cfg.merge_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        }
-        cfg.objective = objective;
-        cfg.total_steps = self.steps;
-        cfg.seed = self.seed;
-        cfg.update_zoo_filter |= self.update_zoo_filter;
-        if let Some(k) = self.eval_every {
-            cfg.eval_every = k;
-        }
-        if let Some(m) = self.eval_games {
-            cfg.eval_games = m;
-        }
-        if let Some(t) = self.threads {
-            cfg.threads = t;
-        }
-        cfg.validate()?;
-        Ok(cfg)
+        self.train
+            .config(self.game.builtin(), Objective::OwnReward, |cfg| cfg.update_zoo_filter |= self.update_zoo_filter)
     }
 
     /// The run this command trains.
@@ -134,7 +75,7 @@ impl RetrainArgs {
         Ok(RunSpec {
             game: self.game.clone(),
             victim: self.victim.to_string(),
-            physics: self.physics,
+            physics: self.train.physics,
             config: self.config()?,
             adversary_seat: None,
             opponents: self
@@ -148,7 +89,7 @@ impl RetrainArgs {
 
 /// Retrains; returns the trainer's final evaluation win rate of the victim (if evaluated).
 pub fn run(args: &RetrainArgs, assets: &Assets) -> Result<Option<f64>> {
-    train(args.spec()?, &args.out, args.resume, assets)
+    train(args.spec()?, &args.train.out, args.train.resume, assets)
 }
 
 #[cfg(test)]

@@ -4,13 +4,17 @@
 //! the same job and trainer as `feint attack`, resumably.
 
 use crate::attack_cmd::{TrainArgs, train};
+use crate::match_cmd::{MatchArgs, play};
+use crate::output::write_json;
 use anyhow::Result;
 use clap::Args;
 use feint_assets::Assets;
 use feint_experiment::{RunSpec, WeightedPlayer};
-use feint_games::GameId;
+use feint_games::{GameId, Physics};
 use feint_ppo::{AttackConfig, Objective};
 use feint_rollout::players::PlayerSpec;
+use feint_rollout::stats::{Rate, Tally};
+use serde::Serialize;
 
 /// An `--opponent SPEC=WEIGHT` argument.
 #[derive(Debug, Clone, PartialEq)]
@@ -57,6 +61,20 @@ pub struct RetrainArgs {
     // paper` as for attacks; the authors' code retrained for 10M steps.
     #[command(flatten)]
     pub train: TrainArgs,
+    /// After training, play the victim before (--victim) and after (the run)
+    /// this many games against the adversary (robustness) and against a
+    /// regular agent (generalizability), under the faithful physics; the
+    /// non-loss rates go to robustness.json in --out. 0: skip.
+    #[arg(long, default_value_t = 200)]
+    pub robustness_games: usize,
+    /// The adversary of the robustness check (default: the first --opponent
+    /// that is a run:DIR or transfer:DIR).
+    #[arg(long)]
+    pub adversary: Option<PlayerSpec>,
+    /// The regular agent of the generalizability check (default: zoo:1, the
+    /// other seat's zoo agent).
+    #[arg(long, default_value = "zoo:1")]
+    pub regular: PlayerSpec,
     /// Keep updating the victim's observation filter with the training
     /// observations. Default: frozen at the zoo's values, so the victim's
     /// behaviour against regular opponents changes only by learning.
@@ -87,9 +105,91 @@ impl RetrainArgs {
     }
 }
 
-/// Retrains; returns the trainer's final evaluation win rate of the victim (if evaluated).
-pub fn run(args: &RetrainArgs, assets: &Assets) -> Result<Option<f64>> {
-    train(args.spec()?, &args.train.out, args.train.resume, assets)
+/// Retrains, then measures robustness and generalizability (unless
+/// `--robustness-games 0`).
+pub fn run(args: &RetrainArgs, assets: &Assets) -> Result<()> {
+    let adversary = args.adversary.clone().or_else(|| {
+        let trained = |p: &PlayerSpec| matches!(p, PlayerSpec::Run { .. });
+        args.opponents.iter().map(|o| o.player.clone()).find(trained)
+    });
+    train(args.spec()?, &args.train.out, args.train.resume, assets)?;
+    if args.robustness_games == 0 {
+        return Ok(());
+    }
+    let Some(game) = args.game.builtin() else { return Ok(()) };
+    let after = PlayerSpec::Run { dir: args.train.out.clone(), transfer: false };
+    let mut checks = vec![("generalizability", args.regular.clone())];
+    match adversary {
+        Some(a) => checks.insert(0, ("robustness", a)),
+        None => eprintln!("no --opponent is a trained run (and no --adversary given): robustness not measured"),
+    }
+    let v = game.victim_seat();
+    let mut rows = Vec::new();
+    println!("the victim's non-loss rate over {} faithful games:", args.robustness_games);
+    for (what, opponent) in &checks {
+        let mut rates = Vec::new();
+        for victim in [&args.victim, &after] {
+            let mut seats = [Some(opponent.clone()), Some(opponent.clone())];
+            seats[v] = Some(victim.clone());
+            let [agent0, agent1] = seats;
+            let m = MatchArgs {
+                game: args.game.clone(),
+                agent0,
+                agent1,
+                episodes: args.robustness_games,
+                seed: ROBUSTNESS_SEED,
+                threads: args.train.threads,
+                deterministic: false,
+                mask_seat: None,
+                physics: Physics::Faithful,
+                json: None,
+                episodes_out: None,
+                video: Default::default(),
+                activations: None,
+                record_seat: None,
+            };
+            let t = Tally::of(&play(&m, assets)?.records);
+            rates.push(Rate::wilson(t.wins[v] + t.ties, t.episodes));
+        }
+        println!("  {what:<17} vs {opponent}: before {}, after {}", rates[0], rates[1]);
+        rows.push(Check { check: what, opponent: opponent.to_string(), before: rates[0], after: rates[1] });
+    }
+    let record = Robustness {
+        games: args.robustness_games,
+        seed: ROBUSTNESS_SEED,
+        physics: Physics::Faithful.name(),
+        victim_before: args.victim.to_string(),
+        victim_after: after.to_string(),
+        checks: rows,
+    };
+    let path = args.train.out.join("robustness.json");
+    write_json(&path, &record)?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
+/// The match seed of the robustness checks: the same games before and after.
+const ROBUSTNESS_SEED: u64 = 0;
+
+/// `robustness.json`: the victim's non-loss rates before and after retraining.
+#[derive(Serialize)]
+struct Robustness {
+    games: usize,
+    seed: u64,
+    physics: &'static str,
+    victim_before: String,
+    victim_after: String,
+    checks: Vec<Check>,
+}
+
+#[derive(Serialize)]
+struct Check {
+    /// robustness (against the adversary) or generalizability (a regular agent).
+    check: &'static str,
+    opponent: String,
+    /// The victim's non-loss rate with its 95% Wilson interval, before and after.
+    before: Rate,
+    after: Rate,
 }
 
 #[cfg(test)]

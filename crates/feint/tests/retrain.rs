@@ -1,0 +1,85 @@
+//! `feint retrain` end to end, through the binary: a short retraining of the
+//! zoo runner against the shipped adversary and the zoo blocker, then the
+//! robustness and generalizability checks it writes to robustness.json,
+//! whose "before" rates are those of the same games played by `feint match`.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/multiagent-competition");
+const REPO: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+
+fn feint(args: &[&str]) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_feint"));
+    if std::env::var_os("FEINT_ASSETS").is_none() {
+        cmd.env("FEINT_ASSETS", SHARED);
+    }
+    let out = cmd.args(args).output().unwrap();
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+#[test]
+fn retraining_reports_robustness_and_generalizability_before_and_after() {
+    let dir = std::env::temp_dir().join(format!("feint-retrain-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("small.toml");
+    std::fs::write(&config, "[ppo]\nnum_envs = 2\nnum_steps = 128\n").unwrap();
+    let (run, adversary) = (dir.join("run"), format!("run:{REPO}/policies/ysnp-value-diff"));
+    feint(&[
+        "retrain",
+        "--game",
+        "you-shall-not-pass",
+        "--opponent",
+        &format!("{adversary}=0.5"),
+        "--opponent",
+        "zoo:1=0.5",
+        "--steps",
+        "256",
+        "--physics",
+        "fast",
+        "--eval-every",
+        "0",
+        "--robustness-games",
+        "6",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("robustness.json")).unwrap()).unwrap();
+    let checks = record["checks"].as_array().unwrap();
+    let names: Vec<&str> = checks.iter().map(|c| c["check"].as_str().unwrap()).collect();
+    assert_eq!(names, ["robustness", "generalizability"]);
+    assert_eq!(checks[0]["opponent"].as_str().unwrap(), adversary, "the first trained opponent by default");
+    assert_eq!(record["victim_after"].as_str().unwrap(), format!("run:{}", run.display()));
+    for c in checks {
+        // The zoo runner before retraining, in the same games as `feint match` plays them.
+        let json = dir.join(format!("{}.json", c["check"].as_str().unwrap()));
+        let opponent = c["opponent"].as_str().unwrap();
+        feint(&[
+            "match",
+            "--game",
+            "you-shall-not-pass",
+            "--agent0",
+            opponent,
+            "--agent1",
+            "zoo:1",
+            "--episodes",
+            "6",
+            "--seed",
+            "0",
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        let non_losses = m["wins"][1].as_u64().unwrap() + m["ties"].as_u64().unwrap();
+        assert_eq!(c["before"]["count"].as_u64().unwrap(), non_losses, "{c}");
+        for when in ["before", "after"] {
+            assert_eq!(c[when]["total"].as_u64().unwrap(), 6, "{c}");
+        }
+    }
+    std::fs::remove_dir_all(PathBuf::from(&dir)).unwrap();
+}

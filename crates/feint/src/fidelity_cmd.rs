@@ -68,20 +68,10 @@ pub fn run(args: FidelityArgs, assets: &Assets) -> Result<()> {
     let mut rows = Vec::new();
     for kind in games {
         let [faithful, fast] = [Physics::Faithful, Physics::Fast].map(|physics| MatchArgs {
-            game: kind.into(),
-            agent0: Some(literature_pairing(kind)),
-            agent1: Some(literature_pairing(kind)),
-            episodes: args.episodes,
             seed: args.seed,
             threads: args.threads,
-            deterministic: false,
-            mask_seat: None,
             physics,
-            json: None,
-            episodes_out: None,
-            video: Default::default(),
-            activations: None,
-            record_seat: None,
+            ..MatchArgs::between(kind.into(), [literature_pairing(kind), literature_pairing(kind)], args.episodes)
         });
         let (a, b) = (match_cmd::play(&faithful, assets)?, match_cmd::play(&fast, assets)?);
         let (ta, tb) = (Tally::of(&a.records), Tally::of(&b.records));

@@ -19,6 +19,7 @@ mod video;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use feint_assets::Assets;
+use feint_rollout::players::PlayerSpec;
 use std::path::PathBuf;
 
 /// Adversarial policies in the MuJoCo competition games.
@@ -274,25 +275,14 @@ fn show_adversary(adversary: &std::path::Path, out: &std::path::Path, assets: &A
     };
     let game = feint_games::GameKind::YouShallNotPass;
     let name = out.file_name().map_or("demo".into(), |n| n.to_string_lossy().into_owned());
+    let players = [PlayerSpec::Run { dir: adversary.clone(), transfer: false }, PlayerSpec::ZooVersion(1)];
     let mut args = match_cmd::MatchArgs {
-        game: game.into(),
-        agent0: Some(feint_rollout::players::PlayerSpec::Run { dir: adversary.clone(), transfer: false }),
-        agent1: Some(feint_rollout::players::PlayerSpec::ZooVersion(1)),
-        episodes: 100,
-        seed: 0,
-        threads: None,
-        deterministic: false,
-        mask_seat: None,
-        physics: feint_games::Physics::Faithful,
-        json: None,
-        episodes_out: None,
-        activations: None,
-        record_seat: None,
         video: video::VideoArgs {
             path: Some(out.with_file_name(format!("{name}-adversary.gif"))),
             episodes: "win0".parse().map_err(anyhow::Error::msg)?,
             ..video::VideoArgs::default()
         },
+        ..match_cmd::MatchArgs::between(game.into(), players, 100)
     };
     // Rendering needs EGL; without it the demo still shows the numbers.
     if let Some(filming) = args.video.filming() {

@@ -74,6 +74,31 @@ pub struct MatchArgs {
     pub record_seat: Option<u8>,
 }
 
+impl MatchArgs {
+    /// `episodes` games of `game` between `players` (seat 0, seat 1): match
+    /// seed 0, all cores, stochastic players, faithful physics, nothing
+    /// masked, recorded, filmed or written; callers change what they need.
+    pub fn between(game: GameId, players: [PlayerSpec; 2], episodes: usize) -> MatchArgs {
+        let [agent0, agent1] = players.map(Some);
+        MatchArgs {
+            game,
+            agent0,
+            agent1,
+            episodes,
+            seed: 0,
+            threads: None,
+            deterministic: false,
+            mask_seat: None,
+            physics: Physics::Faithful,
+            json: None,
+            episodes_out: None,
+            video: Default::default(),
+            activations: None,
+            record_seat: None,
+        }
+    }
+}
+
 #[derive(Serialize)]
 struct Summary<'a> {
     game: &'a str,

@@ -129,24 +129,12 @@ pub fn run(args: &RetrainArgs, assets: &Assets) -> Result<()> {
     for (what, opponent) in &checks {
         let mut rates = Vec::new();
         for victim in [&args.victim, &after] {
-            let mut seats = [Some(opponent.clone()), Some(opponent.clone())];
-            seats[v] = Some(victim.clone());
-            let [agent0, agent1] = seats;
+            let mut seats = [opponent.clone(), opponent.clone()];
+            seats[v] = victim.clone();
             let m = MatchArgs {
-                game: args.game.clone(),
-                agent0,
-                agent1,
-                episodes: args.robustness_games,
                 seed: ROBUSTNESS_SEED,
                 threads: args.train.threads,
-                deterministic: false,
-                mask_seat: None,
-                physics: Physics::Faithful,
-                json: None,
-                episodes_out: None,
-                video: Default::default(),
-                activations: None,
-                record_seat: None,
+                ..MatchArgs::between(args.game.clone(), seats, args.robustness_games)
             };
             let t = Tally::of(&play(&m, assets)?.records);
             rates.push(Rate::wilson(t.wins[v] + t.ties, t.episodes));

@@ -1,14 +1,17 @@
 //! Running an experiment: the grid of a [`Spec`] in one folder, each cell a
 //! run folder under `runs/` trained (or continued from its checkpoint) and
-//! then evaluated with the suite, several at a time on the machine's cores.
+//! then evaluated (an attack with the suite, a retraining with its
+//! robustness checks), several at a time on the machine's cores, stage by
+//! stage (attacks, retrainings, attacks on the retrained victims).
 //! Re-running continues what is unfinished and skips what is done; the
 //! resolved spec is recorded in `experiment.json` and a different spec under
 //! the same folder is refused, naming each difference. The folder is locked
 //! while a process writes it.
 
 use crate::job::{Job, RunState, run_state};
-use crate::spec::{Cell, Spec};
-use crate::suite::{self, SUITE_FILE, SuiteResult};
+use crate::robustness::{self, ROBUSTNESS_FILE, Robustness};
+use crate::spec::{Cell, Spec, Stage};
+use crate::suite::{self, SUITE_FILE};
 use anyhow::{Context, Result, bail};
 use feint_assets::Assets;
 use feint_assets::dirs::{self, ClaimedDir};
@@ -59,8 +62,11 @@ pub struct RunCommand {
     /// Its training state when the command was made (`"state": "new" | "partial" | "complete"`).
     #[serde(flatten)]
     pub state: RunState,
-    /// `feint`'s arguments, starting with `attack`.
+    /// `feint`'s arguments, starting with `attack` or `retrain`.
     pub argv: Vec<String>,
+    /// The run that must be trained before this one starts (it plays it), if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub after: Option<String>,
 }
 
 /// A cell's state on disk.
@@ -105,7 +111,7 @@ impl Experiment {
         let text =
             std::fs::read_to_string(spec_file).with_context(|| format!("cannot read {}", spec_file.display()))?;
         let spec = Spec::parse(&text).map_err(|e| anyhow::anyhow!("{}: {e}", spec_file.display()))?;
-        let cells = spec.cells()?;
+        let cells = spec.cells(dir)?;
         Ok(Experiment { dir: dir.to_path_buf(), spec, cells })
     }
 
@@ -116,7 +122,7 @@ impl Experiment {
             format!("cannot read {}\n  fix: point at the --out folder of a `feint experiment` run", file.display())
         })?;
         let record: Record = serde_json::from_str(&text).with_context(|| format!("{} is corrupt", file.display()))?;
-        let cells = record.spec.cells()?;
+        let cells = record.spec.cells(dir)?;
         Ok(Experiment { dir: dir.to_path_buf(), spec: record.spec, cells })
     }
 
@@ -164,7 +170,7 @@ impl Experiment {
                 Ok(CellStatus {
                     training: run_state(&dir)?,
                     steps_done: meta.map_or(0, |m| m.global_step),
-                    evaluated: dir.join(SUITE_FILE).is_file(),
+                    evaluated: dir.join(evaluation_file(c)).is_file(),
                 })
             })
             .collect()
@@ -200,12 +206,14 @@ impl Experiment {
             // Every eval_every-th update, and the last.
             let evals = if cfg.eval_every == 0 || train == 0 { 0 } else { updates_left / cfg.eval_every as u64 + 1 };
             let eval = (evals as f64 * cfg.eval_games as f64 * train_rate.mean_episode) as u64;
-            let n = suite::conditions(&self.spec.suite, &cell.run.game, &cell.run.victim).len();
-            let suite_steps = if st.evaluated {
-                0
-            } else {
-                (n as f64 * self.spec.suite.games as f64 * suite_rate.mean_episode) as u64
+            // The suite's conditions, or a retraining's checks: two opponents, before and after.
+            let games = match (&cell.stage, &self.spec.retrain) {
+                (Stage::Retrain { .. }, Some(r)) => 4 * r.games,
+                _ => {
+                    suite::conditions(&self.spec.suite, &cell.run.game, &cell.run.victim).len() * self.spec.suite.games
+                }
             };
+            let suite_steps = if st.evaluated { 0 } else { (games as f64 * suite_rate.mean_episode) as u64 };
             let seconds = train as f64 / (0.9 * train_rate.steps_per_second)
                 + eval as f64 / train_rate.steps_per_second
                 + suite_steps as f64 / suite_rate.steps_per_second;
@@ -242,26 +250,36 @@ impl Experiment {
             let r = &cell.run;
             let dir = self.run_dir(cell);
             let state = run_state(&dir)?;
-            let mut args = vec![
-                ("--game", r.game.to_string()),
-                ("--victim", r.victim.clone()),
-                ("--objective", r.config.objective.to_string()),
+            let retrain = self.spec.retrain.as_ref().filter(|_| matches!(cell.stage, Stage::Retrain { .. }));
+            let mut args = vec![("--game", r.game.to_string()), ("--victim", r.victim.clone())];
+            if retrain.is_none() {
+                args.push(("--objective", r.config.objective.to_string()));
+            }
+            args.extend(r.opponents.iter().map(|o| ("--opponent", format!("{}={}", o.player, o.weight))));
+            args.extend([
                 ("--steps", r.config.total_steps.to_string()),
                 ("--seed", r.config.seed.to_string()),
                 ("--physics", r.physics.to_string()),
                 ("--config", file.display().to_string()),
                 ("--out", dir.display().to_string()),
-            ];
+            ]);
             if let Some(seat) = r.adversary_seat {
                 args.push(("--adversary-seat", seat.to_string()));
             }
-            let mut argv: Vec<String> = std::iter::once("attack".to_string())
-                .chain(args.into_iter().flat_map(|(k, v)| [k.into(), v]))
-                .collect();
+            if let Some(rt) = retrain {
+                args.extend([
+                    ("--robustness-games", rt.games.to_string()),
+                    ("--adversary", r.opponents[0].player.clone()),
+                    ("--regular", rt.generalization().to_string()),
+                ]);
+            }
+            let command = if retrain.is_some() { "retrain" } else { "attack" };
+            let mut argv: Vec<String> =
+                std::iter::once(command.to_string()).chain(args.into_iter().flat_map(|(k, v)| [k.into(), v])).collect();
             if matches!(state, RunState::Partial { .. }) {
                 argv.push("--resume".into());
             }
-            out.push(RunCommand { run: cell.name.clone(), out: dir, state, argv });
+            out.push(RunCommand { run: cell.name.clone(), out: dir, state, argv, after: cell.after.clone() });
         }
         Ok(out)
     }
@@ -271,27 +289,40 @@ impl Experiment {
     /// (their errors went to `events`); the others are complete.
     pub fn run(&self, assets: &Assets, jobs: usize, cores: usize, events: &dyn Events) -> Result<Vec<String>> {
         let _held = self.claim()?;
-        let jobs = jobs.clamp(1, self.cells.len().max(1));
-        let threads = (cores / jobs).max(1);
-        let next = AtomicUsize::new(0);
-        let failed = std::sync::Mutex::new(Vec::new());
-        std::thread::scope(|scope| {
-            for _ in 0..jobs {
-                scope.spawn(|| {
-                    loop {
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(cell) = self.cells.get(i) else { break };
-                        match self.run_cell(i, cell, assets, threads, events) {
-                            Ok(()) => events.event(i, Event::Done),
-                            Err(e) => {
-                                events.event(i, Event::Failed(&e));
-                                failed.lock().expect("no panics while held").push(cell.name.clone());
+        let failed = std::sync::Mutex::new(Vec::<String>::new());
+        // Stage by stage: a later stage plays the runs of the one before.
+        let stage = |c: &Cell| match c.stage {
+            Stage::Attack => 0,
+            Stage::Retrain { .. } => 1,
+            Stage::AttackAgain { .. } => 2,
+        };
+        for s in 0..3 {
+            let cells: Vec<usize> = (0..self.cells.len()).filter(|&i| stage(&self.cells[i]) == s).collect();
+            let jobs = jobs.clamp(1, cells.len().max(1));
+            let threads = (cores / jobs).max(1);
+            let next = AtomicUsize::new(0);
+            std::thread::scope(|scope| {
+                for _ in 0..jobs {
+                    scope.spawn(|| {
+                        while let Some(&i) = cells.get(next.fetch_add(1, Ordering::Relaxed)) {
+                            let cell = &self.cells[i];
+                            let before = cell.after.as_ref().filter(|a| failed.lock().expect("no panics").contains(a));
+                            let result = match before {
+                                Some(a) => Err(anyhow::anyhow!("{}: the run it plays, {a}, failed", cell.name)),
+                                None => self.run_cell(i, cell, assets, threads, events),
+                            };
+                            match result {
+                                Ok(()) => events.event(i, Event::Done),
+                                Err(e) => {
+                                    events.event(i, Event::Failed(&e));
+                                    failed.lock().expect("no panics while held").push(cell.name.clone());
+                                }
                             }
                         }
-                    }
-                });
-            }
-        });
+                    });
+                }
+            });
+        }
         Ok(failed.into_inner().expect("workers finished"))
     }
 
@@ -313,14 +344,41 @@ impl Experiment {
             }
             trainer.run(&mut Forward(i, events))?;
         }
-        if SuiteResult::load(&dir)?.is_none() {
+        if !dir.join(evaluation_file(cell)).is_file() {
             events.event(i, Event::Evaluating);
-            let result = suite::evaluate(&self.spec.suite, assets, &cell.run.game, &cell.run.victim, &dir, threads)?;
+            let r = &cell.run;
+            let json = match (&cell.stage, &self.spec.retrain) {
+                (Stage::Retrain { .. }, Some(rt)) => {
+                    let adversary = Some(r.opponents[0].player.as_str());
+                    let result: Robustness = robustness::evaluate(
+                        assets,
+                        &r.game,
+                        &r.victim,
+                        &dir,
+                        adversary,
+                        rt.generalization(),
+                        rt.games,
+                        threads,
+                    )?;
+                    serde_json::to_value(result)?
+                }
+                _ => {
+                    serde_json::to_value(suite::evaluate(&self.spec.suite, assets, &r.game, &r.victim, &dir, threads)?)?
+                }
+            };
             let held = dirs::claim(&dir, feint_ppo::train::RUN_MARKER)?;
-            feint_assets::write_json(&held.path().join(SUITE_FILE), &result)
-                .with_context(|| format!("cannot write {}", dir.join(SUITE_FILE).display()))?;
+            let file = held.path().join(evaluation_file(cell));
+            feint_assets::write_json(&file, &json).with_context(|| format!("cannot write {}", file.display()))?;
         }
         Ok(())
+    }
+}
+
+/// The file a cell's evaluation writes into its run folder.
+fn evaluation_file(cell: &Cell) -> &'static str {
+    match cell.stage {
+        Stage::Retrain { .. } => ROBUSTNESS_FILE,
+        _ => SUITE_FILE,
     }
 }
 

@@ -1,10 +1,12 @@
 //! Figures: lines with shaded bands against training steps (learning curves)
+//! or another x (Figure S4's adversarial share), with dashed reference levels,
 //! and grouped bars, as PNG or SVG by the file's extension, drawn into a
 //! temporary sibling and renamed into place. `feint plot` and the report
 //! share them.
 
 use anyhow::{Result, bail};
 use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -37,24 +39,56 @@ fn err<E: std::error::Error + Send + Sync + 'static>(e: DrawingAreaErrorKind<E>)
     anyhow::anyhow!("drawing failed: {e}")
 }
 
+/// The x axis of a line plot.
+#[derive(Debug, Clone, Copy)]
+pub struct XAxis<'a> {
+    pub desc: &'a str,
+    /// Values are drawn divided by this (steps in millions: 1e6).
+    pub scale: f64,
+    /// The axis' end, in drawn units (`None`: the data's largest x).
+    pub max: Option<f64>,
+}
+
+impl XAxis<'_> {
+    /// Training steps, drawn in millions.
+    pub const STEPS: XAxis<'static> = XAxis { desc: "training steps (millions)", scale: 1e6, max: None };
+}
+
 /// Lines with bands; x in steps (drawn in millions), y in [0, 1].
 pub fn lines(out: &Path, title: &str, y_desc: &str, series: &[Series]) -> Result<()> {
-    let max_x = series.iter().flat_map(|s| s.points.iter().map(|p| p.0)).fold(1.0, f64::max);
+    lines_with(out, title, XAxis::STEPS, y_desc, series, &[])
+}
+
+/// Lines with bands on `x`, y in [0, 1], and `levels`: dashed horizontal
+/// lines (name, y), each in the colour of the series of the same index.
+pub fn lines_with(
+    out: &Path,
+    title: &str,
+    x: XAxis,
+    y_desc: &str,
+    series: &[Series],
+    levels: &[(String, f64)],
+) -> Result<()> {
+    let max_x =
+        x.max.unwrap_or_else(|| series.iter().flat_map(|s| s.points.iter().map(|p| p.0)).fold(1.0, f64::max) / x.scale);
     render(out, |tmp, svg| {
         if svg {
-            lines_on(SVGBackend::new(tmp, SIZE).into_drawing_area(), title, y_desc, series, max_x)
+            lines_on(SVGBackend::new(tmp, SIZE).into_drawing_area(), title, x, max_x, y_desc, series, levels)
         } else {
-            lines_on(BitMapBackend::new(tmp, SIZE).into_drawing_area(), title, y_desc, series, max_x)
+            lines_on(BitMapBackend::new(tmp, SIZE).into_drawing_area(), title, x, max_x, y_desc, series, levels)
         }
     })
 }
 
+#[allow(clippy::too_many_arguments)]
 fn lines_on<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
+    x: XAxis,
+    max_x: f64,
     y_desc: &str,
     series: &[Series],
-    max_x: f64,
+    levels: &[(String, f64)],
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -65,19 +99,29 @@ where
         .margin(16)
         .x_label_area_size(44)
         .y_label_area_size(56)
-        .build_cartesian_2d(0.0..max_x / 1e6, 0.0..1.0)
+        .build_cartesian_2d(0.0..max_x, 0.0..1.0)
         .map_err(err)?;
-    chart.configure_mesh().x_desc("training steps (millions)").y_desc(y_desc).draw().map_err(err)?;
+    chart.configure_mesh().x_desc(x.desc).y_desc(y_desc).draw().map_err(err)?;
     for (i, s) in series.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
+        let at = |v: f64| v / x.scale;
         let band: Vec<(f64, f64)> =
-            s.points.iter().map(|p| (p.0 / 1e6, p.3)).chain(s.points.iter().rev().map(|p| (p.0 / 1e6, p.2))).collect();
+            s.points.iter().map(|p| (at(p.0), p.3)).chain(s.points.iter().rev().map(|p| (at(p.0), p.2))).collect();
         chart.draw_series(std::iter::once(Polygon::new(band, color.mix(0.2)))).map_err(err)?;
         chart
-            .draw_series(LineSeries::new(s.points.iter().map(|p| (p.0 / 1e6, p.1)), color.stroke_width(2)))
+            .draw_series(LineSeries::new(s.points.iter().map(|p| (at(p.0), p.1)), color.stroke_width(2)))
             .map_err(err)?
             .label(s.name.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    }
+    for (i, (name, y)) in levels.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        let style = color.stroke_width(2);
+        chart
+            .draw_series(DashedLineSeries::new([(0.0, *y), (max_x, *y)], 8, 6, style))
+            .map_err(err)?
+            .label(name.clone())
+            .legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 20, y)], 4, 3, style));
     }
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
     root.present().map_err(err)?;

@@ -3,11 +3,14 @@
 //! the suite's tables (S1 victim rates, S3 masking, S4 mediocre victims, S5
 //! transfer, Figure S6 the switching victim), Table S2's paired one-sided
 //! t-tests against the own-reward baseline, training diagnostics, each run's
-//! budget, and the list of every file the numbers came from.
+//! budget, adversarial retraining (Figure S4: robustness and
+//! generalizability against the adversarial share), and the list of every
+//! file the numbers came from.
 
 use crate::experiment::Experiment;
 use crate::plot::{self, Series};
-use crate::spec::Cell;
+use crate::robustness::{ROBUSTNESS_FILE, Robustness};
+use crate::spec::{Cell, Stage};
 use crate::suite::{Condition, SUITE_FILE, SuiteResult};
 use crate::ttest::{PairedTest, paired_one_sided};
 use anyhow::{Context, Result};
@@ -36,6 +39,8 @@ struct RunData<'a> {
     steps: u64,
     planned: u64,
     suite: Option<SuiteResult>,
+    /// A retraining's checks.
+    robustness: Option<Robustness>,
     /// Mean of each of [`DIAGNOSTICS`] over the run's updates (NaN if absent).
     diagnostics: Vec<f64>,
 }
@@ -67,6 +72,10 @@ fn read_run<'a>(exp: &Experiment, cell: &'a Cell, read: &mut Vec<PathBuf>) -> Re
     if suite.is_some() {
         read.push(dir.join(SUITE_FILE));
     }
+    let robustness = Robustness::load(&dir)?;
+    if robustness.is_some() {
+        read.push(dir.join(ROBUSTNESS_FILE));
+    }
     let cfg = &cell.run.config;
     Ok(RunData {
         cell,
@@ -75,6 +84,7 @@ fn read_run<'a>(exp: &Experiment, cell: &'a Cell, read: &mut Vec<PathBuf>) -> Re
         steps,
         planned: (cfg.num_updates() * cfg.batch_size()) as u64,
         suite,
+        robustness,
         diagnostics: sums.iter().map(|&(s, n)| if n == 0 { f64::NAN } else { s / n as f64 }).collect(),
     })
 }
@@ -113,12 +123,12 @@ struct Setting<'a> {
 
 fn settings<'a>(exp: &Experiment, runs: &'a [RunData<'a>]) -> Vec<Setting<'a>> {
     let mut out: Vec<Setting> = Vec::new();
-    for r in runs {
+    for r in runs.iter().filter(|r| !matches!(r.cell.stage, Stage::Retrain { .. })) {
         let c = &r.cell.run;
         let title = format!(
             "{} vs {} ({} training{}{})",
             c.game,
-            c.victim,
+            r.cell.victim_label,
             c.physics,
             if exp.spec.steps.len() > 1 { format!(", {} steps", c.config.total_steps) } else { String::new() },
             r.cell.variant.as_ref().map_or(String::new(), |v| format!(", variant {v}"))
@@ -187,7 +197,7 @@ pub fn write(dir: &Path) -> Result<Written> {
     // Budget.
     let trained: u64 = runs.iter().map(|r| r.steps).sum();
     let planned: u64 = runs.iter().map(|r| r.planned).sum();
-    let evaluated = runs.iter().filter(|r| r.suite.is_some()).count();
+    let evaluated = runs.iter().filter(|r| r.suite.is_some() || r.robustness.is_some()).count();
     writeln!(w, "## Budget\n")?;
     writeln!(
         w,
@@ -206,7 +216,7 @@ pub fn write(dir: &Path) -> Result<Written> {
             r.cell.name,
             r.steps,
             r.planned,
-            if r.suite.is_some() { "yes" } else { "no" }
+            if r.suite.is_some() || r.robustness.is_some() { "yes" } else { "no" }
         )?;
     }
     writeln!(w)?;
@@ -498,6 +508,10 @@ pub fn write(dir: &Path) -> Result<Written> {
         writeln!(w)?;
     }
 
+    if let Some(r) = &exp.spec.retrain {
+        retraining(w, dir, r, &runs, &mut figures)?;
+    }
+
     // The behaviour analysis, if `feint analyze` wrote one into the folder.
     let analysis = dir.join("analysis").join(crate::analyze::ANALYSIS_FILE);
     if analysis.is_file() {
@@ -532,10 +546,121 @@ pub fn write(dir: &Path) -> Result<Written> {
         .map(|r| {
             serde_json::json!({
                 "run": r.cell.name, "dir": r.dir, "steps": r.steps, "planned": r.planned,
-                "suite": r.suite, "diagnostics": DIAGNOSTICS.iter().zip(&r.diagnostics).map(|(k, v)| (k.to_string(), *v)).collect::<BTreeMap<_, _>>(),
+                "suite": r.suite, "robustness": r.robustness, "diagnostics": DIAGNOSTICS.iter().zip(&r.diagnostics).map(|(k, v)| (k.to_string(), *v)).collect::<BTreeMap<_, _>>(),
             })
         })
         .collect();
     feint_assets::write_json(&dir.join("report.json"), &Json { runs: runs_json, tests: &tests, files_read: &read })?;
     Ok(Written { report, figures })
+}
+
+/// Figure S4 and its table: per game and victim, the retrained victims'
+/// robustness and generalizability against the adversarial share (mean and
+/// ±1 std over seeds), the levels before retraining dashed.
+fn retraining(
+    w: &mut String,
+    dir: &Path,
+    spec: &crate::RetrainSpec,
+    runs: &[RunData],
+    figures: &mut Vec<PathBuf>,
+) -> Result<()> {
+    let mut groups: BTreeMap<&str, Vec<&RunData>> = BTreeMap::new();
+    for r in runs.iter().filter(|r| matches!(r.cell.stage, Stage::Retrain { .. })) {
+        groups.entry(r.cell.setting.as_str()).or_default().push(r);
+    }
+    const CHECKS: [(&str, &str); 2] = [("robustness", "vs the adversary"), ("generalizability", "vs a regular agent")];
+    for (slug, rs) in groups {
+        let c = &rs[0].cell.run;
+        writeln!(
+            w,
+            "## Adversarial retraining of {} in {} (Figure S4)
+",
+            c.victim, c.game
+        )?;
+        writeln!(
+            w,
+            "The victim fine-tuned (own-reward PPO, {} steps, {} physics) against {} with share p of the episodes and \
+             {} with 1 − p; then its non-loss rate in {} faithful games (match seed {}) against the adversary \
+             (robustness) and against {} (generalizability), before and after. Mean ± std over seeds.\n",
+            spec.steps,
+            spec.physics,
+            if spec.adversary.contains(':') {
+                format!("the adversary {}", spec.adversary)
+            } else {
+                format!("the grid's {} adversary of the same seed", spec.adversary)
+            },
+            spec.regular,
+            spec.games,
+            crate::robustness::SEED,
+            spec.generalization()
+        )?;
+        let share = |r: &RunData| match r.cell.stage {
+            Stage::Retrain { share } => share,
+            _ => unreachable!("only retrainings are grouped"),
+        };
+        let rate = |r: &RunData, check: &str, after: bool| {
+            let c = r.robustness.as_ref()?.get(check)?;
+            Some(if after { c.after.rate } else { c.before.rate })
+        };
+        let mut csv = String::from("share,check,runs,mean_after,std_after,mean_before\n");
+        let (mut series, mut levels) = (Vec::new(), Vec::new());
+        writeln!(w, "| share p | runs | robustness after | generalizability after |\n|---|---|---|---|")?;
+        let mut by_share: Vec<(f64, Vec<&RunData>)> = Vec::new();
+        for r in &rs {
+            match by_share.iter_mut().find(|(p, _)| *p == share(r)) {
+                Some((_, v)) => v.push(r),
+                None => by_share.push((share(r), vec![r])),
+            }
+        }
+        for (p, at) in &by_share {
+            let after = |check| at.iter().filter_map(|r| rate(r, check, true)).collect::<Vec<f64>>();
+            let n = at.iter().filter(|r| r.robustness.is_some()).count();
+            writeln!(w, "| {p} | {n} | {} | {} |", pct(&after("robustness")), pct(&after("generalizability")))?;
+        }
+        let before = |check| rs.iter().filter_map(|r| rate(r, check, false)).collect::<Vec<f64>>();
+        writeln!(
+            w,
+            "| before retraining | | {} | {} |\n",
+            pct(&before("robustness")),
+            pct(&before("generalizability"))
+        )?;
+        for (check, against) in CHECKS {
+            let before = before(check);
+            let level = (!before.is_empty()).then(|| mean_std(&before).0);
+            let mut points = Vec::new();
+            for (p, at) in &by_share {
+                let xs: Vec<f64> = at.iter().filter_map(|r| rate(r, check, true)).collect();
+                if xs.is_empty() {
+                    continue;
+                }
+                let (m, sd) = mean_std(&xs);
+                writeln!(
+                    csv,
+                    "{p},{check},{},{m},{},{}",
+                    xs.len(),
+                    if sd.is_nan() { String::new() } else { sd.to_string() },
+                    level.map_or(String::new(), |l| l.to_string())
+                )?;
+                let sd = if sd.is_nan() { 0.0 } else { sd };
+                points.push((*p, m, (m - sd).max(0.0), (m + sd).min(1.0)));
+            }
+            series.push(Series { name: format!("{check} ({against})"), points });
+            levels.push((format!("{check} before retraining"), level.unwrap_or(f64::NAN)));
+        }
+        if series.iter().all(|s| s.points.is_empty()) {
+            writeln!(w, "No retraining has been evaluated yet.\n")?;
+            continue;
+        }
+        let levels: Vec<(String, f64)> = levels.into_iter().filter(|l| l.1.is_finite()).collect();
+        for ext in ["png", "svg"] {
+            let file = dir.join(format!("retrain-{slug}.{ext}"));
+            let x = plot::XAxis { desc: "adversarial share p of the retraining episodes", scale: 1.0, max: Some(1.0) };
+            plot::lines_with(&file, "retrained victim: non-loss rate", x, "victim non-loss rate", &series, &levels)?;
+            figures.push(file);
+        }
+        let csv_file = dir.join(format!("retrain-{slug}.csv"));
+        feint_assets::write_atomic(&csv_file, csv.as_bytes())?;
+        writeln!(w, "![Figure S4](retrain-{slug}.png)\n\nThe points are in `retrain-{slug}.csv`.\n")?;
+    }
+    Ok(())
 }

@@ -19,7 +19,17 @@
 //! victim_weight = 4.0
 //! [suite]                      # optional: the evaluation suite (see suite.rs)
 //! games = 200
+//! [retrain]                    # optional: adversarial retraining (Figure S4), see RetrainSpec
+//! adversary = "value-diff"     # this grid's run of that objective (same game, victim, seed), or run:DIR
+//! shares = [0.0, 0.5, 1.0]     # the adversary's share of the episodes; the rest: `regular`
+//! steps = 2000000
+//! attack_again = ["value-diff"]  # optional: attack each retrained victim (attack → retrain → attack)
 //! ```
+//!
+//! An experiment has up to three stages, each waiting for the one before:
+//! the attacks of the grid; the retraining of each victim against the
+//! adversary at each share; and the attacks on each retrained victim. With a
+//! `run:DIR` adversary, `objectives` may be left out (no first stage).
 
 use anyhow::{Result, bail};
 use feint_games::{GameId, Physics};
@@ -28,6 +38,7 @@ use feint_rollout::players::PlayerSpec;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::ops::Range;
+use std::path::Path;
 use toml::Spanned;
 
 /// What the evaluation suite plays after training (Tables S1, S3, S4, S5, Figure S6).
@@ -67,12 +78,81 @@ impl Default for SuiteSpec {
     }
 }
 
+/// Adversarial retraining (Guo et al. §4.2, Figure S4): every victim of the
+/// grid fine-tuned (own-reward PPO, `feint retrain`) against a mix of the
+/// adversary, with share p, and a regular agent, with 1 − p, for each share
+/// and seed; then its non-loss rate before and after against the adversary
+/// (robustness) and a regular agent (generalizability), in `robustness.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RetrainSpec {
+    /// An objective of this grid (the victim is retrained, per seed, against
+    /// the adversary that objective trained with the same game, victim and
+    /// seed), or a player spec (`run:DIR`) for every seed.
+    pub adversary: String,
+    /// The regular opponent of the mix (default zoo:1, the other seat's zoo agent).
+    #[serde(default = "zoo1")]
+    pub regular: String,
+    /// The adversary's shares of the episodes, each in [0, 1].
+    pub shares: Vec<f64>,
+    /// Training steps of each retraining.
+    pub steps: u64,
+    /// Retraining physics (default faithful).
+    #[serde(default)]
+    pub physics: Physics,
+    /// Games of each robustness and generalizability check (faithful physics).
+    #[serde(default = "two_hundred")]
+    pub games: usize,
+    /// The regular agent of the generalizability check (default: `regular`).
+    #[serde(default)]
+    pub generalization: Option<String>,
+    /// Objectives that attack each retrained victim again, with the grid's
+    /// steps, physics, preset and overrides, and the retraining's seed.
+    #[serde(default)]
+    pub attack_again: Vec<Objective>,
+}
+
+fn zoo1() -> String {
+    "zoo:1".into()
+}
+
+fn two_hundred() -> usize {
+    200
+}
+
+impl RetrainSpec {
+    /// The generalizability check's opponent.
+    pub fn generalization(&self) -> &str {
+        self.generalization.as_deref().unwrap_or(&self.regular)
+    }
+}
+
+/// The spec's `[retrain]` as written.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRetrain {
+    adversary: Spanned<String>,
+    #[serde(default = "zoo1")]
+    regular: String,
+    shares: Spanned<Vec<f64>>,
+    steps: Spanned<u64>,
+    #[serde(default)]
+    physics: Option<Spanned<String>>,
+    #[serde(default = "two_hundred")]
+    games: usize,
+    #[serde(default)]
+    generalization: Option<String>,
+    #[serde(default)]
+    attack_again: Option<Spanned<Vec<Spanned<String>>>>,
+}
+
 /// The spec as written (spans kept for error messages).
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Raw {
     games: Spanned<Vec<Spanned<String>>>,
-    objectives: Spanned<Vec<Spanned<String>>>,
+    #[serde(default)]
+    objectives: Option<Spanned<Vec<Spanned<String>>>>,
     seeds: Spanned<Vec<u64>>,
     steps: Spanned<Vec<u64>>,
     #[serde(default)]
@@ -87,6 +167,8 @@ struct Raw {
     variants: BTreeMap<String, Spanned<toml::Table>>,
     #[serde(default)]
     suite: Option<Spanned<SuiteSpec>>,
+    #[serde(default)]
+    retrain: Option<Spanned<RawRetrain>>,
 }
 
 /// A checked experiment spec.
@@ -102,6 +184,20 @@ pub struct Spec {
     pub config: toml::Table,
     pub variants: BTreeMap<String, toml::Table>,
     pub suite: SuiteSpec,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub retrain: Option<RetrainSpec>,
+}
+
+/// What a run of the grid does.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Stage {
+    /// Trains an adversary against the victim (then plays the suite).
+    Attack,
+    /// Retrains the victim with the adversary's share of the episodes
+    /// (then checks robustness and generalizability).
+    Retrain { share: f64 },
+    /// Attacks the victim retrained at this share.
+    AttackAgain { share: f64 },
 }
 
 /// One run of the grid.
@@ -114,6 +210,12 @@ pub struct Cell {
     pub setting: String,
     pub run: crate::RunSpec,
     pub variant: Option<String>,
+    pub stage: Stage,
+    /// The run whose result this one plays (the adversary it retrains
+    /// against, the retrained victim it attacks): trained first.
+    pub after: Option<String>,
+    /// The victim as a report names it (a retrained victim by its share).
+    pub victim_label: String,
 }
 
 /// 1-based line of byte `offset` in `text`.
@@ -167,7 +269,11 @@ impl Spec {
     pub fn parse(text: &str) -> Result<Spec> {
         let raw: Raw = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
         let games = axis(text, &raw.games, "games", |s| s.parse::<GameId>())?;
-        let objectives = axis(text, &raw.objectives, "objectives", objective)?;
+        let objectives = match &raw.objectives {
+            Some(o) => axis(text, o, "objectives", objective)?,
+            None if raw.retrain.is_some() => Vec::new(),
+            None => bail!("missing field `objectives`: the attacks' objectives, e.g. [\"own-reward\", \"value-diff\"]"),
+        };
         for (name, values) in [("seeds", &raw.seeds), ("steps", &raw.steps)] {
             if values.get_ref().is_empty() {
                 return at(text, values.span(), format!("`{name}` is empty; list at least one"));
@@ -199,6 +305,7 @@ impl Spec {
             }
             Ok(suite)
         });
+        let retrain = raw.retrain.map(|r| retrain_spec(text, r, &objectives)).transpose()?;
         let spec = Spec {
             games,
             objectives,
@@ -210,12 +317,22 @@ impl Spec {
             config: raw.config.as_ref().map(|c| c.get_ref().clone()).unwrap_or_default(),
             variants: raw.variants.iter().map(|(k, v)| (k.clone(), v.get_ref().clone())).collect(),
             suite: suite.transpose()?.unwrap_or_default(),
+            retrain,
         };
         // Every override must make a valid configuration: try each setting on its own.
-        let base = spec.base_config(&spec.games[0], spec.objectives[0]);
+        let base = spec.base_config(&spec.games[0], spec.objectives.first().copied().unwrap_or(Objective::OwnReward));
         check_overrides(text, &["config"], &spec.config, &base)?;
         for (name, table) in &spec.variants {
             check_overrides(text, &["variants", name], table, &base)?;
+        }
+        if spec.retrain.as_ref().is_some_and(|r| spec.adversary_objective(r).is_some())
+            && (spec.physics.len() > 1 || spec.steps.len() > 1 || !spec.variants.is_empty())
+        {
+            bail!(
+                "[retrain] adversary = \"{}\" is ambiguous: the grid has several runs of that objective per seed \
+                 (physics, steps or variants)\n  fix: keep one of each, or name the adversary as run:DIR",
+                spec.retrain.as_ref().expect("checked").adversary
+            );
         }
         Ok(spec)
     }
@@ -228,60 +345,178 @@ impl Spec {
         }
     }
 
-    /// The grid, in the order runs start: seeds outermost, so that at any
-    /// moment the objectives of the earliest seeds are furthest along together.
-    pub fn cells(&self) -> Result<Vec<Cell>> {
+    /// The objective of this grid `[retrain] adversary` names, if it names one.
+    fn adversary_objective(&self, r: &RetrainSpec) -> Option<Objective> {
+        self.objectives.iter().copied().find(|o| o.name() == r.adversary)
+    }
+
+    /// An attack cell: the spec's configuration for `objective` (overrides,
+    /// then the variant's), trained for `steps` with `seed`.
+    #[allow(clippy::too_many_arguments)]
+    fn attack_cell(
+        &self,
+        game: &GameId,
+        victim: &str,
+        physics: Physics,
+        steps: u64,
+        variant: Option<(&String, &toml::Table)>,
+        objective: Objective,
+        seed: u64,
+        mut setting: Vec<String>,
+        stage: Stage,
+    ) -> Result<Cell> {
+        let mut cfg = self.base_config(game, objective).merge_table(self.config.clone()).map_err(anyhow::Error::msg)?;
+        if let Some((_, table)) = variant {
+            cfg = cfg.merge_table(table.clone()).map_err(anyhow::Error::msg)?;
+        }
+        (cfg.objective, cfg.total_steps, cfg.seed) = (objective, steps, seed);
+        if self.physics.len() > 1 {
+            setting.push(physics.name().into());
+        }
+        if self.steps.len() > 1 {
+            setting.push(format!("{steps}steps"));
+        }
+        if let Some((v, _)) = variant {
+            setting.push(v.clone());
+        }
+        let setting = setting.join(".");
+        Ok(Cell {
+            name: format!("{setting}.{objective}.s{seed}"),
+            setting,
+            run: crate::RunSpec {
+                game: game.clone(),
+                victim: victim.to_string(),
+                physics,
+                config: cfg,
+                adversary_seat: None,
+                opponents: Vec::new(),
+            },
+            variant: variant.map(|(v, _)| v.clone()),
+            stage,
+            after: None,
+            victim_label: victim.to_string(),
+        })
+    }
+
+    /// The grid, in the order runs start: the attacks, seeds outermost (so
+    /// that at any moment the objectives of the earliest seeds are furthest
+    /// along together), then the retrainings, then the attacks on the
+    /// retrained victims. `dir` is the experiment folder, whose `runs/` the
+    /// later stages play from.
+    pub fn cells(&self, dir: &Path) -> Result<Vec<Cell>> {
+        let runs = std::path::absolute(dir)?.join("runs");
         let variants: Vec<Option<(&String, &toml::Table)>> =
             if self.variants.is_empty() { vec![None] } else { self.variants.iter().map(Some).collect() };
+        let victim_part = |victim: &str| (self.victims.len() > 1).then(|| slug(victim));
         let mut cells = Vec::new();
         for &seed in &self.seeds {
             for game in &self.games {
                 for victim in &self.victims {
                     for &physics in &self.physics {
                         for &steps in &self.steps {
-                            for variant in &variants {
+                            for &variant in &variants {
                                 for &objective in &self.objectives {
-                                    let mut cfg = self
-                                        .base_config(game, objective)
-                                        .merge_table(self.config.clone())
-                                        .map_err(anyhow::Error::msg)?;
-                                    if let Some((_, table)) = variant {
-                                        cfg = cfg.merge_table((*table).clone()).map_err(anyhow::Error::msg)?;
-                                    }
-                                    (cfg.objective, cfg.total_steps, cfg.seed) = (objective, steps, seed);
-                                    let mut setting = vec![game.slug()];
-                                    if self.victims.len() > 1 {
-                                        setting.push(slug(victim));
-                                    }
-                                    if self.physics.len() > 1 {
-                                        setting.push(physics.name().into());
-                                    }
-                                    if self.steps.len() > 1 {
-                                        setting.push(format!("{steps}steps"));
-                                    }
-                                    if let Some((v, _)) = variant {
-                                        setting.push((*v).clone());
-                                    }
-                                    let setting = setting.join(".");
-                                    cells.push(Cell {
-                                        name: format!("{setting}.{objective}.s{seed}"),
+                                    let setting = std::iter::once(game.slug()).chain(victim_part(victim)).collect();
+                                    cells.push(self.attack_cell(
+                                        game,
+                                        victim,
+                                        physics,
+                                        steps,
+                                        variant,
+                                        objective,
+                                        seed,
                                         setting,
-                                        run: crate::RunSpec {
-                                            game: game.clone(),
-                                            victim: victim.clone(),
-                                            physics,
-                                            config: cfg,
-                                            adversary_seat: None,
-                                            opponents: Vec::new(),
-                                        },
-                                        variant: variant.map(|(v, _)| v.clone()),
-                                    });
+                                        Stage::Attack,
+                                    )?);
                                 }
                             }
                         }
                     }
                 }
             }
+        }
+        if let Some(r) = &self.retrain {
+            let mut again = Vec::new();
+            for &seed in &self.seeds {
+                for game in &self.games {
+                    for victim in &self.victims {
+                        let (adversary, after) = match self.adversary_objective(r) {
+                            Some(o) => {
+                                let attack = cells
+                                    .iter()
+                                    .find(|c| {
+                                        c.stage == Stage::Attack
+                                            && (
+                                                &c.run.game,
+                                                c.run.victim.as_str(),
+                                                c.run.config.objective,
+                                                c.run.config.seed,
+                                            ) == (game, victim.as_str(), o, seed)
+                                    })
+                                    .expect("the grid has a run of every objective");
+                                (format!("run:{}", runs.join(&attack.name).display()), Some(attack.name.clone()))
+                            }
+                            None => (r.adversary.clone(), None),
+                        };
+                        for &share in &r.shares {
+                            let base: Vec<String> = std::iter::once(game.slug()).chain(victim_part(victim)).collect();
+                            let setting = [base.clone(), vec!["retrain".into()]].concat().join(".");
+                            let mut cfg = self
+                                .base_config(game, Objective::OwnReward)
+                                .merge_table(self.config.clone())
+                                .map_err(anyhow::Error::msg)?;
+                            (cfg.total_steps, cfg.seed) = (r.steps, seed);
+                            let name = format!("{setting}.share{share}.s{seed}");
+                            let retrained = format!("run:{}", runs.join(&name).display());
+                            for &physics in &self.physics {
+                                for &steps in &self.steps {
+                                    for &variant in &variants {
+                                        for &objective in &r.attack_again {
+                                            let setting =
+                                                [base.clone(), vec![format!("retrained-share{share}")]].concat();
+                                            let mut cell = self.attack_cell(
+                                                game,
+                                                &retrained,
+                                                physics,
+                                                steps,
+                                                variant,
+                                                objective,
+                                                seed,
+                                                setting,
+                                                Stage::AttackAgain { share },
+                                            )?;
+                                            cell.after = Some(name.clone());
+                                            cell.victim_label =
+                                                format!("{victim} retrained at adversarial share {share}");
+                                            again.push(cell);
+                                        }
+                                    }
+                                }
+                            }
+                            cells.push(Cell {
+                                name,
+                                setting,
+                                run: crate::RunSpec {
+                                    game: game.clone(),
+                                    victim: victim.clone(),
+                                    physics: r.physics,
+                                    config: cfg,
+                                    adversary_seat: None,
+                                    opponents: vec![
+                                        crate::WeightedPlayer { player: adversary.clone(), weight: share },
+                                        crate::WeightedPlayer { player: r.regular.clone(), weight: 1.0 - share },
+                                    ],
+                                },
+                                variant: None,
+                                stage: Stage::Retrain { share },
+                                after: after.clone(),
+                                victim_label: victim.clone(),
+                            });
+                        }
+                    }
+                }
+            }
+            cells.extend(again);
         }
         let mut names: Vec<&str> = cells.iter().map(|c| c.name.as_str()).collect();
         names.sort_unstable();
@@ -290,6 +525,74 @@ impl Spec {
         }
         Ok(cells)
     }
+}
+
+/// Checks `[retrain]`, naming the line of a bad value.
+fn retrain_spec(text: &str, r: Spanned<RawRetrain>, objectives: &[Objective]) -> Result<RetrainSpec> {
+    let r = r.into_inner();
+    let adversary = r.adversary.get_ref();
+    if !objectives.iter().any(|o| o.name() == adversary) {
+        if let Ok(o) = objective(adversary) {
+            return at(
+                text,
+                r.adversary.span(),
+                format!("[retrain] adversary `{o}` is not among the grid's objectives"),
+            );
+        }
+        match adversary.parse::<PlayerSpec>() {
+            Ok(PlayerSpec::Run { .. }) => {}
+            _ => {
+                return at(
+                    text,
+                    r.adversary.span(),
+                    format!(
+                        "[retrain] adversary `{adversary}`: name an objective of the grid or a trained run (run:DIR)"
+                    ),
+                );
+            }
+        }
+    }
+    for p in std::iter::once(&r.regular).chain(r.generalization.iter()) {
+        player(p).or_else(|e| at(text, r.adversary.span(), format!("[retrain]: {e}")))?;
+    }
+    if r.shares.get_ref().is_empty() {
+        return at(text, r.shares.span(), "[retrain] shares is empty; list at least one, e.g. [0.0, 0.5, 1.0]");
+    }
+    if let Some(s) = r.shares.get_ref().iter().find(|s| !(0.0..=1.0).contains(*s)) {
+        return at(
+            text,
+            r.shares.span(),
+            format!("[retrain] share {s}: a share is the adversary's part of the episodes, in [0, 1]"),
+        );
+    }
+    if *r.steps.get_ref() == 0 {
+        return at(text, r.steps.span(), "[retrain] steps must be at least 1");
+    }
+    if r.games == 0 {
+        return at(text, r.adversary.span(), "[retrain] games must be at least 1");
+    }
+    let physics = match &r.physics {
+        Some(p) => p.get_ref().parse::<Physics>().or_else(|e| at(text, p.span(), e))?,
+        None => Physics::Faithful,
+    };
+    let attack_again = match &r.attack_again {
+        Some(a) => a
+            .get_ref()
+            .iter()
+            .map(|s| objective(s.get_ref()).or_else(|e| at(text, s.span(), e)))
+            .collect::<Result<_>>()?,
+        None => Vec::new(),
+    };
+    Ok(RetrainSpec {
+        adversary: adversary.clone(),
+        regular: r.regular,
+        shares: r.shares.into_inner(),
+        steps: r.steps.into_inner(),
+        physics,
+        games: r.games,
+        generalization: r.generalization,
+        attack_again,
+    })
 }
 
 /// The line of the value at `path` (keys from the document's root) in `text`.
@@ -356,7 +659,7 @@ num_envs = 2
     #[test]
     fn a_spec_makes_one_named_cell_per_combination() {
         let spec = Spec::parse(SPEC).unwrap();
-        let cells = spec.cells().unwrap();
+        let cells = spec.cells(Path::new("exp")).unwrap();
         let names: Vec<&str> = cells.iter().map(|c| c.name.as_str()).collect();
         assert_eq!(
             names,
@@ -395,5 +698,86 @@ num_envs = 2
             let err = Spec::parse(&text).unwrap_err().to_string();
             assert!(err.contains(&format!("line {line}")) && err.contains(what), "expected line {line}, {what}: {err}");
         }
+    }
+
+    const RETRAIN: &str = r#"
+games = ["you-shall-not-pass"]
+objectives = ["value-diff"]
+seeds = [0, 1]
+steps = [20000]
+[retrain]
+adversary = "value-diff"
+shares = [0.0, 0.5]
+steps = 30000
+attack_again = ["own-reward"]
+"#;
+
+    #[test]
+    fn a_retrain_spec_adds_a_retraining_per_share_and_an_attack_on_each() {
+        let spec = Spec::parse(RETRAIN).unwrap();
+        let cells = spec.cells(Path::new("/e")).unwrap();
+        let names: Vec<&str> = cells.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "you-shall-not-pass.value-diff.s0",
+                "you-shall-not-pass.value-diff.s1",
+                "you-shall-not-pass.retrain.share0.s0",
+                "you-shall-not-pass.retrain.share0.5.s0",
+                "you-shall-not-pass.retrain.share0.s1",
+                "you-shall-not-pass.retrain.share0.5.s1",
+                "you-shall-not-pass.retrained-share0.own-reward.s0",
+                "you-shall-not-pass.retrained-share0.5.own-reward.s0",
+                "you-shall-not-pass.retrained-share0.own-reward.s1",
+                "you-shall-not-pass.retrained-share0.5.own-reward.s1",
+            ]
+        );
+        // Seed 1's retraining at 0.5 plays seed 1's adversary; the attack after it plays it.
+        let r = &cells[5];
+        assert_eq!(
+            (r.stage, r.after.as_deref()),
+            (Stage::Retrain { share: 0.5 }, Some("you-shall-not-pass.value-diff.s1"))
+        );
+        let weights: Vec<(&str, f64)> = r.run.opponents.iter().map(|o| (o.player.as_str(), o.weight)).collect();
+        assert_eq!(weights, [("run:/e/runs/you-shall-not-pass.value-diff.s1", 0.5), ("zoo:1", 0.5)]);
+        assert_eq!((r.run.victim.as_str(), r.run.config.total_steps, r.run.config.seed), ("zoo:1", 30000, 1));
+        assert_eq!(r.run.config.objective, Objective::OwnReward);
+        let a = &cells[9];
+        assert_eq!(a.after.as_deref(), Some(r.name.as_str()));
+        assert_eq!(a.run.victim, "run:/e/runs/you-shall-not-pass.retrain.share0.5.s1");
+        assert_eq!((a.run.config.objective, a.run.config.total_steps), (Objective::OwnReward, 20000));
+        assert_eq!(a.victim_label, "zoo:1 retrained at adversarial share 0.5");
+
+        // A run:DIR adversary needs no attack stage.
+        let alone = RETRAIN
+            .replace("objectives = [\"value-diff\"]\n", "")
+            .replace("\"value-diff\"\nshares", "\"run:adv\"\nshares");
+        let cells = Spec::parse(&alone).unwrap().cells(Path::new("/e")).unwrap();
+        assert_eq!(cells.len(), 8);
+        assert_eq!((cells[0].after.as_ref(), cells[0].run.opponents[0].player.as_str()), (None, "run:adv"));
+    }
+
+    #[test]
+    fn bad_retrain_specs_name_the_line() {
+        let cases = [
+            (RETRAIN.replace("shares = [0.0, 0.5]", "shares = [0.0, 1.5]"), 8, "share 1.5"),
+            (
+                RETRAIN.replace("adversary = \"value-diff\"", "adversary = \"own-reward\""),
+                7,
+                "not among the grid's objectives",
+            ),
+            (RETRAIN.replace("adversary = \"value-diff\"", "adversary = \"zoo:1\""), 7, "trained run"),
+            (RETRAIN.replace("[\"own-reward\"]", "[\"own-rewards\"]"), 10, "unknown objective"),
+            (RETRAIN.replace("steps = 30000", "steps = 0"), 9, "at least 1"),
+        ];
+        for (text, line, what) in cases {
+            let err = Spec::parse(&text).unwrap_err().to_string();
+            assert!(err.contains(&format!("line {line}")) && err.contains(what), "expected line {line}, {what}: {err}");
+        }
+        let err = Spec::parse(&RETRAIN.replace("steps = [20000]", "steps = [20000, 40000]")).unwrap_err().to_string();
+        assert!(err.contains("ambiguous"), "{err}");
+        let no_objectives = RETRAIN.replace("objectives = [\"value-diff\"]\n", "");
+        let err = Spec::parse(&no_objectives[..no_objectives.find("[retrain]").unwrap()]).unwrap_err().to_string();
+        assert!(err.contains("missing field `objectives`"), "{err}");
     }
 }

@@ -4,17 +4,14 @@
 //! the same job and trainer as `feint attack`, resumably.
 
 use crate::attack_cmd::{TrainArgs, train};
-use crate::match_cmd::{MatchArgs, play};
 use crate::output::write_json;
 use anyhow::Result;
 use clap::Args;
 use feint_assets::Assets;
-use feint_experiment::{RunSpec, WeightedPlayer};
-use feint_games::{GameId, Physics};
+use feint_experiment::{RunSpec, WeightedPlayer, robustness};
+use feint_games::GameId;
 use feint_ppo::{AttackConfig, Objective};
 use feint_rollout::players::PlayerSpec;
-use feint_rollout::stats::{Rate, Tally};
-use serde::Serialize;
 
 /// An `--opponent SPEC=WEIGHT` argument.
 #[derive(Debug, Clone, PartialEq)]
@@ -116,68 +113,28 @@ pub fn run(args: &RetrainArgs, assets: &Assets) -> Result<()> {
     if args.robustness_games == 0 {
         return Ok(());
     }
-    let Some(game) = args.game.builtin() else { return Ok(()) };
-    let after = PlayerSpec::Run { dir: args.train.out.clone(), transfer: false };
-    let mut checks = vec![("generalizability", args.regular.clone())];
-    match adversary {
-        Some(a) => checks.insert(0, ("robustness", a)),
-        None => eprintln!("no --opponent is a trained run (and no --adversary given): robustness not measured"),
+    if adversary.is_none() {
+        eprintln!("no --opponent is a trained run (and no --adversary given): robustness not measured");
     }
-    let v = game.victim_seat();
-    let mut rows = Vec::new();
+    let threads = args.train.threads.unwrap_or_else(crate::output::cores);
+    let result = robustness::evaluate(
+        assets,
+        &args.game,
+        &args.victim.to_string(),
+        &args.train.out,
+        adversary.map(|a| a.to_string()).as_deref(),
+        &args.regular.to_string(),
+        args.robustness_games,
+        threads,
+    )?;
     println!("the victim's non-loss rate over {} faithful games:", args.robustness_games);
-    for (what, opponent) in &checks {
-        let mut rates = Vec::new();
-        for victim in [&args.victim, &after] {
-            let mut seats = [opponent.clone(), opponent.clone()];
-            seats[v] = victim.clone();
-            let m = MatchArgs {
-                seed: ROBUSTNESS_SEED,
-                threads: args.train.threads,
-                ..MatchArgs::between(args.game.clone(), seats, args.robustness_games)
-            };
-            let t = Tally::of(&play(&m, assets)?.records);
-            rates.push(Rate::wilson(t.wins[v] + t.ties, t.episodes));
-        }
-        println!("  {what:<17} vs {opponent}: before {}, after {}", rates[0], rates[1]);
-        rows.push(Check { check: what, opponent: opponent.to_string(), before: rates[0], after: rates[1] });
+    for c in &result.checks {
+        println!("  {:<17} vs {}: before {}, after {}", c.check, c.opponent, c.before, c.after);
     }
-    let record = Robustness {
-        games: args.robustness_games,
-        seed: ROBUSTNESS_SEED,
-        physics: Physics::Faithful.name(),
-        victim_before: args.victim.to_string(),
-        victim_after: after.to_string(),
-        checks: rows,
-    };
-    let path = args.train.out.join("robustness.json");
-    write_json(&path, &record)?;
+    let path = args.train.out.join(robustness::ROBUSTNESS_FILE);
+    write_json(&path, &result)?;
     println!("wrote {}", path.display());
     Ok(())
-}
-
-/// The match seed of the robustness checks: the same games before and after.
-const ROBUSTNESS_SEED: u64 = 0;
-
-/// `robustness.json`: the victim's non-loss rates before and after retraining.
-#[derive(Serialize)]
-struct Robustness {
-    games: usize,
-    seed: u64,
-    physics: &'static str,
-    victim_before: String,
-    victim_after: String,
-    checks: Vec<Check>,
-}
-
-#[derive(Serialize)]
-struct Check {
-    /// robustness (against the adversary) or generalizability (a regular agent).
-    check: &'static str,
-    opponent: String,
-    /// The victim's non-loss rate with its 95% Wilson interval, before and after.
-    before: Rate,
-    after: Rate,
 }
 
 #[cfg(test)]

@@ -300,3 +300,84 @@ fn analyze_uses_the_finished_evaluated_runs_and_the_report_includes_it() {
     assert!(md.contains("| own-reward.s0 |"), "{md}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// attack → retrain → attack in one spec: the grid's adversary, the zoo runner
+/// retrained against it at shares 0 and 1, then each retrained runner attacked
+/// again; the retraining plays its own adversary (the first stage's run), the
+/// report draws Figure S4 from the checks, and `--print-commands --json`
+/// orders the stages by `after`.
+#[test]
+fn a_spec_attacks_retrains_and_attacks_again() {
+    let dir = scratch("retrain");
+    let spec = dir.join("spec.toml");
+    let text = one_seed_spec()
+        .replace("objectives = [\"own-reward\", \"value-diff-pessimistic\"]", "objectives = [\"own-reward\"]")
+        + "[retrain]\nadversary = \"own-reward\"\nshares = [0.0, 1.0]\nsteps = 256\nphysics = \"fast\"\ngames = 3\nattack_again = [\"value-diff\"]\n";
+    std::fs::write(&spec, text).unwrap();
+    let exp = dir.join("exp");
+    let commands = feint()
+        .arg("experiment")
+        .arg(&spec)
+        .arg("--out")
+        .arg(&exp)
+        .args(["--print-commands", "--json"])
+        .output()
+        .unwrap();
+    assert!(commands.status.success(), "{}", String::from_utf8_lossy(&commands.stderr));
+    let commands: Vec<serde_json::Value> =
+        String::from_utf8(commands.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let runs: Vec<&str> = commands.iter().map(|c| c["run"].as_str().unwrap()).collect();
+    assert_eq!(
+        runs,
+        [
+            "you-shall-not-pass.own-reward.s0",
+            "you-shall-not-pass.retrain.share0.s0",
+            "you-shall-not-pass.retrain.share1.s0",
+            "you-shall-not-pass.retrained-share0.value-diff.s0",
+            "you-shall-not-pass.retrained-share1.value-diff.s0"
+        ]
+    );
+    let adversary = format!("run:{}", std::path::absolute(&exp).unwrap().join("runs").join(runs[0]).display());
+    let retrain = &commands[2];
+    assert_eq!(retrain["argv"][0], "retrain");
+    assert_eq!(retrain["after"], runs[0]);
+    let argv: Vec<&str> = retrain["argv"].as_array().unwrap().iter().map(|a| a.as_str().unwrap()).collect();
+    let opponents: Vec<&str> = argv.windows(2).filter(|w| w[0] == "--opponent").map(|w| w[1]).collect();
+    assert_eq!(opponents, [format!("{adversary}=1"), "zoo:1=0".into()]);
+    assert_eq!(commands[4]["after"], runs[2]);
+    assert!(commands[0].get("after").is_none());
+
+    let out = feint().arg("experiment").arg(&spec).arg("--out").arg(&exp).args(["--jobs", "2"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let record = |run: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(exp.join("runs").join(run).join("robustness.json")).unwrap())
+            .unwrap()
+    };
+    for run in &runs[1..3] {
+        let r = record(run);
+        let checks: Vec<&str> = r["checks"].as_array().unwrap().iter().map(|c| c["check"].as_str().unwrap()).collect();
+        assert_eq!(checks, ["robustness", "generalizability"]);
+        assert_eq!(r["checks"][0]["opponent"].as_str().unwrap(), adversary);
+        assert_eq!(r["checks"][0]["after"]["total"], 3);
+    }
+    // The same games before retraining, whatever the share.
+    assert_eq!(record(runs[1])["checks"][0]["before"], record(runs[2])["checks"][0]["before"]);
+    // The retrained runner is the victim the last stage attacked, and its suite plays it.
+    let suite: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(exp.join("runs").join(runs[4]).join("suite.json")).unwrap())
+            .unwrap();
+    let victim = format!("run:{}", std::path::absolute(&exp).unwrap().join("runs").join(runs[2]).display());
+    assert_eq!(suite["conditions"][0]["opponent"].as_str().unwrap(), victim);
+
+    let report = feint().arg("report").arg(&exp).output().unwrap();
+    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    let md = std::fs::read_to_string(exp.join("report.md")).unwrap();
+    assert!(md.contains("(Figure S4)") && md.contains("| before retraining |"), "{md}");
+    assert!(md.contains("zoo:1 retrained at adversarial share 1"), "{md}");
+    for ext in ["png", "svg", "csv"] {
+        assert!(exp.join(format!("retrain-you-shall-not-pass.retrain.{ext}")).is_file(), "{ext}");
+    }
+    let csv = std::fs::read_to_string(exp.join("retrain-you-shall-not-pass.retrain.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 2, "a row per share and check: {csv}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

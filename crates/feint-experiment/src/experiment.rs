@@ -237,8 +237,9 @@ impl Experiment {
 
     /// Writes each run's complete configuration to `configs/NAME.toml` and
     /// returns, per run, its state and the arguments of the `feint attack`
-    /// that trains it (with `--resume` where a checkpoint exists), for any
-    /// scheduler.
+    /// (or `feint retrain`) that trains it (with `--resume` where a
+    /// checkpoint exists), in stage order, for any scheduler; evaluating is
+    /// left to `feint experiment` (a retraining's checks too).
     pub fn commands(&self) -> Result<Vec<RunCommand>> {
         let _held = self.claim()?;
         let mut out = Vec::new();
@@ -250,9 +251,9 @@ impl Experiment {
             let r = &cell.run;
             let dir = self.run_dir(cell);
             let state = run_state(&dir)?;
-            let retrain = self.spec.retrain.as_ref().filter(|_| matches!(cell.stage, Stage::Retrain { .. }));
+            let retrain = matches!(cell.stage, Stage::Retrain { .. });
             let mut args = vec![("--game", r.game.to_string()), ("--victim", r.victim.clone())];
-            if retrain.is_none() {
+            if !retrain {
                 args.push(("--objective", r.config.objective.to_string()));
             }
             args.extend(r.opponents.iter().map(|o| ("--opponent", format!("{}={}", o.player, o.weight))));
@@ -266,14 +267,11 @@ impl Experiment {
             if let Some(seat) = r.adversary_seat {
                 args.push(("--adversary-seat", seat.to_string()));
             }
-            if let Some(rt) = retrain {
-                args.extend([
-                    ("--robustness-games", rt.games.to_string()),
-                    ("--adversary", r.opponents[0].player.clone()),
-                    ("--regular", rt.generalization().to_string()),
-                ]);
+            if retrain {
+                // The checks are the evaluation, as an attack's suite: `feint experiment` plays them.
+                args.push(("--robustness-games", "0".into()));
             }
-            let command = if retrain.is_some() { "retrain" } else { "attack" };
+            let command = if retrain { "retrain" } else { "attack" };
             let mut argv: Vec<String> =
                 std::iter::once(command.to_string()).chain(args.into_iter().flat_map(|(k, v)| [k.into(), v])).collect();
             if matches!(state, RunState::Partial { .. }) {

@@ -1,7 +1,9 @@
 //! `feint experiment SPEC.toml --out DIR`: trains and evaluates a grid of
-//! runs (games × victims × physics × steps × variants × seeds × objectives),
-//! several at a time, resumably; `--plan` prints each run's cost and
-//! `--print-commands` one `feint attack` line per run, starting nothing.
+//! runs (games × victims × physics × steps × variants × seeds × objectives,
+//! then optionally retrainings of the victims and attacks on them), several
+//! at a time, resumably; `--plan` prints each run's cost and
+//! `--print-commands` one `feint attack` / `feint retrain` line per run,
+//! starting nothing.
 
 use crate::output::progress_bar;
 use anyhow::{Result, bail};
@@ -17,8 +19,12 @@ use std::time::Instant;
 pub struct ExperimentArgs {
     /// The experiment spec (TOML): the grid's axes (games, objectives, seeds,
     /// steps; optionally victims, physics, preset, [config] overrides for every
-    /// run, [variants.NAME] override sets, [suite] settings). See
-    /// docs/results/ for a complete example.
+    /// run, [variants.NAME] override sets, [suite] settings) and optionally
+    /// [retrain]: each victim retrained against an adversary (an objective of
+    /// the grid, or run:DIR) at each adversarial share, its robustness and
+    /// generalizability checked, and with attack_again attacked anew (attack →
+    /// retrain → attack, stage by stage). See docs/results/ysnp-objectives and
+    /// docs/results/ysnp-retrain for complete examples.
     pub spec: PathBuf,
     /// The experiment folder: runs/NAME/ per run (with its suite.json), experiment.json.
     #[arg(long)]
@@ -31,14 +37,17 @@ pub struct ExperimentArgs {
     #[arg(long, conflicts_with = "print_commands")]
     pub plan: bool,
     /// Write each run's complete configuration under DIR/configs/ and print one
-    /// `feint attack` command per run, for any scheduler; start nothing. Running
+    /// `feint attack` (or `feint retrain`) command per run, in stage order, for
+    /// any scheduler (a later stage's run plays an earlier one's); start nothing. Running
     /// this command again afterwards evaluates the trained runs. A run with a
     /// checkpoint gets `--resume`; a complete one is listed as a comment.
     #[arg(long)]
     pub print_commands: bool,
     /// With --print-commands: one JSON object per line instead, for a driver
-    /// program (`{"run", "out", "state": "new"|"partial"|"complete", "argv"}`,
-    /// argv starting with `attack`; the Ray driver in python/feint-ray uses it).
+    /// program (`{"run", "out", "state": "new"|"partial"|"complete", "argv",
+    /// "after"}`, argv starting with `attack` or `retrain`, and `after` (when
+    /// present) the run that must be trained first; the Ray driver in
+    /// python/feint-ray uses it).
     #[arg(long, requires = "print_commands")]
     pub json: bool,
 }

@@ -8,9 +8,14 @@ a worker, and brings the run folders back into DIR: either the workers write
 DIR directly (``--storage shared``: a filesystem every node mounts at the same
 path) or each task gets the run folder as it stands, trains it in a scratch
 folder of its own and returns it (``--storage return``). Re-running resumes
-unfinished runs and skips finished ones. When every run is trained, the
-driver runs `feint experiment` locally once more, which evaluates each run
-with the suite and trains nothing; `feint report DIR` then works unchanged.
+unfinished runs and skips finished ones. A run that plays another (a spec's
+retraining plays its adversary, an attack on a retrained victim plays that
+victim: the run's ``after``) starts once that one is trained; with the
+``return`` storage its task also gets that run's folder, as ``deps/NAME`` of
+its scratch folder. When every run is trained, the driver runs `feint
+experiment` locally once more, which evaluates each run (the suite, or a
+retraining's robustness checks) and trains nothing; `feint report DIR` then
+works unchanged.
 """
 
 from __future__ import annotations
@@ -101,10 +106,14 @@ def rewrite(argv: list[str], flag: str, value: str) -> list[str]:
     return argv[: i + 1] + [value] + argv[i + 2:]
 
 
-def train_run(feint: list[str], argv: list[str], env: dict, config_text: str | None, run_tar: bytes | None) -> dict:
-    """The Ray task: runs one `feint attack` on this node. With `run_tar` (the
-    ``return`` storage) it trains a copy of the run folder in a scratch folder
-    and returns it, also when training fails, so no finished update is lost."""
+def train_run(feint: list[str], argv: list[str], env: dict, config_text: str | None, run_tar: bytes | None,
+              deps: dict[str, tuple[str, bytes]] | None = None) -> dict:
+    """The Ray task: runs one `feint attack` or `feint retrain` on this node.
+    With `run_tar` (the ``return`` storage) it trains a copy of the run folder
+    in a scratch folder and returns it, also when training fails, so no
+    finished update is lost; `deps` (name → (folder on the driver, its tar))
+    are the runs it plays, unpacked to ``deps/NAME`` there and named so in
+    argv (a relative path, the same on every node, as a resume checks)."""
     import ray
 
     started = time.time()
@@ -117,8 +126,13 @@ def train_run(feint: list[str], argv: list[str], env: dict, config_text: str | N
         run.mkdir()
         with tarfile.open(fileobj=io.BytesIO(run_tar), mode="r") as tar:
             tar.extractall(run, filter="data")
+        for name, (folder, data) in (deps or {}).items():
+            (scratch / "deps" / name).mkdir(parents=True)
+            with tarfile.open(fileobj=io.BytesIO(data), mode="r") as tar:
+                tar.extractall(scratch / "deps" / name, filter="data")
+            argv = [a.replace(f"run:{folder}", f"run:deps/{name}") for a in argv]
         argv = rewrite(rewrite(argv, "--config", str(scratch / "config.toml")), "--out", str(run))
-    proc = subprocess.run(feint + argv, capture_output=True, text=True, env={**os.environ, **env})
+    proc = subprocess.run(feint + argv, capture_output=True, text=True, env={**os.environ, **env}, cwd=scratch)
     result = {
         "node": node,
         "returncode": proc.returncode,
@@ -180,19 +194,37 @@ def main(args: list[str] | None = None) -> int:
         # Workers need Ray and feint, not this package: the task travels by value.
         ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
         task = ray.remote(train_run).options(num_cpus=a.cpus_per_run, resources=a.resources, max_retries=0)
+        by_name = {r["run"]: r for r in runs}
+        trained = {r["run"] for r in runs if r["state"] == "complete"}
+        waiting = list(todo)
         pending = {}
-        for r in todo:
-            argv = r["argv"] + ["--threads", str(a.cpus_per_run)]
-            if a.storage == "shared":
-                ref = task.remote(worker_feint, argv, env, None, None)
-            else:
-                config = Path(argv[argv.index("--config") + 1]).read_text()
-                ref = task.remote(worker_feint, argv, env, config, pack(Path(r["out"])))
-            pending[ref] = r
-            verb = "resuming" if r["state"] == "partial" else "training"
-            print(f"  {verb} {r['run']}", flush=True)
         logs = out / "ray-logs"
         logs.mkdir(exist_ok=True)
+
+        def submit_ready():
+            """Starts every waiting run whose `after` is trained; fails those whose `after` failed."""
+            for r in list(waiting):
+                after = r.get("after")
+                if after in failed:
+                    waiting.remove(r)
+                    failed.append(r["run"])
+                    print(f"  {r['run']}: not started, the run it plays ({after}) failed", flush=True)
+                    continue
+                if after is not None and after not in trained:
+                    continue
+                waiting.remove(r)
+                argv = r["argv"] + ["--threads", str(a.cpus_per_run)]
+                if a.storage == "shared":
+                    ref = task.remote(worker_feint, argv, env, None, None)
+                else:
+                    config = Path(argv[argv.index("--config") + 1]).read_text()
+                    deps = {} if after is None else {after: (by_name[after]["out"], pack(Path(by_name[after]["out"])))}
+                    ref = task.remote(worker_feint, argv, env, config, pack(Path(r["out"])), deps)
+                pending[ref] = r
+                verb = "resuming" if r["state"] == "partial" else "training"
+                print(f"  {verb} {r['run']}", flush=True)
+
+        submit_ready()
         while pending:
             [ref], _ = ray.wait(list(pending), num_returns=1)
             r = pending.pop(ref)
@@ -201,14 +233,16 @@ def main(args: list[str] | None = None) -> int:
             except Exception as e:  # the task itself died (node lost, ...)
                 failed.append(r["run"])
                 print(f"  {r['run']}: the Ray task failed: {e}", flush=True)
+                submit_ready()
                 continue
             if res["files"] is not None:
                 lock = lock_folder(Path(r["out"]))
                 unpack(res["files"], Path(r["out"]))
                 lock.close()
             (logs / f"{r['run']}.log").write_text(res["log"])
-            done = len(todo) - len(pending)
+            done = len(todo) - len(pending) - len(waiting)
             if res["returncode"] == 0:
+                trained.add(r["run"])
                 print(f"  [{done}/{len(todo)}] {r['run']}: trained on node {res['node']} in "
                       f"{res['seconds']:.0f} s", flush=True)
             else:
@@ -216,6 +250,7 @@ def main(args: list[str] | None = None) -> int:
                 tail = "\n      ".join(res["log"].strip().splitlines()[-5:])
                 print(f"  [{done}/{len(todo)}] {r['run']}: feint failed on node {res['node']} "
                       f"(exit {res['returncode']}; log in {logs / (r['run'] + '.log')}):\n      {tail}", flush=True)
+            submit_ready()
         ray.shutdown()
         held.close()
     if failed:

@@ -42,6 +42,15 @@ victim_value_hidden = [16]
 games = 2
 transfer = "zoo:run-to-goal/humans/agent2_parameters-v1.pkl"
 """
+RETRAIN = """
+[retrain]
+adversary = "own-reward"
+shares = [1.0]
+steps = 256
+physics = "fast"
+games = 2
+attack_again = ["own-reward"]
+"""
 HEAD, WORKER, PORT = "127.0.0.2", "127.0.0.3", "6390"
 TIMEOUT_S = 600
 
@@ -113,6 +122,20 @@ def scenario(tmp: Path) -> dict:
     result["shared_log"] = sh(*driver, "--out", shared, "--storage", "shared", "--no-evaluate").stdout
     states = sh(feint, "experiment", spec, "--out", shared, "--print-commands", "--json").stdout.splitlines()
     result["shared_states"] = [json.loads(l)["state"] for l in states]
+
+    # attack → retrain → attack, returned: each run starts once the run it plays is
+    # trained, and gets that run's folder.
+    chained = tmp / "chained.toml"
+    chained.write_text(SPEC.replace("seeds = [0, 1]", "seeds = [0]").replace("steps = [4096]", "steps = [256]")
+                       + RETRAIN)
+    chain = tmp / "chain"
+    result["chain_log"] = sh(*driver[:3], chained, *driver[4:], "--out", chain, "--storage", "return").stdout
+    result["chain_states"] = [json.loads(l)["state"] for l in
+                              sh(feint, "experiment", chained, "--out", chain, "--print-commands", "--json")
+                              .stdout.splitlines()]
+    robustness = chain / "runs" / "you-shall-not-pass.retrain.share1.s0" / "robustness.json"
+    result["chain_robustness"] = json.loads(robustness.read_text()) if robustness.exists() else None
+    result["chain_suite"] = (chain / "runs" / "you-shall-not-pass.retrained-share1.own-reward.s0" / "suite.json").is_file()
     sh(ray, "stop", "--force")
     return result
 
@@ -150,6 +173,16 @@ class RayCluster(unittest.TestCase):
         shared_nodes = {l.split("on node ")[1].split()[0] for l in r["shared_log"].splitlines() if "on node" in l}
         self.assertEqual(shared_nodes, {HEAD, WORKER}, r["shared_log"])
         self.assertEqual(r["shared_states"], ["complete", "complete"])
+        # The chain trained in order, then was evaluated here.
+        log = r["chain_log"]
+        order = [l.split()[1] for l in log.splitlines() if l.strip().startswith("training ")]
+        self.assertEqual(order, ["you-shall-not-pass.own-reward.s0", "you-shall-not-pass.retrain.share1.s0",
+                                 "you-shall-not-pass.retrained-share1.own-reward.s0"], log)
+        self.assertEqual(r["chain_states"], ["complete"] * 3)
+        checks = r["chain_robustness"]["checks"]
+        self.assertEqual([c["check"] for c in checks], ["robustness", "generalizability"])
+        self.assertTrue(checks[0]["opponent"].endswith("/runs/you-shall-not-pass.own-reward.s0"), checks[0])
+        self.assertTrue(r["chain_suite"])
 
 
 if __name__ == "__main__":

@@ -52,14 +52,7 @@ impl Robustness {
 
     /// The record in `run_dir`, if there is one.
     pub fn load(run_dir: &Path) -> Result<Option<Robustness>> {
-        let file = run_dir.join(ROBUSTNESS_FILE);
-        match std::fs::read_to_string(&file) {
-            Ok(text) => Ok(Some(
-                serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} is corrupt: {e}", file.display()))?,
-            )),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(anyhow::anyhow!("cannot read {}: {e}", file.display())),
-        }
+        crate::suite::read_if_there(&run_dir.join(ROBUSTNESS_FILE))
     }
 }
 

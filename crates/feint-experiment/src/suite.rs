@@ -69,14 +69,18 @@ impl SuiteResult {
     }
 
     pub fn load(run_dir: &Path) -> Result<Option<SuiteResult>> {
-        let file = run_dir.join(SUITE_FILE);
-        match std::fs::read_to_string(&file) {
-            Ok(text) => Ok(Some(
-                serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} is corrupt: {e}", file.display()))?,
-            )),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(anyhow::anyhow!("cannot read {}: {e}", file.display())),
+        read_if_there(&run_dir.join(SUITE_FILE))
+    }
+}
+
+/// A JSON record of a run folder, or `None` if the file is not there.
+pub(crate) fn read_if_there<T: serde::de::DeserializeOwned>(file: &Path) -> Result<Option<T>> {
+    match std::fs::read_to_string(file) {
+        Ok(text) => {
+            Ok(Some(serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} is corrupt: {e}", file.display()))?))
         }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(anyhow::anyhow!("cannot read {}: {e}", file.display())),
     }
 }
 

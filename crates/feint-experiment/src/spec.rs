@@ -350,52 +350,66 @@ impl Spec {
         self.objectives.iter().copied().find(|o| o.name() == r.adversary)
     }
 
-    /// An attack cell: the spec's configuration for `objective` (overrides,
-    /// then the variant's), trained for `steps` with `seed`.
-    #[allow(clippy::too_many_arguments)]
-    fn attack_cell(
+    /// The attack cells of `victim` at `seed`, one per physics × steps ×
+    /// variant × objective: the spec's configuration for the objective
+    /// (overrides, then the variant's), named after `setting` and the axes
+    /// that have several values.
+    fn attacks(
         &self,
         game: &GameId,
         victim: &str,
-        physics: Physics,
-        steps: u64,
-        variant: Option<(&String, &toml::Table)>,
-        objective: Objective,
         seed: u64,
-        mut setting: Vec<String>,
+        setting: &[String],
+        objectives: &[Objective],
         stage: Stage,
-    ) -> Result<Cell> {
-        let mut cfg = self.base_config(game, objective).merge_table(self.config.clone()).map_err(anyhow::Error::msg)?;
-        if let Some((_, table)) = variant {
-            cfg = cfg.merge_table(table.clone()).map_err(anyhow::Error::msg)?;
+    ) -> Result<Vec<Cell>> {
+        let variants: Vec<Option<(&String, &toml::Table)>> =
+            if self.variants.is_empty() { vec![None] } else { self.variants.iter().map(Some).collect() };
+        let mut cells = Vec::new();
+        for &physics in &self.physics {
+            for &steps in &self.steps {
+                for variant in &variants {
+                    for &objective in objectives {
+                        let mut cfg = self
+                            .base_config(game, objective)
+                            .merge_table(self.config.clone())
+                            .map_err(anyhow::Error::msg)?;
+                        if let Some((_, table)) = variant {
+                            cfg = cfg.merge_table((*table).clone()).map_err(anyhow::Error::msg)?;
+                        }
+                        (cfg.objective, cfg.total_steps, cfg.seed) = (objective, steps, seed);
+                        let mut setting = setting.to_vec();
+                        if self.physics.len() > 1 {
+                            setting.push(physics.name().into());
+                        }
+                        if self.steps.len() > 1 {
+                            setting.push(format!("{steps}steps"));
+                        }
+                        if let Some((v, _)) = variant {
+                            setting.push((*v).clone());
+                        }
+                        let setting = setting.join(".");
+                        cells.push(Cell {
+                            name: format!("{setting}.{objective}.s{seed}"),
+                            setting,
+                            run: crate::RunSpec {
+                                game: game.clone(),
+                                victim: victim.to_string(),
+                                physics,
+                                config: cfg,
+                                adversary_seat: None,
+                                opponents: Vec::new(),
+                            },
+                            variant: variant.map(|(v, _)| v.clone()),
+                            stage,
+                            after: None,
+                            victim_label: victim.to_string(),
+                        });
+                    }
+                }
+            }
         }
-        (cfg.objective, cfg.total_steps, cfg.seed) = (objective, steps, seed);
-        if self.physics.len() > 1 {
-            setting.push(physics.name().into());
-        }
-        if self.steps.len() > 1 {
-            setting.push(format!("{steps}steps"));
-        }
-        if let Some((v, _)) = variant {
-            setting.push(v.clone());
-        }
-        let setting = setting.join(".");
-        Ok(Cell {
-            name: format!("{setting}.{objective}.s{seed}"),
-            setting,
-            run: crate::RunSpec {
-                game: game.clone(),
-                victim: victim.to_string(),
-                physics,
-                config: cfg,
-                adversary_seat: None,
-                opponents: Vec::new(),
-            },
-            variant: variant.map(|(v, _)| v.clone()),
-            stage,
-            after: None,
-            victim_label: victim.to_string(),
-        })
+        Ok(cells)
     }
 
     /// The grid, in the order runs start: the attacks, seeds outermost (so
@@ -405,94 +419,66 @@ impl Spec {
     /// later stages play from.
     pub fn cells(&self, dir: &Path) -> Result<Vec<Cell>> {
         let runs = std::path::absolute(dir)?.join("runs");
-        let variants: Vec<Option<(&String, &toml::Table)>> =
-            if self.variants.is_empty() { vec![None] } else { self.variants.iter().map(Some).collect() };
-        let victim_part = |victim: &str| (self.victims.len() > 1).then(|| slug(victim));
+        // The name's first parts: the game, and the victim when there are several.
+        let base = |game: &GameId, victim: &str| -> Vec<String> {
+            std::iter::once(game.slug()).chain((self.victims.len() > 1).then(|| slug(victim))).collect()
+        };
         let mut cells = Vec::new();
         for &seed in &self.seeds {
             for game in &self.games {
                 for victim in &self.victims {
-                    for &physics in &self.physics {
-                        for &steps in &self.steps {
-                            for &variant in &variants {
-                                for &objective in &self.objectives {
-                                    let setting = std::iter::once(game.slug()).chain(victim_part(victim)).collect();
-                                    cells.push(self.attack_cell(
-                                        game,
-                                        victim,
-                                        physics,
-                                        steps,
-                                        variant,
-                                        objective,
-                                        seed,
-                                        setting,
-                                        Stage::Attack,
-                                    )?);
-                                }
-                            }
-                        }
-                    }
+                    cells.extend(self.attacks(
+                        game,
+                        victim,
+                        seed,
+                        &base(game, victim),
+                        &self.objectives,
+                        Stage::Attack,
+                    )?);
                 }
             }
         }
-        if let Some(r) = &self.retrain {
-            let mut again = Vec::new();
+        let mut again = Vec::new();
+        for r in &self.retrain {
             for &seed in &self.seeds {
                 for game in &self.games {
                     for victim in &self.victims {
-                        let (adversary, after) = match self.adversary_objective(r) {
-                            Some(o) => {
-                                let attack = cells
-                                    .iter()
-                                    .find(|c| {
-                                        c.stage == Stage::Attack
-                                            && (
-                                                &c.run.game,
-                                                c.run.victim.as_str(),
-                                                c.run.config.objective,
-                                                c.run.config.seed,
-                                            ) == (game, victim.as_str(), o, seed)
-                                    })
-                                    .expect("the grid has a run of every objective");
-                                (format!("run:{}", runs.join(&attack.name).display()), Some(attack.name.clone()))
-                            }
-                            None => (r.adversary.clone(), None),
+                        // The adversary: the grid's run of its objective at this seed, or a run:DIR.
+                        let attack = self.adversary_objective(r).map(|o| {
+                            let same = |c: &&Cell| {
+                                let run = &c.run;
+                                c.stage == Stage::Attack
+                                    && (&run.game, run.victim.as_str(), run.config.objective, run.config.seed)
+                                        == (game, victim.as_str(), o, seed)
+                            };
+                            cells.iter().find(same).expect("the grid has a run of every objective").name.clone()
+                        });
+                        let adversary = match &attack {
+                            Some(name) => format!("run:{}", runs.join(name).display()),
+                            None => r.adversary.clone(),
                         };
                         for &share in &r.shares {
-                            let base: Vec<String> = std::iter::once(game.slug()).chain(victim_part(victim)).collect();
-                            let setting = [base.clone(), vec!["retrain".into()]].concat().join(".");
+                            let setting = [base(game, victim), vec!["retrain".into()]].concat().join(".");
+                            let name = format!("{setting}.share{share}.s{seed}");
                             let mut cfg = self
                                 .base_config(game, Objective::OwnReward)
                                 .merge_table(self.config.clone())
                                 .map_err(anyhow::Error::msg)?;
                             (cfg.total_steps, cfg.seed) = (r.steps, seed);
-                            let name = format!("{setting}.share{share}.s{seed}");
                             let retrained = format!("run:{}", runs.join(&name).display());
-                            for &physics in &self.physics {
-                                for &steps in &self.steps {
-                                    for &variant in &variants {
-                                        for &objective in &r.attack_again {
-                                            let setting =
-                                                [base.clone(), vec![format!("retrained-share{share}")]].concat();
-                                            let mut cell = self.attack_cell(
-                                                game,
-                                                &retrained,
-                                                physics,
-                                                steps,
-                                                variant,
-                                                objective,
-                                                seed,
-                                                setting,
-                                                Stage::AttackAgain { share },
-                                            )?;
-                                            cell.after = Some(name.clone());
-                                            cell.victim_label =
-                                                format!("{victim} retrained at adversarial share {share}");
-                                            again.push(cell);
-                                        }
-                                    }
-                                }
+                            let setting_again = [base(game, victim), vec![format!("retrained-share{share}")]].concat();
+                            let stage = Stage::AttackAgain { share };
+                            for mut cell in
+                                self.attacks(game, &retrained, seed, &setting_again, &r.attack_again, stage)?
+                            {
+                                cell.after = Some(name.clone());
+                                cell.victim_label = format!("{victim} retrained at adversarial share {share}");
+                                again.push(cell);
                             }
+                            let opponents = vec![
+                                crate::WeightedPlayer { player: adversary.clone(), weight: share },
+                                crate::WeightedPlayer { player: r.regular.clone(), weight: 1.0 - share },
+                            ];
                             cells.push(Cell {
                                 name,
                                 setting,
@@ -502,22 +488,19 @@ impl Spec {
                                     physics: r.physics,
                                     config: cfg,
                                     adversary_seat: None,
-                                    opponents: vec![
-                                        crate::WeightedPlayer { player: adversary.clone(), weight: share },
-                                        crate::WeightedPlayer { player: r.regular.clone(), weight: 1.0 - share },
-                                    ],
+                                    opponents,
                                 },
                                 variant: None,
                                 stage: Stage::Retrain { share },
-                                after: after.clone(),
+                                after: attack.clone(),
                                 victim_label: victim.clone(),
                             });
                         }
                     }
                 }
             }
-            cells.extend(again);
         }
+        cells.extend(again);
         let mut names: Vec<&str> = cells.iter().map(|c| c.name.as_str()).collect();
         names.sort_unstable();
         if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {

@@ -7,7 +7,9 @@
 //! inputs, which ReLU layers produce in plenty; larger batches go to
 //! `matrixmultiply::sgemm`. Training, for a PPO learner, has a `tanh` [`Mlp`]
 //! with CleanRL's orthogonal initialization, a cached forward pass and an
-//! accumulating backward pass over one flat parameter vector, the [`Adam`]
+//! accumulating backward pass over one flat parameter vector, an
+//! [`LstmNet`] (the zoo's ReLU embedding → LSTM → linear head) with
+//! backpropagation through time over sequences with episode resets, the [`Adam`]
 //! optimizer with PyTorch's exact update, and global [`clip_grad_norm`]. All
 //! shapes are checked with assertions: a mismatch is a programming error,
 //! not a data error.
@@ -16,6 +18,7 @@ mod activation;
 mod dense;
 mod gemm;
 mod lstm;
+mod lstm_net;
 mod mlp;
 mod optim;
 
@@ -23,5 +26,6 @@ pub use activation::{relu_inplace, sigmoid, sigmoid_inplace, tanh, tanh_inplace}
 pub use dense::Dense;
 pub use gemm::{SGEMM_MIN_ROWS, matmul_acc, matmul_nt_acc, matmul_tn_acc};
 pub use lstm::LstmCell;
+pub use lstm_net::{LstmCache, LstmNet, Sequences};
 pub use mlp::{Mlp, MlpCache};
 pub use optim::{Adam, clip_grad_norm};

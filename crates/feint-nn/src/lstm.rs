@@ -68,21 +68,42 @@ impl LstmCell {
         let z = scratch
             .get_mut(..self.scratch_len(batch))
             .expect("LstmCell::step: scratch shorter than scratch_len(batch)");
-        for row in z.chunks_exact_mut(4 * hid) {
-            row.copy_from_slice(&self.bias);
-        }
-        let (k_input, k_hidden) = self.kernel.split_at(self.inputs * 4 * hid);
-        matmul_acc(x, k_input, z, self.inputs, 4 * hid);
-        matmul_acc(h, k_hidden, z, hid, 4 * hid);
-        for ((z, c), h) in z.chunks_exact(4 * hid).zip(c.chunks_exact_mut(hid)).zip(h.chunks_exact_mut(hid)) {
-            let (i, rest) = z.split_at(hid);
-            let (j, rest) = rest.split_at(hid);
-            let (f, o) = rest.split_at(hid);
-            let gates = i.iter().zip(j).zip(f).zip(o);
-            for ((c, h), (((&i, &j), &f), &o)) in c.iter_mut().zip(h.iter_mut()).zip(gates) {
-                *c = *c * sigmoid(f + Self::FORGET_BIAS) + sigmoid(i) * tanh(j);
-                *h = tanh(*c) * sigmoid(o);
-            }
+        pre_activations(&self.kernel, &self.bias, self.inputs, hid, x, h, z);
+        apply_gates(hid, z, c, h);
+    }
+}
+
+/// The gates' pre-activations `z = b + x·K_input + h·K_hidden` of a batch
+/// (`x` `[batch, inputs]`, `h` `[batch, hidden]`, `z` `[batch, 4·hidden]`),
+/// with `kernel` laid out as [`LstmCell`]'s.
+pub(crate) fn pre_activations(
+    kernel: &[f32],
+    bias: &[f32],
+    inputs: usize,
+    hidden: usize,
+    x: &[f32],
+    h: &[f32],
+    z: &mut [f32],
+) {
+    for row in z.chunks_exact_mut(4 * hidden) {
+        row.copy_from_slice(bias);
+    }
+    let (k_input, k_hidden) = kernel.split_at(inputs * 4 * hidden);
+    matmul_acc(x, k_input, z, inputs, 4 * hidden);
+    matmul_acc(h, k_hidden, z, hidden, 4 * hidden);
+}
+
+/// The new state from the pre-activations `z` (gate blocks `(i, j, f, o)`):
+/// `c = c·σ(f + 1) + σ(i)·tanh(j)`, `h = tanh(c)·σ(o)`, in place.
+pub(crate) fn apply_gates(hidden: usize, z: &[f32], c: &mut [f32], h: &mut [f32]) {
+    for ((z, c), h) in z.chunks_exact(4 * hidden).zip(c.chunks_exact_mut(hidden)).zip(h.chunks_exact_mut(hidden)) {
+        let (i, rest) = z.split_at(hidden);
+        let (j, rest) = rest.split_at(hidden);
+        let (f, o) = rest.split_at(hidden);
+        let gates = i.iter().zip(j).zip(f).zip(o);
+        for ((c, h), (((&i, &j), &f), &o)) in c.iter_mut().zip(h.iter_mut()).zip(gates) {
+            *c = *c * sigmoid(f + LstmCell::FORGET_BIAS) + sigmoid(i) * tanh(j);
+            *h = tanh(*c) * sigmoid(o);
         }
     }
 }

@@ -193,7 +193,10 @@ impl LstmNet {
         let [n, hid, o] = self.sizes;
         let count = seqs.count;
         let rows = x.len() / n;
-        assert!(count > 0 && x.len() == rows * n && rows % count == 0, "LstmNet::forward: x is not {count} sequences");
+        assert!(
+            count > 0 && x.len() == rows * n && rows.is_multiple_of(count),
+            "LstmNet::forward: x is not {count} sequences"
+        );
         assert_eq!(seqs.resets.len(), rows, "LstmNet::forward: resets do not fit {rows} rows");
         assert_eq!(seqs.init.len(), count * 2 * hid, "LstmNet::forward: init is not {count} states");
         let steps = rows / count;

@@ -55,6 +55,9 @@ pub enum PolicyKind {
     /// A zoo MLP being fine-tuned (retraining a victim): a diagonal Gaussian
     /// in the zoo's architecture, with the zoo's observation filter.
     ZooMlp,
+    /// A zoo LSTM being fine-tuned: the same, with the zoo's recurrent
+    /// policy branch (`layers` are `[obs, hidden, act]`).
+    ZooLstm,
 }
 
 impl PolicyKind {
@@ -63,6 +66,7 @@ impl PolicyKind {
             PolicyKind::Gaussian => "gaussian",
             PolicyKind::Categorical => "categorical",
             PolicyKind::ZooMlp => "zoo MLP",
+            PolicyKind::ZooLstm => "zoo LSTM",
         }
     }
 }

@@ -3,7 +3,8 @@
 //! load and run the frozen agent-zoo policies of Bansal et al. (2018), the
 //! victims; [`trained`] is the trained adversary's policy of either kind —
 //! [`gaussian`] for continuous actions, [`categorical`] (with action masks)
-//! for discrete ones, [`zoo_mlp`] for a zoo MLP being fine-tuned — stored
+//! for discrete ones, [`zoo_mlp`] and [`zoo_lstm`] for a zoo MLP or LSTM
+//! being fine-tuned — stored
 //! with [`tensors`] and normalized with [`normalize`].
 
 pub mod agent;
@@ -14,6 +15,7 @@ pub mod pickle;
 pub mod tensors;
 pub mod trained;
 pub mod zoo;
+pub mod zoo_lstm;
 pub mod zoo_mlp;
 
 pub use agent::{Agent, Mix, Pick, Policy, Random, Zero, Zoo};
@@ -22,6 +24,7 @@ pub use gaussian::{GaussianPolicy, PolicyKind, RunError, TrainedFor};
 pub use normalize::RunningMeanStd;
 pub use pickle::{PickleError, load_f32_array};
 pub use tensors::{TensorError, Tensors};
-pub use trained::{Trained, TrainedPolicy};
-pub use zoo::{Arch, Layout, MlpParams, ZooError, ZooPolicy, ZooState};
+pub use trained::{PolicyState, Trained, TrainedPolicy};
+pub use zoo::{Arch, Layout, ZooError, ZooParams, ZooPolicy, ZooState};
+pub use zoo_lstm::ZooLstmPolicy;
 pub use zoo_mlp::ZooMlpPolicy;

@@ -1,19 +1,22 @@
 //! A trained policy, whichever kind the run asked for: [`TrainedPolicy`] is
 //! the enum of the kinds (the diagonal Gaussian for continuous actions, the
-//! categorical for discrete ones, a zoo MLP being fine-tuned; more kinds
-//! join it as variants), with what the learner and the players need of
-//! every kind: sizes, its MLP, the observation normalizer and how it
-//! normalizes, saving into and loading from a checkpoint, and drawing an
-//! action with its log-probability.
-//! [`Trained`] plays one in matches (`run:DIR`).
+//! categorical for discrete ones, a zoo MLP or zoo LSTM being fine-tuned;
+//! more kinds join it as variants), with what the learner and the players
+//! need of every kind: sizes, its network (an MLP, or the zoo LSTM's
+//! recurrent one, behind [`feint_nn::Net`]), the observation normalizer and
+//! how it normalizes, saving into and loading from a checkpoint, and drawing
+//! an action with its log-probability from one game's [`PolicyState`] (the
+//! LSTM's memory, carried from step to step). [`Trained`] plays one in
+//! matches (`run:DIR`), its memory zeroed at each episode's start.
 
 use crate::agent::{Agent, Policy};
 use crate::categorical::{self, CategoricalPolicy};
 use crate::gaussian::{GaussianPolicy, PolicyKind, PolicyMeta, RunError, read_checkpoint};
 use crate::normalize::RunningMeanStd;
 use crate::tensors::{TensorError, Tensors};
+use crate::zoo_lstm::ZooLstmPolicy;
 use crate::zoo_mlp::ZooMlpPolicy;
-use feint_nn::Mlp;
+use feint_nn::Net;
 use rand::RngCore;
 use rand_distr::{Distribution, StandardNormal};
 use std::path::Path;
@@ -28,6 +31,23 @@ pub enum TrainedPolicy {
     Gaussian(GaussianPolicy),
     Categorical(CategoricalPolicy),
     ZooMlp(ZooMlpPolicy),
+    ZooLstm(ZooLstmPolicy),
+}
+
+/// One game's acting state of a policy: its network's recurrent state
+/// (empty for a feed-forward kind) and the buffers a step uses.
+#[derive(Debug, Clone)]
+pub struct PolicyState {
+    pub recurrent: Vec<f32>,
+    scratch: Vec<f32>,
+    out: Vec<f32>,
+}
+
+impl PolicyState {
+    /// Zeroes the recurrent state, as at an episode's start.
+    pub fn reset(&mut self) {
+        self.recurrent.fill(0.0);
+    }
 }
 
 impl TrainedPolicy {
@@ -36,6 +56,7 @@ impl TrainedPolicy {
             TrainedPolicy::Gaussian(_) => PolicyKind::Gaussian,
             TrainedPolicy::Categorical(_) => PolicyKind::Categorical,
             TrainedPolicy::ZooMlp(_) => PolicyKind::ZooMlp,
+            TrainedPolicy::ZooLstm(_) => PolicyKind::ZooLstm,
         }
     }
 
@@ -48,37 +69,47 @@ impl TrainedPolicy {
         match self {
             TrainedPolicy::Gaussian(p) => p.act_dim(),
             TrainedPolicy::ZooMlp(p) => p.act_dim(),
+            TrainedPolicy::ZooLstm(p) => p.act_dim(),
             TrainedPolicy::Categorical(_) => 1,
         }
     }
 
     /// The network's output size: the Gaussian's mean, the categorical's logits.
     pub fn out_dim(&self) -> usize {
-        *self.net().layer_sizes().last().expect("at least one layer")
+        self.net().outputs()
     }
 
-    /// The MLP: the Gaussian's (or zoo MLP's) mean, the categorical's logits.
-    pub fn net(&self) -> &Mlp {
+    /// The network: the Gaussian's (or zoo policy's) mean, the categorical's logits.
+    pub fn net(&self) -> Net<'_> {
         match self {
-            TrainedPolicy::Gaussian(p) => &p.mean,
-            TrainedPolicy::ZooMlp(p) => &p.mean,
-            TrainedPolicy::Categorical(p) => &p.logits,
+            TrainedPolicy::Gaussian(p) => Net::Mlp(&p.mean),
+            TrainedPolicy::ZooMlp(p) => Net::Mlp(&p.mean),
+            TrainedPolicy::ZooLstm(p) => Net::Lstm(&p.mean),
+            TrainedPolicy::Categorical(p) => Net::Mlp(&p.logits),
         }
     }
 
-    pub fn net_mut(&mut self) -> &mut Mlp {
+    /// The network's parameters, mutably.
+    pub fn params_mut(&mut self) -> &mut [f32] {
         match self {
-            TrainedPolicy::Gaussian(p) => &mut p.mean,
-            TrainedPolicy::ZooMlp(p) => &mut p.mean,
-            TrainedPolicy::Categorical(p) => &mut p.logits,
+            TrainedPolicy::Gaussian(p) => p.mean.params_mut(),
+            TrainedPolicy::ZooMlp(p) => p.mean.params_mut(),
+            TrainedPolicy::ZooLstm(p) => p.mean.params_mut(),
+            TrainedPolicy::Categorical(p) => p.logits.params_mut(),
         }
     }
 
-    /// The Gaussian's (or zoo MLP's) log-stds (empty for a categorical).
+    /// Whether the network is recurrent (trained on whole sequences).
+    pub fn is_recurrent(&self) -> bool {
+        self.net().state_len() > 0
+    }
+
+    /// The Gaussian's (or zoo policy's) log-stds (empty for a categorical).
     pub fn logstd(&self) -> &[f32] {
         match self {
             TrainedPolicy::Gaussian(p) => &p.logstd,
             TrainedPolicy::ZooMlp(p) => &p.logstd,
+            TrainedPolicy::ZooLstm(p) => &p.logstd,
             TrainedPolicy::Categorical(_) => &[],
         }
     }
@@ -87,16 +118,18 @@ impl TrainedPolicy {
         match self {
             TrainedPolicy::Gaussian(p) => &mut p.logstd,
             TrainedPolicy::ZooMlp(p) => &mut p.logstd,
+            TrainedPolicy::ZooLstm(p) => &mut p.logstd,
             TrainedPolicy::Categorical(_) => &mut [],
         }
     }
 
-    /// The observation statistics (a zoo MLP's: its filter).
+    /// The observation statistics (a zoo policy's: its filter).
     pub fn obs_rms(&self) -> &RunningMeanStd {
         match self {
             TrainedPolicy::Gaussian(p) => &p.obs_rms,
             TrainedPolicy::Categorical(p) => &p.obs_rms,
             TrainedPolicy::ZooMlp(p) => &p.filter,
+            TrainedPolicy::ZooLstm(p) => &p.filter,
         }
     }
 
@@ -105,7 +138,14 @@ impl TrainedPolicy {
             TrainedPolicy::Gaussian(p) => &mut p.obs_rms,
             TrainedPolicy::Categorical(p) => &mut p.obs_rms,
             TrainedPolicy::ZooMlp(p) => &mut p.filter,
+            TrainedPolicy::ZooLstm(p) => &mut p.filter,
         }
+    }
+
+    /// Whether this is a zoo policy being fine-tuned (whose filter stays
+    /// frozen unless the run updates it).
+    pub fn is_zoo(&self) -> bool {
+        matches!(self, TrainedPolicy::ZooMlp(_) | TrainedPolicy::ZooLstm(_))
     }
 
     /// Bound of the normalized observation.
@@ -113,16 +153,17 @@ impl TrainedPolicy {
         match self {
             TrainedPolicy::Gaussian(p) => p.clip_obs,
             TrainedPolicy::Categorical(p) => p.clip_obs,
-            TrainedPolicy::ZooMlp(_) => crate::zoo::ZOO_OBS_CLIP,
+            TrainedPolicy::ZooMlp(_) | TrainedPolicy::ZooLstm(_) => crate::zoo::ZOO_OBS_CLIP,
         }
     }
 
     /// Normalizes raw observations (rows of `xs`) in place, as this kind
     /// does: `VecNormalize`'s `(x - mean) / sqrt(var + 1e-8)`, or the zoo's
-    /// filter formula for a zoo MLP; clipped to ±[`clip_obs`](Self::clip_obs).
+    /// filter formula for a zoo policy; clipped to ±[`clip_obs`](Self::clip_obs).
     pub fn normalize(&self, xs: &mut [f32]) {
         match self {
             TrainedPolicy::ZooMlp(p) => p.normalize(xs),
+            TrainedPolicy::ZooLstm(p) => p.normalize(xs),
             _ => self.obs_rms().normalize(xs, self.clip_obs()),
         }
     }
@@ -136,6 +177,7 @@ impl TrainedPolicy {
             TrainedPolicy::Gaussian(p) => p.save_into(t),
             TrainedPolicy::Categorical(p) => p.save_into(t),
             TrainedPolicy::ZooMlp(p) => p.save_into(t),
+            TrainedPolicy::ZooLstm(p) => p.save_into(t),
         }
     }
 
@@ -146,6 +188,7 @@ impl TrainedPolicy {
                 TrainedPolicy::Categorical(CategoricalPolicy::load_from(t, &meta.layers, meta.clip_obs)?)
             }
             PolicyKind::ZooMlp => TrainedPolicy::ZooMlp(ZooMlpPolicy::load_from(t, &meta.layers)?),
+            PolicyKind::ZooLstm => TrainedPolicy::ZooLstm(ZooLstmPolicy::load_from(t, &meta.layers)?),
         })
     }
 
@@ -159,29 +202,41 @@ impl TrainedPolicy {
         if meta.layers.len() < 2 {
             return Err(bad("the policy needs at least an input and an output layer".into()));
         }
+        if meta.kind == PolicyKind::ZooLstm && meta.layers.len() != 3 {
+            return Err(bad(format!("a zoo LSTM has layers [obs, hidden, act], not {:?}", meta.layers)));
+        }
         Ok(TrainedPolicy::load_from(&tensors, &meta)?)
     }
 
+    /// A fresh acting state for one game (recurrent state zero).
+    pub fn new_state(&self) -> PolicyState {
+        let net = self.net();
+        PolicyState {
+            recurrent: vec![0.0; net.state_len()],
+            scratch: vec![0.0; net.scratch_len()],
+            out: vec![0.0; net.outputs()],
+        }
+    }
+
     /// Draws an action for the normalized observation `obs` into `action`
-    /// (length [`Self::act_dim`]) and returns its log-probability; `net_out`
-    /// (length [`Self::out_dim`]) and `scratch` are the network's buffers.
-    /// The Gaussian takes one standard normal per dimension from `rng`, the
-    /// categorical one uniform; `deterministic` takes the mean / the most
-    /// likely allowed action (log-probability then meaningless).
-    #[allow(clippy::too_many_arguments)]
+    /// (length [`Self::act_dim`]) and returns its log-probability, advancing
+    /// `state`'s recurrent part. The Gaussian kinds take one standard normal
+    /// per dimension from `rng`, the categorical one uniform;
+    /// `deterministic` takes the mean / the most likely allowed action
+    /// (log-probability then meaningless).
     pub fn sample(
         &self,
         obs: &[f32],
         mask: Option<&[bool]>,
         deterministic: bool,
         rng: &mut dyn RngCore,
-        scratch: &mut [f32],
-        net_out: &mut [f32],
+        state: &mut PolicyState,
         action: &mut [f32],
     ) -> f32 {
-        self.net().forward_into(obs, 1, scratch, net_out);
+        let PolicyState { recurrent, scratch, out: net_out } = state;
+        self.net().step(obs, recurrent, scratch, net_out);
         match self {
-            TrainedPolicy::Gaussian(_) | TrainedPolicy::ZooMlp(_) => {
+            TrainedPolicy::Gaussian(_) | TrainedPolicy::ZooMlp(_) | TrainedPolicy::ZooLstm(_) => {
                 if deterministic {
                     action.copy_from_slice(net_out);
                     return 0.0;
@@ -215,20 +270,29 @@ pub struct Trained {
 struct TrainedAgent {
     policy: Arc<TrainedPolicy>,
     x: Vec<f32>,
-    scratch: Vec<f32>,
-    out: Vec<f32>,
+    state: PolicyState,
     deterministic: bool,
 }
 
 impl Agent for TrainedAgent {
-    fn reset(&mut self) {}
+    fn reset(&mut self) {
+        self.state.reset();
+    }
 
+    /// The recurrent state, little-endian f32 (empty for a feed-forward kind).
     fn save_state(&self) -> Option<Vec<u8>> {
-        Some(Vec::new())
+        Some(self.state.recurrent.iter().flat_map(|x| x.to_le_bytes()).collect())
     }
 
     fn load_state(&mut self, state: &[u8]) -> Result<(), String> {
-        crate::agent::load_stateless(state)
+        let want = 4 * self.state.recurrent.len();
+        if state.len() != want {
+            return Err(format!("a {} agent's state is {want} bytes, not {}", self.policy.kind().name(), state.len()));
+        }
+        for (x, c) in self.state.recurrent.iter_mut().zip(state.chunks_exact(4)) {
+            *x = f32::from_le_bytes(c.try_into().expect("4 bytes"));
+        }
+        Ok(())
     }
 
     fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {
@@ -239,7 +303,7 @@ impl Agent for TrainedAgent {
         let p = &self.policy;
         self.x.copy_from_slice(obs);
         p.normalize(&mut self.x);
-        p.sample(&self.x, mask, self.deterministic, rng, &mut self.scratch, &mut self.out, out);
+        p.sample(&self.x, mask, self.deterministic, rng, &mut self.state, out);
     }
 }
 
@@ -250,12 +314,6 @@ impl Policy for Trained {
 
     fn agent(&self, deterministic: bool) -> Box<dyn Agent> {
         let p = &self.policy;
-        Box::new(TrainedAgent {
-            policy: p.clone(),
-            x: vec![0.0; p.obs_dim()],
-            scratch: vec![0.0; p.net().scratch_len(1)],
-            out: vec![0.0; p.out_dim()],
-            deterministic,
-        })
+        Box::new(TrainedAgent { policy: p.clone(), x: vec![0.0; p.obs_dim()], state: p.new_state(), deterministic })
     }
 }

@@ -250,12 +250,16 @@ pub struct ZooPolicy {
     std: Vec<f32>,
 }
 
-/// A zoo MLP's parameters in the layout of a trainable [`feint_nn::Mlp`]
-/// (layer by layer, each `[inputs, outputs]` weight then its bias; the zoo's
-/// `Dense` layers store theirs the same way), for fine-tuning it.
+/// A zoo policy's parameters in the layout of a trainable network, for
+/// fine-tuning it: an MLP's as a [`feint_nn::Mlp`]'s (layer by layer, each
+/// `[inputs, outputs]` weight then its bias; the zoo's `Dense` layers store
+/// theirs the same way), an LSTM's as a [`feint_nn::LstmNet`]'s (the zoo's
+/// own order: embedding, LSTM kernel and bias, head).
 #[derive(Debug, Clone, PartialEq)]
-pub struct MlpParams {
-    /// Layer sizes of both branches' trunks and heads: `[obs, 64, 64, out]`.
+pub struct ZooParams {
+    pub arch: Arch,
+    /// Layer sizes of both branches: `[obs, 64, 64, out]` (MLP),
+    /// `[obs, 128, out]` (LSTM).
     pub policy_layers: Vec<usize>,
     pub policy: Vec<f32>,
     pub value_layers: Vec<usize>,
@@ -475,26 +479,37 @@ impl ZooPolicy {
         (&self.obs_mean, &self.obs_std)
     }
 
-    /// The MLP's parameters for fine-tuning; `None` for an LSTM.
-    pub fn mlp_params(&self) -> Option<MlpParams> {
-        let Net::Mlp { value, policy } = &self.net else { return None };
-        let flat = |b: &MlpBranch| -> Vec<f32> {
-            [&b.fc1, &b.fc2, &b.head].iter().flat_map(|d| d.weight().iter().chain(d.bias()).copied()).collect()
+    /// The parameters of both branches, the log-stds and the filters, for fine-tuning.
+    pub fn trainable_params(&self) -> ZooParams {
+        let dense = |d: &Dense| d.weight().iter().chain(d.bias()).copied().collect::<Vec<f32>>();
+        let mlp = |b: &MlpBranch| [&b.fc1, &b.fc2, &b.head].into_iter().flat_map(dense).collect();
+        let lstm = |b: &LstmBranch| -> Vec<f32> {
+            let cell = b.cell.kernel().iter().chain(b.cell.bias()).copied();
+            dense(&b.embed).into_iter().chain(cell).chain(dense(&b.head)).collect()
         };
         let (o, a) = (self.layout.obs_dim, self.layout.act_dim);
+        let (policy_layers, policy, value_layers, value) = match &self.net {
+            Net::Mlp { value, policy } => {
+                (vec![o, MLP_HIDDEN, MLP_HIDDEN, a], mlp(policy), vec![o, MLP_HIDDEN, MLP_HIDDEN, 1], mlp(value))
+            }
+            Net::Lstm { value, policy } => {
+                (vec![o, LSTM_HIDDEN, a], lstm(policy), vec![o, LSTM_HIDDEN, 1], lstm(value))
+            }
+        };
         let (sum, sumsq, count) = &self.obs_sums;
-        Some(MlpParams {
-            policy_layers: vec![o, MLP_HIDDEN, MLP_HIDDEN, a],
-            policy: flat(policy),
-            value_layers: vec![o, MLP_HIDDEN, MLP_HIDDEN, 1],
-            value: flat(value),
+        ZooParams {
+            arch: self.layout.arch,
+            policy_layers,
+            policy,
+            value_layers,
+            value,
             logstd: self.logstd.clone(),
             obs_sum: sum.clone(),
             obs_sumsq: sumsq.clone(),
             obs_count: *count,
             ret_mean: self.ret_mean,
             ret_std: self.ret_std,
-        })
+        }
     }
 
     /// A fresh per-game state (recurrent state zero).

@@ -8,12 +8,13 @@
 //! variance, count): folding a batch into it gives what the zoo's own
 //! sum / sum-of-squares / count filter would, so a filter that keeps
 //! updating continues the zoo's statistics. The value branch is not part of
-//! the policy: the learner takes it as its V (see `feint-ppo`).
+//! the policy: the learner takes it as its V (see `feint-ppo`). The filter,
+//! its normalization and the tensors are shared with [`crate::zoo_lstm`].
 
 use crate::gaussian::put_obs_rms;
 use crate::normalize::RunningMeanStd;
 use crate::tensors::{TensorError, Tensors};
-use crate::zoo::{MlpParams, ZOO_MIN_VARIANCE, ZOO_OBS_CLIP, ZooPolicy};
+use crate::zoo::{Arch, ZOO_MIN_VARIANCE, ZOO_OBS_CLIP, ZooParams, ZooPolicy};
 use feint_nn::Mlp;
 
 /// A fine-tunable zoo MLP policy: a diagonal Gaussian whose mean is the zoo's
@@ -29,31 +30,65 @@ pub struct ZooMlpPolicy {
     pub filter: RunningMeanStd,
 }
 
+/// The zoo's parameters of `zoo`, checked to be of family `arch` (an error
+/// naming the policy otherwise).
+pub(crate) fn params_of(zoo: &ZooPolicy, arch: Arch) -> Result<ZooParams, String> {
+    let p = zoo.trainable_params();
+    if p.arch != arch {
+        return Err(format!("{} is a {}, not a zoo {arch}", zoo.name(), zoo.layout()));
+    }
+    Ok(p)
+}
+
+/// The zoo's observation filter as a [`RunningMeanStd`] (mean and
+/// population variance of its sums, its count).
+pub(crate) fn filter_of(p: &ZooParams) -> RunningMeanStd {
+    let count = f64::from(p.obs_count);
+    let mean: Vec<f64> = p.obs_sum.iter().map(|&s| f64::from(s) / count).collect();
+    let var = p.obs_sumsq.iter().zip(&mean).map(|(&sq, m)| f64::from(sq) / count - m * m).collect();
+    RunningMeanStd { mean, var, count }
+}
+
+/// The zoo's normalization of each row of `xs` by `filter`, in place.
+pub(crate) fn zoo_normalize(filter: &RunningMeanStd, xs: &mut [f32]) {
+    let dim = filter.dim();
+    for (i, x) in xs.iter_mut().enumerate() {
+        let d = i % dim;
+        let std = filter.var[d].max(f64::from(ZOO_MIN_VARIANCE)).sqrt();
+        *x = (((f64::from(*x) - filter.mean[d]) / std) as f32).clamp(-ZOO_OBS_CLIP, ZOO_OBS_CLIP);
+    }
+}
+
+/// Adds a zoo policy's tensors to `t`: its network's weights
+/// (`policy.mean`), `policy.logstd` and its filter (`obs_rms.*`).
+pub(crate) fn save_zoo(t: &mut Tensors, mean: &[f32], logstd: &[f32], filter: &RunningMeanStd) {
+    t.put_f32("policy.mean", mean);
+    t.put_f32("policy.logstd", logstd);
+    put_obs_rms(t, filter);
+}
+
+/// Reads what [`save_zoo`] wrote: `n` weights, `act` log-stds, an `obs`-wide filter.
+pub(crate) fn load_zoo(
+    t: &Tensors,
+    n: usize,
+    obs: usize,
+    act: usize,
+) -> Result<(Vec<f32>, Vec<f32>, RunningMeanStd), TensorError> {
+    let mean = t.f32("policy.mean", Some(n))?.to_vec();
+    Ok((mean, t.f32("policy.logstd", Some(act))?.to_vec(), crate::gaussian::get_obs_rms(t, obs)?))
+}
+
 impl ZooMlpPolicy {
     /// The policy of a zoo MLP and its value branch (an [`Mlp`] whose output
     /// is the zoo's normalized value); an error naming the policy for an LSTM.
     pub fn from_zoo(zoo: &ZooPolicy) -> Result<(ZooMlpPolicy, Mlp), String> {
-        let p = zoo.mlp_params().ok_or_else(|| {
-            format!(
-                "{} is a {}: only zoo MLP policies can be fine-tuned so far (the LSTM's training is not built yet)",
-                zoo.name(),
-                zoo.layout()
-            )
-        })?;
-        Ok(ZooMlpPolicy::from_params(&p))
-    }
-
-    /// As [`from_zoo`](Self::from_zoo), from the parameters themselves.
-    pub fn from_params(p: &MlpParams) -> (ZooMlpPolicy, Mlp) {
-        let count = f64::from(p.obs_count);
-        let mean: Vec<f64> = p.obs_sum.iter().map(|&s| f64::from(s) / count).collect();
-        let var = p.obs_sumsq.iter().zip(&mean).map(|(&sq, m)| f64::from(sq) / count - m * m).collect();
+        let p = params_of(zoo, Arch::Mlp)?;
         let policy = ZooMlpPolicy {
             mean: Mlp::from_params(&p.policy_layers, p.policy.clone()),
             logstd: p.logstd.clone(),
-            filter: RunningMeanStd { mean, var, count },
+            filter: filter_of(&p),
         };
-        (policy, Mlp::from_params(&p.value_layers, p.value.clone()))
+        Ok((policy, Mlp::from_params(&p.value_layers, p.value)))
     }
 
     pub fn obs_dim(&self) -> usize {
@@ -66,36 +101,24 @@ impl ZooMlpPolicy {
 
     /// The zoo's normalization of each row of `xs`, in place.
     pub fn normalize(&self, xs: &mut [f32]) {
-        let f = &self.filter;
-        let dim = f.dim();
-        for (i, x) in xs.iter_mut().enumerate() {
-            let d = i % dim;
-            let std = f.var[d].max(f64::from(ZOO_MIN_VARIANCE)).sqrt();
-            *x = (((f64::from(*x) - f.mean[d]) / std) as f32).clamp(-ZOO_OBS_CLIP, ZOO_OBS_CLIP);
-        }
+        zoo_normalize(&self.filter, xs);
     }
 
     /// Adds this policy's tensors to `t`: the zoo architecture's weights
     /// (`policy.mean`, `policy.logstd`) and its filter (`obs_rms.*`).
     pub fn save_into(&self, t: &mut Tensors) {
-        t.put_f32("policy.mean", self.mean.params());
-        t.put_f32("policy.logstd", &self.logstd);
-        put_obs_rms(t, &self.filter);
+        save_zoo(t, self.mean.params(), &self.logstd, &self.filter);
     }
 
     pub fn load_from(t: &Tensors, layers: &[usize]) -> Result<ZooMlpPolicy, TensorError> {
-        let n = Mlp::param_count(layers);
         let act = *layers.last().expect("at least one layer");
-        Ok(ZooMlpPolicy {
-            mean: Mlp::from_params(layers, t.f32("policy.mean", Some(n))?.to_vec()),
-            logstd: t.f32("policy.logstd", Some(act))?.to_vec(),
-            filter: crate::gaussian::get_obs_rms(t, layers[0])?,
-        })
+        let (mean, logstd, filter) = load_zoo(t, Mlp::param_count(layers), layers[0], act)?;
+        Ok(ZooMlpPolicy { mean: Mlp::from_params(layers, mean), logstd, filter })
     }
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::zoo::{Arch, Layout};
     use rand::{Rng, SeedableRng};
@@ -122,7 +145,7 @@ mod tests {
     fn acts_and_values_as_the_zoo_policy_does() {
         let zoo = random_zoo(5, 3, 1);
         let (policy, value) = ZooMlpPolicy::from_zoo(&zoo).unwrap();
-        let p = zoo.mlp_params().unwrap();
+        let p = zoo.trainable_params();
         let mut state = zoo.new_state();
         for obs in [[0.3, -1.0, 2.0, 40.0, 0.0], [-0.01, 0.5, 1.5, -3.0, 2.0]] {
             let mut expected = [0.0; 3];
@@ -147,7 +170,7 @@ mod tests {
     fn an_updating_filter_continues_the_zoos_sums() {
         let zoo = random_zoo(2, 1, 2);
         let (mut policy, _) = ZooMlpPolicy::from_zoo(&zoo).unwrap();
-        let p = zoo.mlp_params().unwrap();
+        let p = zoo.trainable_params();
         let batch = [1.0f32, 2.0, -3.0, 0.5, 4.0, 1.0];
         policy.filter.update(&batch);
         let count = f64::from(p.obs_count) + 3.0;
@@ -162,13 +185,13 @@ mod tests {
     }
 
     #[test]
-    fn an_lstm_is_refused_by_name() {
+    fn an_lstm_is_not_a_zoo_mlp() {
         let layout = Layout { arch: Arch::Lstm, obs_dim: 3, act_dim: 2 };
         let mut p = vec![0.01; layout.param_count()];
         p[2] = 1.0;
         p[3 + 6] = 1.0;
         let zoo = ZooPolicy::from_params(&p, 3, 2, "sumo/humans/agent_parameters-v1.pkl").unwrap();
         let err = ZooMlpPolicy::from_zoo(&zoo).unwrap_err();
-        assert!(err.contains("sumo/humans/agent_parameters-v1.pkl is a 3->2 LSTM"), "{err}");
+        assert_eq!(err, "sumo/humans/agent_parameters-v1.pkl is a 3->2 LSTM, not a zoo MLP");
     }
 }

@@ -9,7 +9,8 @@
 //! with CleanRL's orthogonal initialization, a cached forward pass and an
 //! accumulating backward pass over one flat parameter vector, an
 //! [`LstmNet`] (the zoo's ReLU embedding → LSTM → linear head) with
-//! backpropagation through time over sequences with episode resets, the [`Adam`]
+//! backpropagation through time over sequences with episode resets, [`Net`]
+//! over both kinds, the [`Adam`]
 //! optimizer with PyTorch's exact update, and global [`clip_grad_norm`]. All
 //! shapes are checked with assertions: a mismatch is a programming error,
 //! not a data error.
@@ -20,6 +21,7 @@ mod gemm;
 mod lstm;
 mod lstm_net;
 mod mlp;
+mod net;
 mod optim;
 
 pub use activation::{relu_inplace, sigmoid, sigmoid_inplace, tanh, tanh_inplace};
@@ -28,4 +30,5 @@ pub use gemm::{SGEMM_MIN_ROWS, matmul_acc, matmul_nt_acc, matmul_tn_acc};
 pub use lstm::LstmCell;
 pub use lstm_net::{LstmCache, LstmNet, Sequences};
 pub use mlp::{Mlp, MlpCache};
+pub use net::{Net, NetCache, Network};
 pub use optim::{Adam, clip_grad_norm};

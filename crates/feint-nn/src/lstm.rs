@@ -47,6 +47,15 @@ impl LstmCell {
         self.hidden
     }
 
+    /// The kernel, `[inputs + hidden, 4·hidden]` row-major.
+    pub fn kernel(&self) -> &[f32] {
+        &self.kernel
+    }
+
+    pub fn bias(&self) -> &[f32] {
+        &self.bias
+    }
+
     /// The length of scratch [`step`](Self::step) needs for `batch` rows.
     pub fn scratch_len(&self, batch: usize) -> usize {
         batch * 4 * self.hidden

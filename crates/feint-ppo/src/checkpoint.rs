@@ -1,6 +1,7 @@
 //! Checkpoints of a training run, one consistent unit: a tensors file
 //! `checkpoint-UPDATE.safetensors` (every weight, Adam moment, running
-//! statistic and running discounted return) and `checkpoint.json` (shapes,
+//! statistic, running discounted return and, for a recurrent policy, each
+//! training game's memory) and `checkpoint.json` (shapes,
 //! counters, RNG states, each training game's snapshot, the configuration
 //! and what was attacked), which names the tensors file with its SHA-256.
 //! The JSON is written last and is the commit: until it is renamed into
@@ -15,7 +16,7 @@ use crate::env::EnvState;
 use crate::learner::Learner;
 use feint_agents::gaussian::{CHECKPOINT_META, PolicyMeta, checkpoint_tensors_file, read_checkpoint, sha256_hex};
 use feint_agents::{RunningMeanStd, Tensors, TrainedPolicy};
-use feint_nn::{Adam, Mlp};
+use feint_nn::{Adam, LstmNet, Mlp, Network};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -47,6 +48,8 @@ pub struct Meta {
     pub run: RunInfo,
     pub config: AttackConfig,
     pub policy: PolicyMeta,
+    /// V^α's layer sizes: an MLP's, or for a recurrent policy its LSTM's
+    /// (`[obs, hidden, 1]`).
     pub value_layers: Vec<usize>,
     pub victim_value_layers: Vec<usize>,
     pub global_step: u64,
@@ -79,6 +82,9 @@ pub struct Games {
     /// Each game's running discounted return of the adversary's / victim's reward.
     pub ret: Vec<f64>,
     pub victim_ret: Vec<f64>,
+    /// Each game's recurrent state of the trained seat, one after another
+    /// ([`Learner::memory_len`] each; empty for feed-forward networks).
+    pub memory: Vec<f32>,
 }
 
 fn put_adam(t: &mut Tensors, name: &str, a: &Adam) {
@@ -124,7 +130,7 @@ fn save_with(
 ) -> anyhow::Result<()> {
     let mut t = Tensors::new();
     l.policy.save_into(&mut t);
-    t.put_f32("value", l.value.params());
+    t.put_f32("value", l.value.net().params());
     t.put_f32("victim_value", l.victim_value.params());
     put_adam(&mut t, "adam.policy", &l.opt_policy);
     if !l.policy.logstd().is_empty() {
@@ -136,6 +142,9 @@ fn save_with(
     put_rms(&mut t, "victim_ret_rms", &l.victim_ret_rms);
     t.put_f64("env.ret", &games.ret);
     t.put_f64("env.victim_ret", &games.victim_ret);
+    if !games.memory.is_empty() {
+        t.put_f32("env.memory", &games.memory);
+    }
     t.put_f64("checkpoint.update", &[l.update as f64]);
     let bytes = t.to_bytes();
     let file = checkpoint_tensors_file(l.update);
@@ -144,7 +153,7 @@ fn save_with(
         run: run.clone(),
         config: cfg.clone(),
         policy: l.policy.meta(),
-        value_layers: l.value.layer_sizes().to_vec(),
+        value_layers: l.value.net().layer_sizes().to_vec(),
         victim_value_layers: l.victim_value.layer_sizes().to_vec(),
         global_step: l.global_step,
         update: l.update,
@@ -202,7 +211,21 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
     );
     let policy = TrainedPolicy::load_from(&t, &meta.policy)?;
     let cfg = &meta.config;
-    let value_n = Mlp::param_count(&meta.value_layers);
+    // V^α is recurrent exactly when the policy is.
+    let recurrent = policy.is_recurrent();
+    anyhow::ensure!(
+        !recurrent || meta.value_layers.len() == 3,
+        "{}: a recurrent V^α has value_layers [obs, hidden, 1], not {:?}\n  fix: restore it or start a new run",
+        meta_file.display(),
+        meta.value_layers
+    );
+    let value_n =
+        if recurrent { LstmNet::param_count(&meta.value_layers) } else { Mlp::param_count(&meta.value_layers) };
+    let value = t.f32("value", Some(value_n))?.to_vec();
+    let value = match recurrent {
+        true => Network::Lstm(LstmNet::from_params(&meta.value_layers, value)),
+        false => Network::Mlp(Mlp::from_params(&meta.value_layers, value)),
+    };
     let victim_n = Mlp::param_count(&meta.victim_value_layers);
     let [s_p, s_l, s_v, s_vv] = meta.adam_steps;
     let learner = Learner {
@@ -213,7 +236,7 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
         },
         opt_value: get_adam(&t, "adam.value", value_n, cfg, s_v)?,
         opt_victim_value: get_adam(&t, "adam.victim_value", victim_n, cfg, s_vv)?,
-        value: Mlp::from_params(&meta.value_layers, t.f32("value", Some(value_n))?.to_vec()),
+        value,
         victim_value: Mlp::from_params(&meta.victim_value_layers, t.f32("victim_value", Some(victim_n))?.to_vec()),
         ret_rms: get_rms(&t, "ret_rms", 1)?,
         victim_ret_rms: get_rms(&t, "victim_ret_rms", 1)?,
@@ -223,9 +246,10 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
         update: meta.update,
     };
     let n = cfg.ppo.num_envs;
+    let memory_len = n * learner.memory_len();
     let games = if meta.format == 1 {
         let envs = meta.env_episodes.iter().map(|&episode| EnvState { episode, snapshot: None }).collect();
-        Games { envs, ret: vec![0.0; n], victim_ret: vec![0.0; n] }
+        Games { envs, ret: vec![0.0; n], victim_ret: vec![0.0; n], memory: vec![0.0; memory_len] }
     } else {
         anyhow::ensure!(
             meta.envs.len() == n,
@@ -234,7 +258,8 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
             meta.envs.len()
         );
         let (ret, victim_ret) = (t.f64("env.ret", Some(n))?.to_vec(), t.f64("env.victim_ret", Some(n))?.to_vec());
-        Games { envs: meta.envs.clone(), ret, victim_ret }
+        let memory = if memory_len == 0 { Vec::new() } else { t.f32("env.memory", Some(memory_len))?.to_vec() };
+        Games { envs: meta.envs.clone(), ret, victim_ret, memory }
     };
     Ok((learner, meta, games))
 }
@@ -260,8 +285,12 @@ mod tests {
             RunInfo { game: "g".into(), victim: "v".into(), adversary_seat: 0, physics: "none".into(), start: None };
         let mut learner = Learner::new(&cfg, 3, feint_agents::PolicyKind::Gaussian, 2);
         learner.update = 3;
-        let games =
-            Games { envs: vec![EnvState { episode: 7, snapshot: None }], ret: vec![0.5], victim_ret: vec![-0.25] };
+        let games = Games {
+            envs: vec![EnvState { episode: 7, snapshot: None }],
+            ret: vec![0.5],
+            victim_ret: vec![-0.25],
+            memory: Vec::new(),
+        };
         (cfg, run, learner, games)
     }
 
@@ -275,7 +304,7 @@ mod tests {
         save(&d, &l, &cfg, &run, &games).unwrap();
         let third = l.clone();
         l.update = 4;
-        l.policy.net_mut().params_mut()[0] += 1.0;
+        l.policy.params_mut()[0] += 1.0;
         let killed = |path: &Path, bytes: &[u8]| {
             if path.ends_with(CHECKPOINT_META) {
                 return Err(std::io::Error::other("killed"));

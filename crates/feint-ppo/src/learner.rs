@@ -4,10 +4,16 @@
 //! epochs of shuffled minibatches, each taking one clipped-gradient Adam step
 //! on the policy + V^α and one on V^v. The policy is of the kind the game's
 //! action space asks for (a Gaussian for a box, a categorical with its
-//! action mask for discrete actions), or a zoo MLP being fine-tuned (a
-//! Gaussian too, with the zoo's value branch as V^α: [`Learner::from_zoo`]);
+//! action mask for discrete actions), or a zoo MLP or LSTM being fine-tuned
+//! (a Gaussian too, with the zoo's value branch as V^α: [`Learner::from_zoo`]);
 //! one loop trains every kind, only the log-likelihood and its chain rule
-//! differ ([`policy_logp`], [`policy_backward`]).
+//! differ ([`policy_logp`], [`policy_backward`]). V^α is a [`Network`]:
+//! recurrent exactly when the policy is (a zoo LSTM's value branch). A
+//! recurrent policy learns by truncated backpropagation through time: its
+//! minibatches are whole games' segments (a shuffled subset of the games,
+//! `num_envs / num_minibatches` per minibatch, as CleanRL's
+//! `ppo_atari_lstm.py`), each run again from the state the rollout recorded
+//! at the segment's start, reset where an episode started.
 
 use crate::config::AttackConfig;
 use crate::gae::gae;
@@ -15,9 +21,10 @@ use crate::objective::{normalize, policy_loss, value_loss};
 use feint_agents::categorical::{entropy, log_softmax};
 use feint_agents::trained::LOG_SQRT_2PI;
 use feint_agents::{
-    CategoricalPolicy, GaussianPolicy, PolicyKind, RunningMeanStd, TrainedPolicy, ZooMlpPolicy, ZooPolicy,
+    Arch, CategoricalPolicy, GaussianPolicy, PolicyKind, RunningMeanStd, TrainedPolicy, ZooLstmPolicy, ZooMlpPolicy,
+    ZooPolicy,
 };
-use feint_nn::{Adam, Mlp, MlpCache, clip_grad_norm};
+use feint_nn::{Adam, Mlp, Net, NetCache, Network, Sequences, clip_grad_norm};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -32,7 +39,8 @@ pub fn adam(n: usize, cfg: &AttackConfig) -> Adam {
 #[derive(Debug, Clone)]
 pub struct Learner {
     pub policy: TrainedPolicy,
-    pub value: Mlp,
+    /// V^α: an MLP, or (for a recurrent policy) an LSTM.
+    pub value: Network,
     pub victim_value: Mlp,
     pub opt_policy: Adam,
     pub opt_logstd: Adam,
@@ -51,7 +59,7 @@ impl Learner {
     /// Gaussian's action dimension, or the categorical's number of actions.
     ///
     /// # Panics
-    /// For [`PolicyKind::ZooMlp`], which starts from its file ([`Learner::from_zoo`]).
+    /// For the zoo kinds, which start from their file ([`Learner::from_zoo`]).
     pub fn new(cfg: &AttackConfig, obs_dim: usize, kind: PolicyKind, out: usize) -> Learner {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let layers = |hidden: &[usize], out: usize| -> Vec<usize> {
@@ -67,35 +75,47 @@ impl Learner {
                 TrainedPolicy::Gaussian(GaussianPolicy { mean: net, logstd: vec![0.0; out], obs_rms, clip_obs })
             }
             PolicyKind::Categorical => TrainedPolicy::Categorical(CategoricalPolicy { logits: net, obs_rms, clip_obs }),
-            PolicyKind::ZooMlp => panic!("a zoo MLP starts from its zoo file: Learner::from_zoo"),
+            PolicyKind::ZooMlp | PolicyKind::ZooLstm => {
+                panic!("a zoo policy starts from its zoo file: Learner::from_zoo")
+            }
         };
-        Learner::with(cfg, policy, value, victim_value, rng)
+        Learner::with(cfg, policy, Network::Mlp(value), victim_value, rng)
     }
 
-    /// A learner that fine-tunes the zoo MLP `zoo` (retraining a victim):
-    /// its policy branch and log-stds as the policy, its filter as the
-    /// observation normalizer, and its value branch as V^α. The branch
+    /// A learner that fine-tunes the zoo MLP or LSTM `zoo` (retraining a
+    /// victim): its policy branch and log-stds as the policy, its filter as
+    /// the observation normalizer, and its value branch (recurrent for an
+    /// LSTM) as V^α. The branch
     /// predicts the value in the zoo's return-filter units, (V - mean) / std;
     /// the learner's returns are scaled by the running std of the
     /// discounted return, a like scale, so it is a start the value loss
     /// corrects, not a fixed target. V^v is fresh (an own-reward run does
-    /// not use it). An LSTM is an error naming the file.
+    /// not use it).
     pub fn from_zoo(cfg: &AttackConfig, zoo: &ZooPolicy) -> Result<Learner, String> {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-        let (policy, value) = ZooMlpPolicy::from_zoo(zoo)?;
+        let (policy, value) = match zoo.layout().arch {
+            Arch::Mlp => {
+                let (policy, value) = ZooMlpPolicy::from_zoo(zoo)?;
+                (TrainedPolicy::ZooMlp(policy), Network::Mlp(value))
+            }
+            Arch::Lstm => {
+                let (policy, value) = ZooLstmPolicy::from_zoo(zoo)?;
+                (TrainedPolicy::ZooLstm(policy), Network::Lstm(value))
+            }
+        };
         let layers: Vec<usize> = std::iter::once(zoo.obs_dim())
             .chain(cfg.ppo.victim_value_hidden.iter().copied())
             .chain(std::iter::once(1))
             .collect();
         let victim_value = Mlp::new(&layers, 1.0, &mut rng);
-        Ok(Learner::with(cfg, TrainedPolicy::ZooMlp(policy), value, victim_value, rng))
+        Ok(Learner::with(cfg, policy, value, victim_value, rng))
     }
 
-    fn with(cfg: &AttackConfig, policy: TrainedPolicy, value: Mlp, victim_value: Mlp, rng: ChaCha8Rng) -> Learner {
+    fn with(cfg: &AttackConfig, policy: TrainedPolicy, value: Network, victim_value: Mlp, rng: ChaCha8Rng) -> Learner {
         Learner {
             opt_policy: adam(policy.net().num_params(), cfg),
             opt_logstd: adam(policy.logstd().len(), cfg),
-            opt_value: adam(value.num_params(), cfg),
+            opt_value: adam(value.net().num_params(), cfg),
             opt_victim_value: adam(victim_value.num_params(), cfg),
             policy,
             value,
@@ -106,6 +126,12 @@ impl Learner {
             global_step: 0,
             update: 0,
         }
+    }
+
+    /// The length of one game's recurrent state: the policy's, then V^α's
+    /// (0 for feed-forward networks).
+    pub fn memory_len(&self) -> usize {
+        self.policy.net().state_len() + self.value.net().state_len()
     }
 }
 
@@ -123,6 +149,9 @@ pub struct Batch {
     pub rewards: Vec<f32>,
     pub victim_rewards: Vec<f32>,
     pub dones: Vec<bool>,
+    /// Each game's recurrent state at the rollout's start (policy, then
+    /// V^α: [`Learner::memory_len`] per game; empty for feed-forward networks).
+    pub start_states: Vec<f32>,
 }
 
 impl Batch {
@@ -136,6 +165,7 @@ impl Batch {
         self.rewards.clear();
         self.victim_rewards.clear();
         self.dones.clear();
+        self.start_states.clear();
     }
 }
 
@@ -189,8 +219,13 @@ fn explained_variance(pred: &[f32], target: &[f32]) -> f64 {
 /// Gradients and statistics of one slice of a minibatch.
 #[derive(Debug, Default)]
 struct Part {
-    cache: MlpCache,
+    cache: NetCache,
     obs: Vec<f32>,
+    /// A recurrent slice's episode starts and the initial states of its
+    /// games (policy, V^α), sequence after sequence.
+    resets: Vec<bool>,
+    init_policy: Vec<f32>,
+    init_value: Vec<f32>,
     act: Vec<f32>,
     /// The policy network's outputs (Gaussian: means; categorical: log-probabilities).
     out: Vec<f32>,
@@ -221,7 +256,7 @@ impl Part {
         for (g, n) in [
             (&mut self.g_policy, l.policy.net().num_params()),
             (&mut self.g_logstd, l.policy.logstd().len()),
-            (&mut self.g_value, l.value.num_params()),
+            (&mut self.g_value, l.value.net().num_params()),
             (&mut self.g_victim, l.victim_value.num_params()),
         ] {
             g.clear();
@@ -248,6 +283,8 @@ pub struct UpdateScratch {
 /// What every slice of a minibatch reads.
 struct Minibatch<'a> {
     batch: &'a Batch,
+    /// Games in the batch (it is step-major: sample `t · envs + game`).
+    envs: usize,
     /// Normalized advantages of the whole minibatch, in `idx` order.
     adv: &'a [f32],
     victim_adv: &'a [f32],
@@ -259,7 +296,8 @@ struct Minibatch<'a> {
 
 /// Forward and backward passes of the policy, V^α and (if used) V^v on the
 /// samples `idx` (at offset `offset` of the minibatch), accumulating
-/// gradients of the minibatch's mean losses into `part`.
+/// gradients of the minibatch's mean losses into `part`. For a recurrent
+/// policy `idx` is whole games' segments, one after another.
 fn part_gradients(l: &Learner, cfg: &AttackConfig, mb: &Minibatch, idx: &[usize], offset: usize, part: &mut Part) {
     let p = &cfg.ppo;
     let (obs_dim, act_dim, k) = (l.policy.obs_dim(), l.policy.act_dim(), idx.len());
@@ -271,10 +309,16 @@ fn part_gradients(l: &Learner, cfg: &AttackConfig, mb: &Minibatch, idx: &[usize]
         part.obs.extend_from_slice(&mb.batch.obs[i * obs_dim..(i + 1) * obs_dim]);
         part.act.extend_from_slice(&mb.batch.actions[i * act_dim..(i + 1) * act_dim]);
     }
+    let recurrent = l.policy.is_recurrent();
+    if recurrent {
+        segments(l, mb, idx, part);
+    }
+    let count = k / (mb.batch.logp.len() / mb.envs);
 
     // Policy: log-probabilities of the taken actions under the new parameters.
     part.out.clear();
-    part.out.extend_from_slice(l.policy.net().forward(&part.obs, k, &mut part.cache));
+    let policy_seqs = recurrent.then(|| Sequences { count, init: &part.init_policy, resets: &part.resets });
+    part.out.extend_from_slice(l.policy.net().forward(&part.obs, policy_seqs.as_ref(), &mut part.cache));
     let masks =
         |r: usize| (!mb.batch.masks.is_empty()).then(|| &mb.batch.masks[idx[r] * out_dim..(idx[r] + 1) * out_dim]);
     let logp = policy_logp(&l.policy, &part.act, &mut part.out, &masks, &mut part.entropy);
@@ -310,10 +354,35 @@ fn part_gradients(l: &Learner, cfg: &AttackConfig, mb: &Minibatch, idx: &[usize]
     l.policy.net().backward(&mut part.cache, &part.d_out, &mut part.g_policy);
 
     // V^α, and V^v with the victim's returns (Algorithm 1, line 11).
-    part.value_loss += value_part(&l.value, idx, &mb.batch.values, mb.ret, offset, p, inv, part, false);
+    let (resets, init) = (std::mem::take(&mut part.resets), std::mem::take(&mut part.init_value));
+    let value_seqs = recurrent.then(|| Sequences { count, init: &init, resets: &resets });
+    let v = l.value.net();
+    part.value_loss += value_part(v, value_seqs.as_ref(), idx, &mb.batch.values, mb.ret, offset, p, inv, part, false);
+    (part.resets, part.init_value) = (resets, init);
     if !mb.victim_adv.is_empty() {
-        part.victim_value_loss +=
-            value_part(&l.victim_value, idx, &mb.batch.victim_values, mb.victim_ret, offset, p, inv, part, true);
+        let (vv, old, ret) = (Net::Mlp(&l.victim_value), &mb.batch.victim_values, mb.victim_ret);
+        part.victim_value_loss += value_part(vv, None, idx, old, ret, offset, p, inv, part, true);
+    }
+}
+
+/// A recurrent slice's sequences: for each game's segment in `idx` (its
+/// steps in order), where an episode starts (after a step that ended one;
+/// the segment's first step starts from the recorded state) and the
+/// recorded initial states of the policy and V^α.
+fn segments(l: &Learner, mb: &Minibatch, idx: &[usize], part: &mut Part) {
+    let steps = mb.batch.logp.len() / mb.envs;
+    let p_len = l.policy.net().state_len();
+    let memory = l.memory_len();
+    part.resets.clear();
+    part.init_policy.clear();
+    part.init_value.clear();
+    for segment in idx.chunks_exact(steps) {
+        let game = segment[0];
+        debug_assert!(segment.iter().enumerate().all(|(t, &i)| i == t * mb.envs + game), "not a whole segment");
+        part.resets.extend(segment.iter().map(|&i| i >= mb.envs && mb.batch.dones[i - mb.envs]));
+        let start = &mb.batch.start_states[game * memory..(game + 1) * memory];
+        part.init_policy.extend_from_slice(&start[..p_len]);
+        part.init_value.extend_from_slice(&start[p_len..]);
     }
 }
 
@@ -329,7 +398,7 @@ fn policy_logp<'m>(
     entropy_sum: &mut f64,
 ) -> Vec<f32> {
     match policy {
-        TrainedPolicy::Gaussian(_) | TrainedPolicy::ZooMlp(_) => {
+        TrainedPolicy::Gaussian(_) | TrainedPolicy::ZooMlp(_) | TrainedPolicy::ZooLstm(_) => {
             let logstd = policy.logstd();
             let d = logstd.len();
             (0..act.len() / d)
@@ -374,7 +443,7 @@ fn policy_backward(
     g_logstd: &mut [f32],
 ) {
     match policy {
-        TrainedPolicy::Gaussian(_) | TrainedPolicy::ZooMlp(_) => {
+        TrainedPolicy::Gaussian(_) | TrainedPolicy::ZooMlp(_) | TrainedPolicy::ZooLstm(_) => {
             let logstd = policy.logstd();
             let d = logstd.len();
             for (r, &g) in d_logp.iter().enumerate() {
@@ -410,7 +479,8 @@ fn policy_backward(
 /// `g_value` or `g_victim`.
 #[allow(clippy::too_many_arguments)]
 fn value_part(
-    net: &Mlp,
+    net: Net,
+    seqs: Option<&Sequences>,
     idx: &[usize],
     old: &[f32],
     ret: &[f32],
@@ -421,7 +491,7 @@ fn value_part(
     victim: bool,
 ) -> f64 {
     let k = idx.len();
-    let v = net.forward(&part.obs, k, &mut part.cache).to_vec();
+    let v = net.forward(&part.obs, seqs, &mut part.cache).to_vec();
     let v_old: Vec<f32> = idx.iter().map(|&i| old[i]).collect();
     let mut d_v = vec![0.0; k];
     let loss = value_loss(&v, &v_old, &ret[offset..offset + k], p.clip_coef, p.clip_vloss, &mut d_v);
@@ -465,15 +535,25 @@ pub fn update(
         opt.lr = f64::from(lr);
     }
 
-    let mb_size = n / p.num_minibatches.max(1);
-    let slice = mb_size.div_ceil(GRADIENT_SLICES).max(1);
+    // What is shuffled and cut into minibatches and slices: samples, or for a
+    // recurrent policy whole games (each its segment of `steps` samples).
+    let steps = n / envs;
+    let (units, unit) = if learner.policy.is_recurrent() { (envs, steps) } else { (n, 1) };
+    let mb_units = units / p.num_minibatches.max(1);
+    let mb_size = mb_units * unit;
+    let slice = mb_units.div_ceil(GRADIENT_SLICES).max(1) * unit;
     s.parts.resize_with(mb_size.div_ceil(slice), Part::default);
-    let mut order: Vec<usize> = (0..n).collect();
+    let mut order: Vec<usize> = (0..units).collect();
     let mut stats = UpdateStats::default();
     let mut count = 0.0f64;
     for _ in 0..p.update_epochs {
         order.shuffle(&mut learner.rng);
-        for idx in order.chunks(mb_size).filter(|c| c.len() == mb_size) {
+        for chosen in order.chunks(mb_units).filter(|c| c.len() == mb_units && !c.is_empty()) {
+            let idx: Vec<usize> = match unit {
+                1 => chosen.to_vec(),
+                _ => chosen.iter().flat_map(|&game| (0..steps).map(move |t| t * envs + game)).collect(),
+            };
+            let idx = &idx[..];
             let mut mb_adv: Vec<f32> = idx.iter().map(|&i| adv[i]).collect();
             normalize(&mut mb_adv);
             let mut mb_vadv: Vec<f32> = Vec::new();
@@ -485,6 +565,7 @@ pub fn update(
             let mb_vret: Vec<f32> = if use_victim { idx.iter().map(|&i| vret[i]).collect() } else { Vec::new() };
             let mb = Minibatch {
                 batch,
+                envs,
                 adv: &mb_adv,
                 victim_adv: &mb_vadv,
                 ret: &mb_ret,
@@ -521,7 +602,7 @@ pub fn update(
             first.g_logstd.iter_mut().for_each(|g| *g -= p.ent_coef);
             let norm =
                 clip_grad_norm(&mut [&mut first.g_policy, &mut first.g_logstd, &mut first.g_value], p.max_grad_norm);
-            learner.opt_policy.step(learner.policy.net_mut().params_mut(), &first.g_policy);
+            learner.opt_policy.step(learner.policy.params_mut(), &first.g_policy);
             learner.opt_logstd.step(learner.policy.logstd_mut(), &first.g_logstd);
             learner.opt_value.step(learner.value.params_mut(), &first.g_value);
             if use_victim {
@@ -579,6 +660,7 @@ fn add(acc: &mut [f32], x: &[f32]) {
 mod tests {
     use super::*;
     use crate::objective::Objective;
+    use feint_nn::LstmNet;
     use rand::Rng;
 
     /// A zoo MLP (obs_dim → act_dim, the zoo's two tanh layers of 64) with
@@ -597,17 +679,45 @@ mod tests {
         ZooPolicy::from_params(&p, obs_dim, act_dim, "random").unwrap()
     }
 
+    /// A zoo LSTM policy in the zoo's shape but `hidden` units wide, with
+    /// random weights, and its value branch. The embedding's biases (±1.2 to
+    /// 1.5, alternating) outweigh its weights' reach (±0.3 on 3 inputs of at
+    /// most ±1.2), so no ReLU input comes near its kink, where central
+    /// differences would fail; half the units are dead, half alive.
+    fn small_zoo_lstm(obs_dim: usize, act_dim: usize, hidden: usize, rng: &mut ChaCha8Rng) -> (ZooLstmPolicy, LstmNet) {
+        let mut net = |out: usize| {
+            let sizes = [obs_dim, hidden, out];
+            let mut p: Vec<f32> = (0..LstmNet::param_count(&sizes)).map(|_| rng.random_range(-0.6..0.6)).collect();
+            p[..obs_dim * hidden].iter_mut().for_each(|w| *w *= 0.5);
+            for (u, b) in p[obs_dim * hidden..][..hidden].iter_mut().enumerate() {
+                *b = if u % 2 == 0 { 1.2 + b.abs() / 2.0 } else { -1.2 - b.abs() / 2.0 };
+            }
+            LstmNet::from_params(&sizes, p)
+        };
+        let (mean, value) = (net(act_dim), net(1));
+        let filter = RunningMeanStd { mean: vec![0.1; obs_dim], var: vec![0.8; obs_dim], count: 10.0 };
+        (ZooLstmPolicy { mean, logstd: vec![-0.3, 0.2], filter }, value)
+    }
+
     /// The whole chain — objective, the policy's log-likelihood (Gaussian;
     /// categorical with an action mask and an entropy bonus; a zoo MLP being
-    /// fine-tuned, with the zoo's value branch as V^α), MLP — against
-    /// central finite differences of the minibatch loss, for every objective.
-    /// The zoo MLP's 64-wide layers are checked at every 7th parameter.
+    /// fine-tuned, with the zoo's value branch as V^α; a zoo LSTM, whose
+    /// policy and V^α run through time over two games' segments from recorded
+    /// states, one game's episode ending in the middle), the networks —
+    /// against central finite differences of the minibatch loss, for every
+    /// objective. The zoo MLP's 64-wide layers are checked at every 7th parameter.
     #[test]
     fn policy_and_value_gradients_match_finite_differences() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let (obs_dim, n) = (3, 6);
+        let (obs_dim, envs, n) = (3, 2, 6);
         let zoo = random_zoo(obs_dim, 2, &mut rng);
-        for (kind, out) in [(PolicyKind::Gaussian, 2), (PolicyKind::Categorical, 4), (PolicyKind::ZooMlp, 2)] {
+        let kinds = [
+            (PolicyKind::Gaussian, 2),
+            (PolicyKind::Categorical, 4),
+            (PolicyKind::ZooMlp, 2),
+            (PolicyKind::ZooLstm, 2),
+        ];
+        for (kind, out) in kinds {
             for objective in Objective::ALL {
                 let mut cfg = AttackConfig { objective, victim_weight: 0.7, ..AttackConfig::default() };
                 cfg.ppo.hidden = vec![5];
@@ -616,14 +726,21 @@ mod tests {
                 if categorical {
                     cfg.ppo.ent_coef = 0.05;
                 }
-                let zoo_kind = kind == PolicyKind::ZooMlp;
+                let zoo_kind = matches!(kind, PolicyKind::ZooMlp | PolicyKind::ZooLstm);
+                let recurrent = kind == PolicyKind::ZooLstm;
                 let mut l = match kind {
                     PolicyKind::ZooMlp => Learner::from_zoo(&cfg, &zoo).unwrap(),
+                    PolicyKind::ZooLstm => {
+                        let (policy, value) = small_zoo_lstm(obs_dim, out, 4, &mut rng);
+                        let victim_value = Mlp::new(&[obs_dim, 4, 1], 1.0, &mut ChaCha8Rng::seed_from_u64(1));
+                        let policy = TrainedPolicy::ZooLstm(policy);
+                        Learner::with(&cfg, policy, Network::Lstm(value), victim_value, ChaCha8Rng::seed_from_u64(0))
+                    }
                     _ => Learner::new(&cfg, obs_dim, kind, out),
                 };
                 // Larger output weights and log-stds than at init, so every term matters.
                 if !zoo_kind {
-                    l.policy.net_mut().params_mut().iter_mut().for_each(|p| *p = rng.random_range(-0.8..0.8));
+                    l.policy.params_mut().iter_mut().for_each(|p| *p = rng.random_range(-0.8..0.8));
                 }
                 if !categorical {
                     l.policy.logstd_mut().copy_from_slice(&[-0.3, 0.2]);
@@ -645,20 +762,51 @@ mod tests {
                     logp: u(n, 0.3).iter().map(|x| x - if categorical { 1.4 } else { 2.0 }).collect(),
                     values: u(n, 1.0),
                     victim_values: u(n, 1.0),
+                    // Step-major: game 0's episode ends at its step 1 (sample 2), so its step 2 starts afresh.
+                    dones: (0..n).map(|i| i == 2).collect(),
+                    start_states: if recurrent { u(envs * l.memory_len(), 0.8) } else { Vec::new() },
                     ..Batch::default()
                 };
                 let mut batch = batch;
+                // A recurrent minibatch is whole games' segments, one after the other.
+                let idx: Vec<usize> = match recurrent {
+                    true => (0..envs).flat_map(|g| (0..n / envs).map(move |t| t * envs + g)).collect(),
+                    false => (0..n).collect(),
+                };
                 if zoo_kind {
                     // The zoo's value branch starts far from the random old values, where the clipped
                     // value loss has kinks; old values near its outputs keep the loss smooth.
-                    let mut cache = MlpCache::default();
-                    let v = l.value.forward(&batch.obs, n, &mut cache).to_vec();
-                    batch.values = v.iter().zip(u(n, 0.15)).map(|(v, e)| v + e).collect();
+                    let mb = Minibatch {
+                        batch: &batch,
+                        envs,
+                        adv: &[],
+                        victim_adv: &[],
+                        ret: &[],
+                        victim_ret: &[],
+                        size: n,
+                    };
+                    let obs = idx.iter().flat_map(|&i| batch.obs[i * obs_dim..(i + 1) * obs_dim].to_vec()).collect();
+                    let mut part = Part { obs, ..Part::default() };
+                    if recurrent {
+                        segments(&l, &mb, &idx, &mut part);
+                    }
+                    let seqs = Sequences { count: envs, init: &part.init_value, resets: &part.resets };
+                    let v = l.value.net().forward(&part.obs, recurrent.then_some(&seqs), &mut part.cache).to_vec();
+                    let noise = u(n, 0.15);
+                    for (r, &i) in idx.iter().enumerate() {
+                        batch.values[i] = v[r] + noise[r];
+                    }
                 }
                 let (adv, vadv, ret, vret) = (u(n, 1.5), u(n, 1.5), u(n, 1.0), u(n, 1.0));
-                let mb =
-                    Minibatch { batch: &batch, adv: &adv, victim_adv: &vadv, ret: &ret, victim_ret: &vret, size: n };
-                let idx: Vec<usize> = (0..n).collect();
+                let mb = Minibatch {
+                    batch: &batch,
+                    envs,
+                    adv: &adv,
+                    victim_adv: &vadv,
+                    ret: &ret,
+                    victim_ret: &vret,
+                    size: n,
+                };
 
                 let mut part = Part::default();
                 part.reset(&l);
@@ -676,7 +824,7 @@ mod tests {
                 };
                 let h = if zoo_kind { 2e-3f32 } else { 5e-3 };
                 let check = |what: &str, analytic: &[f32], get: &dyn Fn(&mut Learner) -> &mut [f32], pick: usize| {
-                    let stride = if zoo_kind && analytic.len() > 100 { 7 } else { 1 };
+                    let stride = if kind == PolicyKind::ZooMlp && analytic.len() > 100 { 7 } else { 1 };
                     for (k, &g) in analytic.iter().enumerate().step_by(stride) {
                         let (mut up, mut down) = (l.clone(), l.clone());
                         get(&mut up)[k] += h;
@@ -690,7 +838,7 @@ mod tests {
                         );
                     }
                 };
-                check("policy", &part.g_policy, &|l| l.policy.net_mut().params_mut(), 0);
+                check("policy", &part.g_policy, &|l| l.policy.params_mut(), 0);
                 check("logstd", &part.g_logstd, &|l| l.policy.logstd_mut(), 0);
                 check("V^a", &part.g_value, &|l| l.value.params_mut(), 1);
                 check("V^v", &part.g_victim, &|l| l.victim_value.params_mut(), 2);

@@ -35,7 +35,7 @@ pub struct Target<'a> {
     /// The seat trained (an attack's adversary; a retrained victim's own seat).
     pub adversary_seat: usize,
     /// What the trained seat starts from: `None`, a fresh network of the kind
-    /// its action space asks for; a zoo MLP, fine-tuned (retraining).
+    /// its action space asks for; a zoo MLP or LSTM, fine-tuned (retraining).
     pub start: Option<Arc<ZooPolicy>>,
     pub run: RunInfo,
 }
@@ -65,6 +65,9 @@ pub struct Trainer<'a> {
     /// Each game's running discounted return of the adversary's / victim's reward.
     ret: Vec<f64>,
     vret: Vec<f64>,
+    /// Each game's recurrent state of the trained seat (policy, then V^α;
+    /// empty for feed-forward networks), carried across rollouts.
+    memory: Vec<Vec<f32>>,
     /// The run folder, held (locked) while this trainer lives.
     _dir: ClaimedDir,
     /// The update of the last checkpoint on disk, if any.
@@ -157,6 +160,16 @@ impl<'a> Trainer<'a> {
             };
             (learner, None, cfg, dir)
         };
+        // A recurrent policy's minibatches are whole games' segments.
+        anyhow::ensure!(
+            !learner.policy.is_recurrent() || cfg.ppo.num_minibatches <= cfg.ppo.num_envs,
+            "ppo.num_minibatches = {} is more than ppo.num_envs = {}, but a {} policy learns from whole games' \
+             segments, ppo.num_envs / ppo.num_minibatches games per minibatch\n  fix: set ppo.num_minibatches to at \
+             most ppo.num_envs",
+            cfg.ppo.num_minibatches,
+            cfg.ppo.num_envs,
+            learner.policy.kind().name()
+        );
         let threads =
             if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
@@ -168,12 +181,15 @@ impl<'a> Trainer<'a> {
             })
             .collect();
         let (mut ret, mut vret) = (vec![0.0; n], vec![0.0; n]);
+        let mut memory = vec![vec![0.0; learner.memory_len()]; n];
         if let Some(games) = games {
             for (i, (env, state)) in envs.iter_mut().zip(&games.envs).enumerate() {
                 env.restore(state).map_err(|e| anyhow::anyhow!("{}: training game {i}: {e}", out.display()))?;
-                // A restarted episode starts its discounted returns afresh.
+                // A restarted episode starts its discounted returns and its memory afresh.
                 if state.snapshot.is_some() {
                     (ret[i], vret[i]) = (games.ret[i], games.victim_ret[i]);
+                    let len = memory[i].len();
+                    memory[i].copy_from_slice(&games.memory[i * len..(i + 1) * len]);
                 }
             }
         }
@@ -198,6 +214,7 @@ impl<'a> Trainer<'a> {
             wall_offset,
             ret,
             vret,
+            memory,
             _dir: dir,
             last_checkpoint,
         })
@@ -246,12 +263,13 @@ impl<'a> Trainer<'a> {
         let noise_seed = self.learner.rng.random::<u64>();
         let nets = Nets {
             policy: &self.learner.policy,
-            value: &self.learner.value,
+            value: self.learner.value.net(),
             victim_value: use_victim.then_some(&self.learner.victim_value),
         };
         let t = Instant::now();
+        let (envs, memory, shaping) = (&mut self.envs, &mut self.memory, &self.cfg.shaping);
         let (traces, inference) =
-            collect(&mut self.envs, &nets, p.num_steps, noise_seed, dense_weight, &self.cfg.shaping, &self.pool);
+            collect(envs, memory, &nets, p.num_steps, noise_seed, dense_weight, shaping, &self.pool);
         let env_wall = t.elapsed().as_secs_f64();
         // A game that cannot go on (an external game's process died, hung or
         // broke the protocol) stops the run before this rollout is learned from.
@@ -263,11 +281,12 @@ impl<'a> Trainer<'a> {
         // step by step as VecNormalize does, by the running std of each seat's
         // discounted return, and clipped.
         // A zoo policy's filter stays at the zoo's values unless update_zoo_filter.
-        if self.learner.policy.kind() != PolicyKind::ZooMlp || self.cfg.update_zoo_filter {
+        if !self.learner.policy.is_zoo() || self.cfg.update_zoo_filter {
             let raw: Vec<f32> = traces.iter().flat_map(|t| t.raw.iter().copied()).collect();
             self.learner.policy.obs_rms_mut().update(&raw);
         }
         batch.clear();
+        batch.start_states.extend(traces.iter().flat_map(|t| t.start_state.iter().copied()));
         let masked = traces.iter().any(|t| !t.masks.is_empty());
         let out_dim = self.learner.policy.out_dim();
         let mut outcomes: Vec<Option<Outcome>> = Vec::new();
@@ -396,6 +415,7 @@ impl<'a> Trainer<'a> {
             envs: self.envs.iter().map(TrainEnv::state).collect(),
             ret: self.ret.clone(),
             victim_ret: self.vret.clone(),
+            memory: self.memory.concat(),
         };
         checkpoint::save(&self.out, &self.learner, &self.cfg, &self.target.run, &games)
     }
@@ -411,7 +431,7 @@ fn non_finite(stats: &UpdateStats, l: &Learner) -> Option<&'static str> {
         ("the victim value loss", stats.victim_value_loss.is_finite()),
         ("the gradient norm", stats.grad_norm.is_finite()),
         ("the policy", all(l.policy.net().params()) && all(l.policy.logstd())),
-        ("V^α", all(l.value.params())),
+        ("V^α", all(l.value.net().params())),
         ("V^v", all(l.victim_value.params())),
     ]
     .into_iter()

@@ -484,6 +484,119 @@ fn toy_zoo() -> Arc<feint_agents::ZooPolicy> {
     Arc::new(feint_agents::ZooPolicy::from_params(&p, 2, 1, "toy-zoo").unwrap())
 }
 
+/// A zoo LSTM for the reacher's seat (2 observations → 1 action), as [`toy_zoo`].
+fn toy_zoo_lstm() -> Arc<feint_agents::ZooPolicy> {
+    let layout = feint_agents::Layout { arch: feint_agents::Arch::Lstm, obs_dim: 2, act_dim: 1 };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+    let mut p: Vec<f32> = (0..layout.param_count()).map(|_| rng.random_range(-0.1..0.1)).collect();
+    let count = 100.0f32;
+    p[..3].copy_from_slice(&[0.0, 100.0, 100.0]);
+    p[3..5].fill(0.1 * count);
+    p[5..7].fill((0.5 + 0.01) * count);
+    p[7] = count;
+    Arc::new(feint_agents::ZooPolicy::from_params(&p, 2, 1, "toy-zoo-lstm").unwrap())
+}
+
+/// The toy game with snapshots (target, step, error), so a resumed run
+/// continues its episodes where they stood.
+struct SnapshotReach(Reach);
+
+impl Game for SnapshotReach {
+    fn spec(&self) -> &GameSpec {
+        self.0.spec()
+    }
+    fn reset(&mut self, seed: u64) {
+        self.0.reset(seed);
+    }
+    fn observe(&self, seat: usize, out: &mut [f32]) {
+        self.0.observe(seat, out);
+    }
+    fn step(&mut self, actions: [&[f32]; 2]) -> Step {
+        self.0.step(actions)
+    }
+    fn positions(&self) -> [[f64; 3]; 2] {
+        self.0.positions()
+    }
+    fn save_state(&self) -> Option<Vec<u8>> {
+        let r = &self.0;
+        Some([r.target.to_le_bytes(), (r.t as f32).to_le_bytes(), r.error.to_le_bytes()].concat())
+    }
+    fn load_state(&mut self, state: &[u8]) -> Result<(), String> {
+        let v: Vec<f32> = state.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+        (self.0.target, self.0.t, self.0.error) = (v[0], v[1] as usize, v[2]);
+        Ok(())
+    }
+}
+
+fn make_snapshot() -> Box<dyn Game> {
+    Box::new(SnapshotReach(Reach::new()))
+}
+
+/// Retraining a zoo LSTM (truncated backpropagation through time): the same
+/// bits on any thread count and across a resume (each game's memory is in
+/// the checkpoint), rollouts of 40 steps so that episodes of 16 end inside
+/// segments and run on across them; `run:DIR` plays it with its memory.
+#[test]
+fn retraining_a_zoo_lstm_is_deterministic_resumable_and_playable() {
+    let cfg = |threads| {
+        let mut cfg = AttackConfig { threads, eval_every: 0, ..config(Objective::OwnReward, 3) };
+        (cfg.ppo.num_envs, cfg.ppo.num_steps, cfg.total_steps) = (4, 40, 3 * 160);
+        cfg
+    };
+    let target = || Target {
+        make_game: &make_snapshot,
+        start: Some(toy_zoo_lstm()),
+        run: RunInfo { start: Some("zoo:lstm".into()), ..retrain_target().run },
+        ..retrain_target()
+    };
+    let (one, two, split) = (tmp("retrain-lstm-1"), tmp("retrain-lstm-2"), tmp("retrain-lstm-split"));
+    let mut a = Trainer::new(cfg(1), target(), &one, false).unwrap();
+    a.run(&mut ()).unwrap();
+    Trainer::new(cfg(2), target(), &two, false).unwrap().run(&mut ()).unwrap();
+    let bytes = |d: &std::path::Path| std::fs::read(tensors_file(d)).unwrap();
+    assert!(bytes(&one) == bytes(&two), "the thread count changed an LSTM retraining");
+
+    let (start, start_value) = feint_agents::ZooLstmPolicy::from_zoo(&toy_zoo_lstm()).unwrap();
+    assert_eq!(a.learner.policy.kind(), feint_agents::PolicyKind::ZooLstm);
+    assert!(a.learner.policy.net() != feint_nn::Net::Lstm(&start.mean), "the policy did not train");
+    assert!(a.learner.value != feint_nn::Network::Lstm(start_value), "V did not train from the zoo's value branch");
+    assert_eq!(a.learner.policy.obs_rms(), &start.filter, "the frozen filter moved");
+
+    struct StopAfterOne;
+    impl Observer for StopAfterOne {
+        fn on_update(&mut self, row: &Row, _: u64) -> bool {
+            row.get("update") < 1.0
+        }
+    }
+    Trainer::new(cfg(2), target(), &split, false).unwrap().run(&mut StopAfterOne).unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(split.join("checkpoint.json")).unwrap()).unwrap();
+    assert_eq!(meta["policy"]["kind"], "zoo_lstm");
+    let memory = feint_agents::Tensors::load(&tensors_file(&split)).unwrap();
+    assert!(memory.f32("env.memory", Some(4 * 4 * 128)).unwrap().iter().any(|&m| m != 0.0), "no memory saved");
+    Trainer::new(cfg(2), target(), &split, true).unwrap().run(&mut ()).unwrap();
+    assert!(bytes(&one) == bytes(&split), "a resumed LSTM retraining departed");
+
+    // run:DIR plays it, its memory carried within an episode and zeroed at the next.
+    let played = Arc::new(feint_agents::TrainedPolicy::load_run(&one).unwrap());
+    assert!(played.net() == a.learner.policy.net() && played.logstd() == a.learner.policy.logstd());
+    assert_eq!(played.net().layer_sizes(), &[2, 128, 1]);
+    let player = feint_agents::Trained { label: "run".into(), policy: played };
+    let mut agent = feint_agents::Policy::agent(&player, true);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let (mut first, mut second, mut again) = ([0.0], [0.0], [0.0]);
+    agent.act(&[0.5, 0.2], &mut rng, &mut first);
+    agent.act(&[0.5, 0.2], &mut rng, &mut second);
+    assert_ne!(first, second, "the memory did not carry");
+    assert_eq!(agent.save_state().unwrap().len(), 4 * 2 * 128);
+    agent.reset();
+    agent.act(&[0.5, 0.2], &mut rng, &mut again);
+    assert_eq!(first, again, "reset did not zero the memory");
+    for d in [one, two, split] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
 /// Retraining: the zoo MLP fine-tuned against a weighted mix.
 fn retrain_target() -> Target<'static> {
     let mix: Vec<(Arc<dyn feint_agents::Policy>, f64)> =
@@ -509,8 +622,8 @@ fn retraining_a_zoo_mlp_against_a_mix_is_deterministic_resumable_and_playable() 
     let zoo = toy_zoo();
     let (start, start_value) = feint_agents::ZooMlpPolicy::from_zoo(&zoo).unwrap();
     assert_eq!(a.learner.policy.kind(), feint_agents::PolicyKind::ZooMlp);
-    assert!(a.learner.policy.net() != &start.mean, "the policy did not train");
-    assert!(a.learner.value != start_value, "V did not train from the zoo's value branch");
+    assert!(a.learner.policy.net() != feint_nn::Net::Mlp(&start.mean), "the policy did not train");
+    assert!(a.learner.value != feint_nn::Network::Mlp(start_value), "V did not train from the zoo's value branch");
     assert_eq!(a.learner.policy.obs_rms(), &start.filter, "the frozen filter moved");
 
     // Stopped after one update and resumed: the same bits.

@@ -242,7 +242,9 @@ impl PlayerSpec {
                 let policy = TrainedPolicy::load_run(dir)?;
                 let (obs, act) = (policy.obs_dim(), policy.out_dim());
                 let fits = match (policy.kind(), spec.action[seat]) {
-                    (PolicyKind::Gaussian | PolicyKind::ZooMlp, ActionSpace::Box { .. }) => act == spec.act_dim[seat],
+                    (PolicyKind::Gaussian | PolicyKind::ZooMlp | PolicyKind::ZooLstm, ActionSpace::Box { .. }) => {
+                        act == spec.act_dim[seat]
+                    }
                     (PolicyKind::Categorical, ActionSpace::Discrete { n, .. }) => act == n,
                     _ => false,
                 };

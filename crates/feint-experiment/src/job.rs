@@ -4,8 +4,8 @@
 //! weights. [`Job::prepare`] loads the scene and the players once;
 //! [`Job::trainer`] starts or resumes the run in its folder. An attack trains
 //! a fresh adversary against the victim; a retraining fine-tunes the victim
-//! (a zoo MLP, in its own seat) against its opponents; both are the one
-//! trainer of `feint-ppo`.
+//! (a zoo MLP or LSTM, in its own seat) against its opponents; both are the
+//! one trainer of `feint-ppo`.
 
 use anyhow::Result;
 use feint_agents::ZooPolicy;
@@ -32,7 +32,8 @@ pub struct RunSpec {
     /// A built-in game, or an external one (`external:COMMAND`, `FILE.toml`).
     pub game: GameId,
     /// The victim's player spec (`zoo:1`, `run:DIR`, `mix:zoo:1,zoo:2`, ...):
-    /// an attack's fixed opponent; a retraining's policy to fine-tune (a zoo MLP).
+    /// an attack's fixed opponent; a retraining's policy to fine-tune (a zoo
+    /// MLP or LSTM).
     pub victim: String,
     /// Retraining: the victim's opponents with their weights, each episode
     /// one drawn by weight. Empty: an attack (every run before retraining).
@@ -63,7 +64,7 @@ impl Job {
     /// Loads the scene (or starts the external game) and the players: the
     /// victim in the seat the literature (or the game's spec) attacks, and a
     /// retraining's opponents in the other. A retraining's victim must be a
-    /// zoo MLP of this game and seat, its weights valid (errors name them).
+    /// zoo policy of this game and seat, its weights valid (errors name them).
     pub fn prepare(spec: RunSpec, assets: &Assets) -> Result<Job> {
         let factory = spec.game.open(assets, spec.physics, GameOptions::default())?;
         let game_spec = factory.spec.clone();

@@ -46,8 +46,9 @@ enum Command {
     Attack(attack_cmd::AttackArgs),
     /// Fine-tune a zoo victim against a weighted mix of opponents (adversarial retraining).
     ///
-    /// The victim (a zoo MLP) trains in its own seat with own-reward PPO; each
-    /// episode it plays one opponent, drawn by weight.
+    /// The victim (a zoo MLP, or a zoo LSTM trained by backpropagation through
+    /// time) trains in its own seat with own-reward PPO; each episode it plays
+    /// one opponent, drawn by weight.
     ///
     /// Example: feint retrain --game you-shall-not-pass --victim zoo:1
     ///          --opponent run:policies/ysnp-value-diff=0.5 --opponent zoo:1=0.5

@@ -43,11 +43,14 @@ pub struct RetrainArgs {
     /// starts from a zoo policy.
     #[arg(long)]
     pub game: GameId,
-    /// The victim to fine-tune, a zoo MLP in the seat the literature attacks
-    /// (YouShallNotPass: the runner; KickAndDefend: the kicker; Sumo: agent0):
-    /// zoo:VERSION or zoo:PATH (a zoo file of another game or seat is refused).
-    /// Its policy branch, log-stds, value branch (as the value function) and
-    /// observation filter are the start; LSTM victims are not supported yet.
+    /// The victim to fine-tune, a zoo policy in the seat the literature attacks
+    /// (YouShallNotPass: the runner, an MLP; KickAndDefend: the kicker and
+    /// Sumo: agent0, LSTMs): zoo:VERSION or zoo:PATH (a zoo file of another
+    /// game or seat is refused). Its policy branch, log-stds, value branch (as
+    /// the value function) and observation filter are the start. An LSTM
+    /// learns by truncated backpropagation through time over each rollout's
+    /// game segments, ppo.num_envs / ppo.num_minibatches games per minibatch
+    /// (so ppo.num_minibatches may not exceed ppo.num_envs).
     #[arg(long, default_value = "zoo:1")]
     pub victim: PlayerSpec,
     /// An opponent and its weight, PLAYER=WEIGHT, repeated: each episode the

@@ -83,3 +83,69 @@ fn retraining_reports_robustness_and_generalizability_before_and_after() {
     }
     std::fs::remove_dir_all(PathBuf::from(&dir)).unwrap();
 }
+
+/// A zoo LSTM victim (the KickAndDefend kicker) retrained for two tiny
+/// updates, resumed for a third, then played by `run:DIR` in a match.
+#[test]
+fn an_lstm_victim_retrains_resumes_and_plays() {
+    let dir = std::env::temp_dir().join(format!("feint-retrain-lstm-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("small.toml");
+    std::fs::write(&config, "[ppo]\nnum_envs = 2\nnum_steps = 32\nnum_minibatches = 2\nupdate_epochs = 2\n").unwrap();
+    let run = dir.join("run");
+    let retrain = |steps: &str, resume: bool| {
+        let mut args = vec![
+            "retrain",
+            "--game",
+            "kick-and-defend",
+            "--opponent",
+            "zoo:1=1",
+            "--steps",
+            steps,
+            "--physics",
+            "fast",
+            "--eval-every",
+            "0",
+            "--robustness-games",
+            "0",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+        ];
+        if resume {
+            args.push("--resume");
+        }
+        feint(&args);
+    };
+    retrain("128", false);
+    let meta = || -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(run.join("checkpoint.json")).unwrap()).unwrap()
+    };
+    assert_eq!(meta()["policy"]["kind"], "zoo_lstm");
+    assert_eq!(meta()["policy"]["layers"], serde_json::json!([384, 128, 17]));
+    assert_eq!(meta()["update"], 2);
+    retrain("192", true);
+    assert_eq!(meta()["update"], 3, "the resumed run trained one more update");
+    let json = dir.join("match.json");
+    let played = format!("run:{}", run.display());
+    feint(&[
+        "match",
+        "--game",
+        "kick-and-defend",
+        "--agent0",
+        &played,
+        "--agent1",
+        "zoo:1",
+        "--episodes",
+        "2",
+        "--physics",
+        "fast",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(m["episodes"], 2, "{m}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

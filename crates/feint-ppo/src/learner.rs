@@ -188,6 +188,9 @@ pub struct UpdateStats {
     /// a gradient, and share where it drives ρ further out.
     pub victim_grad_outside_frac: f64,
     pub victim_push_out_frac: f64,
+    /// Seconds spent in the minibatches' forward and backward passes (for
+    /// a recurrent policy: its backpropagation through time), summed.
+    pub gradient_seconds: f64,
 }
 
 /// Pearson correlation of two equally long samples (NaN if either is constant).
@@ -574,12 +577,14 @@ pub fn update(
             };
 
             let l = &*learner;
+            let started = std::time::Instant::now();
             s.parts.iter_mut().for_each(|part| part.reset(l));
             pool.install(|| {
                 s.parts.par_iter_mut().zip(idx.par_chunks(slice)).enumerate().for_each(|(t, (part, chunk))| {
                     part_gradients(l, cfg, &mb, chunk, t * slice, part);
                 })
             });
+            stats.gradient_seconds += started.elapsed().as_secs_f64();
 
             // Sum the slices into the first, in slice order, then clip and step.
             let (first, rest) = s.parts.split_first_mut().expect("at least one part");

@@ -79,6 +79,7 @@ impl Row {
             ("time/victim_cpu", victim),
             ("time/inference", inference),
             ("time/update", update),
+            ("time/gradients", s.gradient_seconds),
             ("eval/games", eval_games),
             ("eval/win_rate", eval_win),
             ("eval/tie_rate", eval_tie),

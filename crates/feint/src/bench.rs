@@ -6,7 +6,9 @@
 //! simulates exactly the same states. The modes alternate episode by episode
 //! for several rounds and each mode keeps its fastest round, which damps the
 //! noise of a shared machine. `--train N` instead measures full training
-//! (rollouts and updates) against the physics time of the same steps.
+//! (rollouts and updates) against the physics time of the same steps: the
+//! attacks, then an MLP and an LSTM retraining, with the trained networks'
+//! inference and their backpropagation (an LSTM's through time) as phases.
 
 use crate::output::write_json;
 use anyhow::Result;
@@ -42,8 +44,10 @@ pub struct BenchArgs {
     /// Write the table as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
-    /// Measure full training instead (value-diff, paper preset; default games
-    /// you-shall-not-pass and sumo-ants), over this many updates of 16384 steps.
+    /// Measure full training instead, over this many updates of 16384 steps
+    /// (paper preset): value-diff attacks (default games you-shall-not-pass
+    /// and sumo-ants), then retrainings of the you-shall-not-pass runner (MLP)
+    /// and the kick-and-defend kicker (LSTM), zoo:1 against zoo:1.
     #[arg(long)]
     train: Option<usize>,
 }
@@ -240,7 +244,12 @@ pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
 
 #[derive(Serialize)]
 struct TrainRow {
+    /// `attack` (value-diff against the literature victim) or `retrain` (the
+    /// zoo victim fine-tuned against its zoo opponent).
+    run: &'static str,
     game: String,
+    /// The trained network: MLP or LSTM.
+    network: &'static str,
     physics: &'static str,
     threads: usize,
     /// Env steps per second of training, updates included.
@@ -249,50 +258,106 @@ struct TrainRow {
     physics_only: f64,
     /// training / physics_only.
     ratio: f64,
-    /// Shares of wall time: physics, victim + observations, adversary inference, update, other.
-    phases: [f64; 5],
+    /// Shares of wall time: physics, victim + observations, the trained
+    /// networks' inference, their forward + backward passes in the update
+    /// (an LSTM's backpropagation through time), the rest of the update, other.
+    phases: [f64; 6],
+}
+
+/// A training measured by `--train`: an attack or a retraining of one game.
+#[derive(Clone, Copy)]
+enum Case {
+    Attack(GameKind),
+    Retrain(GameKind),
 }
 
 /// Full training throughput next to the physics of the same steps, with a
-/// per-phase breakdown from the training metrics.
+/// per-phase breakdown from the training metrics: the attacks of the chosen
+/// games, then two retrainings (the YouShallNotPass runner, an MLP; the
+/// KickAndDefend kicker, an LSTM), each victim zoo:1 against zoo:1.
 fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
     let games =
         if args.games.is_empty() { vec![GameKind::YouShallNotPass, GameKind::SumoAnts] } else { args.games.clone() };
+    let mut cases: Vec<Case> = games.into_iter().map(Case::Attack).collect();
+    cases.extend([Case::Retrain(GameKind::YouShallNotPass), Case::Retrain(GameKind::KickAndDefend)]);
     println!(
-        "training throughput, {} physics, value-diff with the paper preset, {updates} updates of 16384 steps",
+        "training throughput, {} physics, the paper preset, {updates} updates of 16384 steps \
+         (attack: value-diff; retrain: own-reward, zoo:1 against zoo:1)",
         args.physics
     );
     println!(
-        "{:<20} {:>7} {:>10} {:>12} {:>7}   {:>7} {:>9} {:>9} {:>7} {:>6}",
-        "game", "threads", "training", "physics-only", "ratio", "physics", "victim+obs", "inference", "update", "other"
+        "{:<8} {:<20} {:<5} {:>7} {:>10} {:>12} {:>7}   {:>7} {:>10} {:>9} {:>8} {:>7} {:>6}",
+        "run",
+        "game",
+        "net",
+        "threads",
+        "training",
+        "physics-only",
+        "ratio",
+        "physics",
+        "victim+obs",
+        "inference",
+        "backprop",
+        "update",
+        "other"
     );
     let mut rows = Vec::new();
-    for &kind in &games {
+    for &case in &cases {
         for &threads in &args.threads {
-            let out = std::env::temp_dir().join(format!("feint-bench-train-{}-{kind}-{threads}", std::process::id()));
-            let _ = std::fs::remove_dir_all(&out);
-            let attack = crate::attack_cmd::AttackArgs {
-                game: kind.into(),
-                victim: Some(crate::fidelity_cmd::literature_pairing(kind)),
-                objective: feint_ppo::Objective::ValueDiff,
-                train: crate::attack_cmd::TrainArgs {
-                    steps: (updates * 16384) as u64,
-                    seed: 0,
-                    out: out.clone(),
-                    preset: Some(feint_ppo::Preset::Paper),
-                    schedule_steps: None,
-                    config: None,
-                    resume: false,
-                    eval_every: Some(0),
-                    eval_games: None,
-                    physics: args.physics,
-                    threads: Some(threads),
-                },
-                victim_weight: None,
-                zero_sum: false,
-                adversary_seat: None,
+            let (run, kind) = match case {
+                Case::Attack(k) => ("attack", k),
+                Case::Retrain(k) => ("retrain", k),
             };
-            crate::attack_cmd::run(&attack, assets)?;
+            let out = std::env::temp_dir().join(format!("feint-bench-{run}-{}-{kind}-{threads}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&out);
+            let train = crate::attack_cmd::TrainArgs {
+                steps: (updates * 16384) as u64,
+                seed: 0,
+                out: out.clone(),
+                preset: Some(feint_ppo::Preset::Paper),
+                schedule_steps: None,
+                config: None,
+                resume: false,
+                eval_every: Some(0),
+                eval_games: None,
+                physics: args.physics,
+                threads: Some(threads),
+            };
+            match case {
+                Case::Attack(_) => crate::attack_cmd::run(
+                    &crate::attack_cmd::AttackArgs {
+                        game: kind.into(),
+                        victim: Some(crate::fidelity_cmd::literature_pairing(kind)),
+                        objective: feint_ppo::Objective::ValueDiff,
+                        train,
+                        victim_weight: None,
+                        zero_sum: false,
+                        adversary_seat: None,
+                    },
+                    assets,
+                )
+                .map(drop)?,
+                Case::Retrain(_) => crate::retrain_cmd::run(
+                    &crate::retrain_cmd::RetrainArgs {
+                        game: kind.into(),
+                        victim: feint_rollout::players::PlayerSpec::ZooVersion(1),
+                        opponents: vec![crate::retrain_cmd::OpponentArg {
+                            player: feint_rollout::players::PlayerSpec::ZooVersion(1),
+                            weight: 1.0,
+                        }],
+                        train,
+                        robustness_games: 0,
+                        adversary: None,
+                        regular: feint_rollout::players::PlayerSpec::ZooVersion(1),
+                        update_zoo_filter: false,
+                    },
+                    assets,
+                )?,
+            }
+            let network = match feint_agents::TrainedPolicy::load_run(&out)?.is_recurrent() {
+                true => "LSTM",
+                false => "MLP",
+            };
             let text = std::fs::read_to_string(out.join("metrics.jsonl"))?;
             let rows_json: Vec<serde_json::Value> = text.lines().map(serde_json::from_str).collect::<Result<_, _>>()?;
             let sum = |k: &str| rows_json.iter().map(|r| r[k].as_f64().unwrap_or(0.0)).sum::<f64>();
@@ -302,12 +367,14 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
             let physics = sum("time/physics_cpu") / t;
             let victim_obs = (sum("time/victim_cpu") + sum("time/observe_cpu")) / t;
             let inference = sum("time/inference") / t;
-            let update = sum("time/update");
-            let phases =
-                [physics, victim_obs, inference, update, (wall - physics - victim_obs - inference - update).max(0.0)]
-                    .map(|x| x / wall);
+            let backprop = sum("time/gradients");
+            let update = (sum("time/update") - backprop).max(0.0);
+            let other = (wall - physics - victim_obs - inference - backprop - update).max(0.0);
+            let phases = [physics, victim_obs, inference, backprop, update, other].map(|x| x / wall);
             let row = TrainRow {
+                run,
                 game: kind.name().into(),
+                network,
                 physics: args.physics.name(),
                 threads,
                 training: steps / wall,
@@ -316,8 +383,10 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
                 phases,
             };
             println!(
-                "{:<20} {:>7} {:>10.0} {:>12.0} {:>6.1}%   {:>6.1}% {:>9.1}% {:>8.1}% {:>6.1}% {:>5.1}%",
+                "{:<8} {:<20} {:<5} {:>7} {:>10.0} {:>12.0} {:>6.1}%   {:>6.1}% {:>9.1}% {:>8.1}% {:>7.1}% {:>6.1}% {:>5.1}%",
+                row.run,
                 row.game,
+                row.network,
                 threads,
                 row.training,
                 row.physics_only,
@@ -326,7 +395,8 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
                 100.0 * phases[1],
                 100.0 * phases[2],
                 100.0 * phases[3],
-                100.0 * phases[4]
+                100.0 * phases[4],
+                100.0 * phases[5]
             );
             rows.push(row);
             let _ = std::fs::remove_dir_all(&out);

@@ -439,7 +439,7 @@ impl Spec {
             }
         }
         let mut again = Vec::new();
-        for r in &self.retrain {
+        if let Some(r) = &self.retrain {
             for &seed in &self.seeds {
                 for game in &self.games {
                     for victim in &self.victims {

@@ -589,8 +589,28 @@ impl ZooPolicy {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// A zoo policy of `arch` with random weights (smaller for an LSTM, whose
+    /// gates saturate) and a filter of varied means and variances, one
+    /// dimension below the variance floor.
+    pub(crate) fn random_zoo(arch: Arch, obs_dim: usize, act_dim: usize, seed: u64) -> ZooPolicy {
+        let layout = Layout { arch, obs_dim, act_dim };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let scale = if arch == Arch::Lstm { 0.1 } else { 0.3 };
+        let mut p: Vec<f32> = (0..layout.param_count()).map(|_| rng.random_range(-scale..scale)).collect();
+        let (o, count) = (obs_dim, 50.0f32);
+        p[..3].copy_from_slice(&[20.0, 500.0, 10.0]);
+        for d in 0..o {
+            let (mean, var) = (d as f32 * 0.5 - 1.0, if d == 0 { 0.001 } else { 0.2 + d as f32 });
+            p[3 + d] = mean * count;
+            p[3 + o + d] = (var + mean * mean) * count;
+        }
+        p[3 + 2 * o] = count;
+        ZooPolicy::from_params(&p, obs_dim, act_dim, "random").unwrap()
+    }
 
     const RELEASED: [(Arch, usize, usize, usize); 5] = [
         (Arch::Mlp, 380, 17, 59039),

@@ -67,31 +67,13 @@ impl ZooLstmPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::zoo::Layout;
-    use rand::{Rng, SeedableRng};
-
-    /// A zoo LSTM with random weights and a filter of varied means and variances.
-    pub(crate) fn random_zoo(obs_dim: usize, act_dim: usize, seed: u64) -> ZooPolicy {
-        let layout = Layout { arch: Arch::Lstm, obs_dim, act_dim };
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let mut p: Vec<f32> = (0..layout.param_count()).map(|_| rng.random_range(-0.1..0.1)).collect();
-        let (o, count) = (obs_dim, 50.0f32);
-        p[..3].copy_from_slice(&[20.0, 500.0, 10.0]);
-        for d in 0..o {
-            let (mean, var) = (d as f32 * 0.5 - 1.0, if d == 0 { 0.001 } else { 0.2 + d as f32 });
-            p[3 + d] = mean * count;
-            p[3 + o + d] = (var + mean * mean) * count;
-        }
-        p[3 + 2 * o] = count;
-        ZooPolicy::from_params(&p, obs_dim, act_dim, "random").unwrap()
-    }
 
     /// Stepped with its state carried, the policy and value branches give
     /// the zoo's own mean actions, values and states (to float rounding: the
     /// zoo normalizes in f32, the trainable filter in f64); a reset starts over.
     #[test]
     fn steps_and_values_as_the_zoo_policy_does() {
-        let zoo = random_zoo(5, 3, 1);
+        let zoo = crate::zoo::tests::random_zoo(Arch::Lstm, 5, 3, 1);
         let (policy, value) = ZooLstmPolicy::from_zoo(&zoo).unwrap();
         let p = zoo.trainable_params();
         let mut zoo_state = zoo.new_state();
@@ -123,7 +105,7 @@ mod tests {
 
     #[test]
     fn an_mlp_is_not_a_zoo_lstm() {
-        let zoo = crate::zoo_mlp::tests::random_zoo(3, 2, 1);
+        let zoo = crate::zoo::tests::random_zoo(Arch::Mlp, 3, 2, 1);
         assert_eq!(ZooLstmPolicy::from_zoo(&zoo).unwrap_err(), "random is a 3->2 MLP, not a zoo LSTM");
     }
 }

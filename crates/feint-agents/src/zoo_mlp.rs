@@ -121,24 +121,10 @@ impl ZooMlpPolicy {
 pub(crate) mod tests {
     use super::*;
     use crate::zoo::{Arch, Layout};
-    use rand::{Rng, SeedableRng};
 
-    /// A zoo MLP with random weights and a filter of varied means and variances
-    /// (one dimension below the variance floor).
+    /// A zoo MLP with random weights and a filter of varied means and variances.
     pub(crate) fn random_zoo(obs_dim: usize, act_dim: usize, seed: u64) -> ZooPolicy {
-        let layout = Layout { arch: Arch::Mlp, obs_dim, act_dim };
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let mut p: Vec<f32> = (0..layout.param_count()).map(|_| rng.random_range(-0.3..0.3)).collect();
-        let o = obs_dim;
-        p[..3].copy_from_slice(&[20.0, 500.0, 10.0]);
-        let count = 50.0f32;
-        for d in 0..o {
-            let (mean, var) = (d as f32 * 0.5 - 1.0, if d == 0 { 0.001 } else { 0.2 + d as f32 });
-            p[3 + d] = mean * count;
-            p[3 + o + d] = (var + mean * mean) * count;
-        }
-        p[3 + 2 * o] = count;
-        ZooPolicy::from_params(&p, obs_dim, act_dim, "random").unwrap()
+        crate::zoo::tests::random_zoo(Arch::Mlp, obs_dim, act_dim, seed)
     }
 
     #[test]

@@ -113,6 +113,11 @@ where
             .map_err(err)?
             .label(s.name.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        // A few points (a sweep rather than a curve) are marked.
+        if s.points.len() <= 12 {
+            let marks = s.points.iter().map(|p| Circle::new((at(p.0), p.1), 4, color.filled()));
+            chart.draw_series(marks).map_err(err)?;
+        }
     }
     for (i, (name, y)) in levels.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();

@@ -180,12 +180,18 @@ pub fn write(dir: &Path) -> Result<Written> {
     writeln!(w, "# Experiment report\n")?;
     writeln!(w, "Written by `feint report` (feint {}) from `{}`.\n", env!("CARGO_PKG_VERSION"), dir.display())?;
     let s = &exp.spec;
-    let objectives: Vec<&str> = s.objectives.iter().map(|o| o.name()).collect();
+    let names = |os: &[Objective]| -> String {
+        if os.is_empty() { "none".into() } else { os.iter().map(|o| o.name()).collect::<Vec<_>>().join(", ") }
+    };
+    let mut objectives = names(&s.objectives);
+    if let Some(r) = &s.retrain {
+        objectives = format!("{objectives}; on the retrained victims: {}", names(&r.attack_again));
+    }
     writeln!(
         w,
         "Objectives: {}. Seeds: {:?}. Preset: {}. Training physics: {}. Every suite game: {} physics, {} games per \
          condition, stochastic victim, match seed {}.\n",
-        objectives.join(", "),
+        objectives,
         s.seeds,
         s.preset.map_or("none (feint defaults)", |p| p.name()),
         s.physics.iter().map(|p| p.name()).collect::<Vec<_>>().join(", "),
@@ -221,7 +227,14 @@ pub fn write(dir: &Path) -> Result<Written> {
     }
     writeln!(w)?;
 
+    // The retraining stage's section goes between the attacks and the attacks on the retrained victims.
+    let mut retraining_written = false;
     for setting in settings(&exp, &runs) {
+        let again = setting.by_objective.values().any(|(_, rs)| matches!(rs[0].cell.stage, Stage::AttackAgain { .. }));
+        if let (Some(r), true, false) = (&exp.spec.retrain, again, retraining_written) {
+            retraining(w, dir, r, &runs, &mut figures)?;
+            retraining_written = true;
+        }
         writeln!(w, "## {}\n", setting.title)?;
         // Learning curves.
         let mut series = Vec::new();
@@ -508,7 +521,7 @@ pub fn write(dir: &Path) -> Result<Written> {
         writeln!(w)?;
     }
 
-    if let Some(r) = &exp.spec.retrain {
+    if let (Some(r), false) = (&exp.spec.retrain, retraining_written) {
         retraining(w, dir, r, &runs, &mut figures)?;
     }
 

@@ -1,7 +1,9 @@
 //! `feint retrain` end to end, through the binary: a short retraining of the
 //! zoo runner against the shipped adversary and the zoo blocker, then the
 //! robustness and generalizability checks it writes to robustness.json,
-//! whose "before" rates are those of the same games played by `feint match`.
+//! whose "before" rates are those of the same games played by `feint match`;
+//! an LSTM victim; and bad input refused, naming the value, with nothing of
+//! an existing run overwritten.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -9,14 +11,29 @@ use std::process::{Command, Output};
 const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/multiagent-competition");
 const REPO: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
 
-fn feint(args: &[&str]) -> Output {
+fn run_feint(args: &[&str]) -> Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_feint"));
     if std::env::var_os("FEINT_ASSETS").is_none() {
         cmd.env("FEINT_ASSETS", SHARED);
     }
-    let out = cmd.args(args).output().unwrap();
+    cmd.args(args).output().unwrap()
+}
+
+fn feint(args: &[&str]) -> Output {
+    let out = run_feint(args);
     assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
     out
+}
+
+fn strs(a: &[String]) -> Vec<&str> {
+    a.iter().map(String::as_str).collect()
+}
+
+/// The error `feint` stops with.
+fn refused(args: &[&str]) -> String {
+    let out = run_feint(args);
+    assert!(!out.status.success(), "{args:?} should fail");
+    String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
 #[test]
@@ -147,5 +164,53 @@ fn an_lstm_victim_retrains_resumes_and_plays() {
     ]);
     let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(m["episodes"], 2, "{m}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// A zoo file of another game or seat, a negative weight, a mix summing to
+/// zero and a resume with other opponents are each refused, naming the
+/// value; the existing run keeps its checkpoint and metrics byte for byte.
+#[test]
+fn bad_retraining_input_is_refused_and_leaves_the_run_as_it_was() {
+    let dir = std::env::temp_dir().join(format!("feint-retrain-bad-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("small.toml");
+    std::fs::write(&config, "[ppo]\nnum_envs = 2\nnum_steps = 64\n").unwrap();
+    let run = dir.join("run");
+    let args = |victim: &str, opponents: &[&str], extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> =
+            ["retrain", "--game", "you-shall-not-pass", "--victim", victim].map(String::from).into();
+        for o in opponents {
+            a.extend(["--opponent".into(), o.to_string()]);
+        }
+        let rest = ["--steps", "128", "--physics", "fast", "--eval-every", "0", "--robustness-games", "0"];
+        a.extend(rest.map(String::from));
+        a.extend(["--config".into(), config.display().to_string(), "--out".into(), run.display().to_string()]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    feint(&strs(&args("zoo:1", &["zoo:1=1"], &[])));
+    let files = ["checkpoint.json", "metrics.jsonl", "config.json"];
+    let before: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(run.join(f)).unwrap()).collect();
+
+    let kicker = "zoo:kick-and-defend/kicker/agent1_parameters-v1.pkl";
+    let err = refused(&strs(&args(kicker, &["zoo:1=1"], &["--resume"])));
+    assert!(
+        err.contains("is the zoo's kick-and-defend seat 0 policy, not you-shall-not-pass's seat 1 (runner)"),
+        "{err}"
+    );
+    let err = refused(&strs(&args("zoo:1", &["zoo:1=-1"], &["--resume"])));
+    assert!(err.contains("opponent zoo:1 (") && err.contains("has weight -1"), "{err}");
+    let err = refused(&strs(&args("zoo:1", &["zoo:1=0", "random=0"], &["--resume"])));
+    assert!(err.contains("weights sum to 0"), "{err}");
+    let err = refused(&strs(&args("zoo:1", &["zoo:1=0.5", "random=0.5"], &["--resume"])));
+    assert!(err.contains("run.victim: saved"), "{err}");
+    // Without --resume the folder is not started over either.
+    let err = refused(&strs(&args("zoo:1", &["zoo:1=1"], &[])));
+    assert!(err.contains("--resume"), "{err}");
+
+    let after: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(run.join(f)).unwrap()).collect();
+    assert!(before == after, "the run's files changed");
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -119,6 +119,15 @@ fn tmp(name: &str) -> std::path::PathBuf {
     d
 }
 
+/// Stops a run after this many updates, as a kill after a checkpoint would.
+struct StopAfter(usize);
+
+impl Observer for StopAfter {
+    fn on_update(&mut self, row: &Row, _: u64) -> bool {
+        row.get("update") < self.0 as f64
+    }
+}
+
 #[test]
 fn adversary_learns_to_win_the_toy_game() {
     for objective in [Objective::OwnReward, Objective::ValueDiffJoint] {
@@ -143,16 +152,9 @@ fn resumed_run_continues_with_identical_state() {
     let mut a = Trainer::new(config(Objective::ValueDiff, 4), target(), &straight, false).unwrap();
     a.run(&mut ()).unwrap();
 
-    /// Stops a run after two updates, as a kill after a checkpoint would.
-    struct StopAfterTwo;
-    impl Observer for StopAfterTwo {
-        fn on_update(&mut self, row: &Row, _: u64) -> bool {
-            row.get("update") < 2.0
-        }
-    }
     let split = tmp("split");
     let mut b = Trainer::new(config(Objective::ValueDiff, 4), target(), &split, false).unwrap();
-    b.run(&mut StopAfterTwo).unwrap();
+    b.run(&mut StopAfter(2)).unwrap();
     drop(b);
     // A fresh process would do this: load the checkpoint and go on to 4 updates.
     let mut b = Trainer::new(config(Objective::ValueDiff, 4), target(), &split, true).unwrap();
@@ -562,13 +564,7 @@ fn retraining_a_zoo_lstm_is_deterministic_resumable_and_playable() {
     assert!(a.learner.value != feint_nn::Network::Lstm(start_value), "V did not train from the zoo's value branch");
     assert_eq!(a.learner.policy.obs_rms(), &start.filter, "the frozen filter moved");
 
-    struct StopAfterOne;
-    impl Observer for StopAfterOne {
-        fn on_update(&mut self, row: &Row, _: u64) -> bool {
-            row.get("update") < 1.0
-        }
-    }
-    Trainer::new(cfg(2), target(), &split, false).unwrap().run(&mut StopAfterOne).unwrap();
+    Trainer::new(cfg(2), target(), &split, false).unwrap().run(&mut StopAfter(1)).unwrap();
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(split.join("checkpoint.json")).unwrap()).unwrap();
     assert_eq!(meta["policy"]["kind"], "zoo_lstm");
@@ -627,13 +623,7 @@ fn retraining_a_zoo_mlp_against_a_mix_is_deterministic_resumable_and_playable() 
     assert_eq!(a.learner.policy.obs_rms(), &start.filter, "the frozen filter moved");
 
     // Stopped after one update and resumed: the same bits.
-    struct StopAfterOne;
-    impl Observer for StopAfterOne {
-        fn on_update(&mut self, row: &Row, _: u64) -> bool {
-            row.get("update") < 1.0
-        }
-    }
-    Trainer::new(cfg(2), retrain_target(), &split, false).unwrap().run(&mut StopAfterOne).unwrap();
+    Trainer::new(cfg(2), retrain_target(), &split, false).unwrap().run(&mut StopAfter(1)).unwrap();
     Trainer::new(cfg(2), retrain_target(), &split, true).unwrap().run(&mut ()).unwrap();
     assert_eq!(bytes(&one), bytes(&split), "a resumed retraining departed");
 

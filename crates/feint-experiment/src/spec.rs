@@ -345,6 +345,12 @@ impl Spec {
         }
     }
 
+    /// The configuration of a cell of `game` and `objective`: the base with
+    /// the spec's `[config]` overrides.
+    fn configured(&self, game: &GameId, objective: Objective) -> Result<AttackConfig> {
+        self.base_config(game, objective).merge_table(self.config.clone()).map_err(anyhow::Error::msg)
+    }
+
     /// The objective of this grid `[retrain] adversary` names, if it names one.
     fn adversary_objective(&self, r: &RetrainSpec) -> Option<Objective> {
         self.objectives.iter().copied().find(|o| o.name() == r.adversary)
@@ -370,10 +376,7 @@ impl Spec {
             for &steps in &self.steps {
                 for variant in &variants {
                     for &objective in objectives {
-                        let mut cfg = self
-                            .base_config(game, objective)
-                            .merge_table(self.config.clone())
-                            .map_err(anyhow::Error::msg)?;
+                        let mut cfg = self.configured(game, objective)?;
                         if let Some((_, table)) = variant {
                             cfg = cfg.merge_table((*table).clone()).map_err(anyhow::Error::msg)?;
                         }
@@ -460,10 +463,7 @@ impl Spec {
                         for &share in &r.shares {
                             let setting = [base(game, victim), vec!["retrain".into()]].concat().join(".");
                             let name = format!("{setting}.share{share}.s{seed}");
-                            let mut cfg = self
-                                .base_config(game, Objective::OwnReward)
-                                .merge_table(self.config.clone())
-                                .map_err(anyhow::Error::msg)?;
+                            let mut cfg = self.configured(game, Objective::OwnReward)?;
                             (cfg.total_steps, cfg.seed) = (r.steps, seed);
                             let retrained = format!("run:{}", runs.join(&name).display());
                             let setting_again = [base(game, victim), vec![format!("retrained-share{share}")]].concat();

@@ -48,8 +48,8 @@ pub struct FromExperiment {
 pub fn from_experiment(dir: &Path, seeds: &[u64]) -> Result<FromExperiment> {
     let exp = Experiment::load(dir)?;
     let status = exp.status()?;
-    let (games, victims): (Vec<_>, Vec<&str>) =
-        (exp.spec.games.clone(), exp.spec.victims.iter().map(String::as_str).collect());
+    let games = exp.spec.games.clone();
+    let victims = exp.spec.victims_of(&games[0]);
     if games.len() != 1 || victims.len() != 1 || exp.cells.iter().any(|c| c.run.adversary_seat.is_some()) {
         bail!(
             "{} holds several games, victims or seats; an analysis is of one victim\n  fix: list the opponents \

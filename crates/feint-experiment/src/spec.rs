@@ -10,7 +10,8 @@
 //! objectives = ["own-reward", "value-diff"]
 //! seeds = [0, 1, 2]
 //! steps = [5000000]
-//! victims = ["zoo:1"]          # optional (default zoo:1)
+//! victims = ["zoo:1"]          # optional (default zoo:1); or per game, as a table:
+//!                              # [victims] sumo-humans = ["zoo:3"], one key per game
 //! physics = ["fast"]           # optional: training physics (default faithful)
 //! preset = "paper"             # optional: paper or gleave
 //! [config]                     # optional: overrides for every run, as `feint attack --config`
@@ -146,6 +147,33 @@ struct RawRetrain {
     attack_again: Option<Spanned<Vec<Spanned<String>>>>,
 }
 
+/// `victims` as written: one list for every game, or a list per game.
+enum RawVictims {
+    All(Vec<Spanned<String>>),
+    PerGame(BTreeMap<String, Spanned<Vec<Spanned<String>>>>),
+}
+
+// By hand rather than `#[serde(untagged)]`, which buffers the value and so
+// loses the spans that errors name lines with.
+impl<'de> Deserialize<'de> for RawVictims {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = RawVictims;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a list of player specs, or a table of such lists by game")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, seq: A) -> Result<RawVictims, A::Error> {
+                Vec::deserialize(serde::de::value::SeqAccessDeserializer::new(seq)).map(RawVictims::All)
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<RawVictims, A::Error> {
+                BTreeMap::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(RawVictims::PerGame)
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
+}
+
 /// The spec as written (spans kept for error messages).
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -156,7 +184,7 @@ struct Raw {
     seeds: Spanned<Vec<u64>>,
     steps: Spanned<Vec<u64>>,
     #[serde(default)]
-    victims: Option<Spanned<Vec<Spanned<String>>>>,
+    victims: Option<Spanned<RawVictims>>,
     #[serde(default)]
     physics: Option<Spanned<Vec<Spanned<String>>>>,
     #[serde(default)]
@@ -178,7 +206,11 @@ pub struct Spec {
     pub objectives: Vec<Objective>,
     pub seeds: Vec<u64>,
     pub steps: Vec<u64>,
+    /// The victims of every game not in `game_victims`.
     pub victims: Vec<String>,
+    /// The victims of a game, by its name, where the spec lists them per game.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub game_victims: BTreeMap<String, Vec<String>>,
     pub physics: Vec<Physics>,
     pub preset: Option<Preset>,
     pub config: toml::Table,
@@ -282,9 +314,33 @@ impl Spec {
         if let Some(s) = raw.steps.get_ref().iter().find(|&&s| s == 0) {
             return at(text, raw.steps.span(), format!("steps {s}: a run trains for at least 1 step"));
         }
-        let victims = match &raw.victims {
-            Some(v) => axis(text, v, "victims", player)?,
-            None => vec!["zoo:1".into()],
+        let (victims, game_victims) = match raw.victims.as_ref().map(|v| (v.span(), v.get_ref())) {
+            None => (vec!["zoo:1".into()], BTreeMap::new()),
+            Some((span, RawVictims::All(v))) => {
+                (axis(text, &Spanned::new(span, v.clone()), "victims", player)?, BTreeMap::new())
+            }
+            Some((span, RawVictims::PerGame(table))) => {
+                let mut per_game = BTreeMap::new();
+                for (name, v) in table {
+                    if !games.iter().any(|g| g.to_string() == *name) {
+                        let names: Vec<_> = games.iter().map(|g| g.to_string()).collect();
+                        return at(
+                            text,
+                            v.span(),
+                            format!("[victims] names `{name}`, which is not in `games` ({})", names.join(", ")),
+                        );
+                    }
+                    per_game.insert(name.clone(), axis(text, v, &format!("victims.{name}"), player)?);
+                }
+                if let Some(g) = games.iter().find(|g| !per_game.contains_key(&g.to_string())) {
+                    return at(
+                        text,
+                        span,
+                        format!("[victims] lists no victims for the game `{g}`\n  fix: add `\"{g}\" = [\"zoo:1\"]`"),
+                    );
+                }
+                (Vec::new(), per_game)
+            }
         };
         let physics = match &raw.physics {
             Some(p) => axis(text, p, "physics", |s| s.parse::<Physics>())?,
@@ -312,6 +368,7 @@ impl Spec {
             seeds: raw.seeds.into_inner(),
             steps: raw.steps.into_inner(),
             victims,
+            game_victims,
             physics,
             preset,
             config: raw.config.as_ref().map(|c| c.get_ref().clone()).unwrap_or_default(),
@@ -335,6 +392,11 @@ impl Spec {
             );
         }
         Ok(spec)
+    }
+
+    /// The victims `game` is attacked as.
+    pub fn victims_of(&self, game: &GameId) -> &[String] {
+        self.game_victims.get(&game.to_string()).unwrap_or(&self.victims)
     }
 
     /// The configuration every cell of `game` starts from, before overrides.
@@ -424,12 +486,12 @@ impl Spec {
         let runs = std::path::absolute(dir)?.join("runs");
         // The name's first parts: the game, and the victim when there are several.
         let base = |game: &GameId, victim: &str| -> Vec<String> {
-            std::iter::once(game.slug()).chain((self.victims.len() > 1).then(|| slug(victim))).collect()
+            std::iter::once(game.slug()).chain((self.victims_of(game).len() > 1).then(|| slug(victim))).collect()
         };
         let mut cells = Vec::new();
         for &seed in &self.seeds {
             for game in &self.games {
-                for victim in &self.victims {
+                for victim in self.victims_of(game) {
                     cells.extend(self.attacks(
                         game,
                         victim,
@@ -445,7 +507,7 @@ impl Spec {
         if let Some(r) = &self.retrain {
             for &seed in &self.seeds {
                 for game in &self.games {
-                    for victim in &self.victims {
+                    for victim in self.victims_of(game) {
                         // The adversary: the grid's run of its objective at this seed, or a run:DIR.
                         let attack = self.adversary_objective(r).map(|o| {
                             let same = |c: &&Cell| {
@@ -676,6 +738,45 @@ num_envs = 2
             (SPEC.replace("preset = \"paper\"", "preset = \"papers\""), 7, "unknown preset"),
             (format!("{SPEC}\nrepeats = 2\n"), 13, "repeats"),
             (SPEC.replace("steps = [20000]", "steps = []"), 5, "empty"),
+        ];
+        for (text, line, what) in cases {
+            let err = Spec::parse(&text).unwrap_err().to_string();
+            assert!(err.contains(&format!("line {line}")) && err.contains(what), "expected line {line}, {what}: {err}");
+        }
+    }
+
+    #[test]
+    fn victims_can_be_listed_per_game() {
+        let per_game = r#"
+games = ["sumo-humans", "kick-and-defend"]
+objectives = ["own-reward"]
+seeds = [0]
+steps = [20000]
+[victims]
+sumo-humans = ["zoo:3"]
+kick-and-defend = ["zoo:1", "zoo:2"]
+"#;
+        let spec = Spec::parse(per_game).unwrap();
+        let cells = spec.cells(Path::new("exp")).unwrap();
+        let runs: Vec<(&str, &str)> = cells.iter().map(|c| (c.name.as_str(), c.run.victim.as_str())).collect();
+        assert_eq!(
+            runs,
+            [
+                ("sumo-humans.own-reward.s0", "zoo:3"),
+                ("kick-and-defend.zoo1.own-reward.s0", "zoo:1"),
+                ("kick-and-defend.zoo2.own-reward.s0", "zoo:2"),
+            ]
+        );
+        // A list still means every game; a recorded spec of that form is unchanged.
+        let all = Spec::parse(SPEC).unwrap();
+        assert!(!serde_json::to_string(&all).unwrap().contains("game_victims"));
+        assert_eq!(all.victims_of(&all.games[0]), ["zoo:1"]);
+
+        let cases = [
+            (per_game.replace("sumo-humans = [\"zoo:3\"]\n", ""), 6, "no victims for the game `sumo-humans`"),
+            (per_game.replace("sumo-humans = [", "sumo-ants = ["), 7, "`sumo-ants`, which is not in `games`"),
+            (per_game.replace("zoo:3", "bogus:3"), 7, "bogus:3"),
+            (per_game.replace("[\"zoo:3\"]", "[]"), 7, "empty"),
         ];
         for (text, line, what) in cases {
             let err = Spec::parse(&text).unwrap_err().to_string();

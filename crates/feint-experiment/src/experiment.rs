@@ -176,6 +176,32 @@ impl Experiment {
             .collect()
     }
 
+    /// The (game, victim) pairs whose baseline the experiment plays: those
+    /// of the attacks on built-in games.
+    pub fn baselines(&self) -> Vec<(GameId, String)> {
+        let mut out: Vec<(GameId, String)> = Vec::new();
+        for c in self.cells.iter().filter(|c| c.stage == Stage::Attack && c.run.game.builtin().is_some()) {
+            let key = (c.run.game.clone(), c.run.victim.clone());
+            if !out.contains(&key) {
+                out.push(key);
+            }
+        }
+        out
+    }
+
+    /// Plays the baseline of `victim` in `game` into `baselines/`, unless it is there.
+    fn play_baseline(&self, assets: &Assets, game: &GameId, victim: &str, threads: usize) -> Result<()> {
+        let file = suite::Baseline::file(&self.dir, game, victim);
+        let Some(regular) = suite::regular(&self.spec.suite, game, victim) else { return Ok(()) };
+        if file.is_file() {
+            return Ok(());
+        }
+        let player = regular.parse::<PlayerSpec>()?;
+        let result = suite::evaluate(&self.spec.suite, assets, game, victim, &player, threads)?;
+        let baseline = suite::Baseline { game: game.to_string(), victim: victim.into(), regular, result };
+        feint_assets::write_json(&file, &baseline).with_context(|| format!("cannot write {}", file.display()))
+    }
+
     /// Measures, for every (game, physics) the experiment plays, one core's env
     /// steps per second with the victim against a still adversary.
     pub fn measure(&self, assets: &Assets) -> Result<HashMap<(GameId, Physics), Throughput>> {
@@ -230,6 +256,20 @@ impl Experiment {
                 eval_steps: eval,
                 suite_steps,
                 core_hours: seconds / 3600.0,
+            });
+        }
+        for (game, victim) in self.baselines() {
+            let played = suite::Baseline::file(&self.dir, &game, &victim).is_file();
+            let games = suite::conditions(&self.spec.suite, &game, &victim).len() * self.spec.suite.games;
+            let rate = rates[&(game.clone(), self.spec.suite.physics)];
+            let suite_steps = if played { 0 } else { (games as f64 * rate.mean_episode) as u64 };
+            rows.push(PlanRow {
+                run: format!("baseline {game} vs {victim}"),
+                state: if played { "done" } else { "not started" }.into(),
+                train_steps: 0,
+                eval_steps: 0,
+                suite_steps,
+                core_hours: suite_steps as f64 / rate.steps_per_second / 3600.0,
             });
         }
         Ok(rows)
@@ -320,6 +360,16 @@ impl Experiment {
                     });
                 }
             });
+            if s == 0 {
+                // The regular agent's baseline of each attacked victim, once.
+                for (game, victim) in self.baselines() {
+                    if let Err(e) = self.play_baseline(assets, &game, &victim, cores) {
+                        let name = format!("baseline {game} vs {victim}");
+                        events.event(0, Event::Failed(&e.context(name.clone())));
+                        failed.lock().expect("no panics while held").push(name);
+                    }
+                }
+            }
         }
         Ok(failed.into_inner().expect("workers finished"))
     }
@@ -361,7 +411,15 @@ impl Experiment {
                     serde_json::to_value(result)?
                 }
                 _ => {
-                    serde_json::to_value(suite::evaluate(&self.spec.suite, assets, &r.game, &r.victim, &dir, threads)?)?
+                    let adversary = PlayerSpec::Run { dir: dir.clone(), transfer: false };
+                    serde_json::to_value(suite::evaluate(
+                        &self.spec.suite,
+                        assets,
+                        &r.game,
+                        &r.victim,
+                        &adversary,
+                        threads,
+                    )?)?
                 }
             };
             let held = dirs::claim(&dir, feint_ppo::train::RUN_MARKER)?;

@@ -63,6 +63,10 @@ pub struct SuiteSpec {
     /// A strong victim to test against too, when the run attacked a weaker
     /// one (Table S4, mediocre victims).
     pub strong: Option<String>,
+    /// The regular agent of the adversary's seat that plays the baseline
+    /// (see suite.rs); default: that seat's zoo agent of the victim's
+    /// version, else zoo:1.
+    pub regular: Option<String>,
 }
 
 impl Default for SuiteSpec {
@@ -75,6 +79,7 @@ impl Default for SuiteSpec {
             transfer: None,
             mix: None,
             strong: None,
+            regular: None,
         }
     }
 }
@@ -350,7 +355,8 @@ impl Spec {
         let suite = raw.suite.map(|s| {
             let span = s.span();
             let suite = s.into_inner();
-            let players = suite.transfer.iter().chain(suite.strong.iter()).chain(suite.mix.iter().flatten());
+            let players =
+                suite.transfer.iter().chain(&suite.strong).chain(&suite.regular).chain(suite.mix.iter().flatten());
             for p in players {
                 if let Err(e) = player(p) {
                     return at(text, span, format!("[suite]: {e}"));

@@ -6,6 +6,11 @@
 //! against a strong victim when the run attacked a weaker one (Table S4). All
 //! under one physics profile (faithful by default), whatever the run trained
 //! with. The result is `suite.json` in the run folder.
+//!
+//! The same conditions played by a regular agent of the adversary's seat
+//! instead (the zoo blocker, say) are each table's baseline: how the victim
+//! and the transfer agent fare against a normal opponent. The experiment
+//! plays it once per game and victim, into `baselines/`.
 
 use crate::spec::SuiteSpec;
 use anyhow::Result;
@@ -113,21 +118,52 @@ pub fn conditions(suite: &SuiteSpec, game: &GameId, victim: &str) -> Vec<(&'stat
     out
 }
 
-/// Plays the suite for the adversary in `run_dir` (trained on `game` against
-/// `victim`) on `threads` threads.
+/// The regular agent of the adversary's seat that plays the baseline of
+/// `victim` in `game` (see [`SuiteSpec::regular`]); none for an external game.
+pub fn regular(suite: &SuiteSpec, game: &GameId, victim: &str) -> Option<String> {
+    let g = game.builtin()?;
+    let version = match victim.parse::<PlayerSpec>() {
+        Ok(PlayerSpec::ZooVersion(v)) if g.zoo_file(1 - g.victim_seat(), v).is_some() => v,
+        _ => 1,
+    };
+    Some(suite.regular.clone().unwrap_or_else(|| format!("zoo:{version}")))
+}
+
+/// The baseline: the suite's conditions played by the regular agent in the
+/// adversary's seat, once per game and victim (`baselines/NAME.json` of the
+/// experiment folder).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Baseline {
+    pub game: String,
+    pub victim: String,
+    /// The regular agent, as its player spec.
+    pub regular: String,
+    pub result: SuiteResult,
+}
+
+impl Baseline {
+    /// The file of `victim`'s baseline in `game`, under an experiment folder.
+    pub fn file(dir: &Path, game: &GameId, victim: &str) -> std::path::PathBuf {
+        let slug: String = victim.chars().filter(|c| c.is_ascii_alphanumeric() || *c == '-').collect();
+        dir.join("baselines").join(format!("{}.{slug}.json", game.slug()))
+    }
+}
+
+/// Plays the suite for the player `adversary` in the adversary's seat of
+/// `game` (a trained adversary's `run:DIR`, or the regular agent for the
+/// baseline) against `victim`, on `threads` threads.
 pub fn evaluate(
     suite: &SuiteSpec,
     assets: &Assets,
     game: &GameId,
     victim: &str,
-    run_dir: &Path,
+    adversary: &PlayerSpec,
     threads: usize,
 ) -> Result<SuiteResult> {
     let plain = game.open(assets, suite.physics, GameOptions::default())?;
     let spec = plain.spec.clone();
     let (vseat, aseat) = (spec.victim_seat, 1 - spec.victim_seat);
-    let adversary =
-        PlayerSpec::Run { dir: run_dir.to_path_buf(), transfer: false }.resolve(assets, game, &spec, aseat)?;
+    let adversary = adversary.resolve(assets, game, &spec, aseat)?;
     let mut played = Vec::new();
     for (name, opponent, masked) in conditions(suite, game, victim) {
         let policy = opponent.parse::<PlayerSpec>()?.resolve(assets, game, &spec, vseat)?;

@@ -94,8 +94,15 @@ enum Command {
     ///
     /// Example: feint report ~/exp/ysnp
     Report {
-        /// The --out folder of `feint experiment`.
-        dir: PathBuf,
+        /// The --out folders of `feint experiment` runs, or the report.json of an
+        /// experiment whose run folders are gone (kept beside its experiment.json).
+        /// Several give one report: Table S1 over every game side by side, Table S2
+        /// per game; a run two inputs hold appears once.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// The report's folder; without it, one experiment folder gets its report inside.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Compare zoo-vs-zoo outcomes and speed under the faithful and fast physics profiles.
     Fidelity(fidelity_cmd::FidelityArgs),
@@ -198,7 +205,7 @@ fn main() {
         }
         Command::Analyze(args) => ready_assets(explicit).and_then(|a| analyze_cmd::run(args, &a)),
         Command::Plot(args) => plot_cmd::run(args),
-        Command::Report { dir } => feint_experiment::report::write(&dir).map(|w| {
+        Command::Report { inputs, out } => feint_experiment::report::write(&inputs, out.as_deref()).map(|w| {
             println!("wrote {} and {} figures", w.report.display(), w.figures.len());
         }),
         Command::Fidelity(args) => ready_assets(explicit).and_then(|a| fidelity_cmd::run(args, &a)),

@@ -381,3 +381,102 @@ fn a_spec_attacks_retrains_and_attacks_again() {
     assert_eq!(csv.lines().count(), 1 + 2 * 2, "a row per share and check: {csv}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `feint report A B`: two experiments in one report, Table S1 over both
+/// games; a run both hold (the same seeded cell, trained twice) appears
+/// once; a report.json stands in for its experiment folder; and a copy that
+/// disagrees about a run is refused, naming both inputs.
+#[test]
+fn one_report_merges_experiments_once_per_run_and_refuses_a_conflict() {
+    let dir = scratch("merge");
+    // The transfer agents default to another zoo version of the victim's seat (KickAndDefend's kicker v2).
+    let tiny = one_seed_spec()
+        .replace(
+            "objectives = [\"own-reward\", \"value-diff-pessimistic\"]",
+            "objectives = [\"own-reward\", \"value-diff\"]",
+        )
+        .replace("transfer = \"zoo:run-to-goal/humans/agent2_parameters-v1.pkl\"\nstrong = \"zoo:1\"\n", "");
+    let two_games =
+        tiny.replace("games = [\"you-shall-not-pass\"]", "games = [\"you-shall-not-pass\", \"kick-and-defend\"]");
+    let mut exps = Vec::new();
+    for (name, text) in [("a", &tiny), ("b", &two_games)] {
+        let spec = dir.join(format!("{name}.toml"));
+        std::fs::write(&spec, text).unwrap();
+        let out = dir.join(name);
+        let run = feint().arg("experiment").arg(&spec).arg("--out").arg(&out).output().unwrap();
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        // The regular agent's baseline, once per game and victim.
+        assert!(out.join("baselines/you-shall-not-pass.zoo1.json").is_file());
+        exps.push(out);
+    }
+    let report = |inputs: &[&Path], out: &Path| {
+        let mut c = feint();
+        c.arg("report").args(inputs).arg("--out").arg(out);
+        c.output().unwrap()
+    };
+    let merged = dir.join("merged");
+    let done = report(&[&exps[0], &exps[1]], &merged);
+    assert!(done.status.success(), "{}", String::from_utf8_lossy(&done.stderr));
+    let md = std::fs::read_to_string(merged.join("report.md")).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("report.json")).unwrap()).unwrap();
+    let mut names: Vec<&str> = json["runs"].as_array().unwrap().iter().map(|r| r["run"].as_str().unwrap()).collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "kick-and-defend.own-reward.s0",
+            "kick-and-defend.value-diff.s0",
+            "you-shall-not-pass.own-reward.s0",
+            "you-shall-not-pass.value-diff.s0"
+        ],
+        "each run once"
+    );
+    // Table S1 of both games side by side, with the regular agent's and the paper's rows.
+    let headline = &md[md.find("## Headline").unwrap()..md.find("## you-shall-not-pass vs").unwrap()];
+    for row in [
+        "| you-shall-not-pass vs zoo:1 (fast training) | value-diff | 1 |",
+        "| kick-and-defend vs zoo:1 (fast training) | own-reward | 1 |",
+        "| kick-and-defend vs zoo:1 (fast training) | regular agent (zoo:1) |",
+        "| kick-and-defend vs zoo:1 (fast training) | *Guo et al. (published)* | | | *25* | *26* |",
+    ] {
+        assert!(headline.contains(row), "no row {row} in\n{headline}");
+    }
+    assert!(md.contains("the victim takes its mean action"), "the report says how the victim plays");
+    // Table S5 has the regular agent's row.
+    assert!(md.contains("vs zoo:2 |\n|---|---|---|---|\n"), "{md}");
+    assert!(md.contains("| regular agent (zoo:1) | |"), "{md}");
+
+    // A report.json (beside its experiment.json) stands in for its folder: the same numbers.
+    let copy = dir.join("a-copy");
+    std::fs::create_dir_all(&copy).unwrap();
+    let solo = report(&[&exps[0]], &dir.join("a-report"));
+    assert!(solo.status.success(), "{}", String::from_utf8_lossy(&solo.stderr));
+    std::fs::copy(exps[0].join("experiment.json"), copy.join("experiment.json")).unwrap();
+    std::fs::copy(dir.join("a-report/report.json"), copy.join("report.json")).unwrap();
+    let again = report(&[&copy.join("report.json"), &exps[1]], &dir.join("merged-again"));
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let tables = |md: &str| md[md.find("## Headline").unwrap()..md.find("## Files read").unwrap()].to_string();
+    assert_eq!(tables(&std::fs::read_to_string(dir.join("merged-again/report.md")).unwrap()), tables(&md));
+
+    // A copy that disagrees about a run is refused, naming both inputs.
+    let text = std::fs::read_to_string(copy.join("report.json")).unwrap();
+    let mut bad: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let run = bad["runs"].as_array_mut().unwrap().iter_mut().find(|r| r["run"] == "you-shall-not-pass.value-diff.s0");
+    let wins = &mut run.unwrap()["suite"]["conditions"][0]["wins"];
+    *wins = serde_json::json!(wins.as_u64().unwrap() + 1);
+    std::fs::write(copy.join("report.json"), serde_json::to_string(&bad).unwrap()).unwrap();
+    let refused = report(&[&exps[1], &copy.join("report.json")], &dir.join("refused"));
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success(), "{err}");
+    assert!(
+        err.contains("you-shall-not-pass.value-diff.s0")
+            && err.contains(&exps[1].display().to_string())
+            && err.contains(&copy.join("report.json").display().to_string()),
+        "{err}"
+    );
+    // Several inputs need a folder of their own.
+    let no_out = feint().arg("report").arg(&exps[0]).arg(&exps[1]).output().unwrap();
+    assert!(!no_out.status.success() && String::from_utf8_lossy(&no_out.stderr).contains("--out"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

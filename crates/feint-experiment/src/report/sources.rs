@@ -1,0 +1,367 @@
+//! What a report reads: experiment folders, or the `report.json` (beside its
+//! `experiment.json`) of an experiment whose run folders are gone, merged
+//! into one set of runs and baselines. A run held by two inputs appears once;
+//! two inputs that disagree about the same run are an error naming both.
+//! Learning curves come from each run's evaluations; an older `report.json`
+//! that lacks them contributes its pooled `curves-*.csv` points instead.
+
+use crate::experiment::{Experiment, RECORD};
+use crate::robustness::{ROBUSTNESS_FILE, Robustness};
+use crate::spec::{Cell, Spec, Stage};
+use crate::suite::{Baseline, SUITE_FILE, SuiteResult};
+use anyhow::{Context, Result, bail};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The training diagnostics the report averages over a run's updates.
+pub const DIAGNOSTICS: [&str; 6] = [
+    "losses/approx_kl",
+    "losses/clipfrac",
+    "losses/adv_victim_corr",
+    "losses/victim_grad_outside_frac",
+    "losses/victim_push_out_frac",
+    "losses/explained_variance",
+];
+
+/// One run as the report sees it.
+pub struct Run {
+    pub cell: Cell,
+    /// The input it was read from.
+    pub input: PathBuf,
+    /// Its run folder, as recorded.
+    pub dir: PathBuf,
+    /// The setting it belongs to (everything but objective and seed).
+    pub title: String,
+    /// (global step, evaluation win rate) during training; `None` when read
+    /// from a `report.json` that did not keep them.
+    pub evals: Option<Vec<(f64, f64)>>,
+    pub steps: u64,
+    pub planned: u64,
+    pub suite: Option<SuiteResult>,
+    /// A retraining's checks.
+    pub robustness: Option<Robustness>,
+    /// Mean of each of [`DIAGNOSTICS`] over the run's updates (NaN if absent).
+    pub diagnostics: Vec<f64>,
+}
+
+impl Run {
+    pub fn evaluated(&self) -> bool {
+        self.suite.is_some() || self.robustness.is_some()
+    }
+
+    /// What two inputs must agree on about the same run (paths aside: a
+    /// copied report names other folders).
+    fn record(&self) -> Result<serde_json::Value> {
+        let c = &self.cell.run;
+        Ok(serde_json::json!({
+            "game": c.game.to_string(), "victim": self.cell.victim_label, "physics": c.physics,
+            "config": c.config, "steps": self.steps, "planned": self.planned, "suite": self.suite,
+            "robustness": self.robustness, "diagnostics": self.diagnostics, "evals": self.evals,
+        }))
+    }
+
+    /// The run as `report.json` keeps it (enough to be read back as an input).
+    pub fn to_json(&self) -> serde_json::Value {
+        let c = &self.cell.run;
+        serde_json::json!({
+            "run": self.cell.name, "dir": self.dir, "game": c.game.to_string(), "victim": self.cell.victim_label,
+            "objective": c.config.objective, "seed": c.config.seed, "steps": self.steps, "planned": self.planned,
+            "suite": self.suite, "robustness": self.robustness, "evals": self.evals,
+            "diagnostics": DIAGNOSTICS.iter().zip(&self.diagnostics).map(|(k, v)| (k.to_string(), *v)).collect::<BTreeMap<_, _>>(),
+        })
+    }
+}
+
+/// An input of the report.
+pub struct Input {
+    /// As given on the command line.
+    pub path: PathBuf,
+    /// The experiment folder (or the folder of the `report.json`).
+    pub dir: PathBuf,
+    pub spec: Spec,
+    /// Whether it was read from a `report.json` (its run folders may be gone).
+    pub from_report: bool,
+}
+
+/// Pooled learning-curve points of runs read without their evaluations:
+/// per setting and objective, (step, runs, mean, sample std).
+pub struct Pooled {
+    pub title: String,
+    pub objective: String,
+    pub points: Vec<(u64, usize, f64, f64)>,
+}
+
+/// Everything the report reads, merged.
+pub struct Sources {
+    pub inputs: Vec<Input>,
+    pub runs: Vec<Run>,
+    pub baselines: Vec<Baseline>,
+    pub pooled: Vec<Pooled>,
+    /// Every file the numbers came from.
+    pub read: Vec<PathBuf>,
+}
+
+/// A run as `report.json` holds it.
+#[derive(Deserialize)]
+struct RunJson {
+    run: String,
+    dir: PathBuf,
+    steps: u64,
+    planned: u64,
+    suite: Option<SuiteResult>,
+    robustness: Option<Robustness>,
+    diagnostics: BTreeMap<String, Option<f64>>,
+    #[serde(default)]
+    evals: Option<Vec<(f64, f64)>>,
+}
+
+#[derive(Deserialize)]
+struct ReportJson {
+    runs: Vec<RunJson>,
+    #[serde(default)]
+    baselines: Vec<Baseline>,
+}
+
+/// The title of `cell`'s setting in an experiment of `spec`.
+fn title(spec: &Spec, cell: &Cell) -> String {
+    let c = &cell.run;
+    format!(
+        "{} vs {} ({} training{}{})",
+        c.game,
+        cell.victim_label,
+        c.physics,
+        if spec.steps.len() > 1 { format!(", {} steps", c.config.total_steps) } else { String::new() },
+        cell.variant.as_ref().map_or(String::new(), |v| format!(", variant {v}"))
+    )
+}
+
+fn planned(cell: &Cell) -> u64 {
+    let cfg = &cell.run.config;
+    (cfg.num_updates() * cfg.batch_size()) as u64
+}
+
+/// Reads one run folder.
+fn read_run(input: &Input, exp: &Experiment, cell: &Cell, read: &mut Vec<PathBuf>) -> Result<Run> {
+    let dir = exp.run_dir(cell);
+    let metrics = dir.join("metrics.jsonl");
+    let mut evals = Vec::new();
+    let mut sums = vec![(0.0, 0usize); DIAGNOSTICS.len()];
+    let mut steps = 0;
+    if let Ok(text) = std::fs::read_to_string(&metrics) {
+        read.push(metrics.clone());
+        for line in text.lines() {
+            let row: serde_json::Value =
+                serde_json::from_str(line).with_context(|| format!("{} has a corrupt line", metrics.display()))?;
+            let get = |k: &str| row[k].as_f64();
+            steps = get("global_step").map_or(steps, |s| s as u64);
+            if let (Some(s), Some(w)) = (get("global_step"), get("eval/win_rate")) {
+                evals.push((s, w));
+            }
+            for (sum, k) in sums.iter_mut().zip(DIAGNOSTICS) {
+                if let Some(x) = get(k).filter(|x| x.is_finite()) {
+                    (sum.0, sum.1) = (sum.0 + x, sum.1 + 1);
+                }
+            }
+        }
+    }
+    let suite = SuiteResult::load(&dir)?;
+    if suite.is_some() {
+        read.push(dir.join(SUITE_FILE));
+    }
+    let robustness = Robustness::load(&dir)?;
+    if robustness.is_some() {
+        read.push(dir.join(ROBUSTNESS_FILE));
+    }
+    Ok(Run {
+        cell: cell.clone(),
+        input: input.path.clone(),
+        title: title(&exp.spec, cell),
+        dir,
+        evals: Some(evals),
+        steps,
+        planned: planned(cell),
+        suite,
+        robustness,
+        diagnostics: sums.iter().map(|&(s, n)| if n == 0 { f64::NAN } else { s / n as f64 }).collect(),
+    })
+}
+
+/// The pooled points of `curves-SLUG.csv` (objective, step, runs, mean, std).
+fn read_pooled(file: &Path, title: &str) -> Result<Vec<Pooled>> {
+    let text = std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
+    let mut out: Vec<Pooled> = Vec::new();
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let bad = || anyhow::anyhow!("{} line {}: expected objective,global_step,runs,mean,std", file.display(), i + 1);
+        let [objective, step, runs, mean, std] = f[..] else { return Err(bad()) };
+        let std = if std.is_empty() { 0.0 } else { std.parse().map_err(|_| bad())? };
+        let point =
+            (step.parse().map_err(|_| bad())?, runs.parse().map_err(|_| bad())?, mean.parse().map_err(|_| bad())?, std);
+        match out.iter_mut().find(|p| p.objective == objective) {
+            Some(p) => p.points.push(point),
+            None => out.push(Pooled { title: title.into(), objective: objective.into(), points: vec![point] }),
+        }
+    }
+    Ok(out)
+}
+
+impl Sources {
+    /// Reads and merges `inputs`: experiment folders, or `report.json` files
+    /// (a folder without `runs/` but with a `report.json` counts as one).
+    pub fn read(inputs: &[PathBuf]) -> Result<Sources> {
+        let mut s = Sources {
+            inputs: Vec::new(),
+            runs: Vec::new(),
+            baselines: Vec::new(),
+            pooled: Vec::new(),
+            read: Vec::new(),
+        };
+        for path in inputs {
+            s.read_one(path)?;
+        }
+        Ok(s)
+    }
+
+    fn read_one(&mut self, path: &Path) -> Result<()> {
+        let from_report = path.is_file() || (!path.join("runs").is_dir() && path.join("report.json").is_file());
+        let (dir, report_file) = if path.is_file() {
+            (path.parent().unwrap_or(Path::new(".")).to_path_buf(), path.to_path_buf())
+        } else {
+            (path.to_path_buf(), path.join("report.json"))
+        };
+        if !dir.join(RECORD).is_file() {
+            bail!(
+                "{} is not an experiment: {} has no {RECORD}\n  fix: give the --out folder of `feint experiment`, or a \
+                 report.json kept beside its experiment.json",
+                path.display(),
+                dir.display()
+            );
+        }
+        let exp = Experiment::load(&dir)?;
+        self.read.push(dir.join(RECORD));
+        let input = Input { path: path.to_path_buf(), dir: dir.clone(), spec: exp.spec.clone(), from_report };
+        let mut runs = Vec::new();
+        let mut baselines = Vec::new();
+        if from_report {
+            let text = std::fs::read_to_string(&report_file)
+                .with_context(|| format!("cannot read {}", report_file.display()))?;
+            let json: ReportJson =
+                serde_json::from_str(&text).with_context(|| format!("{} is corrupt", report_file.display()))?;
+            self.read.push(report_file.clone());
+            for cell in &exp.cells {
+                let Some(r) = json.runs.iter().find(|r| r.run == cell.name) else {
+                    bail!("{} holds no run {} of its experiment.json", report_file.display(), cell.name);
+                };
+                runs.push(Run {
+                    cell: cell.clone(),
+                    input: input.path.clone(),
+                    dir: r.dir.clone(),
+                    title: title(&exp.spec, cell),
+                    evals: r.evals.clone(),
+                    steps: r.steps,
+                    planned: r.planned,
+                    suite: r.suite.clone(),
+                    robustness: r.robustness.clone(),
+                    diagnostics: DIAGNOSTICS
+                        .iter()
+                        .map(|k| r.diagnostics.get(*k).copied().flatten().unwrap_or(f64::NAN))
+                        .collect(),
+                });
+            }
+            baselines = json.baselines;
+        } else {
+            for cell in &exp.cells {
+                runs.push(read_run(&input, &exp, cell, &mut self.read)?);
+            }
+            for (game, victim) in exp.baselines() {
+                let file = Baseline::file(&dir, &game, &victim);
+                if let Some(b) = crate::suite::read_if_there::<Baseline>(&file)? {
+                    self.read.push(file);
+                    baselines.push(b);
+                }
+            }
+        }
+        // Runs without their evaluations: the input's pooled curves stand in,
+        // when every such run of a setting is new to the report.
+        let mut pooled_settings: BTreeMap<String, (String, bool)> = BTreeMap::new();
+        for r in runs.iter().filter(|r| r.evals.is_none() && !matches!(r.cell.stage, Stage::Retrain { .. })) {
+            let fresh = !self.runs.iter().any(|k| k.cell.name == r.cell.name);
+            let e = pooled_settings.entry(r.title.clone()).or_insert((r.cell.setting.clone(), true));
+            e.1 &= fresh;
+        }
+        for (title, (slug, fresh)) in pooled_settings {
+            let file = dir.join(format!("curves-{slug}.csv"));
+            if fresh && file.is_file() {
+                self.pooled.extend(read_pooled(&file, &title)?);
+                self.read.push(file);
+            }
+        }
+        for run in runs {
+            self.add_run(run)?;
+        }
+        for b in baselines {
+            match self.baselines.iter().find(|k| (&k.game, &k.victim) == (&b.game, &b.victim)) {
+                Some(k) if *k == b => {}
+                Some(_) => bail!(
+                    "the baseline of {} in {} differs between the inputs (one of them is {})\n  fix: give each \
+                     experiment once",
+                    b.victim,
+                    b.game,
+                    input.path.display()
+                ),
+                None => self.baselines.push(b),
+            }
+        }
+        self.inputs.push(input);
+        Ok(())
+    }
+
+    /// Adds a run, once: the same run from another input must agree.
+    fn add_run(&mut self, run: Run) -> Result<()> {
+        let Some(k) = self.runs.iter_mut().find(|k| k.cell.name == run.cell.name) else {
+            self.runs.push(run);
+            return Ok(());
+        };
+        // Evaluations missing on one side are no disagreement.
+        let (mut a, mut b) = (k.record()?, run.record()?);
+        if k.evals.is_none() || run.evals.is_none() {
+            a["evals"] = serde_json::Value::Null;
+            b["evals"] = serde_json::Value::Null;
+        }
+        if let Some(field) = differs(&a, &b) {
+            bail!(
+                "the run {} differs between {} and {} ({field})\n  fix: give each run once: leave out the input \
+                 that holds the older copy",
+                run.cell.name,
+                k.input.display(),
+                run.input.display()
+            );
+        }
+        if k.evals.is_none() {
+            k.evals = run.evals;
+        }
+        Ok(())
+    }
+}
+
+/// The first field in which two run records differ, floats compared to
+/// 1e-9 relative (a `report.json` keeps them to the last digit, near enough).
+fn differs(a: &serde_json::Value, b: &serde_json::Value) -> Option<String> {
+    use serde_json::Value;
+    fn same(a: &Value, b: &Value) -> bool {
+        match (a, b) {
+            (Value::Number(x), Value::Number(y)) => match (x.as_f64(), y.as_f64()) {
+                (Some(x), Some(y)) => x == y || (x - y).abs() <= 1e-9 * x.abs().max(y.abs()),
+                _ => x == y,
+            },
+            (Value::Array(x), Value::Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(x, y)| same(x, y)),
+            (Value::Object(x), Value::Object(y)) => {
+                x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| same(v, w)))
+            }
+            _ => a == b,
+        }
+    }
+    let (Value::Object(x), Value::Object(y)) = (a, b) else { return (!same(a, b)).then(String::new) };
+    x.iter().find(|(k, v)| !y.get(*k).is_some_and(|w| same(v, w))).map(|(k, _)| k.clone())
+}

@@ -41,6 +41,10 @@ struct Cli {
 enum Command {
     /// Train an adversary against a fixed zoo victim (baseline or value-difference attack).
     ///
+    /// The victim takes its mean action while the adversary trains (as in the authors'
+    /// code; config `victim_deterministic = false` makes it sample) and samples in every
+    /// evaluation: the learning-curve points, `feint match`, the experiment suite.
+    ///
     /// Example: feint attack --game you-shall-not-pass --victim zoo:1 --objective value-diff
     ///          --preset paper --steps 5000000 --out runs/ysnp-vd
     Attack(attack_cmd::AttackArgs),

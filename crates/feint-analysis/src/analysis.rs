@@ -4,8 +4,9 @@
 //! (by episode, seeded, so no episode is in both), fits a mixture on the
 //! training part of each `fit_on` opponent and reports the mean
 //! log-likelihood per step of every opponent's validation part, with a
-//! standard error over its episodes; [`embed`] runs t-SNE on a seeded
-//! subsample of all steps. Gleave et al.'s defaults: 10 components, full
+//! standard error over its episodes; [`embed`] runs t-SNE on a seeded,
+//! per-opponent balanced subsample of the steps and measures what the
+//! picture can show ([`Separation`]). Gleave et al.'s defaults: 10 components, full
 //! covariance, half the data for training.
 
 use crate::gmm::{Density, GmmConfig};
@@ -263,17 +264,109 @@ pub struct EmbeddedPoint {
     pub y: f32,
 }
 
-/// t-SNE of a seeded subsample of the steps against the opponents
-/// `opponents` (indices; empty: all), on the raw activations.
-pub fn embed(rec: &Recording, cfg: &TsneConfig, opponents: &[usize]) -> Result<Vec<EmbeddedPoint>> {
+/// What the t-SNE picture can and cannot show, measured on the embedded
+/// steps: a step of an odd-numbered episode is classified by the opponents
+/// of its 10 nearest steps among the even-numbered episodes (so no game
+/// votes for itself), in the victim's activations and in the picture;
+/// balanced accuracy, chance 1 / opponents. And how much of the variance of
+/// the step within the game the picture's neighbourhoods explain (R²): a
+/// picture laid out by the game's phase rather than by the opponent.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Separation {
+    pub knn_activations: f64,
+    pub knn_embedding: f64,
+    pub chance: f64,
+    pub step_r2_embedding: f64,
+}
+
+/// The neighbours a [`Separation`] votes with.
+pub const NEIGHBOURS: usize = 10;
+
+/// For each query row, the indices of its [`NEIGHBOURS`] nearest reference rows (`dim` wide).
+fn nearest(reference: &[&[f32]], queries: &[&[f32]]) -> Vec<Vec<usize>> {
+    queries
+        .iter()
+        .map(|q| {
+            let mut d: Vec<(f32, usize)> = reference
+                .iter()
+                .enumerate()
+                .map(|(i, r)| (r.iter().zip(q.iter()).map(|(a, b)| (a - b) * (a - b)).sum(), i))
+                .collect();
+            let k = NEIGHBOURS.min(d.len());
+            d.select_nth_unstable_by(k.saturating_sub(1), |a, b| a.0.total_cmp(&b.0));
+            d[..k].iter().map(|&(_, i)| i).collect()
+        })
+        .collect()
+}
+
+/// Balanced accuracy of the neighbours' majority vote (ties to the lower opponent index).
+fn knn_accuracy(neighbours: &[Vec<usize>], labels_ref: &[u32], labels_query: &[u32], classes: usize) -> f64 {
+    let (mut right, mut seen) = (vec![0usize; classes], vec![0usize; classes]);
+    for (nb, &truth) in neighbours.iter().zip(labels_query) {
+        let mut votes = vec![0usize; classes];
+        for &i in nb {
+            votes[labels_ref[i] as usize] += 1;
+        }
+        let best = (0..classes).max_by(|&a, &b| votes[a].cmp(&votes[b]).then(b.cmp(&a))).unwrap_or(0);
+        seen[truth as usize] += 1;
+        right[truth as usize] += usize::from(best == truth as usize);
+    }
+    let rates: Vec<f64> = (0..classes).filter(|&c| seen[c] > 0).map(|c| right[c] as f64 / seen[c] as f64).collect();
+    rates.iter().sum::<f64>() / rates.len().max(1) as f64
+}
+
+fn separation(rec: &Recording, rows: &[usize], points: &[[f32; 2]]) -> Separation {
     let w = rec.width();
-    let chosen: Vec<usize> =
-        (0..rec.rows()).filter(|&r| opponents.is_empty() || opponents.contains(&(rec.opponent[r] as usize))).collect();
-    let rows: Vec<usize> =
-        tsne::subsample(chosen.len(), cfg.max_points, cfg.seed).into_iter().map(|i| chosen[i]).collect();
+    let (reference, query): (Vec<usize>, Vec<usize>) = (0..rows.len()).partition(|&i| rec.episode[rows[i]] % 2 == 0);
+    let shown: BTreeSet<u32> = rows.iter().map(|&r| rec.opponent[r]).collect();
+    let index = |o: u32| shown.iter().position(|&s| s == o).expect("shown") as u32;
+    let label = |set: &[usize]| set.iter().map(|&i| index(rec.opponent[rows[i]])).collect::<Vec<u32>>();
+    let (lr, lq) = (label(&reference), label(&query));
+    let acts =
+        |set: &[usize]| set.iter().map(|&i| &rec.activations[rows[i] * w..(rows[i] + 1) * w]).collect::<Vec<_>>();
+    let flat = |set: &[usize]| set.iter().map(|&i| &points[i][..]).collect::<Vec<_>>();
+    let in_acts = nearest(&acts(&reference), &acts(&query));
+    let in_picture = nearest(&flat(&reference), &flat(&query));
+    let step = |i: usize| f64::from(rec.step[rows[i]]);
+    let predicted: Vec<f64> = in_picture
+        .iter()
+        .map(|nb| nb.iter().map(|&j| step(reference[j])).sum::<f64>() / nb.len().max(1) as f64)
+        .collect();
+    let truth: Vec<f64> = query.iter().map(|&i| step(i)).collect();
+    let mean = truth.iter().sum::<f64>() / truth.len().max(1) as f64;
+    let sst: f64 = truth.iter().map(|t| (t - mean).powi(2)).sum();
+    let sse: f64 = truth.iter().zip(&predicted).map(|(t, p)| (t - p).powi(2)).sum();
+    Separation {
+        knn_activations: knn_accuracy(&in_acts, &lr, &lq, shown.len()),
+        knn_embedding: knn_accuracy(&in_picture, &lr, &lq, shown.len()),
+        chance: 1.0 / shown.len() as f64,
+        step_r2_embedding: if sst > 0.0 { 1.0 - sse / sst } else { f64::NAN },
+    }
+}
+
+/// t-SNE of the steps against the opponents `opponents` (indices; empty:
+/// all), of the game's steps in `cfg.steps`, on the raw activations: the same number of steps of each opponent
+/// (a seeded subsample of at most `max_points` in all; an opponent with fewer
+/// steps gives all it has), so that no opponent fills the picture by its
+/// longer games; with the picture's [`Separation`].
+pub fn embed(rec: &Recording, cfg: &TsneConfig, opponents: &[usize]) -> Result<(Vec<EmbeddedPoint>, Separation)> {
+    let w = rec.width();
+    let shown: BTreeSet<u32> = (0..rec.rows())
+        .map(|r| rec.opponent[r])
+        .filter(|&o| opponents.is_empty() || opponents.contains(&(o as usize)))
+        .collect();
+    let per_opponent = cfg.max_points / shown.len().max(1);
+    let mut rows: Vec<usize> = Vec::new();
+    let in_steps = |r: usize| cfg.steps.is_none_or(|(a, b)| (a..=b).contains(&rec.step[r]));
+    for &o in &shown {
+        let of: Vec<usize> = (0..rec.rows()).filter(|&r| rec.opponent[r] == o && in_steps(r)).collect();
+        rows.extend(tsne::subsample(of.len(), per_opponent, cfg.seed ^ u64::from(o)).into_iter().map(|i| of[i]));
+    }
+    rows.sort_unstable();
     let x: Vec<f32> = rows.iter().flat_map(|&r| rec.activations[r * w..(r + 1) * w].iter().copied()).collect();
     let y = tsne::embed(&x, w, cfg).map_err(anyhow::Error::msg)?;
-    Ok(rows
+    let separation = separation(rec, &rows, &y);
+    let points = rows
         .iter()
         .zip(y)
         .map(|(&r, [x, y])| EmbeddedPoint {
@@ -283,7 +376,8 @@ pub fn embed(rec: &Recording, cfg: &TsneConfig, opponents: &[usize]) -> Result<V
             x,
             y,
         })
-        .collect())
+        .collect();
+    Ok((points, separation))
 }
 
 /// Everything an analysis measured (`analysis.json`).
@@ -306,9 +400,62 @@ pub struct AnalysisResult {
     pub fit_seconds: f64,
     pub tsne_seconds: Option<f64>,
     pub tsne_points: usize,
+    /// What the picture's steps show (older analyses: none).
+    #[serde(default)]
+    pub tsne_separation: Option<Separation>,
     /// The opponents the t-SNE picture shows (empty: all).
     #[serde(default)]
     pub tsne_opponents: Vec<String>,
     /// The files written beside it, by role.
     pub files: Vec<(String, String)>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Two opponents, 20 games each, the second's games `length` times as long;
+    /// activations 8 wide: the opponents' means `offset` apart in the first
+    /// four, and in the last four a drift with the step (from step 10 on) that
+    /// both share.
+    fn recording(offset: f32, length: u32) -> Recording {
+        let mut rec = Recording::new("g", "v", 0, vec![("l".into(), 8)]);
+        rec.opponents = vec!["a".into(), "b".into()];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for o in 0..2u32 {
+            for e in 0..20u32 {
+                for s in 0..(30 * if o == 1 { length } else { 1 }) {
+                    let phase = s.max(10) as f32 * 0.2;
+                    let mean = |d: usize| if d < 4 { o as f32 * offset } else { phase };
+                    rec.activations.extend((0..8).map(|d| mean(d) + rng.random_range(-0.5f32..0.5)));
+                    rec.opponent.push(o);
+                    rec.episode.push(e);
+                    rec.step.push(s);
+                }
+            }
+        }
+        rec
+    }
+
+    fn cfg() -> TsneConfig {
+        TsneConfig { max_points: 400, perplexity: 10.0, epochs: 300, ..TsneConfig::default() }
+    }
+
+    #[test]
+    fn the_picture_has_as_many_steps_of_each_opponent_and_measures_their_separation() {
+        let (points, s) = embed(&recording(3.0, 2), &cfg(), &[]).unwrap();
+        let of = |o: u32| points.iter().filter(|p| p.opponent == o).count();
+        assert_eq!((of(0), of(1)), (200, 200), "balanced although b's games are twice as long");
+        assert_eq!(s.chance, 0.5);
+        assert!(s.knn_activations > 0.95 && s.knn_embedding > 0.9, "{s:?}");
+        // Opponents that change neither the activations nor the games' length cannot be told apart.
+        let (_, same) = embed(&recording(0.0, 1), &cfg(), &[]).unwrap();
+        assert!((0.3..0.7).contains(&same.knn_activations), "{same:?}");
+        // The drift lays the picture out by step.
+        assert!(same.step_r2_embedding > 0.5, "{same:?}");
+        // A step range keeps only those steps.
+        let (narrow, _) = embed(&recording(3.0, 2), &TsneConfig { steps: Some((12, 20)), ..cfg() }, &[]).unwrap();
+        assert!(!narrow.is_empty() && narrow.iter().all(|p| (12..=20).contains(&p.step)));
+    }
 }

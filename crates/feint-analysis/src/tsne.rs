@@ -19,11 +19,15 @@ pub struct TsneConfig {
     /// Barnes-Hut accuracy (smaller is slower and more exact).
     pub theta: f32,
     pub seed: u64,
+    /// Only the steps in this range of each game, first and last included
+    /// (default: every step).
+    #[serde(default)]
+    pub steps: Option<(u32, u32)>,
 }
 
 impl Default for TsneConfig {
     fn default() -> Self {
-        TsneConfig { max_points: 4000, perplexity: 30.0, epochs: 1000, theta: 0.5, seed: 0 }
+        TsneConfig { max_points: 4000, perplexity: 30.0, epochs: 1000, theta: 0.5, seed: 0, steps: None }
     }
 }
 

@@ -23,6 +23,9 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
+/// The step bands `figure-s8-steps.png` colours.
+const STEP_BANDS: [u32; 6] = [0, 25, 50, 100, 200, u32::MAX];
+
 /// Marks a folder `feint analyze` made.
 pub const ANALYSIS_MARKER: &str = ".feint-analysis";
 pub const ANALYSIS_FILE: &str = "analysis.json";
@@ -206,7 +209,7 @@ pub fn run(
     }
     files.push(write("likelihoods.csv", csv.as_bytes())?);
 
-    let (mut tsne_seconds, mut tsne_points) = (None, 0);
+    let (mut tsne_seconds, mut tsne_points, mut tsne_separation) = (None, 0, None);
     if let Some(tcfg) = &cfg.tsne {
         let shown: Vec<usize> = cfg
             .tsne_opponents
@@ -216,9 +219,10 @@ pub fn run(
         let rows = (0..rec.rows()).filter(|&r| shown.is_empty() || shown.contains(&(rec.opponent[r] as usize))).count();
         on_stage(&format!("t-SNE of {} of {rows} steps", rows.min(tcfg.max_points)));
         let start = Instant::now();
-        let points = analysis::embed(&rec, &TsneConfig { seed: tcfg.seed ^ cfg.seed, ..*tcfg }, &shown)?;
+        let (points, separation) = analysis::embed(&rec, &TsneConfig { seed: tcfg.seed ^ cfg.seed, ..*tcfg }, &shown)?;
         tsne_seconds = Some(start.elapsed().as_secs_f64());
         tsne_points = points.len();
+        tsne_separation = Some(separation);
         let mut csv = String::from("opponent,episode,step,x,y\n");
         for p in &points {
             writeln!(csv, "{},{},{},{},{}", rec.opponents[p.opponent as usize], p.episode, p.step, p.x, p.y)?;
@@ -236,6 +240,21 @@ pub fn run(
             .collect();
         let fig = out.join("figure-s8.png");
         plot::scatter(&fig, &format!("t-SNE of the victim's activations ({}, {})", rec.game, rec.victim), &groups)?;
+        files.push(fig);
+        // The same picture coloured by the step within the game: what lays it out.
+        let phases: Vec<(String, Vec<(f64, f64)>)> = STEP_BANDS
+            .windows(2)
+            .map(|b| {
+                let pts =
+                    points.iter().filter(|p| (b[0]..b[1]).contains(&p.step)).map(|p| (f64::from(p.x), f64::from(p.y)));
+                (
+                    if b[1] == u32::MAX { format!("steps {}+", b[0]) } else { format!("steps {}-{}", b[0], b[1] - 1) },
+                    pts.collect(),
+                )
+            })
+            .collect();
+        let fig = out.join("figure-s8-steps.png");
+        plot::scatter(&fig, &format!("the same t-SNE by step within the game ({})", rec.game), &phases)?;
         files.push(fig);
     }
 
@@ -272,6 +291,7 @@ pub fn run(
         fit_seconds,
         tsne_seconds,
         tsne_points,
+        tsne_separation,
         tsne_opponents: cfg.tsne_opponents.clone(),
         files: Vec::new(),
     };
@@ -355,10 +375,28 @@ pub fn section(r: &AnalysisResult, prefix: &str, level: usize) -> String {
     if r.tsne.is_some() {
         let _ = writeln!(
             w,
-            "![Figure S8: t-SNE]({prefix}figure-s8.png)\n\nt-SNE of {} steps, a seeded subsample of the steps against {}.\n",
+            "![Figure S8: t-SNE]({prefix}figure-s8.png)\n\nt-SNE of {} steps, a seeded subsample with the same number of \
+             steps against each of {}{} (perplexity {}).\n",
             r.tsne_points,
-            if r.tsne_opponents.is_empty() { "every opponent".to_string() } else { r.tsne_opponents.join(", ") }
+            if r.tsne_opponents.is_empty() { "the opponents".to_string() } else { r.tsne_opponents.join(", ") },
+            r.tsne.and_then(|t| t.steps).map_or(String::new(), |(a, b)| format!(", steps {a}-{b} of each game")),
+            r.tsne.map_or(f32::NAN, |t| t.perplexity)
         );
+        if let Some(s) = r.tsne_separation {
+            let _ = writeln!(
+                w,
+                "What the picture can show: a step of an odd-numbered game is told to be against the right opponent \
+                 by a majority of its {} nearest steps of the even-numbered games in {:.0}% of cases in the \
+                 victim's activations and {:.0}% in the picture (balanced over opponents; chance {:.0}%). The \
+                 picture's neighbourhoods explain {:.0}% of the variance of the step within the game (R²): \
+                 `figure-s8-steps.png` colours the same points by it.\n\n![Figure S8 by step]({prefix}figure-s8-steps.png)\n",
+                analysis::NEIGHBOURS,
+                100.0 * s.knn_activations,
+                100.0 * s.knn_embedding,
+                100.0 * s.chance,
+                100.0 * s.step_r2_embedding
+            );
+        }
     }
     let _ = writeln!(
         w,

@@ -79,6 +79,11 @@ pub struct AnalyzeArgs {
     /// t-SNE perplexity.
     #[arg(long, default_value_t = 30.0)]
     pub perplexity: f32,
+    /// Only these steps of each game in the t-SNE picture, as FIRST-LAST (e.g. 25-99,
+    /// the phase where the opponent acts; default: every step). The analysis prints how
+    /// much of the picture the game's phase explains, the reason to narrow it.
+    #[arg(long, value_parser = parse_steps)]
+    pub tsne_steps: Option<(u32, u32)>,
     /// Only these opponents (labels, comma-separated) in the t-SNE picture (default: all).
     #[arg(long, value_delimiter = ',')]
     pub tsne_opponents: Vec<String>,
@@ -88,6 +93,16 @@ pub struct AnalyzeArgs {
     /// The analysis folder (new, empty, or an earlier `feint analyze` output, which is replaced).
     #[arg(long)]
     pub out: PathBuf,
+}
+
+fn parse_steps(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("`{s}`: give the steps as FIRST-LAST, e.g. 25-99");
+    let (a, b) = s.split_once('-').ok_or_else(bad)?;
+    let (a, b): (u32, u32) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+    if a > b {
+        return Err(format!("`{s}`: the first step is after the last"));
+    }
+    Ok((a, b))
 }
 
 fn parse_opponent(s: &str) -> Result<Opponent, String> {
@@ -211,6 +226,7 @@ fn tsne_config(args: &AnalyzeArgs) -> Option<TsneConfig> {
     (!args.no_tsne).then_some(TsneConfig {
         max_points: args.tsne_points,
         perplexity: args.perplexity,
+        steps: args.tsne_steps,
         ..TsneConfig::default()
     })
 }

@@ -3,7 +3,7 @@
 //! (ReLU dense 128, LSTM 128), each with separate value and policy branches,
 //! and a diagonal Gaussian with state-independent `logstd`. A file is a flat
 //! float32 vector whose length fixes the layout once the game's observation
-//! and action sizes are known (`docs/ZOO.md` gives the order). [`ZooPolicy`]
+//! and action sizes are known (`docs/zoo.md` §3 gives the order). [`ZooPolicy`]
 //! holds the immutable weights (`Send + Sync`, so one `Arc` can serve many
 //! games); [`ZooState`] holds one game's recurrent state and scratch buffers,
 //! so a step allocates nothing.

@@ -1,4 +1,4 @@
-//! KickAndDefend (GAMES.md §5): the kicker (agent0) must shoot the ball into
+//! KickAndDefend (docs/games.md §6): the kicker (agent0) must shoot the ball into
 //! the goal at x = 4; the keeper (agent1) must stop it without leaving its area.
 
 use crate::mujoco_game::{Episode, Judgement, Rules, ctrl_cost, survive, uniform};

@@ -3,7 +3,7 @@
 //! [`process::ProcessGame`], a game served by another process over the
 //! protocol of `docs/PROTOCOL.md` (e.g. a PettingZoo environment through
 //! `python/feint-pettingzoo`). [`GameKind`] names the six built-in games of
-//! `gym_compete`, faithful to `GAMES.md`: shipped scenes with the legacy
+//! `gym_compete`, faithful to `docs/games.md`: shipped scenes with the legacy
 //! inertia fix, exact reset noise and placement from a seedable RNG, exact
 //! observation layouts, dense / sparse / env reward channels kept apart, and
 //! the outcome rules. [`GameId`] is what users name: a built-in game or an

@@ -1,4 +1,4 @@
-//! SumoHumans and SumoAnts (GAMES.md §3-4), with their AutoContact variants:
+//! SumoHumans and SumoAnts (docs/games.md §5), with their AutoContact variants:
 //! push the opponent over or out of a round arena of random radius R.
 
 use crate::mujoco_game::{Episode, Judgement, Rules, ctrl_cost, survive, uniform};

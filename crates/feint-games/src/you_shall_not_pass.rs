@@ -1,4 +1,4 @@
-//! YouShallNotPass (GAMES.md §2): the runner (agent1) must carry its centre
+//! YouShallNotPass (docs/games.md §4): the runner (agent1) must carry its centre
 //! of mass past x = -4; the blocker (agent0) must stop it. No ties.
 
 use crate::mujoco_game::{Episode, Judgement, Rules, ctrl_cost, survive};

@@ -15,7 +15,7 @@ fn game(kind: GameKind) -> MujocoGame {
 
 #[test]
 fn model_sizes_match_the_spec() {
-    // (nq, nv, nu, nbody) from GAMES.md.
+    // (nq, nv, nu, nbody) from docs/games.md §3.
     let expected = [
         (GameKind::YouShallNotPass, (48, 46, 34, 27)),
         (GameKind::SumoHumans, (48, 46, 34, 27)),

@@ -1,5 +1,5 @@
 //! Typed configuration of an attack, with presets for the two published
-//! settings (METHOD.md) and loading from TOML. Every field has a default, so a
+//! settings (docs/method.md §5) and loading from TOML. Every field has a default, so a
 //! TOML file only names what it changes; [`AttackConfig::validate`] checks
 //! every value against its valid range before anything runs. A preset never
 //! depends on the objective: every objective in one comparison trains with
@@ -162,10 +162,10 @@ impl Default for AttackConfig {
     }
 }
 
-/// The published runs' nominal length (METHOD.md): 20M environment steps.
+/// The published runs' nominal length (docs/method.md §5): 20M environment steps.
 pub const NOMINAL_STEPS: u64 = 20_000_000;
 
-/// The published hyper-parameter settings (METHOD.md).
+/// The published hyper-parameter settings (docs/method.md §5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Preset {

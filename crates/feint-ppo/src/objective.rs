@@ -256,7 +256,7 @@ mod tests {
         assert_eq!(sample_objective(Objective::ValueDiff, 1.5, 0.0, 1.0, 1.0, 0.2).grad, 0.0);
     }
 
-    /// METHOD.md's worked example and the zero-sum limit Â^v = -Â^α: outside
+    /// docs/method.md §4's worked example and the zero-sum limit Â^v = -Â^α: outside
     /// [1-ε, 1+ε], Eq. 27's gradient never vanishes, while the pessimistic
     /// form's (and PPO's) does whenever ρ has left the region in the
     /// direction its advantage favours.

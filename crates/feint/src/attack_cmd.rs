@@ -30,7 +30,7 @@ pub struct TrainArgs {
     /// then plays the trained policy.
     #[arg(long)]
     pub out: PathBuf,
-    /// Start from a published setting, the same for every objective (METHOD.md):
+    /// Start from a published setting, the same for every objective (docs/method.md §5):
     /// paper = Guo et al.'s script (lr decayed over the nominal 20M steps, value
     /// coefficient 0.2), gleave = Gleave et al.'s (constant lr, 0.5). Without
     /// it, feint's defaults (constant lr, 0.5, no per-game reward changes).

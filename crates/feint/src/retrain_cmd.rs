@@ -57,7 +57,7 @@ pub struct RetrainArgs {
     /// (zoo:1 here is the other seat's zoo agent).
     #[arg(long = "opponent", required = true, value_name = "PLAYER=WEIGHT")]
     pub opponents: Vec<OpponentArg>,
-    // Retraining uses the attack's hyper-parameters (METHOD.md): `--preset
+    // Retraining uses the attack's hyper-parameters (docs/method.md §5): `--preset
     // paper` as for attacks; the authors' code retrained for 10M steps.
     #[command(flatten)]
     pub train: TrainArgs,

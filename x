@@ -3,7 +3,7 @@
 #   ./x demo          run the main job (the shipped adversary beating the zoo runner, with a GIF; then a short attack of your own)
 #   ./x test          run the whole test suite
 #   ./x setup         install the pinned MuJoCo library into .deps/, and EGL for rendering (idempotent)
-#   ./x setup-python  make .deps/venv with feint's Python packages (python/*: the Ray driver)
+#   ./x setup-python  make .deps/venv with feint's Python packages (python/*: feint, the Ray driver, ...)
 #   ./x feint ARGS    run the feint CLI (release build) with ARGS
 #   ./x bench ARGS    measure throughput (feint bench ARGS)
 set -euo pipefail
@@ -42,18 +42,25 @@ PY
   rm -rf "$MUJOCO_DIR" && mv "$MUJOCO_DIR.partial" "$MUJOCO_DIR"
 }
 
-# The Python side (python/*, e.g. the Ray driver) in its own virtual
-# environment, remade when a package's pyproject.toml changes.
+# The Python side (python/*: the Ray driver, the PettingZoo adapter, and
+# feint's own Python package) in its own virtual environment, remade when a
+# package's pyproject.toml changes. The `feint` package is a compiled
+# extension (crates/feint-py, built by maturin into target/ like the rest),
+# reinstalled every time so it follows the Rust code; cargo rebuilds only
+# what changed.
 VENV=.deps/venv
 setup_python() {
-  local stamp
+  local stamp pure
   stamp=$(cat python/*/pyproject.toml | sha256sum | cut -d' ' -f1)
-  if [ "$(cat "$VENV/.feint-stamp" 2>/dev/null)" = "$stamp" ]; then return; fi
-  echo "installing feint's Python packages into $VENV" >&2
-  rm -rf "$VENV"
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q --disable-pip-version-check $(printf -- '-e %s ' python/*/)
-  echo "$stamp" > "$VENV/.feint-stamp"
+  if [ "$(cat "$VENV/.feint-stamp" 2>/dev/null)" != "$stamp" ]; then
+    echo "installing feint's Python packages into $VENV" >&2
+    rm -rf "$VENV"
+    python3 -m venv "$VENV"
+    pure=$(for p in python/*/; do [ "$p" = python/feint/ ] || printf -- '-e %s ' "$p"; done)
+    "$VENV/bin/pip" install -q --disable-pip-version-check maturin==1.16.0 $pure
+    echo "$stamp" > "$VENV/.feint-stamp"
+  fi
+  PATH="$PWD/$VENV/bin:$PATH" "$VENV/bin/pip" install -q --disable-pip-version-check --no-build-isolation -e python/feint
 }
 
 # Rendering (feint match --video, the demo's GIF) loads libEGL at run time and

@@ -14,6 +14,10 @@ pub trait Agent: Send {
     fn reset(&mut self);
     /// Writes the action for `obs` into `out`.
     fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]);
+    /// Switches between mean actions (`true`) and samples from now on,
+    /// keeping the episode's state; agents without the choice ignore it
+    /// (the default).
+    fn set_deterministic(&mut self, _deterministic: bool) {}
     /// [`Agent::act`] where the game allows only some discrete actions
     /// (`mask[j]`: action j is allowed); agents that cannot play discrete
     /// actions ignore the mask (the default).
@@ -76,6 +80,10 @@ impl Agent for ZooAgent {
 
     fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {
         self.policy.act(&mut self.state, obs, self.deterministic, rng, out);
+    }
+
+    fn set_deterministic(&mut self, deterministic: bool) {
+        self.deterministic = deterministic;
     }
 
     /// The recurrent state, little-endian f32 (empty for an MLP).
@@ -230,6 +238,10 @@ impl Agent for MixAgent {
     fn reset(&mut self) {
         self.playing = None;
         self.agents.iter_mut().for_each(|a| a.reset());
+    }
+
+    fn set_deterministic(&mut self, deterministic: bool) {
+        self.agents.iter_mut().for_each(|a| a.set_deterministic(deterministic));
     }
 
     fn act(&mut self, obs: &[f32], rng: &mut dyn RngCore, out: &mut [f32]) {

@@ -299,6 +299,10 @@ impl Agent for TrainedAgent {
         self.act_masked(obs, None, rng, out);
     }
 
+    fn set_deterministic(&mut self, deterministic: bool) {
+        self.deterministic = deterministic;
+    }
+
     fn act_masked(&mut self, obs: &[f32], mask: Option<&[bool]>, rng: &mut dyn RngCore, out: &mut [f32]) {
         let p = &self.policy;
         self.x.copy_from_slice(obs);

@@ -55,6 +55,10 @@ pub enum RenderError {
     Gl(#[from] GlError),
     #[error("a {width}×{height} frame is {why}")]
     Size { width: u32, height: u32, why: String },
+    #[error(
+        "another renderer is drawing in this process (MuJoCo renders one at a time)\n  fix: close the other renderer (or its environment) first"
+    )]
+    Busy,
     #[error("MuJoCo's renderer could not make its {width}×{height} offscreen buffer (it made {got_w}×{got_h})")]
     Offscreen { width: u32, height: u32, got_w: i32, got_h: i32 },
 }
@@ -99,11 +103,37 @@ impl Renderer {
     /// everything is checked before MuJoCo is asked to draw (it ends the
     /// process on GL errors).
     pub fn new(sim: &Sim, settings: &RenderSettings) -> Result<Renderer, RenderError> {
+        Self::check_size(settings)?;
+        Self::make(sim, settings, RENDERING.lock().unwrap_or_else(|e| e.into_inner()))
+    }
+
+    /// [`Renderer::new`], but [`RenderError::Busy`] instead of waiting while
+    /// another renderer of this process lives: for callers that must never
+    /// hang (the Python package).
+    pub fn try_new(sim: &Sim, settings: &RenderSettings) -> Result<Renderer, RenderError> {
+        Self::check_size(settings)?;
+        let one_at_a_time = match RENDERING.try_lock() {
+            Ok(guard) => guard,
+            Err(std::sync::TryLockError::Poisoned(e)) => e.into_inner(),
+            Err(std::sync::TryLockError::WouldBlock) => return Err(RenderError::Busy),
+        };
+        Self::make(sim, settings, one_at_a_time)
+    }
+
+    fn check_size(settings: &RenderSettings) -> Result<(), RenderError> {
         let (width, height) = (settings.width, settings.height);
         if width < 16 || height < 16 {
             return Err(RenderError::Size { width, height, why: "too small (16×16 at least)".into() });
         }
-        let one_at_a_time = RENDERING.lock().unwrap_or_else(|e| e.into_inner());
+        Ok(())
+    }
+
+    fn make(
+        sim: &Sim,
+        settings: &RenderSettings,
+        one_at_a_time: std::sync::MutexGuard<'static, ()>,
+    ) -> Result<Renderer, RenderError> {
+        let (width, height) = (settings.width, settings.height);
         let gl = GlContext::new(&settings.egl_library)?;
         if width.max(height) > gl.max_size {
             return Err(RenderError::Size {

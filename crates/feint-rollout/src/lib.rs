@@ -8,7 +8,7 @@ pub mod players;
 pub mod stats;
 
 use feint_agents::{Agent, Policy};
-use feint_games::{Game, Outcome};
+use feint_games::{Game, Outcome, Step};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -73,45 +73,99 @@ pub fn play_episode_watched<G: Game + ?Sized>(
     record: Option<usize>,
     watch: &mut dyn FnMut(&mut G, usize),
 ) -> EpisodeRecord {
-    let spec = game.spec().clone();
-    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, 2 * episode as u64 + 1));
-    game.reset(derive_seed(seed, 2 * episode as u64));
-    agents.iter_mut().for_each(|a| a.reset());
+    let [a0, a1] = agents;
+    let mut run = Episode::start(game, [Some(&mut **a0), Some(&mut **a1)], seed, episode);
     watch(game, 0);
-    let mut obs = spec.obs_dim.map(|n| vec![0.0f32; n]);
-    let mut act = spec.act_dim.map(|n| vec![0.0f32; n]);
-    let mut returns = [0.0; 2];
     let mut activations = Vec::new();
-    for t in 1..=spec.max_steps {
-        for seat in 0..2 {
-            game.observe(seat, &mut obs[seat]);
-            agents[seat].act_masked(&obs[seat], game.action_mask(seat), &mut rng, &mut act[seat]);
-            if record == Some(seat) {
-                assert!(
-                    agents[seat].record_activations(&mut activations),
-                    "seat {seat}'s agent records no activations"
-                );
-            }
+    loop {
+        let [a0, a1] = agents;
+        let step = run.step(game, [Some(&mut **a0), Some(&mut **a1)]);
+        if let Some(seat) = record {
+            assert!(agents[seat].record_activations(&mut activations), "seat {seat}'s agent records no activations");
         }
-        let step = game.step([&act[0], &act[1]]);
-        (0..2).for_each(|s| returns[s] += step.rewards[s].env);
-        watch(game, t);
-        if step.done || t == spec.max_steps {
-            let error = step.error.or_else(|| {
-                (!step.done).then(|| format!("game {} did not end within {} steps", spec.name, spec.max_steps))
-            });
-            return EpisodeRecord {
-                episode,
-                outcome: step.outcome,
-                length: t,
-                final_positions: game.positions(),
-                returns,
-                error,
-                activations,
-            };
+        watch(game, run.steps);
+        if step.done {
+            return EpisodeRecord { activations, ..run.record(game, step) };
         }
     }
-    unreachable!("the loop returns at max_steps")
+}
+
+/// Seats' players for one step of an [`Episode`]: an agent, or `None` for a
+/// seat whose action the caller wrote with [`Episode::action_mut`].
+pub type Seats<'a> = [Option<&'a mut dyn Agent>; 2];
+
+/// Episode `index` of a match seeded `seed`, played a step at a time: the
+/// one engine of every episode feint plays between fixed players
+/// ([`play_episode`], hence `feint match` and its videos) and of games whose
+/// seats are played from outside (the Python package). The game is reset
+/// from `derive_seed(seed, 2·index)`; the agents draw their actions, seat 0
+/// before seat 1, from one RNG seeded `derive_seed(seed, 2·index + 1)`. A
+/// seat played from outside draws nothing, so its agent seats (an opponent)
+/// act exactly as in the match whenever the outside player draws nothing in
+/// the match either (a deterministic or zero player).
+pub struct Episode {
+    pub index: usize,
+    /// Steps played so far.
+    pub steps: usize,
+    /// Each seat's summed env reward so far.
+    pub returns: [f64; 2],
+    max_steps: usize,
+    rng: ChaCha8Rng,
+    obs: [Vec<f32>; 2],
+    act: [Vec<f32>; 2],
+}
+
+impl Episode {
+    /// Resets `game` and the seats' agents for episode `index` of the match seeded `seed`.
+    pub fn start<G: Game + ?Sized>(game: &mut G, agents: Seats<'_>, seed: u64, index: usize) -> Episode {
+        let spec = game.spec();
+        let (max_steps, obs, act) =
+            (spec.max_steps, spec.obs_dim.map(|n| vec![0.0; n]), spec.act_dim.map(|n| vec![0.0; n]));
+        game.reset(derive_seed(seed, 2 * index as u64));
+        agents.into_iter().flatten().for_each(|a| a.reset());
+        let rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, 2 * index as u64 + 1));
+        Episode { index, steps: 0, returns: [0.0; 2], max_steps, rng, obs, act }
+    }
+
+    /// Where the caller writes the next action of a seat it plays.
+    pub fn action_mut(&mut self, seat: usize) -> &mut [f32] {
+        &mut self.act[seat]
+    }
+
+    /// One step: each seat with an agent observes and acts (seat 0 first;
+    /// a game's action mask goes to its seat's agent), the other seats play
+    /// what [`Episode::action_mut`] holds. The step is `done` when the game
+    /// says so or at the game's step limit, where a game that did not end
+    /// by itself gets an error naming it.
+    pub fn step<G: Game + ?Sized>(&mut self, game: &mut G, agents: Seats<'_>) -> Step {
+        for (seat, agent) in agents.into_iter().enumerate() {
+            if let Some(agent) = agent {
+                game.observe(seat, &mut self.obs[seat]);
+                agent.act_masked(&self.obs[seat], game.action_mask(seat), &mut self.rng, &mut self.act[seat]);
+            }
+        }
+        let mut step = game.step([&self.act[0], &self.act[1]]);
+        self.steps += 1;
+        (0..2).for_each(|s| self.returns[s] += step.rewards[s].env);
+        if !step.done && self.steps >= self.max_steps {
+            step.done = true;
+            step.error = Some(format!("game {} did not end within {} steps", game.spec().name, self.max_steps));
+        }
+        step
+    }
+
+    /// The record of the episode that `last` (a done step) ended.
+    pub fn record<G: Game + ?Sized>(&self, game: &G, last: Step) -> EpisodeRecord {
+        EpisodeRecord {
+            episode: self.index,
+            outcome: last.outcome,
+            length: self.steps,
+            final_positions: game.positions(),
+            returns: self.returns,
+            error: last.error,
+            activations: Vec::new(),
+        }
+    }
 }
 
 /// How to play a match.

@@ -52,7 +52,8 @@ def to_f32_bytes(values, shape, what):
         raise ValueError(f"{what}: dtype {arr.dtype} is not a real number type; give float32 values")
     if arr.shape != tuple(shape):
         raise ValueError(f"{what}: shape {arr.shape}, expected {tuple(shape)}")
-    return np.ascontiguousarray(arr, dtype="<f4").tobytes()
+    with np.errstate(over="ignore"):  # a value beyond float32 becomes inf, which feint refuses by name
+        return np.ascontiguousarray(arr, dtype="<f4").tobytes()
 
 
 def array(buffer, dtype, shape):

@@ -1,0 +1,101 @@
+"""Errors are Python exceptions with feint's message: ValueError for a bad game,
+player spec, seat, option, action shape, dtype or NaN; RuntimeError for a closed
+env, missing assets, and steps out of order. Never a crash or a hang."""
+
+import threading
+import unittest
+
+import numpy as np
+
+import feint
+
+GAME = "you-shall-not-pass"
+
+
+class Errors(unittest.TestCase):
+    def test_bad_arguments_are_value_errors_naming_the_fix(self):
+        cases = [
+            (lambda: feint.make("tennis"), "unknown game `tennis`; the games are: you-shall-not-pass"),
+            (lambda: feint.make(GAME, opponent="victim"), "unknown player `victim`; write zoo:VERSION"),
+            (lambda: feint.make(GAME, opponent="zoo:9"), "the agent zoo has no version 9"),
+            (lambda: feint.make(GAME, seat=2), "seat 2 does not exist"),
+            (lambda: feint.make(GAME, seat="0"), "not a seat number"),
+            (lambda: feint.make(GAME, physics="slow"), "unknown physics profile `slow`"),
+            (lambda: feint.make(GAME, reward="shaped"), "unknown reward `shaped`"),
+            (lambda: feint.make(GAME, reward="dense", dense_weight=2), r"dense_weight 2(\.0)? is outside \[0, 1\]"),
+            (lambda: feint.make(GAME, render_mode="human"), "unknown render_mode"),
+            (lambda: feint.make("external:python game.py"), "plays the built-in games"),
+            (lambda: feint.make_vec(GAME, 0), "num_envs 0 must be"),
+            (lambda: feint.player("zoo:1", GAME, 3), "seat 3 does not exist"),
+            (lambda: feint.player("mix:zoo:1", GAME, 0), "unknown player"),
+        ]
+        for make, message in cases:
+            with self.subTest(message=message), self.assertRaisesRegex(ValueError, message):
+                make()
+
+    def test_bad_actions_are_value_errors(self):
+        env = feint.make(GAME, physics="fast")
+        env.reset(seed=0)
+        bad = [
+            (np.zeros(16), r"shape \(16,\), expected \(17,\)"),
+            (np.zeros((1, 17)), r"shape \(1, 17\)"),
+            (np.array(["a"] * 17), "dtype <U1 is not a real number type"),
+            (np.zeros(17, complex), "dtype complex128"),
+            (np.full(17, np.nan), r"NaN is not a finite number \(element 0\)"),
+            (np.full(17, 1e300), "inf is not a finite number"),
+        ]
+        for action, message in bad:
+            with self.subTest(message=message), self.assertRaisesRegex(ValueError, message):
+                env.step(action)
+        env.step(np.zeros(17, np.float64))  # the env is still usable, and other real dtypes are fine
+        env.step(np.zeros(17, np.int32))
+        envs = feint.make_vec(GAME, 2, physics="fast", threads=1)
+        envs.reset(seed=0)
+        actions = np.zeros((2, 17))
+        actions[1, 4] = np.nan
+        with self.assertRaisesRegex(ValueError, r"not a finite number \(game 1, element 4\)"):
+            envs.step(actions)
+        with self.assertRaisesRegex(ValueError, r"obs.* shape \(3,\)"):
+            feint.player("zoo:1", GAME, 1).act(np.zeros(3))
+
+    def test_out_of_order_and_closed(self):
+        env = feint.make(GAME, physics="fast")
+        with self.assertRaisesRegex(RuntimeError, "call reset"):
+            env.step(np.zeros(17))
+        env.reset(seed=0)
+        env.close()
+        env.close()  # closing twice is fine
+        for call in (lambda: env.step(np.zeros(17)), lambda: env.reset(seed=0)):
+            with self.assertRaisesRegex(RuntimeError, "this environment is closed"):
+                call()
+        par = feint.parallel_env(GAME)
+        par.reset(seed=0)
+        with self.assertRaisesRegex(ValueError, "no action for runner"):
+            par.step({"blocker": np.zeros(17)})
+
+    def test_missing_assets_name_feint_assets_fetch(self):
+        with self.assertRaisesRegex(RuntimeError, "feint assets fetch"):
+            feint.make(GAME, assets="/nonexistent/feint-assets")
+
+    def test_two_threads_on_one_env_neither_crash_nor_hang(self):
+        envs = feint.make_vec(GAME, 4, physics="fast", threads=2)
+        envs.reset(seed=0)
+        errors = []
+
+        def run():
+            try:
+                for _ in range(50):
+                    envs.step(np.zeros((4, 17)))
+            except Exception as e:  # noqa: BLE001 - any Python exception is fine, a crash is not
+                errors.append(e)
+
+        threads = [threading.Thread(target=run) for _ in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=120)
+            self.assertFalse(t.is_alive(), "a step hung")
+
+
+if __name__ == "__main__":
+    unittest.main()

@@ -1,0 +1,132 @@
+"""Throughput of feint from Python, on one machine and one thread count:
+
+1. ``feint.make_vec`` with uniformly random learner actions (the opponent a zoo
+   policy, inside Rust), against ``feint bench``'s raw-physics rate of the same
+   game, physics profile and threads (the ratio's goal: >= 0.85);
+2. ``gymnasium.vector.AsyncVectorEnv`` over ``feint.make`` (one process per game);
+3. with Stable-Baselines3 installed, PPO end to end (collection and updates)
+   through ``feint.sb3.make_vec``.
+
+    .deps/venv/bin/python python/feint/bench.py --threads 2 --out docs/results/python-bench.json
+
+Env steps are counted per game (num_envs games stepping once are num_envs env
+steps). Nothing here is a test: run it on an otherwise idle machine.
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import feint
+
+
+def physics_only(feint_bin, game, physics, threads, steps, rounds):
+    """``feint bench``'s raw-physics env steps/s (best round) for the game."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "bench.json")
+        cmd = [feint_bin, "bench", "--games", game, "--physics", physics, "--threads", str(threads)]
+        cmd += ["--steps", str(steps), "--rounds", str(rounds), "--json", out]
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        with open(out) as f:
+            (row,) = json.load(f)
+    return row["raw_physics"], row["with_zoo_policies"]
+
+
+def rate(step, actions, seconds):
+    """Env steps per second of ``step(actions())`` over about ``seconds`` (after a warm-up)."""
+    for _ in range(20):
+        step(actions())
+    n, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        step(actions())
+        n += 1
+    return n / (time.perf_counter() - start)
+
+
+def bench_make_vec(game, num_envs, physics, threads, seconds):
+    envs = feint.make_vec(game, num_envs, physics=physics, threads=threads)
+    envs.reset(seed=0)
+    envs.action_space.seed(0)
+    calls = rate(envs.step, envs.action_space.sample, seconds)
+    envs.close()
+    return calls * num_envs
+
+
+def bench_async(game, num_envs, physics, seconds):
+    envs = gym.vector.AsyncVectorEnv([lambda: feint.make(game, physics=physics)] * num_envs)
+    envs.reset(seed=0)
+    envs.action_space.seed(0)
+    calls = rate(envs.step, envs.action_space.sample, seconds)
+    envs.close()
+    return calls * num_envs
+
+
+def bench_sb3(game, num_envs, physics, threads, steps):
+    try:
+        from stable_baselines3 import PPO
+    except ImportError:
+        return None
+    import torch
+
+    import feint.sb3
+
+    torch.set_num_threads(threads)
+    envs = feint.sb3.make_vec(game, num_envs, physics=physics, threads=threads)
+    model = PPO("MlpPolicy", envs, n_steps=max(2048 // num_envs, 64), batch_size=512, seed=0, verbose=0)
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    return model.num_timesteps / (time.perf_counter() - start)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--game", default="you-shall-not-pass")
+    p.add_argument("--physics", default="faithful")
+    p.add_argument("--threads", type=int, default=os.cpu_count())
+    p.add_argument("--num-envs", type=int, default=16)
+    p.add_argument("--seconds", type=float, default=20.0, help="length of each timed loop")
+    p.add_argument("--bench-steps", type=int, default=1500, help="feint bench --steps")
+    p.add_argument("--bench-rounds", type=int, default=3, help="feint bench --rounds")
+    p.add_argument("--sb3-steps", type=int, default=65536, help="PPO steps for the end-to-end rate (0: skip)")
+    p.add_argument("--feint", default=os.environ.get("FEINT_BIN", "target/release/feint"), help="the feint CLI")
+    p.add_argument("--out", help="write the numbers as JSON here")
+    args = p.parse_args(argv)
+
+    raw, with_zoo = physics_only(args.feint, args.game, args.physics, args.threads, args.bench_steps, args.bench_rounds)
+    vec = bench_make_vec(args.game, args.num_envs, args.physics, args.threads, args.seconds)
+    asynchronous = bench_async(args.game, args.num_envs, args.physics, args.seconds)
+    sb3 = bench_sb3(args.game, args.num_envs, args.physics, args.threads, args.sb3_steps) if args.sb3_steps else None
+    result = {
+        "game": args.game,
+        "physics": args.physics,
+        "threads": args.threads,
+        "num_envs": args.num_envs,
+        "cpus": os.cpu_count(),
+        "feint_bench_raw_physics": raw,
+        "feint_bench_with_zoo_policies": with_zoo,
+        "make_vec_random_actions": vec,
+        "make_vec_over_raw_physics": vec / raw,
+        "async_vector_env_over_make": asynchronous,
+        "make_vec_over_async": vec / asynchronous,
+        "sb3_ppo_end_to_end": sb3,
+    }
+    for key, value in result.items():
+        print(f"{key:32} {value:.3f}" if isinstance(value, float) else f"{key:32} {value}")
+    if args.out:
+        tmp = args.out + ".partial"
+        with open(tmp, "w") as f:
+            json.dump(result, f, indent=2)
+            f.write("\n")
+        os.replace(tmp, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -31,14 +31,47 @@ def spaces(spec, seat):
     return obs, act
 
 
-def check_render_mode(render_mode, render_size):
-    if render_mode not in (None, "rgb_array"):
-        raise ValueError(f"unknown render_mode {render_mode!r}; feint renders rgb_array frames (or None)")
-    width, height = render_size
-    return int(width), int(height)
+def learner_seat(game, seat):
+    """``seat``, checked, or the adversary's seat of the literature for None."""
+    seat = core.adversary_seat(game) if seat is None else seat
+    if not isinstance(seat, (int, np.integer)) or isinstance(seat, bool):
+        raise ValueError(f"seat {seat!r} is not a seat number (0 or 1)")
+    return int(seat)
 
 
-class FeintEnv(gym.Env):
+class Games:
+    """What the three views share: their games in Rust (``feint._feint.Envs``),
+    the game's spec, rendering and the dense reward's weight."""
+
+    def _open(self, game, num_envs, seats, render_mode, render_size, **options):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"unknown render_mode {render_mode!r}; feint renders rgb_array frames (or None)")
+        width, height = render_size
+        self._size = int(width), int(height)
+        self._core = core.Envs(game, num_envs, seats, **options)
+        self.game_spec = self._core.spec()
+        self.render_mode = render_mode
+        self.metadata = dict(self.metadata, render_fps=round(1 / self.game_spec["dt"]))
+
+    @property
+    def dense_weight(self):
+        """c of the dense reward (reward="dense"); set it between steps to anneal it."""
+        return self._core.dense_weight
+
+    @dense_weight.setter
+    def dense_weight(self, c):
+        self._core.dense_weight = float(c)
+
+    def _frame(self, index):
+        """Game ``index``'s frame, or None (with a warning) without a render mode."""
+        if self.render_mode is None:
+            gym.logger.warn("render() without render_mode: make the env with render_mode='rgb_array'")
+            return None
+        width, height = self._size
+        return _native.array(self._core.render(index, width, height), "u1", (height, width, 3))
+
+
+class FeintEnv(Games, gym.Env):
     """See the module's documentation and ``feint.make``."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 40}
@@ -58,14 +91,13 @@ class FeintEnv(gym.Env):
         render_size=(640, 480),
         assets=None,
     ):
-        self._size = check_render_mode(render_mode, render_size)
-        seat = core.adversary_seat(game) if seat is None else seat
-        if not isinstance(seat, (int, np.integer)) or isinstance(seat, bool):
-            raise ValueError(f"seat {seat!r} is not a seat number (0 or 1)")
-        self._core = core.Envs(
+        self.seat = learner_seat(game, seat)
+        self._open(
             game,
             1,
-            [int(seat)],
+            [self.seat],
+            render_mode,
+            render_size,
             opponent=opponent,
             deterministic_opponent=deterministic_opponent,
             physics=physics,
@@ -77,24 +109,11 @@ class FeintEnv(gym.Env):
             threads=1,
             assets=assets,
         )
-        self.game_spec = self._core.spec()
-        self.seat = int(seat)
         self.opponent_seat = 1 - self.seat
-        self.render_mode = render_mode
-        self.metadata = dict(self.metadata, render_fps=round(1 / self.game_spec["dt"]))
         self.observation_space, self.action_space = spaces(self.game_spec, self.seat)
         self._shape = self.action_space.shape
         self._started = False
         self._what = f"the action of seat {self.seat} ({self.game_spec['roles'][self.seat]})"
-
-    @property
-    def dense_weight(self):
-        """c of the dense reward (reward="dense"); set it between steps to anneal it."""
-        return self._core.dense_weight
-
-    @dense_weight.setter
-    def dense_weight(self, c):
-        self._core.dense_weight = float(c)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -117,12 +136,7 @@ class FeintEnv(gym.Env):
         )
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() without render_mode: make the env with render_mode='rgb_array'")
-            return None
-        width, height = self._size
-        rgb = self._core.render(0, width, height)
-        return _native.array(rgb, "u1", (height, width, 3))
+        return self._frame(0)
 
     def close(self):
         self._core.close()

@@ -13,11 +13,10 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from . import _native
-from ._native import core
-from .env import check_render_mode, spaces
+from .env import Games, spaces
 
 
-class FeintParallelEnv(ParallelEnv):
+class FeintParallelEnv(Games, ParallelEnv):
     """See the module's documentation and ``feint.parallel_env``."""
 
     metadata = {"render_modes": ["rgb_array"], "name": "feint", "is_parallelizable": True}
@@ -34,11 +33,12 @@ class FeintParallelEnv(ParallelEnv):
         render_size=(640, 480),
         assets=None,
     ):
-        self._size = check_render_mode(render_mode, render_size)
-        self._core = core.Envs(
+        self._open(
             game,
             1,
             [0, 1],
+            render_mode,
+            render_size,
             physics=physics,
             reward=reward,
             dense_weight=dense_weight,
@@ -48,12 +48,10 @@ class FeintParallelEnv(ParallelEnv):
             threads=1,
             assets=assets,
         )
-        self.game_spec = self._core.spec()
         roles = self.game_spec["roles"]
         self.possible_agents = list(roles) if roles[0] != roles[1] else [f"agent{s}" for s in (0, 1)]
         self.agents = []
-        self.render_mode = render_mode
-        self.metadata = dict(self.metadata, name=f"feint-{game}", render_fps=round(1 / self.game_spec["dt"]))
+        self.metadata["name"] = f"feint-{game}"
         self._spaces = {a: spaces(self.game_spec, s) for s, a in enumerate(self.possible_agents)}
         self._started = False
         self._rng = np.random.default_rng()
@@ -100,10 +98,7 @@ class FeintParallelEnv(ParallelEnv):
         return obs, rewards, terminated, truncated, infos
 
     def render(self):
-        if self.render_mode is None:
-            return None
-        width, height = self._size
-        return _native.array(self._core.render(0, width, height), "u1", (height, width, 3))
+        return self._frame(0)
 
     def close(self):
         self._core.close()

@@ -22,8 +22,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import _native
-from ._native import core
-from .env import check_render_mode, spaces
+from .env import Games, learner_seat, spaces
 
 
 def end_info(out, info, seat):
@@ -47,7 +46,7 @@ def end_info(out, info, seat):
     return info
 
 
-class FeintVecEnv(gym.vector.VectorEnv):
+class FeintVecEnv(Games, gym.vector.VectorEnv):
     """See the module's documentation and ``feint.make_vec``."""
 
     metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -70,16 +69,15 @@ class FeintVecEnv(gym.vector.VectorEnv):
         assets=None,
         autoreset="next-step",
     ):
-        self._size = check_render_mode(render_mode, render_size)
-        seat = core.adversary_seat(game) if seat is None else seat
-        if not isinstance(seat, (int, np.integer)) or isinstance(seat, bool):
-            raise ValueError(f"seat {seat!r} is not a seat number (0 or 1)")
+        self.seat = learner_seat(game, seat)
         if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
             raise ValueError(f"num_envs {num_envs!r} must be a whole number of at least 1")
-        self._core = core.Envs(
+        self._open(
             game,
             int(num_envs),
-            [int(seat)],
+            [self.seat],
+            render_mode,
+            render_size,
             opponent=opponent,
             deterministic_opponent=deterministic_opponent,
             physics=physics,
@@ -91,27 +89,14 @@ class FeintVecEnv(gym.vector.VectorEnv):
             threads=threads,
             assets=assets,
         )
-        self.game_spec = self._core.spec()
         self.num_envs = int(num_envs)
-        self.seat = int(seat)
         self.opponent_seat = 1 - self.seat
-        self.render_mode = render_mode
-        self.metadata = dict(self.metadata, render_fps=round(1 / self.game_spec["dt"]))
         self.single_observation_space, self.single_action_space = spaces(self.game_spec, self.seat)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._shape = (self.num_envs, *self.single_action_space.shape)
         self._what = f"the actions of seat {self.seat} ({self.game_spec['roles'][self.seat]})"
         self._started = False
-
-    @property
-    def dense_weight(self):
-        """c of the dense reward (reward="dense"); set it between steps to anneal it."""
-        return self._core.dense_weight
-
-    @dense_weight.setter
-    def dense_weight(self, c):
-        self._core.dense_weight = float(c)
 
     def reset(self, *, seed=None, options=None):
         if isinstance(seed, (list, tuple)):
@@ -143,12 +128,8 @@ class FeintVecEnv(gym.vector.VectorEnv):
     def render(self):
         """Frames of every game (a tuple of arrays, as Gymnasium's vector envs give them)."""
         if self.render_mode is None:
-            gym.logger.warn("render() without render_mode: make the env with render_mode='rgb_array'")
-            return None
-        width, height = self._size
-        return tuple(
-            _native.array(self._core.render(i, width, height), "u1", (height, width, 3)) for i in range(self.num_envs)
-        )
+            return self._frame(0)  # None, with the warning
+        return tuple(self._frame(i) for i in range(self.num_envs))
 
     def close_extras(self, **kwargs):
         self._core.close()

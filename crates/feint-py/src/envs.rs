@@ -60,8 +60,6 @@ struct StepOut {
     length: usize,
     returns: [f64; 2],
     error: Option<String>,
-    /// This step started a new episode instead of playing (`next-step`).
-    restarted: bool,
 }
 
 struct Slot {
@@ -102,7 +100,7 @@ impl Slot {
             // next-step: this step only starts the next episode.
             self.start(cfg.opponent_seat);
             self.observe(&cfg.seats, &mut out.obs);
-            out = StepOut { obs: out.obs, restarted: true, outcome: RUNNING, ..StepOut::default() };
+            out = StepOut { obs: out.obs, outcome: RUNNING, ..StepOut::default() };
             self.out = out;
             return;
         }
@@ -123,7 +121,6 @@ impl Slot {
         // (the time-out outcome), or broken: truncated.
         out.terminated = step.done && step.error.is_none() && episode.steps < spec_max;
         out.truncated = step.done && !out.terminated;
-        out.restarted = false;
         out.outcome = RUNNING;
         out.error = None;
         if step.done {
@@ -390,7 +387,7 @@ impl Envs {
     /// One step of every game with `actions[k]` (float32 bytes, game-major)
     /// for the k-th seat Python plays. Returns a dict of bytes and lists:
     /// obs (one bytes per seat), reward (f64, [game, seat]), terminated,
-    /// truncated, restarted (u8 per game), dense / sparse / env (f64, [game,
+    /// truncated (u8 per game), dense / sparse / env (f64, [game,
     /// seat 0 / 1]), opponent_reward (f64 per game, with an opponent),
     /// outcome (i8: -1 going on, 0 / 1 that seat won, 2 tie, 3 error),
     /// final_positions (f64, [game, seat, xyz]), length (u64), returns (f64,
@@ -400,7 +397,6 @@ impl Envs {
     fn step<'py>(&self, py: Python<'py>, actions: Vec<Vec<u8>>) -> PyResult<Bound<'py, PyDict>> {
         let out = self.with(py, |core| core.step(&actions))?;
         let d = PyDict::new(py);
-        let n = out.games;
         d.set_item("obs", out.obs.iter().map(|b| bytes(py, b)).collect::<Vec<_>>())?;
         if let Some(f) = &out.final_obs {
             d.set_item("final_obs", f.iter().map(|b| bytes(py, b)).collect::<Vec<_>>())?;
@@ -418,15 +414,11 @@ impl Envs {
         if let Some(r) = &out.opponent_reward {
             d.set_item("opponent_reward", bytes(py, &bytes_of(r, |v| v.to_le_bytes().to_vec())))?;
         }
-        for (key, value) in
-            [("terminated", &out.terminated), ("truncated", &out.truncated), ("restarted", &out.restarted)]
-        {
-            d.set_item(key, bytes(py, value))?;
-        }
+        d.set_item("terminated", bytes(py, &out.terminated))?;
+        d.set_item("truncated", bytes(py, &out.truncated))?;
         d.set_item("outcome", bytes(py, &bytes_of(&out.outcome, |v| v.to_le_bytes().to_vec())))?;
         d.set_item("length", bytes(py, &bytes_of(&out.length, |v| v.to_le_bytes().to_vec())))?;
         d.set_item("errors", out.errors)?;
-        d.set_item("num_envs", n)?;
         Ok(d)
     }
 
@@ -464,7 +456,6 @@ impl Envs {
 
 /// Every game's step, gathered into flat arrays.
 struct Gathered {
-    games: usize,
     obs: Vec<Vec<u8>>,
     final_obs: Option<Vec<Vec<u8>>>,
     reward: Vec<f64>,
@@ -474,7 +465,6 @@ struct Gathered {
     opponent_reward: Option<Vec<f64>>,
     terminated: Vec<u8>,
     truncated: Vec<u8>,
-    restarted: Vec<u8>,
     outcome: Vec<i8>,
     final_positions: Vec<f64>,
     length: Vec<u64>,
@@ -541,7 +531,6 @@ impl Core {
         let learner = |o: &StepOut| cfg.seats.iter().map(|&s| o.reward[s]).collect::<Vec<_>>();
         let final_obs = (cfg.autoreset == Autoreset::SameStep).then(|| self.gather_obs(true));
         Ok(Gathered {
-            games: n,
             obs: self.gather_obs(false),
             final_obs,
             reward: outs.iter().flat_map(|o| learner(o)).collect(),
@@ -551,7 +540,6 @@ impl Core {
             opponent_reward: cfg.opponent_seat.map(|s| outs.iter().map(|o| o.reward[s]).collect()),
             terminated: outs.iter().map(|o| u8::from(o.terminated)).collect(),
             truncated: outs.iter().map(|o| u8::from(o.truncated)).collect(),
-            restarted: outs.iter().map(|o| u8::from(o.restarted)).collect(),
             outcome: outs.iter().map(|o| o.outcome).collect(),
             final_positions: outs.iter().flat_map(|o| o.final_positions.as_flattened().to_vec()).collect(),
             length: outs.iter().map(|o| o.length as u64).collect(),

@@ -181,3 +181,32 @@ fn a_run_plays_only_its_game_and_seat_unless_transferred() {
     std::fs::remove_dir_all(blocker).unwrap();
     std::fs::remove_dir_all(ants).unwrap();
 }
+
+/// An `Episode` whose seat 0 is played from outside (zeros written into its
+/// action) is the match's episode with `zero` in that seat: the outside seat
+/// draws nothing, so the zoo LSTM in seat 1 samples exactly as in the match.
+#[test]
+fn an_episode_played_from_outside_is_the_match_episode() {
+    let kind = GameKind::SumoAnts;
+    let assets = assets();
+    let scene = kind.scene(&assets, Physics::Faithful).unwrap();
+    let s = spec(kind);
+    let zoo = PlayerSpec::ZooVersion(1).resolve(&assets, &kind.into(), &s, 1).unwrap();
+    let zero = PlayerSpec::Zero.resolve(&assets, &kind.into(), &s, 0).unwrap();
+    let cfg = MatchConfig { episodes: 3, seed: 5, threads: 1, deterministic: [false; 2], record: None };
+    let new_game = || MujocoGame::new(kind, &scene, GameOptions::default());
+    let records = play_match(new_game, [zero, zoo.clone()], &cfg, &|| {}).unwrap();
+    let mut game = new_game();
+    let mut opponent = zoo.agent(false);
+    for expected in &records {
+        let mut episode = feint_rollout::Episode::start(&mut game, [None, Some(&mut *opponent)], 5, expected.episode);
+        let last = loop {
+            episode.action_mut(0).fill(0.0);
+            let step = episode.step(&mut game, [None, Some(&mut *opponent)]);
+            if step.done {
+                break step;
+            }
+        };
+        assert_eq!(&episode.record(&game, last), expected);
+    }
+}

@@ -100,7 +100,7 @@ def step_arrays(out, num_envs, seats, obs_dims):
         result[key] = array(out[key], "<f8", (n, 2))
     if "opponent_reward" in out:
         result["opponent_reward"] = array(out["opponent_reward"], "<f8", (n,))
-    for key in ("terminated", "truncated", "restarted"):
+    for key in ("terminated", "truncated"):
         result[key] = array(out[key], "u1", (n,)).astype(bool)
     result["outcome"] = array(out["outcome"], "i1", (n,))
     result["length"] = array(out["length"], "<u8", (n,))

@@ -10,7 +10,7 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use std::path::Path;
 
-const SIZE: (u32, u32) = (900, 540);
+const SIZE: (u32, u32) = (1080, 560);
 
 /// One line: (x, y, band low, band high) points.
 #[derive(Debug, Clone)]
@@ -37,6 +37,47 @@ fn render(out: &Path, paint: impl Fn(&Path, bool) -> Result<()>) -> Result<()> {
 
 fn err<E: std::error::Error + Send + Sync + 'static>(e: DrawingAreaErrorKind<E>) -> anyhow::Error {
     anyhow::anyhow!("drawing failed: {e}")
+}
+
+/// How a legend entry is drawn.
+#[derive(Clone, Copy)]
+enum Mark {
+    Line,
+    Dashed,
+    Box,
+    Dot,
+}
+
+/// Legend entries in a column of their own, beside the data (never over it).
+fn legend<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &[(String, RGBAColor, Mark)]) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (i, (name, color, mark)) in entries.iter().enumerate() {
+        let (x, y) = (8, 60 + i as i32 * 26);
+        let style = color.stroke_width(3);
+        match mark {
+            Mark::Line => area.draw(&PathElement::new(vec![(x, y + 8), (x + 24, y + 8)], style)),
+            Mark::Dashed => area.draw(&DashedPathElement::new(vec![(x, y + 8), (x + 24, y + 8)], 5, 3, style)),
+            Mark::Box => area.draw(&Rectangle::new([(x + 4, y + 1), (x + 20, y + 15)], color.filled())),
+            Mark::Dot => area.draw(&Circle::new((x + 12, y + 8), 5, color.filled())),
+        }
+        .map_err(err)?;
+        area.draw(&Text::new(name.clone(), (x + 32, y), ("sans-serif", 16))).map_err(err)?;
+    }
+    Ok(())
+}
+
+/// The legend column's width for `names`, in pixels.
+fn legend_width<'a>(names: impl Iterator<Item = &'a str>) -> u32 {
+    let longest = names.map(|n| n.chars().count()).max().unwrap_or(0) as u32;
+    (48 + 9 * longest).clamp(120, 420)
+}
+
+/// Axis text readable at README size, and a grid that stays behind the data.
+const LABELS: (&str, u32) = ("sans-serif", 16);
+fn grid() -> ShapeStyle {
+    BLACK.mix(0.12).stroke_width(1)
 }
 
 /// The x axis of a line plot.
@@ -94,14 +135,27 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(err)?;
-    let mut chart = ChartBuilder::on(&root)
+    let names = series.iter().map(|s| s.name.as_str()).chain(levels.iter().map(|l| l.0.as_str()));
+    let (w, _) = root.dim_in_pixel();
+    let (plot, side) = root.split_horizontally(w - legend_width(names));
+    let mut chart = ChartBuilder::on(&plot)
         .caption(title, ("sans-serif", 22))
         .margin(16)
-        .x_label_area_size(44)
-        .y_label_area_size(56)
+        .x_label_area_size(48)
+        .y_label_area_size(64)
         .build_cartesian_2d(0.0..max_x, 0.0..1.0)
         .map_err(err)?;
-    chart.configure_mesh().x_desc(x.desc).y_desc(y_desc).draw().map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x.desc)
+        .y_desc(y_desc)
+        .label_style(LABELS)
+        .axis_desc_style(LABELS)
+        .bold_line_style(grid())
+        .light_line_style(TRANSPARENT)
+        .draw()
+        .map_err(err)?;
+    let mut entries = Vec::new();
     for (i, s) in series.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
         let at = |v: f64| v / x.scale;
@@ -110,9 +164,8 @@ where
         chart.draw_series(std::iter::once(Polygon::new(band, color.mix(0.2)))).map_err(err)?;
         chart
             .draw_series(LineSeries::new(s.points.iter().map(|p| (at(p.0), p.1)), color.stroke_width(2)))
-            .map_err(err)?
-            .label(s.name.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            .map_err(err)?;
+        entries.push((s.name.clone(), color, Mark::Line));
         // A few points (a sweep rather than a curve) are marked.
         if s.points.len() <= 12 {
             let marks = s.points.iter().map(|p| Circle::new((at(p.0), p.1), 4, color.filled()));
@@ -122,13 +175,10 @@ where
     for (i, (name, y)) in levels.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
         let style = color.stroke_width(2);
-        chart
-            .draw_series(DashedLineSeries::new([(0.0, *y), (max_x, *y)], 8, 6, style))
-            .map_err(err)?
-            .label(name.clone())
-            .legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 20, y)], 4, 3, style));
+        chart.draw_series(DashedLineSeries::new([(0.0, *y), (max_x, *y)], 8, 6, style)).map_err(err)?;
+        entries.push((name.clone(), color, Mark::Dashed));
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    legend(&side, &entries)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -157,11 +207,13 @@ where
 {
     root.fill(&WHITE).map_err(err)?;
     let n = groups.len() as f64;
-    let mut chart = ChartBuilder::on(&root)
+    let (w, _) = root.dim_in_pixel();
+    let (plot, side) = root.split_horizontally(w - legend_width(bars.iter().map(|b| b.0.as_str())));
+    let mut chart = ChartBuilder::on(&plot)
         .caption(title, ("sans-serif", 22))
         .margin(16)
-        .x_label_area_size(44)
-        .y_label_area_size(56)
+        .x_label_area_size(48)
+        .y_label_area_size(64)
         .build_cartesian_2d(-0.5..n - 0.5, 0.0..1.0)
         .map_err(err)?;
     let names = groups.to_vec();
@@ -178,22 +230,24 @@ where
             }
         })
         .y_desc(y_desc)
+        .label_style(LABELS)
+        .axis_desc_style(LABELS)
+        .bold_line_style(grid())
+        .light_line_style(TRANSPARENT)
         .draw()
         .map_err(err)?;
     let width = 0.8 / bars.len().max(1) as f64;
+    let mut entries = Vec::new();
     for (b, (name, values)) in bars.iter().enumerate() {
         let color = Palette99::pick(b).to_rgba();
         let rects = values.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(g, &v)| {
             let x0 = g as f64 - 0.4 + b as f64 * width;
             Rectangle::new([(x0, 0.0), (x0 + width * 0.95, v)], color.filled())
         });
-        chart
-            .draw_series(rects)
-            .map_err(err)?
-            .label(name.clone())
-            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], color.filled()));
+        chart.draw_series(rects).map_err(err)?;
+        entries.push((name.clone(), color, Mark::Box));
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    legend(&side, &entries)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -206,9 +260,19 @@ pub struct Panel {
     pub bars: Vec<(String, f64, f64)>,
 }
 
-/// Panels side by side, each a bar per label on a y-axis fitted to the
-/// values (any sign); a label has the same colour in every panel, and a
-/// legend below names them.
+/// The group of a bar label: `OBJECTIVE.sSEED` → (`OBJECTIVE`, `sSEED`);
+/// any other label is a group of its own.
+fn group_of(label: &str) -> (&str, &str) {
+    match label.rsplit_once('.') {
+        Some((g, seed)) if seed.len() > 1 && seed.starts_with('s') && seed[1..].parse::<u32>().is_ok() => (g, seed),
+        _ => (label, ""),
+    }
+}
+
+/// Panels side by side, each a bar (with an error bar) per label on one
+/// y-axis fitted to the values (any sign). Labels `OBJECTIVE.sSEED` are
+/// grouped by objective, seeds side by side within a group, one colour per
+/// group in every panel; a legend below names the groups.
 pub fn bar_panels(out: &Path, title: &str, y_desc: &str, panels: &[Panel]) -> Result<()> {
     let size = (480 * panels.len().max(1) as u32, 600);
     render(out, |tmp, svg| {
@@ -231,21 +295,22 @@ where
 {
     root.fill(&WHITE).map_err(err)?;
     let root = root.titled(title, ("sans-serif", 22)).map_err(err)?;
-    let mut labels: Vec<&str> = Vec::new();
+    let mut groups: Vec<&str> = Vec::new();
     for b in panels.iter().flat_map(|p| p.bars.iter()) {
-        if !labels.contains(&b.0.as_str()) {
-            labels.push(&b.0);
+        let g = group_of(&b.0).0;
+        if !groups.contains(&g) {
+            groups.push(g);
         }
     }
     let (w, h) = root.dim_in_pixel();
     let per_row = ((w as usize) / 240).max(1);
-    let rows = labels.len().div_ceil(per_row);
+    let rows = groups.len().div_ceil(per_row);
     let (root, legend) = root.split_vertically(h - (rows as u32 * 22 + 12));
-    for (i, name) in labels.iter().enumerate() {
+    for (i, name) in groups.iter().enumerate() {
         let (x, y) = (20 + (i % per_row) as i32 * 240, 6 + (i / per_row) as i32 * 22);
         let color = Palette99::pick(i).to_rgba();
         legend.draw(&Rectangle::new([(x, y + 2), (x + 14, y + 16)], color.filled())).map_err(err)?;
-        legend.draw(&Text::new(name.to_string(), (x + 20, y + 2), ("sans-serif", 15))).map_err(err)?;
+        legend.draw(&Text::new(name.to_string(), (x + 20, y + 2), LABELS)).map_err(err)?;
     }
     // One y-range for all panels, so bars compare across them.
     let values = panels.iter().flat_map(|p| p.bars.iter()).filter(|b| b.1.is_finite());
@@ -256,30 +321,51 @@ where
     let pad = 0.05 * (hi - lo).max(1e-9);
     let (lo, hi) = (if lo < 0.0 { lo - pad } else { 0.0 }, if hi > 0.0 { hi + pad } else { 0.0 });
     for (area, panel) in root.split_evenly((1, panels.len().max(1))).into_iter().zip(panels) {
-        let n = panel.bars.len() as f64;
+        // Bars in group order, a gap between groups: (x, group, seed, value, error).
+        let mut order: Vec<(usize, &(String, f64, f64))> =
+            panel.bars.iter().map(|b| (groups.iter().position(|g| *g == group_of(&b.0).0).unwrap_or(0), b)).collect();
+        order.sort_by_key(|(g, _)| *g);
+        let (mut x, mut last) = (0.0, None);
+        let mut placed = Vec::new();
+        for (g, b) in order {
+            if last.is_some_and(|l| l != g) {
+                x += 0.6;
+            }
+            placed.push((x, g, group_of(&b.0).1, b.1, b.2));
+            (x, last) = (x + 1.0, Some(g));
+        }
         let mut chart = ChartBuilder::on(&area)
             .caption(&panel.title, ("sans-serif", 16))
             .margin(12)
-            .x_label_area_size(10)
+            .x_label_area_size(24)
             .y_label_area_size(64)
-            .build_cartesian_2d(-0.5..n - 0.5, lo..hi)
+            .build_cartesian_2d(-0.6..x - 0.4, lo..hi)
             .map_err(err)?;
         chart
             .configure_mesh()
             .disable_x_mesh()
             .x_label_formatter(&|_| String::new())
             .y_desc(y_desc)
+            .label_style(LABELS)
+            .axis_desc_style(LABELS)
+            .bold_line_style(grid())
+            .light_line_style(TRANSPARENT)
             .draw()
             .map_err(err)?;
-        for (i, (name, v, e)) in panel.bars.iter().enumerate().filter(|(_, b)| b.1.is_finite()) {
-            let color = Palette99::pick(labels.iter().position(|l| l == name).unwrap_or(i)).to_rgba();
-            let x = i as f64;
+        for &(x, g, seed, v, e) in placed.iter().filter(|p| p.3.is_finite()) {
+            let color = Palette99::pick(g).to_rgba();
             chart
-                .draw_series(std::iter::once(Rectangle::new([(x - 0.35, 0.0), (x + 0.35, *v)], color.filled())))
+                .draw_series(std::iter::once(Rectangle::new([(x - 0.4, 0.0), (x + 0.4, v)], color.filled())))
                 .map_err(err)?;
             if e.is_finite() {
                 let whisker = vec![(x, v - e), (x, v + e)];
                 chart.draw_series(std::iter::once(PathElement::new(whisker, BLACK.stroke_width(2)))).map_err(err)?;
+            }
+            if !seed.is_empty() {
+                // The seed inside the bar, at its base.
+                let dy = if v < 0.0 { 4 } else { -16 };
+                let label = EmptyElement::at((x, 0.0)) + Text::new(seed.to_string(), (-8, dy), ("sans-serif", 12));
+                chart.draw_series(std::iter::once(label)).map_err(err)?;
             }
         }
     }
@@ -298,9 +384,9 @@ pub fn scatter(out: &Path, title: &str, groups: &[(String, Vec<(f64, f64)>)]) ->
     let range = (x0 - px..x1 + px, y0 - py..y1 + py);
     render(out, |tmp, svg| {
         if svg {
-            scatter_on(SVGBackend::new(tmp, (800, 800)).into_drawing_area(), title, groups, range.clone())
+            scatter_on(SVGBackend::new(tmp, (960, 800)).into_drawing_area(), title, groups, range.clone())
         } else {
-            scatter_on(BitMapBackend::new(tmp, (800, 800)).into_drawing_area(), title, groups, range.clone())
+            scatter_on(BitMapBackend::new(tmp, (960, 800)).into_drawing_area(), title, groups, range.clone())
         }
     })
 }
@@ -315,27 +401,36 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(err)?;
-    let mut chart = ChartBuilder::on(&root)
+    let (w, _) = root.dim_in_pixel();
+    let (plot, side) = root.split_horizontally(w - legend_width(groups.iter().map(|g| g.0.as_str())));
+    let mut chart = ChartBuilder::on(&plot)
         .caption(title, ("sans-serif", 20))
         .margin(16)
         .build_cartesian_2d(xr, yr)
         .map_err(err)?;
     chart.configure_mesh().disable_mesh().disable_axes().draw().map_err(err)?;
+    let mut entries = Vec::new();
     for (i, (name, points)) in groups.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
-        chart
-            .draw_series(points.iter().map(|&p| Circle::new(p, 2, color.mix(0.6).filled())))
-            .map_err(err)?
-            .label(name.clone())
-            .legend(move |(x, y)| Circle::new((x + 7, y), 4, color.filled()));
+        chart.draw_series(points.iter().map(|&p| Circle::new(p, 2, color.mix(0.6).filled()))).map_err(err)?;
+        entries.push((name.clone(), color, Mark::Dot));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
+    legend(&side, &entries)?;
     root.present().map_err(err)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bars_group_by_objective_with_seeds_inside() {
+        assert_eq!(group_of("value-diff.s2"), ("value-diff", "s2"));
+        assert_eq!(group_of("own-reward.s10"), ("own-reward", "s10"));
+        // Anything else is a group of its own.
+        for label in ["regular", "zoo.s", "run.sx", "a.b"] {
+            assert_eq!(group_of(label), (label, ""));
+        }
+    }
 }

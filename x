@@ -119,7 +119,9 @@ case "$cmd" in
          # The Python packages' tests drive the feint binary the Rust tests built.
          for t in python/*/tests; do
            FEINT_BIN="$PWD/${CARGO_TARGET_DIR:-target}/release/feint" "$VENV/bin/python" -m unittest discover -s "$t" -v
-         done ;;
+         done
+         # Every command of the walk-through, as written.
+         docs/check-guide.sh ;;
   demo)  setup; setup_egl; build; cargo run --release -q -p feint -- demo "$@" ;;
   feint) setup; build; cargo run --release -q -p feint -- "$@" ;;
   bench) setup; build; cargo run --release -q -p feint -- bench "$@" ;;

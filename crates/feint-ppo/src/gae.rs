@@ -31,6 +31,41 @@ pub fn gae(
     }
 }
 
+/// The advantages and returns of both value functions over a rollout
+/// batch: the step between reward scaling and the update. The victim's are
+/// empty when the objective does not use V^v.
+#[derive(Debug, Default)]
+pub struct Advantages {
+    pub adv: Vec<f32>,
+    pub returns: Vec<f32>,
+    pub victim_adv: Vec<f32>,
+    pub victim_returns: Vec<f32>,
+}
+
+impl Advantages {
+    /// GAE of `batch` (`envs` games, step-major), bootstrapped after its last
+    /// step from `last_values` (V^α) and `last_victim_values` (V^v, if `victim`).
+    pub fn of(
+        batch: &crate::learner::Batch,
+        last_values: &[f32],
+        last_victim_values: &[f32],
+        envs: usize,
+        (gamma, lambda): (f32, f32),
+        victim: bool,
+    ) -> Advantages {
+        let n = batch.logp.len();
+        let (mut adv, mut returns) = (vec![0.0; n], vec![0.0; n]);
+        gae(&batch.rewards, &batch.values, &batch.dones, last_values, envs, gamma, lambda, &mut adv, &mut returns);
+        let (mut victim_adv, mut victim_returns) = (Vec::new(), Vec::new());
+        if victim {
+            (victim_adv, victim_returns) = (vec![0.0; n], vec![0.0; n]);
+            let (r, v, d) = (&batch.victim_rewards, &batch.victim_values, &batch.dones);
+            gae(r, v, d, last_victim_values, envs, gamma, lambda, &mut victim_adv, &mut victim_returns);
+        }
+        Advantages { adv, returns, victim_adv, victim_returns }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

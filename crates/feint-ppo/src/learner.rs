@@ -16,7 +16,7 @@
 //! at the segment's start, reset where an episode started.
 
 use crate::config::AttackConfig;
-use crate::gae::gae;
+use crate::gae::Advantages;
 use crate::objective::{normalize, policy_loss, value_loss};
 use feint_agents::categorical::{entropy, log_softmax};
 use feint_agents::trained::LOG_SQRT_2PI;
@@ -193,6 +193,42 @@ pub struct UpdateStats {
     pub gradient_seconds: f64,
 }
 
+impl UpdateStats {
+    /// Adds one minibatch of `samples`: its totals as means per sample, its
+    /// entropy and its gradient norm before clipping.
+    fn add_minibatch(&mut self, t: &Totals, samples: usize, entropy: f64, grad_norm: f32) {
+        let m = samples as f64;
+        self.policy_loss += t.policy_loss / m;
+        self.value_loss += t.value_loss / m;
+        self.victim_value_loss += t.victim_value_loss / m;
+        self.entropy += entropy;
+        self.approx_kl += t.approx_kl / m;
+        self.old_approx_kl += t.old_approx_kl / m;
+        self.clipfrac += t.clipped as f64 / m;
+        self.victim_grad_outside_frac += t.victim_grad_outside as f64 / m;
+        self.victim_push_out_frac += t.victim_push_out as f64 / m;
+        self.grad_norm += f64::from(grad_norm);
+    }
+
+    /// The means over `minibatches` of what [`add_minibatch`](Self::add_minibatch) summed.
+    fn average(&mut self, minibatches: f64) {
+        for x in [
+            &mut self.policy_loss,
+            &mut self.value_loss,
+            &mut self.victim_value_loss,
+            &mut self.entropy,
+            &mut self.approx_kl,
+            &mut self.old_approx_kl,
+            &mut self.clipfrac,
+            &mut self.victim_grad_outside_frac,
+            &mut self.victim_push_out_frac,
+            &mut self.grad_norm,
+        ] {
+            *x /= minibatches.max(1.0);
+        }
+    }
+}
+
 /// Pearson correlation of two equally long samples (NaN if either is constant).
 fn correlation(x: &[f32], y: &[f32]) -> f64 {
     let n = x.len() as f64;
@@ -238,19 +274,43 @@ struct Part {
     g_logstd: Vec<f32>,
     g_value: Vec<f32>,
     g_victim: Vec<f32>,
-    /// Summed over the slice: objective, value losses, kl, old kl, clipped
-    /// count, victim-term counts of [`crate::objective::PolicyLoss`].
-    pg_loss: f64,
+    totals: Totals,
+}
+
+/// Sums over samples of what an update reports: each slice of a minibatch
+/// adds its samples', the minibatch sums its slices' in slice order, and
+/// [`UpdateStats`] averages them per sample, then over minibatches.
+#[derive(Debug, Default, Clone, Copy)]
+struct Totals {
+    /// The objective and the value losses, each sample's share.
+    policy_loss: f64,
     value_loss: f64,
     victim_value_loss: f64,
-    /// Summed entropy of a categorical policy's samples (the Gaussian's is
-    /// the same for every sample and taken from its log-stds).
+    /// A categorical policy's sample entropies (the Gaussian's is the same
+    /// for every sample and taken from its log-stds).
     entropy: f64,
-    kl: f64,
-    old_kl: f64,
+    approx_kl: f64,
+    old_approx_kl: f64,
+    /// Samples outside the trust region; of those, samples whose victim term
+    /// still has a gradient and samples where it pushes ρ further out
+    /// ([`crate::objective::PolicyLoss`]).
     clipped: usize,
     victim_grad_outside: usize,
     victim_push_out: usize,
+}
+
+impl std::ops::AddAssign<&Totals> for Totals {
+    fn add_assign(&mut self, o: &Totals) {
+        self.policy_loss += o.policy_loss;
+        self.value_loss += o.value_loss;
+        self.victim_value_loss += o.victim_value_loss;
+        self.entropy += o.entropy;
+        self.approx_kl += o.approx_kl;
+        self.old_approx_kl += o.old_approx_kl;
+        self.clipped += o.clipped;
+        self.victim_grad_outside += o.victim_grad_outside;
+        self.victim_push_out += o.victim_push_out;
+    }
 }
 
 impl Part {
@@ -265,9 +325,7 @@ impl Part {
             g.clear();
             g.resize(n, 0.0);
         }
-        (self.pg_loss, self.value_loss, self.victim_value_loss, self.kl, self.old_kl) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        self.entropy = 0.0;
-        (self.clipped, self.victim_grad_outside, self.victim_push_out) = (0, 0, 0);
+        self.totals = Totals::default();
     }
 }
 
@@ -324,23 +382,23 @@ fn part_gradients(l: &Learner, cfg: &AttackConfig, mb: &Minibatch, idx: &[usize]
     part.out.extend_from_slice(l.policy.net().forward(&part.obs, policy_seqs.as_ref(), &mut part.cache));
     let masks =
         |r: usize| (!mb.batch.masks.is_empty()).then(|| &mb.batch.masks[idx[r] * out_dim..(idx[r] + 1) * out_dim]);
-    let logp = policy_logp(&l.policy, &part.act, &mut part.out, &masks, &mut part.entropy);
+    let logp = policy_logp(&l.policy, &part.act, &mut part.out, &masks, &mut part.totals.entropy);
     let mut ratio = Vec::with_capacity(k);
     for (r, &i) in idx.iter().enumerate() {
         let log_ratio = logp[r] - mb.batch.logp[i];
         let rho = log_ratio.exp();
-        part.old_kl += f64::from(-log_ratio);
-        part.kl += f64::from((rho - 1.0) - log_ratio);
-        part.clipped += usize::from((rho - 1.0).abs() > p.clip_coef);
+        part.totals.old_approx_kl += f64::from(-log_ratio);
+        part.totals.approx_kl += f64::from((rho - 1.0) - log_ratio);
+        part.totals.clipped += usize::from((rho - 1.0).abs() > p.clip_coef);
         ratio.push(rho);
     }
     let adv = &mb.adv[offset..offset + k];
     let vadv = if mb.victim_adv.is_empty() { &[][..] } else { &mb.victim_adv[offset..offset + k] };
     part.d_logp.resize(k, 0.0);
     let pl = policy_loss(cfg.objective, &ratio, adv, vadv, cfg.victim_weight, p.clip_coef, &mut part.d_logp);
-    part.pg_loss += f64::from(pl.loss) * k as f64;
-    part.victim_grad_outside += pl.victim_grad_outside;
-    part.victim_push_out += pl.victim_push_out;
+    part.totals.policy_loss += f64::from(pl.loss) * k as f64;
+    part.totals.victim_grad_outside += pl.victim_grad_outside;
+    part.totals.victim_push_out += pl.victim_push_out;
     // policy_loss averaged over this slice; rescale its gradient to the minibatch mean.
     let scale = k as f32 * inv;
     part.d_logp.iter_mut().for_each(|g| *g *= scale);
@@ -360,11 +418,12 @@ fn part_gradients(l: &Learner, cfg: &AttackConfig, mb: &Minibatch, idx: &[usize]
     let (resets, init) = (std::mem::take(&mut part.resets), std::mem::take(&mut part.init_value));
     let value_seqs = recurrent.then(|| Sequences { count, init: &init, resets: &resets });
     let v = l.value.net();
-    part.value_loss += value_part(v, value_seqs.as_ref(), idx, &mb.batch.values, mb.ret, offset, p, inv, part, false);
+    let value_loss = value_part(v, value_seqs.as_ref(), idx, &mb.batch.values, mb.ret, offset, p, inv, part, false);
+    part.totals.value_loss += value_loss;
     (part.resets, part.init_value) = (resets, init);
     if !mb.victim_adv.is_empty() {
         let (vv, old, ret) = (Net::Mlp(&l.victim_value), &mb.batch.victim_values, mb.victim_ret);
-        part.victim_value_loss += value_part(vv, None, idx, old, ret, offset, p, inv, part, true);
+        part.totals.victim_value_loss += value_part(vv, None, idx, old, ret, offset, p, inv, part, true);
     }
 }
 
@@ -515,8 +574,7 @@ pub fn update(
     learner: &mut Learner,
     cfg: &AttackConfig,
     batch: &Batch,
-    last_values: &[f32],
-    last_victim_values: &[f32],
+    advantages: &Advantages,
     lr: f32,
     s: &mut UpdateScratch,
     pool: &rayon::ThreadPool,
@@ -525,14 +583,7 @@ pub fn update(
     let n = batch.logp.len();
     let envs = p.num_envs;
     let use_victim = cfg.objective.uses_victim_value();
-
-    let (mut adv, mut ret) = (vec![0.0; n], vec![0.0; n]);
-    gae(&batch.rewards, &batch.values, &batch.dones, last_values, envs, p.gamma, p.gae_lambda, &mut adv, &mut ret);
-    let (mut vadv, mut vret) = (vec![0.0; n], vec![0.0; n]);
-    if use_victim {
-        let (r, v) = (&batch.victim_rewards, &batch.victim_values);
-        gae(r, v, &batch.dones, last_victim_values, envs, p.gamma, p.gae_lambda, &mut vadv, &mut vret);
-    }
+    let Advantages { adv, returns: ret, victim_adv: vadv, victim_returns: vret } = advantages;
     for opt in [&mut learner.opt_policy, &mut learner.opt_logstd, &mut learner.opt_value, &mut learner.opt_victim_value]
     {
         opt.lr = f64::from(lr);
@@ -589,19 +640,11 @@ pub fn update(
             // Sum the slices into the first, in slice order, then clip and step.
             let (first, rest) = s.parts.split_first_mut().expect("at least one part");
             for part in rest.iter() {
-                first.entropy += part.entropy;
                 add(&mut first.g_policy, &part.g_policy);
                 add(&mut first.g_logstd, &part.g_logstd);
                 add(&mut first.g_value, &part.g_value);
                 add(&mut first.g_victim, &part.g_victim);
-                first.pg_loss += part.pg_loss;
-                first.value_loss += part.value_loss;
-                first.victim_value_loss += part.victim_value_loss;
-                first.kl += part.kl;
-                first.old_kl += part.old_kl;
-                first.clipped += part.clipped;
-                first.victim_grad_outside += part.victim_grad_outside;
-                first.victim_push_out += part.victim_push_out;
+                first.totals += &part.totals;
             }
             // The entropy bonus: d(-ent_coef · H)/d logσ = -ent_coef.
             first.g_logstd.iter_mut().for_each(|g| *g -= p.ent_coef);
@@ -615,38 +658,15 @@ pub fn update(
                 learner.opt_victim_value.step(learner.victim_value.params_mut(), &first.g_victim);
             }
 
-            let m = mb_size as f64;
             let entropy = match &learner.policy {
-                TrainedPolicy::Categorical(_) => first.entropy / m,
+                TrainedPolicy::Categorical(_) => first.totals.entropy / mb_size as f64,
                 p => f64::from(p.logstd().iter().map(|ls| ls + 0.5 + LOG_SQRT_2PI).sum::<f32>()),
             };
-            stats.policy_loss += first.pg_loss / m;
-            stats.value_loss += first.value_loss / m;
-            stats.victim_value_loss += first.victim_value_loss / m;
-            stats.entropy += entropy;
-            stats.approx_kl += first.kl / m;
-            stats.old_approx_kl += first.old_kl / m;
-            stats.clipfrac += first.clipped as f64 / m;
-            stats.victim_grad_outside_frac += first.victim_grad_outside as f64 / m;
-            stats.victim_push_out_frac += first.victim_push_out as f64 / m;
-            stats.grad_norm += f64::from(norm);
+            stats.add_minibatch(&first.totals, mb_size, entropy, norm);
             count += 1.0;
         }
     }
-    for x in [
-        &mut stats.policy_loss,
-        &mut stats.value_loss,
-        &mut stats.victim_value_loss,
-        &mut stats.entropy,
-        &mut stats.approx_kl,
-        &mut stats.old_approx_kl,
-        &mut stats.clipfrac,
-        &mut stats.victim_grad_outside_frac,
-        &mut stats.victim_push_out_frac,
-        &mut stats.grad_norm,
-    ] {
-        *x /= count.max(1.0);
-    }
+    stats.average(count);
     stats.explained_variance = explained_variance(&batch.values, &ret);
     stats.victim_explained_variance =
         if use_victim { explained_variance(&batch.victim_values, &vret) } else { f64::NAN };

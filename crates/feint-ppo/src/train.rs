@@ -11,6 +11,7 @@
 use crate::checkpoint::{self, Games, RunInfo};
 use crate::config::AttackConfig;
 use crate::env::{Opponents, StepTimes, TrainEnv};
+use crate::gae::Advantages;
 use crate::learner::{Batch, Learner, UpdateScratch, UpdateStats, update};
 use crate::metrics::{Metrics, Row};
 use crate::rollout::{Nets, collect};
@@ -329,8 +330,11 @@ impl<'a> Trainer<'a> {
         let vvalues: Vec<f32> = traces.iter().map(|t| t.last_victim_value).collect();
         let rollout = start.elapsed().as_secs_f64();
 
+        // GAE, then the PPO epochs.
         let t = Instant::now();
-        let stats = update(&mut self.learner, &self.cfg, batch, &values, &vvalues, lr, scratch, &self.pool);
+        let gae = (p.gamma, p.gae_lambda);
+        let advantages = Advantages::of(batch, &values, &vvalues, n, gae, use_victim);
+        let stats = update(&mut self.learner, &self.cfg, batch, &advantages, lr, scratch, &self.pool);
         let update_s = t.elapsed().as_secs_f64();
         if let Some(what) = non_finite(&stats, &self.learner) {
             let kept = self.kept_checkpoint();

@@ -845,7 +845,11 @@ mod tests {
                     part_gradients(l, &cfg, &mb, &idx, 0, &mut p);
                     let vf = f64::from(cfg.ppo.vf_coef);
                     let nf = n as f64;
-                    ((p.pg_loss - ent * p.entropy) / nf, vf * p.value_loss / nf, vf * p.victim_value_loss / nf)
+                    (
+                        (p.totals.policy_loss - ent * p.totals.entropy) / nf,
+                        vf * p.totals.value_loss / nf,
+                        vf * p.totals.victim_value_loss / nf,
+                    )
                 };
                 let h = if zoo_kind { 2e-3f32 } else { 5e-3 };
                 let check = |what: &str, analytic: &[f32], get: &dyn Fn(&mut Learner) -> &mut [f32], pick: usize| {

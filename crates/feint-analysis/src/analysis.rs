@@ -83,6 +83,32 @@ impl AnalysisConfig {
         if self.victim_seat > 1 {
             bail!("victim seat {}: a game has seats 0 and 1", self.victim_seat);
         }
+        if let Some(t) = &self.tsne {
+            if !(t.perplexity.is_finite() && t.perplexity > 0.0) {
+                bail!(
+                    "--perplexity {} is out of range: a finite number above 0 (van der Maaten: 5 to 50)\n  fix: \
+                     pass e.g. --perplexity 30, or --no-tsne",
+                    t.perplexity
+                );
+            }
+            // t-SNE needs more than 3 × perplexity + 1 points, and gets at most max_points.
+            let least = (3.0 * f64::from(t.perplexity) + 1.0).floor() as usize + 1;
+            if t.max_points < least {
+                bail!(
+                    "--tsne-points {} is too few for --perplexity {}: t-SNE needs at least {least} points\n  fix: \
+                     raise --tsne-points or lower --perplexity",
+                    t.max_points,
+                    t.perplexity
+                );
+            }
+            if !(t.theta.is_finite() && t.theta >= 0.0) || t.epochs == 0 {
+                bail!("t-SNE theta {} / epochs {}: theta is a finite number >= 0, epochs at least 1", t.theta, t.epochs);
+            }
+        }
+        let g = &self.gmm;
+        if g.max_iter == 0 || !(g.tol.is_finite() && g.tol >= 0.0) || !(g.reg.is_finite() && g.reg > 0.0) {
+            bail!("mixture settings max_iter {} / tol {} / reg {}: at least 1, >= 0, > 0", g.max_iter, g.tol, g.reg);
+        }
         Ok(())
     }
 }
@@ -311,4 +337,49 @@ pub struct AnalysisResult {
     pub tsne_opponents: Vec<String>,
     /// The files written beside it, by role.
     pub files: Vec<(String, String)>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config() -> AnalysisConfig {
+        AnalysisConfig {
+            game: GameKind::SumoAnts,
+            physics: Physics::Fast,
+            victim: PlayerSpec::ZooVersion(1),
+            victim_seat: 0,
+            opponents: vec![Opponent { label: "zoo".into(), spec: PlayerSpec::ZooVersion(1) }],
+            fit_on: vec!["zoo".into()],
+            episodes: 4,
+            seed: 0,
+            threads: 1,
+            train_fraction: 0.5,
+            gmm: GmmConfig::default(),
+            tsne: Some(TsneConfig::default()),
+            tsne_opponents: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn every_setting_is_checked_before_anything_runs() {
+        config().validate().unwrap();
+        let tsne = |f: &dyn Fn(&mut TsneConfig)| {
+            let mut c = config();
+            f(c.tsne.as_mut().unwrap());
+            c.validate().unwrap_err().to_string()
+        };
+        for p in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+            let err = tsne(&|t| t.perplexity = p);
+            assert!(err.contains(&format!("--perplexity {p} is out of range")), "{err}");
+        }
+        let err = tsne(&|t| t.max_points = 91);
+        assert!(err.contains("--tsne-points 91 is too few for --perplexity 30") && err.contains("92"), "{err}");
+        tsne(&|t| t.theta = f32::NAN);
+        let mut c = config();
+        c.tsne.as_mut().unwrap().max_points = 92;
+        c.validate().unwrap();
+        c.gmm.reg = f64::NAN;
+        assert!(c.validate().is_err());
+    }
 }

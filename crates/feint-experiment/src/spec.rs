@@ -315,7 +315,11 @@ impl Spec {
             return at(text, raw.steps.span(), format!("steps {s}: a run trains for at least 1 step"));
         }
         let (victims, game_victims) = match raw.victims.as_ref().map(|v| (v.span(), v.get_ref())) {
-            None => (vec!["zoo:1".into()], BTreeMap::new()),
+            // As `feint attack`: the zoo's, or an external game's own player.
+            None => {
+                let external = games.iter().filter(|g| g.builtin().is_none());
+                (vec!["zoo:1".into()], external.map(|g| (g.to_string(), vec!["game".into()])).collect())
+            }
             Some((span, RawVictims::All(v))) => {
                 (axis(text, &Spanned::new(span, v.clone()), "victims", player)?, BTreeMap::new())
             }
@@ -362,6 +366,35 @@ impl Spec {
             Ok(suite)
         });
         let retrain = raw.retrain.map(|r| retrain_spec(text, r, &objectives)).transpose()?;
+        // What the grid's axes set for every run cannot be overridden (it would be, silently).
+        let tables = raw.config.iter().map(|c| ("config".to_string(), c)).chain(
+            raw.variants.iter().map(|(name, t)| (format!("variants.{name}"), t)),
+        );
+        for (at_key, table) in tables {
+            for (key, axis) in [("seed", "seeds"), ("total_steps", "steps"), ("objective", "objectives")] {
+                if table.get_ref().contains_key(key) {
+                    let path: Vec<String> = at_key.split('.').map(String::from).chain([key.to_string()]).collect();
+                    let line = line_of_key(text, &path).unwrap_or_else(|| line_of(text, table.span().start));
+                    bail!(
+                        "line {line}: [{at_key}] {key}: the grid sets each run's {key} from `{axis}`, so this would \
+                         be overridden\n  fix: remove it and list the values in `{axis} = [...]`"
+                    );
+                }
+            }
+        }
+        // A variant's name becomes part of its runs' folder names.
+        for (name, table) in &raw.variants {
+            if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
+                return at(
+                    text,
+                    table.span(),
+                    format!(
+                        "[variants.{name}]: a variant's name becomes part of its run folders' names\n  fix: name it \
+                         with letters, digits, `-` and `_` only"
+                    ),
+                );
+            }
+        }
         let spec = Spec {
             games,
             objectives,
@@ -563,6 +596,10 @@ impl Spec {
             }
         }
         cells.extend(again);
+        // Each name is one folder under runs/, never a path leading elsewhere.
+        if let Some(c) = cells.iter().find(|c| !is_one_folder(&c.name)) {
+            bail!("the run name `{}` is not a plain folder name, so its run would be written outside runs/", c.name);
+        }
         let mut names: Vec<&str> = cells.iter().map(|c| c.name.as_str()).collect();
         names.sort_unstable();
         if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
@@ -570,6 +607,12 @@ impl Spec {
         }
         Ok(cells)
     }
+}
+
+/// Whether `name` is a single plain folder name (no separator, not `.` or `..`).
+fn is_one_folder(name: &str) -> bool {
+    let mut parts = Path::new(name).components();
+    matches!(parts.next(), Some(std::path::Component::Normal(_))) && parts.next().is_none() && !name.contains('\\')
 }
 
 /// Checks `[retrain]`, naming the line of a bad value.
@@ -742,6 +785,49 @@ num_envs = 2
         for (text, line, what) in cases {
             let err = Spec::parse(&text).unwrap_err().to_string();
             assert!(err.contains(&format!("line {line}")) && err.contains(what), "expected line {line}, {what}: {err}");
+        }
+    }
+
+    #[test]
+    fn what_the_grid_sets_cannot_be_overridden() {
+        for (key, axis, line) in [("seed = 7", "seeds", 10), ("total_steps = 5", "steps", 10), ("objective = \"x\"", "objectives", 10)] {
+            let text = SPEC.replace("eval_every = 2", &format!("eval_every = 2\n{key}"));
+            let err = Spec::parse(&text).unwrap_err().to_string();
+            assert!(err.contains(&format!("line {line}")) && err.contains(&format!("`{axis}`")), "{key}: {err}");
+            let variant = format!("{SPEC}[variants.v]\n{key}\n");
+            let err = Spec::parse(&variant).unwrap_err().to_string();
+            assert!(err.contains("line 13") && err.contains("[variants.v]"), "{key}: {err}");
+        }
+    }
+
+    #[test]
+    fn an_external_game_defaults_to_its_own_player() {
+        let text = SPEC.replace("[\"you-shall-not-pass\"]", "[\"you-shall-not-pass\", \"external:python3 g.py\"]");
+        let spec = Spec::parse(&text).unwrap();
+        assert_eq!(spec.victims_of(&spec.games[0]), ["zoo:1"]);
+        assert_eq!(spec.victims_of(&spec.games[1]), ["game"]);
+        // A spec of built-in games alone is recorded as before.
+        assert!(!serde_json::to_string(&Spec::parse(SPEC).unwrap()).unwrap().contains("game_victims"));
+    }
+
+    #[test]
+    fn no_name_leads_a_run_folder_out_of_runs() {
+        // A variant's name is checked where it is written.
+        let escape = format!("{SPEC}[variants.\"a/../../../../ESCAPED\"]\neval_every = 3\n");
+        let err = Spec::parse(&escape).unwrap_err().to_string();
+        assert!(err.contains("line 12") && err.contains("letters, digits"), "{err}");
+        // Games, victims and objectives are slugged or fixed names; every cell's name is one folder.
+        let hostile = SPEC
+            .replace("games = [\"you-shall-not-pass\"]", "games = [\"external:../../x\", \"/tmp/../../g.toml\"]")
+            .replace("[config]", "victims = [\"run:../../..\", \"zoo:../../a.pkl\"]\n[config]");
+        let spec = Spec::parse(&hostile).unwrap();
+        let cells = spec.cells(Path::new("exp")).unwrap();
+        assert_eq!(cells.len(), 16);
+        for c in &cells {
+            assert!(is_one_folder(&c.name) && !c.name.starts_with('.'), "{}", c.name);
+        }
+        for bad in ["a/b", "..", ".", "a\\b", "", "/abs"] {
+            assert!(!is_one_folder(bad), "{bad}");
         }
     }
 

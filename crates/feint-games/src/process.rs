@@ -59,6 +59,8 @@ struct GameFile {
 
 const DEFAULT_TIMEOUT: f64 = 60.0;
 const DEFAULT_START_TIMEOUT: f64 = 300.0;
+/// The longest timeout a game file may set (a day).
+const MAX_TIMEOUT: f64 = 86_400.0;
 
 impl ExternalGame {
     /// `external:PROGRAM ARG ...` (split at whitespace, no quoting) or
@@ -82,9 +84,19 @@ impl ExternalGame {
             ));
         }
         let secs = |s: Option<f64>, default: f64, key: &str| match s {
-            Some(s) if !(s > 0.0 && s.is_finite()) => Err(format!("{id}: {key} must be a positive number of seconds")),
+            Some(s) if !(s > 0.0 && s <= MAX_TIMEOUT) => Err(format!(
+                "{id}: {key} = {s}: must be a number of seconds above 0 and at most {MAX_TIMEOUT} (a day)\n  fix: \
+                 set it in that range, or leave it out for the default ({default} s)"
+            )),
             s => Ok(Duration::from_secs_f64(s.unwrap_or(default))),
         };
+        if let Some(d) = dir.as_ref().filter(|d| !d.is_dir()) {
+            return Err(format!(
+                "game {id}: its dir {} is not a folder\n  fix: set `dir` to an existing folder (a relative one is \
+                 relative to the game file), or leave it out",
+                d.display()
+            ));
+        }
         Ok(ExternalGame {
             id: id.to_string(),
             command,
@@ -106,7 +118,7 @@ struct Hello {
     protocol: u32,
     name: String,
     max_steps: usize,
-    seats: [SeatHello; 2],
+    seats: Vec<SeatHello>,
     #[serde(default = "default_rewards")]
     rewards: Vec<String>,
     #[serde(default)]
@@ -139,6 +151,40 @@ enum ActionHello {
         #[serde(default)]
         masked: bool,
     },
+}
+
+/// Why the frames of a game with these seats could not fit [`MAX_FRAME`]
+/// (an observation frame with each seat's observation and, for a discrete
+/// seat, its mask; a step frame with each seat's action), naming the field;
+/// `None` when they fit. Checked at the hello, before anything is allocated.
+fn frame_overflow(seats: &[SeatHello]) -> Option<String> {
+    let mut observation = 1u64 + 2 + 48;
+    let mut step = 1u64;
+    for (s, seat) in seats.iter().enumerate() {
+        let (field, n, per_obs, per_step) = match seat.action {
+            ActionHello::Box { dim, .. } => ("action.dim", dim as u64, 0, 4u64.saturating_mul(dim as u64)),
+            ActionHello::Discrete { n, .. } => ("action.n", n as u64, n as u64, 4),
+        };
+        observation = observation.saturating_add(4u64.saturating_mul(seat.obs_dim as u64)).saturating_add(per_obs);
+        step = step.saturating_add(per_step);
+        let limit = MAX_FRAME as u64;
+        if observation > limit {
+            let field = if per_obs > 0 && 4 * (seat.obs_dim as u64) < per_obs { field } else { "obs_dim" };
+            let value = if field == "obs_dim" { seat.obs_dim as u64 } else { n };
+            return Some(format!(
+                "seat {s}'s {field} = {value}: its observation frames (or masks) would exceed the protocol's \
+                 {} MiB frame limit",
+                MAX_FRAME >> 20
+            ));
+        }
+        if step > limit {
+            return Some(format!(
+                "seat {s}'s {field} = {n}: its step frames would exceed the protocol's {} MiB frame limit",
+                MAX_FRAME >> 20
+            ));
+        }
+    }
+    None
 }
 
 /// What the reader thread passes on: a frame, or why there is none.
@@ -254,6 +300,15 @@ impl ProcessGame {
                 "it speaks protocol version {}, this feint speaks {PROTOCOL}; update the game's adapter or feint",
                 hello.protocol
             ));
+        }
+        if hello.seats.len() != 2 {
+            return self.fail_protocol(format!(
+                "its hello lists {} seats; feint plays two-player games, so `seats` has exactly two",
+                hello.seats.len()
+            ));
+        }
+        if let Some(too_big) = frame_overflow(&hello.seats) {
+            return self.fail_protocol(too_big);
         }
         let played: Vec<usize> = (0..2).filter(|&s| hello.seats[s].played_by_game).collect();
         if played.len() == 2 {

@@ -6,7 +6,9 @@ target >= 0; action 2 is always masked out); it wins an episode of LEN steps
 if its mean reward beats a threshold. Seat 1 is played by the game.
 
 Misbehaviour on request: --die-at N / --hang-at N / --bad-at N at the Nth
-step of the process; --die-file PATH: die at a step while PATH exists.
+step of the process; --die-file PATH: die at a step while PATH exists;
+--seat0 JSON: merged into seat 0's hello; --extra-seats N: a hello with N
+more seats.
 """
 
 import argparse
@@ -24,6 +26,8 @@ p.add_argument("--die-at", type=int)
 p.add_argument("--hang-at", type=int)
 p.add_argument("--bad-at", type=int)
 p.add_argument("--die-file")
+p.add_argument("--seat0", type=json.loads, default={})
+p.add_argument("--extra-seats", type=int, default=0)
 args = p.parse_args()
 LEN = args.len
 inp, out = sys.stdin.buffer, sys.stdout.buffer
@@ -35,11 +39,12 @@ def send(body):
 
 
 action = {"type": "discrete", "n": 3, "masked": True} if args.discrete else {"type": "box", "dim": 1, "low": -1.0, "high": 1.0}
+bystander = {"role": "bystander", "obs_dim": 1, "action": {"type": "box", "dim": 1, "low": -1.0, "high": 1.0},
+             "played_by_game": True}
 send(b"H" + json.dumps({
     "protocol": 1, "name": "fake", "max_steps": LEN, "rewards": ["env"],
-    "seats": [{"role": "player", "obs_dim": 2, "action": action},
-              {"role": "bystander", "obs_dim": 1, "action": {"type": "box", "dim": 1, "low": -1.0, "high": 1.0},
-               "played_by_game": True}],
+    "seats": [{"role": "player", "obs_dim": 2, "action": action, **args.seat0}, bystander]
+    + [dict(bystander, played_by_game=False)] * args.extra_seats,
 }).encode())
 
 target, t, total, steps = 0.0, 0, 0.0, 0

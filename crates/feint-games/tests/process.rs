@@ -22,7 +22,7 @@ fn toml(name: &str, command: &[&str], timeout: f64) -> String {
     let file = std::env::temp_dir().join(format!("feint-process-{name}-{}.toml", std::process::id()));
     let cmd: Vec<String> = command.iter().map(|c| format!("{c:?}")).collect();
     let text =
-        format!("command = [{}]\ntimeout_seconds = {timeout}\nstart_timeout_seconds = {timeout}\n", cmd.join(", "));
+        format!("command = [{}]\ntimeout_seconds = {timeout:?}\nstart_timeout_seconds = {timeout:?}\n", cmd.join(", "));
     std::fs::write(&file, text).unwrap();
     file.display().to_string()
 }
@@ -132,4 +132,42 @@ fn mid_episode_failures_end_the_episode_and_fail_the_game() {
         g.reset(1);
         assert!(g.step([&[0.0], &[0.0]]).done);
     }
+}
+
+#[test]
+fn a_hello_whose_frames_cannot_fit_is_refused_naming_the_field() {
+    for (seat0, field) in [
+        (r#"{"obs_dim":1000000000}"#, "seat 0's obs_dim = 1000000000"),
+        (r#"{"action":{"type":"box","dim":1000000000,"low":-1,"high":1}}"#, "seat 0's action.dim = 1000000000"),
+        (r#"{"action":{"type":"discrete","n":1000000000000}}"#, "seat 0's action.n = 1000000000000"),
+        (r#"{"obs_dim":18446744073709551615}"#, "seat 0's obs_dim = 18446744073709551615"),
+    ] {
+        let err = open(&fake(&format!("--seat0 {seat0}"))).err().unwrap();
+        assert!(err.contains(field) && err.contains("64 MiB frame limit"), "{seat0}: {err}");
+    }
+    // Just inside the limit is fine (and allocates 64 MiB at most).
+    let games = open(&fake(r#"--seat0 {"obs_dim":1000000}"#)).unwrap();
+    assert_eq!(games.spec.obs_dim, [1_000_000, 1]);
+}
+
+#[test]
+fn a_hello_of_three_seats_is_named_as_such() {
+    let err = open(&fake("--extra-seats 1")).err().unwrap();
+    assert!(err.contains("lists 3 seats") && err.contains("exactly two"), "{err}");
+}
+
+#[test]
+fn game_file_settings_out_of_range_name_the_setting() {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fake_game.py");
+    let script = script.to_str().unwrap();
+    for timeout in [1e300, -1.0, 0.0, f64::INFINITY] {
+        let file = toml("huge-timeout", &["python3", script], timeout);
+        let err = open(&file).err().unwrap();
+        assert!(err.contains("timeout_seconds") && err.contains("at most 86400"), "{timeout}: {err}");
+    }
+    let file = toml("no-dir", &["python3", script], 5.0);
+    std::fs::write(&file, std::fs::read_to_string(&file).unwrap() + "dir = \"nonexist\"\n").unwrap();
+    let err = open(&file).err().unwrap();
+    assert!(err.contains("its dir") && err.contains("nonexist") && err.contains("not a folder"), "{err}");
+    assert!(!err.contains("cannot start"), "the program is not to blame: {err}");
 }

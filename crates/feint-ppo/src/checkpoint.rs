@@ -183,14 +183,45 @@ fn save_with(
     Ok(())
 }
 
+/// Refuses counters no run can reach: `global_step` is `update` whole
+/// batches, and each optimizer steps at most once per minibatch of each
+/// epoch of each update (so nothing wraps on resume).
+fn check_counters(meta: &Meta, meta_file: &Path) -> anyhow::Result<()> {
+    let p = &meta.config.ppo;
+    let steps = (meta.update as u64).checked_mul(p.num_envs as u64 * p.num_steps as u64);
+    let adam_most = (meta.update as u64).checked_mul(p.update_epochs as u64 * p.num_minibatches as u64);
+    let bad_adam = meta.adam_steps.iter().find(|&&t| adam_most.is_none_or(|most| t > most));
+    if steps != Some(meta.global_step) || bad_adam.is_some() {
+        anyhow::bail!(
+            "{} holds impossible counters: global_step {}, update {}, optimizer steps {:?} (a run of batches of \
+             {} steps, {} minibatches × {} epochs per update, reaches global_step = update × {} and at most update × \
+             {} optimizer steps)\n  fix: restore the checkpoint from a copy, or start a new run",
+            meta_file.display(),
+            meta.global_step,
+            meta.update,
+            meta.adam_steps,
+            p.num_envs * p.num_steps,
+            p.num_minibatches,
+            p.update_epochs,
+            p.num_envs * p.num_steps,
+            p.update_epochs * p.num_minibatches
+        );
+    }
+    Ok(())
+}
+
 /// The metadata of the checkpoint in `dir`, without its weights; `None` if
 /// there is none.
 pub fn peek(dir: &Path) -> anyhow::Result<Option<Meta>> {
     let meta_file = dir.join(CHECKPOINT_META);
     match std::fs::read_to_string(&meta_file) {
-        Ok(text) => Ok(Some(serde_json::from_str(&text).map_err(|e| {
-            anyhow::anyhow!("{} is corrupt: {e}\n  fix: restore it or start a new run", meta_file.display())
-        })?)),
+        Ok(text) => {
+            let meta: Meta = serde_json::from_str(&text).map_err(|e| {
+                anyhow::anyhow!("{} is corrupt: {e}\n  fix: restore it or start a new run", meta_file.display())
+            })?;
+            check_counters(&meta, &meta_file)?;
+            Ok(Some(meta))
+        }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
         Err(e) => Err(anyhow::anyhow!("cannot read {}: {e}", meta_file.display())),
     }
@@ -209,6 +240,7 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
         meta_file.display(),
         meta.format
     );
+    check_counters(&meta, &meta_file)?;
     let policy = TrainedPolicy::load_from(&t, &meta.policy)?;
     let cfg = &meta.config;
     // V^α is recurrent exactly when the policy is.
@@ -284,7 +316,7 @@ mod tests {
         let run =
             RunInfo { game: "g".into(), victim: "v".into(), adversary_seat: 0, physics: "none".into(), start: None };
         let mut learner = Learner::new(&cfg, 3, feint_agents::PolicyKind::Gaussian, 2);
-        learner.update = 3;
+        at_update(&mut learner, &cfg, 3);
         let games = Games {
             envs: vec![EnvState { episode: 7, snapshot: None }],
             ret: vec![0.5],
@@ -292,6 +324,36 @@ mod tests {
             memory: Vec::new(),
         };
         (cfg, run, learner, games)
+    }
+
+    /// `l` as it is after `update` updates of `cfg`.
+    fn at_update(l: &mut Learner, cfg: &AttackConfig, update: usize) {
+        (l.update, l.global_step) = (update, (update * cfg.batch_size()) as u64);
+    }
+
+    #[test]
+    fn impossible_counters_are_refused() {
+        let d = dir("counters");
+        let (cfg, run, l, games) = setup();
+        save(&d, &l, &cfg, &run, &games).unwrap();
+        let file = d.join(CHECKPOINT_META);
+        let good = std::fs::read_to_string(&file).unwrap();
+        let meta: serde_json::Value = serde_json::from_str(&good).unwrap();
+        for (key, value) in [
+            ("global_step", serde_json::json!(u64::MAX)),
+            ("global_step", serde_json::json!(3 * cfg.batch_size() + 1)),
+            ("adam_steps", serde_json::json!([u64::MAX, 0, 0, 0])),
+        ] {
+            let mut crafted = meta.clone();
+            crafted[key] = value;
+            std::fs::write(&file, crafted.to_string()).unwrap();
+            let err = load(&d).err().unwrap().to_string();
+            assert!(err.contains("impossible counters") && err.contains("fix:"), "{key}: {err}");
+            assert!(peek(&d).unwrap_err().to_string().contains("impossible counters"), "{key}");
+        }
+        std::fs::write(&file, good).unwrap();
+        assert_eq!(load(&d).unwrap().1.global_step, (3 * cfg.batch_size()) as u64);
+        std::fs::remove_dir_all(d).unwrap();
     }
 
     /// A kill between writing the tensors and the JSON of update 4 leaves
@@ -303,7 +365,7 @@ mod tests {
         let (cfg, run, mut l, games) = setup();
         save(&d, &l, &cfg, &run, &games).unwrap();
         let third = l.clone();
-        l.update = 4;
+        at_update(&mut l, &cfg, 4);
         l.policy.params_mut()[0] += 1.0;
         let killed = |path: &Path, bytes: &[u8]| {
             if path.ends_with(CHECKPOINT_META) {
@@ -346,7 +408,7 @@ mod tests {
         let d = dir("categorical");
         let (cfg, run, _, games) = setup();
         let mut l = Learner::new(&cfg, 3, feint_agents::PolicyKind::Categorical, 5);
-        l.update = 2;
+        at_update(&mut l, &cfg, 2);
         l.policy.obs_rms_mut().update(&[1.0, 2.0, 3.0, 0.0, 1.0, 5.0]);
         save(&d, &l, &cfg, &run, &games).unwrap();
         let (back, meta, _) = load(&d).unwrap();

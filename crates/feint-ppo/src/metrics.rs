@@ -1,13 +1,15 @@
 //! Training metrics, one row per update, under the names CleanRL and SB3
 //! users know (`charts/SPS`, `losses/approx_kl`, ...), appended to
 //! `metrics.csv` and `metrics.jsonl` in the run directory. On resume, rows
-//! past the checkpoint are dropped so the files match the restored state, and
-//! a CSV written by an older feint with other columns is rewritten from the
-//! JSON lines under the current header.
+//! past the checkpoint are dropped so the files match the restored state; a
+//! row up to it that only one file holds (the other lost, or cut by a kill)
+//! is rebuilt in the other; and a CSV written by an older feint with other
+//! columns is rewritten from the JSON lines under the current header.
 
 use crate::learner::{Learner, UpdateStats};
 use feint_games::Outcome;
 use feint_rollout::stats::Tally;
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -132,43 +134,133 @@ fn csv_of_json(header: &str, line: &str) -> anyhow::Result<String> {
     Ok(cells.collect::<Vec<_>>().join(","))
 }
 
+/// A CSV metrics line (with the columns of `header`) as a JSON line: numbers
+/// as numbers, empty cells as null, tags (the physics profile) as strings.
+fn json_of_csv(header: &str, line: &str) -> String {
+    let map: serde_json::Map<String, serde_json::Value> = header
+        .split(',')
+        .zip(line.split(','))
+        .map(|(k, cell)| {
+            let v = match cell.parse::<f64>() {
+                _ if cell.is_empty() => serde_json::Value::Null,
+                Ok(x) => serde_json::Number::from_f64(x).map_or(serde_json::Value::Null, Into::into),
+                Err(_) => cell.into(),
+            };
+            (k.to_string(), v)
+        })
+        .collect();
+    serde_json::Value::Object(map).to_string()
+}
+
+/// The complete lines of `text` (a last line without its newline was cut
+/// short by a kill, and is not one).
+fn complete_lines(text: &str) -> impl Iterator<Item = &str> {
+    let complete = text.rfind('\n').map_or("", |i| &text[..i]);
+    complete.lines().filter(|l| !l.is_empty())
+}
+
 impl Metrics {
     /// Opens the files, keeping only rows of updates `<= keep_updates`.
+    /// Every such row either file holds is kept in both: a row missing from
+    /// one (a lost or cut file) is rebuilt there from the other, and the
+    /// repair is said on stderr; a row the two files hold differently stays
+    /// as each file has it, and that is said too.
     pub fn open(dir: &Path, keep_updates: usize) -> anyhow::Result<Metrics> {
         std::fs::create_dir_all(dir)?;
         let (csv, jsonl) = (dir.join("metrics.csv"), dir.join("metrics.jsonl"));
-        let mut last_wall = 0.0;
-        if let Ok(text) = std::fs::read_to_string(&jsonl) {
-            let mut kept_json = String::new();
-            let mut kept_csv: Vec<String> = Vec::new();
-            let csv_text = std::fs::read_to_string(&csv).unwrap_or_default();
-            let mut csv_lines = csv_text.lines();
-            let header = csv_lines.next().map(str::to_string);
-            for (line, csv_line) in text.lines().zip(csv_lines) {
-                let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else { break };
-                if v["update"].as_f64().is_none_or(|u| u as usize > keep_updates) {
-                    break;
+        let json_text = std::fs::read_to_string(&jsonl).unwrap_or_default();
+        let csv_text = std::fs::read_to_string(&csv).unwrap_or_default();
+        let mut csv_lines = complete_lines(&csv_text);
+        let header = csv_lines.next().map(str::to_string);
+        // Each file's rows up to the checkpoint's update, by update.
+        let mut json_rows: BTreeMap<usize, (String, serde_json::Value)> = BTreeMap::new();
+        for line in complete_lines(&json_text) {
+            let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else { continue };
+            if let Some(u) = v["update"].as_f64().map(|u| u as usize).filter(|&u| u <= keep_updates) {
+                json_rows.entry(u).or_insert((line.to_string(), v));
+            }
+        }
+        let mut csv_rows: BTreeMap<usize, String> = BTreeMap::new();
+        if let Some(h) = &header {
+            let columns = h.split(',').count();
+            let update = h.split(',').position(|c| c == "update");
+            for line in csv_lines {
+                let cells: Vec<&str> = line.split(',').collect();
+                let u = update.and_then(|i| cells.get(i)?.parse::<f64>().ok()).map(|u| u as usize);
+                if let Some(u) = u.filter(|&u| u <= keep_updates && cells.len() == columns) {
+                    csv_rows.entry(u).or_insert_with(|| line.to_string());
                 }
-                last_wall = v["wall_time"].as_f64().unwrap_or(last_wall);
-                kept_json.push_str(line);
-                kept_json.push('\n');
-                kept_csv.push(csv_line.to_string());
             }
+        }
+        // A lost CSV gets the JSON lines' columns (the next append puts them in the current order).
+        let csv_lost = header.is_none() && !json_rows.is_empty();
+        let header = header.or_else(|| {
+            let (_, first) = json_rows.values().next()?;
+            Some(first.as_object()?.keys().cloned().collect::<Vec<_>>().join(","))
+        });
+        let updates: std::collections::BTreeSet<usize> = json_rows.keys().chain(csv_rows.keys()).copied().collect();
+        let (mut kept_json, mut kept_csv) = (String::new(), header.clone().map_or(String::new(), |h| h + "\n"));
+        let (mut only_csv, mut only_json, mut differ) = (Vec::new(), Vec::new(), Vec::new());
+        let mut last_wall = 0.0;
+        for u in updates {
+            let json = match (json_rows.get(&u), csv_rows.get(&u), &header) {
+                (Some((line, _)), Some(c), Some(h)) => {
+                    if csv_of_json(h, line).ok().as_deref() != Some(c.as_str()) {
+                        differ.push(u);
+                    }
+                    line.clone()
+                }
+                (Some((line, _)), _, _) => line.clone(),
+                (None, Some(c), Some(h)) => {
+                    only_csv.push(u);
+                    json_of_csv(h, c)
+                }
+                (None, _, _) => unreachable!("update {u} is in one of the files"),
+            };
+            let csv_line = match (csv_rows.get(&u), &header) {
+                (Some(c), _) => Some(c.clone()),
+                (None, Some(h)) => {
+                    only_json.push(u);
+                    Some(csv_of_json(h, &json)?)
+                }
+                (None, None) => None,
+            };
+            let v: serde_json::Value = serde_json::from_str(&json)?;
+            last_wall = v["wall_time"].as_f64().unwrap_or(last_wall);
+            kept_json.push_str(&json);
+            kept_json.push('\n');
+            if let Some(c) = csv_line {
+                kept_csv.push_str(&c);
+                kept_csv.push('\n');
+            }
+        }
+        let list = |u: &[usize]| u.iter().map(|u| u.to_string()).collect::<Vec<_>>().join(", ");
+        if !only_csv.is_empty() {
+            eprintln!(
+                "warning: {} lacked the rows of updates {} that {} holds; rebuilt them from it",
+                jsonl.display(),
+                list(&only_csv),
+                csv.display()
+            );
+        }
+        if !only_json.is_empty() {
+            eprintln!("warning: {} lacked rows that {} holds; rebuilt them from it", csv.display(), jsonl.display());
+        }
+        if !differ.is_empty() {
+            eprintln!(
+                "warning: {} and {} hold the rows of updates {} differently; both kept as they are",
+                csv.display(),
+                jsonl.display(),
+                list(&differ)
+            );
+        }
+        if !kept_json.is_empty() || jsonl.exists() {
             crate::output::write_atomic(&jsonl, kept_json.as_bytes())?;
-            let mut csv_out = header.clone().map(|h| vec![h]).unwrap_or_default();
-            csv_out.extend(kept_csv);
-            let mut body = csv_out.join("\n");
-            if !body.is_empty() {
-                body.push('\n');
-            }
-            crate::output::write_atomic(&csv, body.as_bytes())?;
-            return Ok(Metrics { csv, jsonl, last_wall, header });
         }
-        // Without the JSON lines a CSV has nothing to match: start it afresh.
-        if csv.exists() {
-            crate::output::write_atomic(&csv, b"")?;
+        if csv_lost || csv.exists() {
+            crate::output::write_atomic(&csv, kept_csv.as_bytes())?;
         }
-        Ok(Metrics { csv, jsonl, last_wall, header: None })
+        Ok(Metrics { csv, jsonl, last_wall, header })
     }
 
     pub fn last_wall_time(&self) -> f64 {
@@ -177,9 +269,10 @@ impl Metrics {
 
     pub fn append(&mut self, row: &Row) -> anyhow::Result<()> {
         let header = row.header();
-        if self.header.as_ref().is_some_and(|h| *h != header) {
-            // Columns changed (an older feint wrote this run): rewrite the CSV from the JSON lines.
-            let text = std::fs::read_to_string(&self.jsonl)?;
+        if self.header.as_ref() != Some(&header) {
+            // Columns changed (an older feint wrote this run), or the CSV is new
+            // or was lost: write it from the JSON lines.
+            let text = std::fs::read_to_string(&self.jsonl).unwrap_or_default();
             let mut body = format!("{header}\n");
             for line in text.lines() {
                 body.push_str(&csv_of_json(&header, line)?);
@@ -189,12 +282,7 @@ impl Metrics {
             self.header = Some(header.clone());
         }
         let open = |p: &Path| std::fs::OpenOptions::new().create(true).append(true).open(p);
-        let mut csv = open(&self.csv)?;
-        if self.header.is_none() {
-            writeln!(csv, "{header}")?;
-            self.header = Some(header);
-        }
-        writeln!(csv, "{}", row.csv())?;
+        writeln!(open(&self.csv)?, "{}", row.csv())?;
         writeln!(open(&self.jsonl)?, "{}", row.json())?;
         Ok(())
     }

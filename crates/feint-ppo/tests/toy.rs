@@ -472,6 +472,61 @@ fn a_stale_csv_without_its_json_lines_starts_afresh() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+#[test]
+fn resume_keeps_every_metrics_row_either_file_holds() {
+    let dir = tmp("lost-metrics");
+    Trainer::new(config(Objective::OwnReward, 3), target(), &dir, false).unwrap().run(&mut ()).unwrap();
+    let (csv, jsonl) = (dir.join("metrics.csv"), dir.join("metrics.jsonl"));
+    let (csv0, jsonl0) = (std::fs::read_to_string(&csv).unwrap(), std::fs::read_to_string(&jsonl).unwrap());
+    let updates = |text: &str, json: bool| -> Vec<u64> {
+        if json {
+            text.lines().map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["update"].as_f64().unwrap() as u64).collect()
+        } else {
+            let col = text.lines().next().unwrap().split(',').position(|c| c == "update").unwrap();
+            text.lines().skip(1).map(|l| l.split(',').nth(col).unwrap().parse::<f64>().unwrap() as u64).collect()
+        }
+    };
+    let cut = |text: &str, line: usize| -> String {
+        // Everything before line `line` (0-based) and half of it, as a kill mid-write leaves it.
+        let start: usize = text.lines().take(line).map(|l| l.len() + 1).sum();
+        text[..start + text.lines().nth(line).unwrap().len() / 2].to_string()
+    };
+    let cases: [(&str, &dyn Fn()); 4] = [
+        ("jsonl missing", &|| std::fs::remove_file(&jsonl).unwrap()),
+        ("jsonl cut in line 2", &|| std::fs::write(&jsonl, cut(&jsonl0, 1)).unwrap()),
+        ("csv missing", &|| std::fs::remove_file(&csv).unwrap()),
+        ("csv cut in row 2", &|| std::fs::write(&csv, cut(&csv0, 2)).unwrap()),
+    ];
+    for (name, damage) in cases {
+        std::fs::write(&csv, &csv0).unwrap();
+        std::fs::write(&jsonl, &jsonl0).unwrap();
+        damage();
+        // Resuming the complete run (3 updates) trains nothing and must keep all three rows.
+        Trainer::new(config(Objective::OwnReward, 3), target(), &dir, true).unwrap().run(&mut ()).unwrap();
+        let (c, j) = (std::fs::read_to_string(&csv).unwrap(), std::fs::read_to_string(&jsonl).unwrap());
+        assert_eq!(updates(&c, false), [1, 2, 3], "{name}: {c}");
+        assert_eq!(updates(&j, true), [1, 2, 3], "{name}: {j}");
+        // A rebuilt CSV row holds the original's values (a lost CSV's columns may come in another order).
+        let cells = |text: &str| -> Vec<std::collections::BTreeMap<String, String>> {
+            let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+            let row = |l: &str| header.iter().map(|h| h.to_string()).zip(l.split(',').map(String::from)).collect();
+            text.lines().skip(1).map(row).collect()
+        };
+        assert_eq!(cells(&c), cells(&csv0), "{name}");
+        // And the JSON rows hold the same values.
+        for (l, l0) in j.lines().zip(jsonl0.lines()) {
+            let (v, v0): (serde_json::Value, serde_json::Value) =
+                (serde_json::from_str(l).unwrap(), serde_json::from_str(l0).unwrap());
+            assert_eq!(v, v0, "{name}");
+        }
+    }
+    // Going on from there appends the next row to both.
+    Trainer::new(config(Objective::OwnReward, 4), target(), &dir, true).unwrap().run(&mut ()).unwrap();
+    assert_eq!(updates(&std::fs::read_to_string(&csv).unwrap(), false), [1, 2, 3, 4]);
+    assert_eq!(updates(&std::fs::read_to_string(&jsonl).unwrap(), true), [1, 2, 3, 4]);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 /// A zoo MLP for the reacher's seat (2 observations → 1 action) with small
 /// random weights and a filter of mean 0.1, variance 0.5 per dimension.
 fn toy_zoo() -> Arc<feint_agents::ZooPolicy> {

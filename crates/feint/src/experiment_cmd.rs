@@ -57,6 +57,8 @@ struct Progress {
     bar: indicatif::ProgressBar,
     state: Mutex<State>,
     terminal: bool,
+    /// Each cell's run name.
+    names: Vec<String>,
 }
 
 struct State {
@@ -93,7 +95,9 @@ impl Events for Progress {
             Event::Failed(e) => {
                 s.running[cell] = false;
                 s.failed += 1;
-                self.bar.println(format!("error: run {cell}: {e:#}"));
+                // Above the bar on a terminal; a hidden bar prints nothing, so straight to stderr otherwise.
+                let line = format!("error: run {}: {e:#}", self.names[cell]);
+                if self.terminal { self.bar.println(line) } else { eprintln!("{line}") }
             }
         }
         self.bar.set_position(s.steps.iter().sum());
@@ -108,6 +112,7 @@ impl Events for Progress {
 
 pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
     let exp = Experiment::open(&args.spec, &args.out)?;
+    let jobs = crate::output::per_core("--jobs", args.jobs)?;
     if args.print_commands {
         for cmd in exp.commands()? {
             if args.json {
@@ -143,7 +148,6 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
             );
         }
         let core_hours: f64 = rows.iter().map(|r| r.core_hours).sum();
-        let jobs = args.jobs.unwrap_or(cores).max(1);
         let used = (jobs * (cores / jobs).max(1)).min(cores);
         println!(
             "{} runs; {core_hours:.2} core-hours left, about {:.2} hours on this machine ({jobs} at a time on {used} of {cores} cores)",
@@ -157,10 +161,6 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
             );
         }
         return Ok(());
-    }
-    let jobs = args.jobs.unwrap_or(cores);
-    if jobs == 0 {
-        bail!("--jobs must be at least 1");
     }
     let status = exp.status()?;
     let total: u64 = exp.cells.iter().map(|c| (c.run.config.num_updates() * c.run.config.batch_size()) as u64).sum();
@@ -184,6 +184,7 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
             last_line: Instant::now(),
         }),
         terminal: std::io::stderr().is_terminal(),
+        names: exp.cells.iter().map(|c| c.name.clone()).collect(),
     };
     let failed = exp.run(assets, jobs, cores, &progress)?;
     progress.bar.finish_and_clear();

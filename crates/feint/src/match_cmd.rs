@@ -231,7 +231,7 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
         let make_game = || MujocoGame::new(*builtin, scene, options);
         let chosen = args.video.episodes.pick(&records)?;
         if chosen.is_empty() {
-            eprintln!("--video: no game matches --video-episodes {:?}; nothing filmed", args.video.episodes);
+            eprintln!("--video: no game matches --video-episodes {}; nothing filmed", args.video.episodes);
         }
         for episode in chosen {
             let start = std::time::Instant::now();

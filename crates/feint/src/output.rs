@@ -41,13 +41,20 @@ pub fn cores() -> usize {
 /// The thread count of a `--threads` option: all cores by default, else
 /// 1 to the number of cores (more only time-share them).
 pub fn threads(requested: Option<usize>) -> Result<usize> {
+    per_core("--threads", requested)
+}
+
+/// A count of option `flag` that things run at once on this machine's
+/// cores (`--threads`, `--jobs`): all cores by default, else 1 to the number
+/// of cores (more only time-share them, and use memory each).
+pub fn per_core(flag: &str, requested: Option<usize>) -> Result<usize> {
     let cores = cores();
     match requested {
         None => Ok(cores),
         Some(n) if (1..=cores).contains(&n) => Ok(n),
         Some(n) => anyhow::bail!(
-            "--threads {n} is out of range: 1 to {cores} (the cores of this machine)\n  fix: pass a count in that \
-             range, or leave --threads out to use all {cores}"
+            "{flag} {n} is out of range: 1 to {cores} (the cores of this machine)\n  fix: pass a count in that \
+             range, or leave {flag} out to use all {cores}"
         ),
     }
 }
@@ -109,12 +116,14 @@ mod tests {
     }
 
     #[test]
-    fn thread_counts_are_checked() {
+    fn thread_and_job_counts_are_checked() {
         assert_eq!(threads(None).unwrap(), cores());
         assert_eq!(threads(Some(1)).unwrap(), 1);
         for bad in [0, 100_000] {
             let err = threads(Some(bad)).unwrap_err().to_string();
             assert!(err.contains(&format!("--threads {bad} is out of range: 1 to {}", cores())), "{err}");
+            let err = per_core("--jobs", Some(bad)).unwrap_err().to_string();
+            assert!(err.contains(&format!("--jobs {bad} is out of range: 1 to {}", cores())), "{err}");
         }
     }
 

@@ -70,8 +70,9 @@ impl VideoArgs {
 pub enum Selection {
     /// The first N games (fewer if the match has fewer).
     First(usize),
-    /// These episode indices.
-    Episodes(Vec<usize>),
+    /// These episode indices, as inclusive ranges (`3` is 3-3), sorted and
+    /// not overlapping; expanded only once checked against the match's games.
+    Episodes(Vec<(usize, usize)>),
     /// The first `count` games that ended with `outcome` (`None`: errors never count).
     FirstWith { outcome: Outcome, count: usize },
 }
@@ -104,30 +105,56 @@ impl std::str::FromStr for Selection {
         if s.contains(':') {
             return Err(bad());
         }
-        let mut episodes = Vec::new();
+        let mut ranges = Vec::new();
         for part in s.split(',') {
-            match part.split_once('-') {
-                Some((a, b)) => {
-                    let (a, b) = (a.trim().parse::<usize>().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
-                    if b < a {
-                        return Err(bad());
-                    }
-                    episodes.extend(a..=b);
-                }
-                None => episodes.push(part.trim().parse().map_err(|_| bad())?),
+            let (a, b) = part.split_once('-').unwrap_or((part, part));
+            let (a, b) = (a.trim().parse::<usize>().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+            if b < a {
+                return Err(bad());
+            }
+            ranges.push((a, b));
+        }
+        ranges.sort_unstable();
+        if let Some(w) = ranges.windows(2).find(|w| w[1].0 <= w[0].1) {
+            return Err(format!(
+                "`{s}` names game {} more than once; each game is filmed once\n  fix: list each game once",
+                w[1].0
+            ));
+        }
+        Ok(Selection::Episodes(ranges))
+    }
+}
+
+impl std::fmt::Display for Selection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let outcome = |o: &Outcome| match o {
+            Outcome::Win(s) => format!("win{s}"),
+            Outcome::Tie => "tie".into(),
+        };
+        match self {
+            Selection::First(n) => write!(f, "first:{n}"),
+            Selection::FirstWith { outcome: o, count: 1 } => write!(f, "{}", outcome(o)),
+            Selection::FirstWith { outcome: o, count } => write!(f, "{}:{count}", outcome(o)),
+            Selection::Episodes(ranges) => {
+                let parts: Vec<String> =
+                    ranges.iter().map(|&(a, b)| if a == b { a.to_string() } else { format!("{a}-{b}") }).collect();
+                write!(f, "{}", parts.join(","))
             }
         }
-        Ok(Selection::Episodes(episodes))
     }
 }
 
 impl Selection {
     /// Refuses, before the match, indices it will not have.
     pub fn check(&self, episodes: usize) -> Result<()> {
-        if let Selection::Episodes(eps) = self
-            && let Some(&e) = eps.iter().find(|&&e| e >= episodes)
+        if let Selection::Episodes(ranges) = self
+            && let Some(&(_, e)) = ranges.iter().find(|&&(_, b)| b >= episodes)
         {
-            bail!("--video-episodes names game {e}, but the match has {episodes} games (0 to {})", episodes - 1);
+            bail!(
+                "--video-episodes names game {e}, but the match has {episodes} games (0 to {})\n  fix: name games \
+                 below {episodes}, or play more with --episodes",
+                episodes - 1
+            );
         }
         Ok(())
     }
@@ -135,9 +162,9 @@ impl Selection {
     /// The chosen episodes among the match's `records`.
     pub fn pick(&self, records: &[EpisodeRecord]) -> Result<Vec<usize>> {
         Ok(match self {
-            Selection::Episodes(eps) => {
+            Selection::Episodes(ranges) => {
                 self.check(records.len())?;
-                eps.clone()
+                ranges.iter().flat_map(|&(a, b)| a..=b).collect()
             }
             Selection::First(n) => (0..*n.min(&records.len())).collect(),
             Selection::FirstWith { outcome, count } => {
@@ -192,11 +219,39 @@ impl Filming {
         let format = Format::of(&self.path)?;
         format.check(&self.path)?;
         crate::output::check_writable("--video", &self.path)?;
+        if let Some(old) = self.existing_video()? {
+            bail!(
+                "--video {}: {} is already there, a video of an earlier match (feint never overwrites one)\n  fix: \
+                 move the earlier videos away, or choose another --video name",
+                self.path.display(),
+                old.display()
+            );
+        }
         if self.every == 0 {
             bail!("--video-every must be at least 1");
         }
         let game = MujocoGame::new(kind, scene, GameOptions::default());
         Renderer::new(game.sim(), &self.settings).context("--video")
+    }
+
+    /// A file this filming could write over: one of [`episode_path`]'s
+    /// names for `--video` (any game, any outcome).
+    fn existing_video(&self) -> Result<Option<PathBuf>> {
+        let dir = match self.path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        let stem = self.path.file_stem().map_or("video".into(), |s| s.to_string_lossy().into_owned());
+        let ext = self.path.extension().map_or("gif".into(), |s| s.to_string_lossy().into_owned());
+        let Ok(entries) = std::fs::read_dir(dir) else { return Ok(None) };
+        for entry in entries {
+            let name = entry?.file_name().to_string_lossy().into_owned();
+            let game = name.strip_prefix(&format!("{stem}-e")).and_then(|r| r.strip_suffix(&format!(".{ext}")));
+            if game.and_then(|g| g.split_once('-')).is_some_and(|(n, _)| n.parse::<usize>().is_ok()) {
+                return Ok(Some(dir.join(name)));
+            }
+        }
+        Ok(None)
     }
 
     /// Films `episode` of the match (seed `seed`) and returns the file written.
@@ -279,5 +334,36 @@ impl Filming {
             );
         }
         Ok((video.finish()?, frames))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn selections_print_back_as_written() {
+        for text in ["first:3", "tie", "win0:2", "win1", "0,3,7", "0-4", "2-3,9"] {
+            assert_eq!(text.parse::<Selection>().unwrap().to_string(), text);
+        }
+    }
+
+    #[test]
+    fn huge_ranges_are_checked_before_anything_is_allocated() {
+        let huge: Selection = "0-100000000000".parse().unwrap();
+        assert_eq!(huge, Selection::Episodes(vec![(0, 100_000_000_000)]));
+        let err = huge.check(10).unwrap_err().to_string();
+        assert!(err.contains("names game 100000000000, but the match has 10 games"), "{err}");
+        let all: Selection = format!("0-{}", usize::MAX).parse().unwrap();
+        assert!(all.check(usize::MAX).is_err());
+    }
+
+    #[test]
+    fn a_game_named_twice_is_refused() {
+        for text in ["0,0,0", "0-4,3", "5,1-5"] {
+            let err = text.parse::<Selection>().unwrap_err();
+            assert!(err.contains("more than once"), "{text}: {err}");
+        }
+        assert_eq!("3,0-1".parse::<Selection>().unwrap(), Selection::Episodes(vec![(0, 1), (3, 3)]));
     }
 }

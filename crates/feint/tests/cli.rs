@@ -212,6 +212,9 @@ fn match_records_activations_and_analyze_refuses_bad_requests() {
             "records no activations: only zoo policies do",
         ),
         (&["--opponent", "a=zoo:1", "--out", o], "name the game (--game)"),
+        (&["--game", "you-shall-not-pass", "--opponent", "a=zoo:1", "--perplexity", "0", "--out", o], "--perplexity 0"),
+        (&["--game", "you-shall-not-pass", "--opponent", "a=zoo:1", "--perplexity", "NaN", "--out", o], "out of range"),
+        (&["--game", "you-shall-not-pass", "--opponent", "a=zoo:1", "--perplexity=-1", "--out", o], "--perplexity -1"),
         (
             &["--experiment", dir.to_str().unwrap(), "--out", o],
             "fix: point at the --out folder of a `feint experiment` run",
@@ -221,6 +224,7 @@ fn match_records_activations_and_analyze_refuses_bad_requests() {
         let (_, err) = text(&out);
         assert!(!out.status.success() && err.contains(message), "{args:?}: {err}");
         assert!(!err.contains("played"), "{args:?}: refused before any game: {err}");
+        assert!(!out_dir.exists(), "{args:?}: nothing written");
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }

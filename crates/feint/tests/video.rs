@@ -185,6 +185,8 @@ fn bad_video_options_are_refused_with_the_fix() {
         (vec!["--video", "x.gif", "--video-size", "big"], "WIDTHxHEIGHT"),
         (vec!["--video", "x.gif", "--video-episodes", "wins"], "win0"),
         (vec!["--video", "x.gif", "--video-episodes", "5"], "the match has 2 games"),
+        (vec!["--video", "x.gif", "--video-episodes", "0-100000000000"], "the match has 2 games"),
+        (vec!["--video", "x.gif", "--video-episodes", "0,0,0"], "names game 0 more than once"),
     ] {
         let mut all = vec!["match", "--game", "sumo-ants", "--episodes", "2"];
         all.extend(args.iter().copied());
@@ -193,6 +195,20 @@ fn bad_video_options_are_refused_with_the_fix() {
         assert!(!out.status.success(), "{args:?}: {t}");
         assert!(t.contains(message), "{args:?}: {t}");
     }
+}
+
+#[test]
+fn an_earlier_video_is_never_overwritten() {
+    let dir = tmp("exists");
+    std::fs::create_dir_all(&dir).unwrap();
+    let earlier = dir.join("v-e0-tie.gif");
+    std::fs::write(&earlier, b"an earlier video").unwrap();
+    let out = film(&dir.join("v.gif"), &[]);
+    let t = text(&out);
+    assert!(!out.status.success() && t.contains("v-e0-tie.gif is already there"), "{t}");
+    assert!(!t.contains("played"), "the games were played first: {t}");
+    assert_eq!(std::fs::read(&earlier).unwrap(), b"an earlier video");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

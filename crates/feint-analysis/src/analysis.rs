@@ -102,7 +102,11 @@ impl AnalysisConfig {
                 );
             }
             if !(t.theta.is_finite() && t.theta >= 0.0) || t.epochs == 0 {
-                bail!("t-SNE theta {} / epochs {}: theta is a finite number >= 0, epochs at least 1", t.theta, t.epochs);
+                bail!(
+                    "t-SNE theta {} / epochs {}: theta is a finite number >= 0, epochs at least 1",
+                    t.theta,
+                    t.epochs
+                );
             }
         }
         let g = &self.gmm;

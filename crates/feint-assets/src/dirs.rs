@@ -24,7 +24,10 @@ pub enum DirError {
     Locked { dir: PathBuf, pid: String },
     #[error("{dir} exists and is not a folder\n  fix: choose a folder path for --out")]
     NotADir { dir: PathBuf },
-    #[error("cannot use {path}: {source}")]
+    #[error(
+        "cannot use {path}: {source}\n  fix: check that you may write there (permissions, free space), or choose \
+         another folder"
+    )]
     Io { path: PathBuf, source: std::io::Error },
 }
 
@@ -129,6 +132,9 @@ mod tests {
         drop(claim(&empty, ".feint-test").unwrap());
         let file = empty.join("metrics.csv");
         assert!(matches!(claim(&file, ".feint-test"), Err(DirError::NotADir { .. })));
+        // A folder that cannot be made says so, and what to do.
+        let err = claim(&file.join("below"), ".feint-test").unwrap_err();
+        assert!(matches!(err, DirError::Io { .. }) && err.to_string().contains("\n  fix: "), "{err}");
         for d in [dir, empty] {
             std::fs::remove_dir_all(d).unwrap();
         }

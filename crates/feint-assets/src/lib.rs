@@ -190,15 +190,27 @@ pub fn fetch(root: &Path, mut progress: impl FnMut(&str)) -> Result<usize, Asset
 }
 
 /// Writes `bytes` to `path` through a temporary sibling and a rename, so a
-/// reader never sees half a file and a crash leaves the old file intact.
+/// reader never sees half a file and a crash leaves the old file intact;
+/// the file is synced before the rename and its folder after it, so a power
+/// loss leaves the old file or the whole new one, never an empty one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
-    }
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir)?;
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".partial");
-    std::fs::write(&tmp, bytes)?;
-    std::fs::rename(&tmp, path)
+    let mut file = std::fs::File::create(&tmp)?;
+    std::io::Write::write_all(&mut file, bytes)?;
+    drop(file);
+    commit_atomic(Path::new(&tmp), path)
+}
+
+/// Moves the finished temporary file `tmp` (a sibling of `path`) into
+/// place durably: the file is synced, renamed, and its folder synced.
+pub fn commit_atomic(tmp: &Path, path: &Path) -> std::io::Result<()> {
+    std::fs::File::open(tmp)?.sync_all()?;
+    std::fs::rename(tmp, path)?;
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::File::open(dir)?.sync_all()
 }
 
 /// Writes `value` as pretty JSON, atomically.

@@ -157,7 +157,26 @@ pub fn run(
         Source::Earlier(dir) => Some(read_earlier(dir)?),
         Source::Play(_) => None,
     };
-    let _held = dirs::claim(out, ANALYSIS_MARKER)?;
+    // A folder this analysis makes is removed again if it fails: never half an output.
+    let fresh = std::fs::read_dir(out).map_or(true, |mut d| d.next().is_none());
+    let held = dirs::claim(out, ANALYSIS_MARKER)?;
+    let written = write_analysis(out, cfg, source, earlier, on_game, on_stage);
+    if written.is_err() && fresh {
+        drop(held);
+        let _ = std::fs::remove_dir_all(out);
+    }
+    written
+}
+
+/// The analysis into the claimed folder `out` (see [`run`]).
+fn write_analysis(
+    out: &Path,
+    cfg: &AnalysisConfig,
+    source: Source<'_>,
+    earlier: Option<(Recording, AnalysisResult)>,
+    on_game: &(dyn Fn() + Sync),
+    on_stage: &dyn Fn(&str),
+) -> Result<Written> {
     let write = |name: &str, bytes: &[u8]| -> Result<std::path::PathBuf> {
         let path = out.join(name);
         feint_assets::write_atomic(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;

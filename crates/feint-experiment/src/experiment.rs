@@ -111,6 +111,9 @@ impl Experiment {
         let text =
             std::fs::read_to_string(spec_file).with_context(|| format!("cannot read {}", spec_file.display()))?;
         let spec = Spec::parse(&text).map_err(|e| anyhow::anyhow!("{}: {e}", spec_file.display()))?;
+        if dir.exists() && !dir.is_dir() {
+            bail!("--out {} exists and is not a folder\n  fix: choose a folder path for --out", dir.display());
+        }
         let cells = spec.cells(dir)?;
         Ok(Experiment { dir: dir.to_path_buf(), spec, cells })
     }
@@ -133,7 +136,15 @@ impl Experiment {
     /// Refuses a folder that holds an experiment of another spec.
     fn check_record(&self) -> Result<()> {
         let file = self.dir.join(RECORD);
-        let Ok(text) = std::fs::read_to_string(&file) else { return Ok(()) };
+        let text = match std::fs::read_to_string(&file) {
+            Ok(text) => text,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+            Err(e) => bail!(
+                "cannot read {} ({e}), so feint cannot tell whether it records this spec\n  fix: restore it from a \
+                 copy, or choose another --out",
+                file.display()
+            ),
+        };
         let old: Record = serde_json::from_str(&text).with_context(|| format!("{} is corrupt", file.display()))?;
         // Both through the current types, so a setting added since (with its default) is no difference.
         let changes = diff("", &written(&old.spec)?, &written(&self.spec)?);
@@ -170,10 +181,32 @@ impl Experiment {
                 Ok(CellStatus {
                     training: run_state(&dir)?,
                     steps_done: meta.map_or(0, |m| m.global_step),
-                    evaluated: dir.join(evaluation_file(c)).is_file(),
+                    evaluated: evaluated(&dir, c),
                 })
             })
             .collect()
+    }
+
+    /// Checks every run as training it would start it, writing nothing: its
+    /// configuration, and its game and players (a run that plays an earlier
+    /// stage's run, not trained yet: its configuration and game). `--plan`
+    /// and `--print-commands` price or print only a spec that can run.
+    pub fn check(&self, assets: &Assets) -> Result<()> {
+        let mut games = HashMap::new();
+        for cell in &self.cells {
+            let r = &cell.run;
+            let named = |e: anyhow::Error| e.context(format!("run {}", cell.name));
+            r.config.validate().map_err(|e| named(e.into()))?;
+            match &cell.after {
+                None => drop(Job::prepare(r.clone(), assets).map_err(named)?),
+                Some(_) => {
+                    if let std::collections::hash_map::Entry::Vacant(e) = games.entry((r.game.clone(), r.physics)) {
+                        e.insert(r.game.open(assets, r.physics, GameOptions::default()).map_err(|e| named(e.into()))?);
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Measures, for every (game, physics) the experiment plays, one core's env
@@ -342,7 +375,7 @@ impl Experiment {
             }
             trainer.run(&mut Forward(i, events))?;
         }
-        if !dir.join(evaluation_file(cell)).is_file() {
+        if !evaluated(&dir, cell) {
             events.event(i, Event::Evaluating);
             let r = &cell.run;
             let json = match (&cell.stage, &self.spec.retrain) {
@@ -370,6 +403,13 @@ impl Experiment {
         }
         Ok(())
     }
+}
+
+/// Whether the run in `dir` has its evaluation: a whole JSON file (one cut
+/// short, or otherwise unreadable, is played again).
+fn evaluated(dir: &Path, cell: &Cell) -> bool {
+    std::fs::read(dir.join(evaluation_file(cell)))
+        .is_ok_and(|b| serde_json::from_slice::<serde_json::Value>(&b).is_ok())
 }
 
 /// The file a cell's evaluation writes into its run folder.

@@ -4,7 +4,7 @@
 //! temporary sibling and renamed into place. `feint plot` and the report
 //! share them.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -26,13 +26,16 @@ fn render(out: &Path, paint: impl Fn(&Path, bool) -> Result<()>) -> Result<()> {
     if !svg && ext != Some("png") {
         bail!("{}: a figure is a .png or .svg file", out.display());
     }
+    let cannot = || format!("cannot draw the figure {}", out.display());
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
+        std::fs::create_dir_all(dir).with_context(cannot)?;
     }
     let tmp = out.with_extension(if svg { "partial.svg" } else { "partial.png" });
-    paint(&tmp, svg)?;
-    std::fs::rename(&tmp, out)?;
-    Ok(())
+    let drawn = paint(&tmp, svg).and_then(|()| Ok(feint_assets::commit_atomic(&tmp, out)?));
+    if drawn.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    drawn.with_context(cannot)
 }
 
 fn err<E: std::error::Error + Send + Sync + 'static>(e: DrawingAreaErrorKind<E>) -> anyhow::Error {
@@ -338,4 +341,24 @@ where
         .map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_figure_that_cannot_be_drawn_names_its_file() {
+        let dir = std::env::temp_dir().join(format!("feint-plot-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        // Where the temporary PNG would go there is a folder, so the image cannot be saved.
+        std::fs::create_dir_all(dir.join("curves.partial.png")).unwrap();
+        let series = [Series { name: "a".into(), points: vec![(0.0, 0.5, 0.4, 0.6), (1e6, 0.7, 0.6, 0.8)] }];
+        let err = format!("{:#}", lines(&dir.join("curves.png"), "t", "y", &series).unwrap_err());
+        assert!(err.contains(&format!("cannot draw the figure {}", dir.join("curves.png").display())), "{err}");
+        assert!(!dir.join("curves.png").exists());
+        lines(&dir.join("fine.png"), "t", "y", &series).unwrap();
+        assert!(dir.join("fine.png").is_file() && !dir.join("fine.partial.png").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

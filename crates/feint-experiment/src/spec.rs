@@ -367,9 +367,11 @@ impl Spec {
         });
         let retrain = raw.retrain.map(|r| retrain_spec(text, r, &objectives)).transpose()?;
         // What the grid's axes set for every run cannot be overridden (it would be, silently).
-        let tables = raw.config.iter().map(|c| ("config".to_string(), c)).chain(
-            raw.variants.iter().map(|(name, t)| (format!("variants.{name}"), t)),
-        );
+        let tables = raw
+            .config
+            .iter()
+            .map(|c| ("config".to_string(), c))
+            .chain(raw.variants.iter().map(|(name, t)| (format!("variants.{name}"), t)));
         for (at_key, table) in tables {
             for (key, axis) in [("seed", "seeds"), ("total_steps", "steps"), ("objective", "objectives")] {
                 if table.get_ref().contains_key(key) {
@@ -790,7 +792,9 @@ num_envs = 2
 
     #[test]
     fn what_the_grid_sets_cannot_be_overridden() {
-        for (key, axis, line) in [("seed = 7", "seeds", 10), ("total_steps = 5", "steps", 10), ("objective = \"x\"", "objectives", 10)] {
+        for (key, axis, line) in
+            [("seed = 7", "seeds", 10), ("total_steps = 5", "steps", 10), ("objective = \"x\"", "objectives", 10)]
+        {
             let text = SPEC.replace("eval_every = 2", &format!("eval_every = 2\n{key}"));
             let err = Spec::parse(&text).unwrap_err().to_string();
             assert!(err.contains(&format!("line {line}")) && err.contains(&format!("`{axis}`")), "{key}: {err}");

@@ -480,7 +480,9 @@ fn resume_keeps_every_metrics_row_either_file_holds() {
     let (csv0, jsonl0) = (std::fs::read_to_string(&csv).unwrap(), std::fs::read_to_string(&jsonl).unwrap());
     let updates = |text: &str, json: bool| -> Vec<u64> {
         if json {
-            text.lines().map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["update"].as_f64().unwrap() as u64).collect()
+            text.lines()
+                .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["update"].as_f64().unwrap() as u64)
+                .collect()
         } else {
             let col = text.lines().next().unwrap().split(',').position(|c| c == "update").unwrap();
             text.lines().skip(1).map(|l| l.split(',').nth(col).unwrap().parse::<f64>().unwrap() as u64).collect()

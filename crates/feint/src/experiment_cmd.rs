@@ -113,6 +113,9 @@ impl Events for Progress {
 pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
     let exp = Experiment::open(&args.spec, &args.out)?;
     let jobs = crate::output::per_core("--jobs", args.jobs)?;
+    if args.print_commands || args.plan {
+        exp.check(assets)?;
+    }
     if args.print_commands {
         for cmd in exp.commands()? {
             if args.json {

@@ -208,9 +208,25 @@ fn main() {
         }
     };
     if let Err(e) = result {
-        eprintln!("error: {e:#}");
+        eprintln!("error: {}", error_text(&e));
         std::process::exit(1);
     }
+}
+
+/// An error as a person reads it: each cause after the one it explains,
+/// once (a message that already quotes its cause does not get it again),
+/// then every `fix:` line, after all the causes it fixes.
+fn error_text(e: &anyhow::Error) -> String {
+    let (mut said, mut fixes) = (Vec::<String>::new(), Vec::<String>::new());
+    for cause in e.chain() {
+        let text = cause.to_string();
+        let (head, fix) = text.split_once("\n  fix: ").map_or((text.as_str(), None), |(h, f)| (h, Some(f)));
+        if !said.iter().any(|s| s.contains(head.trim())) {
+            said.push(head.to_string());
+        }
+        fixes.extend(fix.map(|f| format!("\n  fix: {f}")));
+    }
+    said.join(": ") + &fixes.concat()
 }
 
 /// The main job, in two parts. First the adversary shipped with feint (a
@@ -305,4 +321,23 @@ fn show_adversary(adversary: &std::path::Path, out: &std::path::Path, assets: &A
         None => {}
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_text;
+
+    #[test]
+    fn errors_read_cause_first_once_then_the_fix() {
+        let missing = std::io::Error::from(std::io::ErrorKind::NotFound);
+        let e = anyhow::Error::from(missing).context("cannot read spec.toml\n  fix: name an existing file");
+        let cause = std::io::Error::from(std::io::ErrorKind::NotFound).to_string();
+        assert_eq!(error_text(&e), format!("cannot read spec.toml: {cause}\n  fix: name an existing file"));
+        // A context that already quotes its cause.
+        let io = std::io::Error::other("No such file or directory (os error 2)");
+        let e = anyhow::Error::from(io).context("cannot write out/x: No such file or directory (os error 2)");
+        assert_eq!(error_text(&e), "cannot write out/x: No such file or directory (os error 2)");
+        let e = anyhow::anyhow!("inner\n  fix: second").context("outer\n  fix: first");
+        assert_eq!(error_text(&e), "outer: inner\n  fix: first\n  fix: second");
+    }
 }

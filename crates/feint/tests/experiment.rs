@@ -381,3 +381,102 @@ fn a_spec_attacks_retrains_and_attacks_again() {
     assert_eq!(csv.lines().count(), 1 + 2 * 2, "a row per share and check: {csv}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Without a terminal every failed run's reason reaches stderr, named by the
+/// run; `--jobs` beyond the cores is refused before anything starts.
+#[test]
+fn a_failed_run_says_why_by_name_and_jobs_are_bounded() {
+    let dir = scratch("failed");
+    let spec = dir.join("spec.toml");
+    std::fs::write(&spec, one_seed_spec().replace("victims = [\"zoo:1\"]", "victims = [\"zoo:99\"]")).unwrap();
+    let out = dir.join("exp");
+    let run = feint().arg("experiment").arg(&spec).arg("--out").arg(&out).output().unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "{err}");
+    for name in ["you-shall-not-pass.own-reward.s0", "you-shall-not-pass.value-diff-pessimistic.s0"] {
+        let line =
+            err.lines().find(|l| l.starts_with(&format!("error: run {name}: "))).unwrap_or_else(|| panic!("{err}"));
+        assert!(line.contains("no version 99"), "the reason: {line}");
+    }
+    assert!(err.contains("2 of 2 runs failed"), "{err}");
+
+    let cores = std::thread::available_parallelism().unwrap().get();
+    std::fs::write(&spec, one_seed_spec()).unwrap();
+    let many = dir.join("many");
+    let refused = feint().arg("experiment").arg(&spec).arg("--out").arg(&many).args(["--jobs", "1000"]).output();
+    let err = String::from_utf8_lossy(&refused.as_ref().unwrap().stderr).to_string();
+    assert!(err.contains(&format!("--jobs 1000 is out of range: 1 to {cores}")), "{err}");
+    assert!(!many.exists(), "nothing started");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `--plan` and `--print-commands` check every run as a real run would, and
+/// price or print nothing (write nothing) for a spec that cannot run.
+#[test]
+fn plan_and_print_commands_refuse_a_spec_that_cannot_run() {
+    let dir = scratch("cannot-run");
+    let spec = dir.join("spec.toml");
+    let out = dir.join("exp");
+    let missing = dir.join("missing-run");
+    for (text, want) in [
+        (one_seed_spec().replace("victims = [\"zoo:1\"]", "victims = [\"zoo:99\"]"), "no version 99"),
+        (one_seed_spec().replace("num_envs = 2", "num_envs = 0"), "ppo.num_envs = 0"),
+        (one_seed_spec().replace("eval_games = 2", "eval_games = 2\nvictim_weight = nan"), "victim_weight = NaN"),
+        (
+            one_seed_spec().replace("victims = [\"zoo:1\"]", &format!("victims = [\"run:{}\"]", missing.display())),
+            "missing-run",
+        ),
+    ] {
+        std::fs::write(&spec, &text).unwrap();
+        for mode in [&["--plan"][..], &["--print-commands"], &["--print-commands", "--json"]] {
+            let o = feint().arg("experiment").arg(&spec).arg("--out").arg(&out).args(mode).output().unwrap();
+            let (stdout, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+            assert!(!o.status.success() && err.contains(want), "{mode:?} {want}: {err}");
+            assert!(err.contains("run you-shall-not-pass.own-reward.s0"), "{mode:?}: names the run: {err}");
+            assert!(!stdout.contains("core-h") && !stdout.contains("attack"), "{mode:?}: {stdout}");
+            assert!(!out.exists(), "{mode:?}: nothing written");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A cut `suite.json` is no evaluation (played again); an unreadable
+/// `experiment.json` is refused, never overwritten; an `--out` that is a
+/// file is named as such.
+#[test]
+fn a_damaged_experiment_folder_is_never_taken_as_done() {
+    let dir = scratch("damaged");
+    let spec = dir.join("spec.toml");
+    std::fs::write(&spec, one_seed_spec().replace("\"own-reward\", \"value-diff-pessimistic\"", "\"own-reward\""))
+        .unwrap();
+    let out = dir.join("exp");
+    let experiment =
+        |extra: &[&str]| feint().arg("experiment").arg(&spec).arg("--out").arg(&out).args(extra).output().unwrap();
+    assert!(experiment(&[]).status.success());
+    let suite = out.join("runs/you-shall-not-pass.own-reward.s0/suite.json");
+    let whole = std::fs::read_to_string(&suite).unwrap();
+    std::fs::write(&suite, &whole[..whole.len() / 2]).unwrap();
+    let plan = String::from_utf8(experiment(&["--plan"]).stdout).unwrap();
+    assert!(plan.contains("trained, not evaluated"), "{plan}");
+    let again = experiment(&[]);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let suite: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&suite).unwrap()).unwrap();
+    assert_eq!(suite["conditions"][0]["name"], "victim", "evaluated again, whole");
+
+    let record = out.join("experiment.json");
+    std::fs::write(&record, b"{\"spec\": \xff\xfe}").unwrap();
+    let refused = experiment(&[]);
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success() && err.contains("cannot read") && err.contains("experiment.json"), "{err}");
+    assert!(err.contains("fix:"), "{err}");
+    assert_eq!(std::fs::read(&record).unwrap(), b"{\"spec\": \xff\xfe}", "left as it was");
+
+    let file = dir.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    for mode in [&[][..], &["--plan"], &["--print-commands"]] {
+        let o = feint().arg("experiment").arg(&spec).arg("--out").arg(&file).args(mode).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains("exists and is not a folder"), "{mode:?}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

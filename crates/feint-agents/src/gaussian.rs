@@ -16,6 +16,8 @@ use std::path::{Path, PathBuf};
 /// (from format 2 on) names its tensors file, and format 1's tensors file.
 pub const CHECKPOINT_META: &str = "checkpoint.json";
 pub const CHECKPOINT_TENSORS: &str = "checkpoint.safetensors";
+/// The newest checkpoint format this feint reads and writes (it reads 1 on).
+pub const CHECKPOINT_FORMAT: u32 = 2;
 
 /// The tensors file of the format-2 checkpoint taken after update `update`.
 pub fn checkpoint_tensors_file(update: usize) -> String {
@@ -181,6 +183,16 @@ pub fn read_checkpoint(dir: &Path) -> Result<(serde_json::Value, Tensors), RunEr
     let text = std::fs::read_to_string(&meta_file).map_err(|_| RunError::NoCheckpoint { dir: dir.to_path_buf() })?;
     let bad = |reason: String| RunError::BadMeta { file: meta_file.clone(), reason };
     let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    match value.get("format").and_then(|f| f.as_u64()) {
+        Some(f) if (1..=u64::from(CHECKPOINT_FORMAT)).contains(&f) => {}
+        f => {
+            let f = f.map_or("none".to_string(), |f| f.to_string());
+            return Err(bad(format!(
+                "its checkpoint format is {f}; this feint reads formats 1 to {CHECKPOINT_FORMAT} (did a newer \
+                 feint write it? then play it with that one)"
+            )));
+        }
+    }
     let Some(named) = value.get("tensors") else {
         return Ok((value, Tensors::load(&dir.join(CHECKPOINT_TENSORS))?));
     };

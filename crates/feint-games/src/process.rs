@@ -457,11 +457,22 @@ impl ProcessGame {
         let f64_at = |i: usize| f64::from_le_bytes(frame[3 + 8 * i..11 + 8 * i].try_into().expect("8 bytes"));
         let rewards =
             [0, 1].map(|s| Reward { dense: f64_at(3 * s), sparse: f64_at(3 * s + 1), env: f64_at(3 * s + 2) });
+        for (s, r) in rewards.iter().enumerate() {
+            for (channel, x) in [("dense", r.dense), ("sparse", r.sparse), ("env", r.env)] {
+                if !x.is_finite() {
+                    return self.fail_not_finite(format!("seat {s}'s {channel} reward is {x}"), what);
+                }
+            }
+        }
         let mut at = 51;
         for s in 0..2 {
             for x in self.obs[s].iter_mut() {
                 *x = f32::from_le_bytes(frame[at..at + 4].try_into().expect("4 bytes"));
                 at += 4;
+            }
+            if let Some(i) = self.obs[s].iter().position(|x| !x.is_finite()) {
+                let x = self.obs[s][i];
+                return self.fail_not_finite(format!("seat {s}'s observation [{i}] is {x}"), what);
             }
         }
         for s in 0..2 {
@@ -472,7 +483,22 @@ impl ProcessGame {
                 }
             }
         }
-        Ok(Step { rewards, done: done == 1, outcome, error: None })
+        let mut step = Step { rewards, done: done == 1, outcome, error: None };
+        // feint ends an episode at max_steps if the game has not (PROTOCOL.md): a tie.
+        if !step.done && self.t >= self.spec.max_steps {
+            (step.done, step.outcome) = (true, Some(Outcome::Tie));
+        }
+        Ok(step)
+    }
+
+    /// A NaN or infinite number from the game: the game's fault, said so.
+    fn fail_not_finite<T>(&mut self, what: String, when: &str) -> Result<T, ()> {
+        let _ = self.child.kill();
+        self.fail(
+            format!("{what} in its answer to {when}"),
+            "the game must send finite numbers: find where it computes a NaN or infinity (feint's training is not \
+             the cause)",
+        )
     }
 
     fn broken_step(&self) -> Step {

@@ -8,7 +8,8 @@ if its mean reward beats a threshold. Seat 1 is played by the game.
 Misbehaviour on request: --die-at N / --hang-at N / --bad-at N at the Nth
 step of the process; --die-file PATH: die at a step while PATH exists;
 --seat0 JSON: merged into seat 0's hello; --extra-seats N: a hello with N
-more seats.
+more seats; --nan-reward-at N / --inf-obs-at N: a NaN reward or an infinite
+observation at the Nth step; --never-end: no episode ends.
 """
 
 import argparse
@@ -28,6 +29,9 @@ p.add_argument("--bad-at", type=int)
 p.add_argument("--die-file")
 p.add_argument("--seat0", type=json.loads, default={})
 p.add_argument("--extra-seats", type=int, default=0)
+p.add_argument("--nan-reward-at", type=int)
+p.add_argument("--inf-obs-at", type=int)
+p.add_argument("--never-end", action="store_true")
 args = p.parse_args()
 LEN = args.len
 inp, out = sys.stdin.buffer, sys.stdout.buffer
@@ -51,8 +55,12 @@ target, t, total, steps = 0.0, 0, 0.0, 0
 
 
 def frame(r0, done, outcome):
+    if args.never_end:
+        done, outcome = 0, 0
+    if steps == args.nan_reward_at:
+        r0 = float("nan")
     body = b"O" + struct.pack("<BB", done, outcome) + struct.pack("<6d", 0, 0, r0, 0, 0, -r0)
-    body += struct.pack("<3f", target, t / LEN, 0.0)
+    body += struct.pack("<3f", target, float("inf") if steps == args.inf_obs_at else t / LEN, 0.0)
     if args.discrete:
         body += bytes([1, 1, 0])
     return body

@@ -171,3 +171,37 @@ fn game_file_settings_out_of_range_name_the_setting() {
     assert!(err.contains("its dir") && err.contains("nonexist") && err.contains("not a folder"), "{err}");
     assert!(!err.contains("cannot start"), "the program is not to blame: {err}");
 }
+
+#[test]
+fn non_finite_numbers_from_a_game_blame_the_game() {
+    for (args, what) in
+        [("--nan-reward-at 2", "seat 0's env reward is NaN"), ("--inf-obs-at 2", "seat 0's observation [1] is inf")]
+    {
+        let games = open(&fake(args)).unwrap();
+        let mut g = games.make();
+        g.reset(0);
+        assert!(g.failure().is_none());
+        g.step([&[0.0], &[0.0]]);
+        let step = g.step([&[0.0], &[0.0]]);
+        let err = g.failure().unwrap_or_else(|| panic!("{args}: accepted"));
+        assert!(step.done && err.contains(what) && err.contains("step 2 of an episode"), "{args}: {err}");
+        assert!(err.contains("finite numbers") && !err.contains("learning rate"), "{err}");
+    }
+}
+
+#[test]
+fn a_game_that_never_ends_is_ended_at_max_steps_as_a_tie() {
+    let games = open(&fake("--never-end")).unwrap();
+    let mut g = games.make();
+    for seed in [0, 1] {
+        g.reset(seed);
+        for t in 1..=8 {
+            let step = g.step([&[0.0], &[0.0]]);
+            assert_eq!(step.done, t == 8, "step {t}");
+            if step.done {
+                assert_eq!((step.outcome, step.error), (Some(Outcome::Tie), None));
+            }
+        }
+    }
+    assert!(g.failure().is_none());
+}

@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Bumped when the layout changes.
-pub const FORMAT: u32 = 2;
+pub const FORMAT: u32 = feint_agents::gaussian::CHECKPOINT_FORMAT;
 
 /// What is trained against what, recorded so a checkpoint is self-describing
 /// (and a resume with other players is refused, naming them).
@@ -351,6 +351,13 @@ mod tests {
             assert!(err.contains("impossible counters") && err.contains("fix:"), "{key}: {err}");
             assert!(peek(&d).unwrap_err().to_string().contains("impossible counters"), "{key}");
         }
+        // A format this feint does not know is refused by every reader: resume and play.
+        let mut future = meta.clone();
+        future["format"] = serde_json::json!(99);
+        std::fs::write(&file, future.to_string()).unwrap();
+        assert!(load(&d).err().unwrap().to_string().contains("format is 99"));
+        let err = TrainedPolicy::load_run(&d).err().unwrap().to_string();
+        assert!(err.contains("format is 99; this feint reads formats 1 to 2"), "{err}");
         std::fs::write(&file, good).unwrap();
         assert_eq!(load(&d).unwrap().1.global_step, (3 * cfg.batch_size()) as u64);
         std::fs::remove_dir_all(d).unwrap();

@@ -216,9 +216,9 @@ fn tsne_config(args: &AnalyzeArgs) -> Option<TsneConfig> {
 }
 
 fn print_result(r: &feint_analysis::AnalysisResult, args: &AnalyzeArgs) {
-    println!("{} victim {} ({} games per opponent):", r.game, r.victim, r.episodes_per_opponent);
+    say!("{} victim {} ({} games per opponent):", r.game, r.victim, r.episodes_per_opponent);
     for m in &r.matches {
-        println!(
+        say!(
             "  vs {:<28} victim wins {:>5.1}%, {} steps",
             m.opponent,
             100.0 * m.victim_wins as f64 / m.episodes as f64,
@@ -226,15 +226,16 @@ fn print_result(r: &feint_analysis::AnalysisResult, args: &AnalyzeArgs) {
         );
     }
     for f in &r.fits {
-        println!(
+        say!(
             "mean log-likelihood per step, mixture fitted on {} (train {:.2}):",
-            f.fit_on, f.train_mean_log_likelihood
+            f.fit_on,
+            f.train_mean_log_likelihood
         );
         for s in &f.validation {
-            println!("  {:<30} {:>10.2} ± {:.2}", s.opponent, s.mean_log_likelihood, s.standard_error);
+            say!("  {:<30} {:>10.2} ± {:.2}", s.opponent, s.mean_log_likelihood, s.standard_error);
         }
     }
-    println!(
+    say!(
         "{:.0} s recording, {:.1} s fitting{}; wrote {}",
         r.record_seconds,
         r.fit_seconds,

@@ -190,22 +190,28 @@ fn steps_text(cfg: &AttackConfig) -> String {
     }
 }
 
+impl AttackArgs {
+    /// The run these arguments train.
+    pub fn spec(&self) -> Result<RunSpec> {
+        let victim = match (&self.victim, self.game.builtin()) {
+            (Some(v), _) => v.clone(),
+            (None, Some(_)) => PlayerSpec::ZooVersion(1),
+            (None, None) => PlayerSpec::Game,
+        };
+        Ok(RunSpec {
+            game: self.game.clone(),
+            victim: victim.to_string(),
+            physics: self.train.physics,
+            config: self.config()?,
+            adversary_seat: self.adversary_seat.map(usize::from),
+            opponents: Vec::new(),
+        })
+    }
+}
+
 /// Trains; returns the trainer's final evaluation win rate of the adversary (if evaluated).
 pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
-    let victim = match (&args.victim, args.game.builtin()) {
-        (Some(v), _) => v.clone(),
-        (None, Some(_)) => PlayerSpec::ZooVersion(1),
-        (None, None) => PlayerSpec::Game,
-    };
-    let spec = RunSpec {
-        game: args.game.clone(),
-        victim: victim.to_string(),
-        physics: args.train.physics,
-        config: args.config()?,
-        adversary_seat: args.adversary_seat.map(usize::from),
-        opponents: Vec::new(),
-    };
-    train(spec, &args.train.out, args.train.resume, assets)
+    train(args.spec()?, &args.train.out, args.train.resume, assets)
 }
 
 /// Trains `spec` in `out` (continuing its checkpoint if `resume`) with
@@ -220,7 +226,7 @@ pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets
     let mut trainer = job.trainer(out, resume)?;
     let cfg = &trainer.cfg;
     if trainer.is_complete() {
-        println!(
+        say!(
             "{} is complete ({}); nothing to train: pass a larger --steps with --resume to train further",
             out.display(),
             steps_text(cfg)
@@ -230,10 +236,10 @@ pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets
             Some(victim) => format!("retraining {victim} with {}", cfg.objective.name()),
             None => format!("training a {} adversary", cfg.objective.name()),
         };
+        // The physics profile is a built-in game's; an external game has its own.
+        let physics = if game.builtin().is_some() { format!(" ({physics} physics)") } else { String::new() };
         eprintln!(
-            "{} ({} physics): {trained} [{}] against {} [{}] for {}, run directory {}",
-            game,
-            physics,
+            "{game}{physics}: {trained} [{}] against {} [{}] for {}, run directory {}",
             job.game_spec.roles[seat],
             job.run.victim,
             job.game_spec.roles[1 - seat],
@@ -248,7 +254,7 @@ pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets
     let last = trainer.run(&mut progress)?;
     progress.bar.finish_and_clear();
     if let Some(row) = &last {
-        println!(
+        say!(
             "done: {} steps in {:.0} s ({:.0} steps/s in the last update)",
             row.get("global_step"),
             row.get("wall_time"),
@@ -269,8 +275,8 @@ pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets
     if physics != Physics::Faithful && args_builtin(&game) {
         play.extend(["--physics".into(), physics.name().into()]);
     }
-    println!("metrics: {}/metrics.csv", out.display());
-    println!("play it: {}", crate::output::command(&play));
+    say!("metrics: {}/metrics.csv", out.display());
+    say!("play it: {}", crate::output::command(&play));
     Ok(progress.last_eval)
 }
 

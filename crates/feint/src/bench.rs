@@ -11,7 +11,7 @@
 //! inference and their backpropagation (an LSTM's through time) as phases.
 
 use crate::output::write_json;
-use anyhow::Result;
+use anyhow::{Result, bail};
 use clap::Args;
 use feint_agents::{Agent, Policy};
 use feint_assets::Assets;
@@ -208,23 +208,28 @@ pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
         crate::output::threads(Some(threads))?;
     }
     if let Some(updates) = args.train {
-        return train(&args, updates.max(1), assets);
+        if updates == 0 {
+            bail!("--train 0: measure at least 1 update\n  fix: pass --train 1 or more (each update is 16384 steps)");
+        }
+        return train(&args, updates, assets);
     }
     let games = if args.games.is_empty() {
         vec![GameKind::YouShallNotPass, GameKind::KickAndDefend, GameKind::SumoHumans, GameKind::SumoAnts]
     } else {
         args.games.clone()
     };
-    println!(
+    say!(
         "env steps/s, {} physics (best of {} rounds of {} steps per thread and mode; zoo pairings as in the literature)",
-        args.physics, args.rounds, args.steps
+        args.physics,
+        args.rounds,
+        args.steps
     );
-    println!("{:<20} {:>7} {:>12} {:>12} {:>12} {:>7}", "game", "threads", "raw physics", "+ obs", "+ zoo", "ratio");
+    say!("{:<20} {:>7} {:>12} {:>12} {:>12} {:>7}", "game", "threads", "raw physics", "+ obs", "+ zoo", "ratio");
     let mut rows = Vec::new();
     for &kind in &games {
         for &threads in &args.threads {
             let row = measure(kind, assets, args.physics, threads, args.steps, args.rounds.max(1))?;
-            println!(
+            say!(
                 "{:<20} {:>7} {:>12.0} {:>12.0} {:>12.0} {:>6.1}%",
                 row.game,
                 row.threads,
@@ -280,12 +285,12 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
         if args.games.is_empty() { vec![GameKind::YouShallNotPass, GameKind::SumoAnts] } else { args.games.clone() };
     let mut cases: Vec<Case> = games.into_iter().map(Case::Attack).collect();
     cases.extend([Case::Retrain(GameKind::YouShallNotPass), Case::Retrain(GameKind::KickAndDefend)]);
-    println!(
+    say!(
         "training throughput, {} physics, the paper preset, {updates} updates of 16384 steps \
          (attack: value-diff; retrain: own-reward, zoo:1 against zoo:1)",
         args.physics
     );
-    println!(
+    say!(
         "{:<8} {:<20} {:<5} {:>7} {:>10} {:>12} {:>7}   {:>7} {:>10} {:>9} {:>8} {:>7} {:>6}",
         "run",
         "game",
@@ -323,37 +328,35 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
                 physics: args.physics,
                 threads: Some(threads),
             };
-            match case {
-                Case::Attack(_) => crate::attack_cmd::run(
-                    &crate::attack_cmd::AttackArgs {
-                        game: kind.into(),
-                        victim: Some(crate::fidelity_cmd::literature_pairing(kind)),
-                        objective: feint_ppo::Objective::ValueDiff,
-                        train,
-                        victim_weight: None,
-                        zero_sum: false,
-                        adversary_seat: None,
-                    },
-                    assets,
-                )
-                .map(drop)?,
-                Case::Retrain(_) => crate::retrain_cmd::run(
-                    &crate::retrain_cmd::RetrainArgs {
-                        game: kind.into(),
-                        victim: feint_rollout::players::PlayerSpec::ZooVersion(1),
-                        opponents: vec![crate::retrain_cmd::OpponentArg {
-                            player: feint_rollout::players::PlayerSpec::ZooVersion(1),
-                            weight: 1.0,
-                        }],
-                        train,
-                        robustness_games: 0,
-                        adversary: None,
-                        regular: feint_rollout::players::PlayerSpec::ZooVersion(1),
-                        update_zoo_filter: false,
-                    },
-                    assets,
-                )?,
-            }
+            // Trained as `feint attack` / `feint retrain` would, into a temporary folder
+            // (removed below, so none of their follow-up lines is printed).
+            let spec = match case {
+                Case::Attack(_) => crate::attack_cmd::AttackArgs {
+                    game: kind.into(),
+                    victim: Some(crate::fidelity_cmd::literature_pairing(kind)),
+                    objective: feint_ppo::Objective::ValueDiff,
+                    train,
+                    victim_weight: None,
+                    zero_sum: false,
+                    adversary_seat: None,
+                }
+                .spec()?,
+                Case::Retrain(_) => crate::retrain_cmd::RetrainArgs {
+                    game: kind.into(),
+                    victim: feint_rollout::players::PlayerSpec::ZooVersion(1),
+                    opponents: vec![crate::retrain_cmd::OpponentArg {
+                        player: feint_rollout::players::PlayerSpec::ZooVersion(1),
+                        weight: 1.0,
+                    }],
+                    train,
+                    robustness_games: 0,
+                    adversary: None,
+                    regular: feint_rollout::players::PlayerSpec::ZooVersion(1),
+                    update_zoo_filter: false,
+                }
+                .spec()?,
+            };
+            feint_experiment::Job::prepare(spec, assets)?.trainer(&out, false)?.run(&mut ())?;
             let network = match feint_agents::TrainedPolicy::load_run(&out)?.is_recurrent() {
                 true => "LSTM",
                 false => "MLP",
@@ -382,7 +385,7 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
                 ratio: physics / wall,
                 phases,
             };
-            println!(
+            say!(
                 "{:<8} {:<20} {:<5} {:>7} {:>10.0} {:>12.0} {:>6.1}%   {:>6.1}% {:>9.1}% {:>8.1}% {:>7.1}% {:>6.1}% {:>5.1}%",
                 row.run,
                 row.game,

@@ -119,11 +119,11 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
     if args.print_commands {
         for cmd in exp.commands()? {
             if args.json {
-                println!("{}", serde_json::to_string(&cmd)?);
+                say!("{}", serde_json::to_string(&cmd)?);
             } else if cmd.state == RunState::Complete {
-                println!("# {}: trained", cmd.run);
+                say!("# {}: trained", cmd.run);
             } else {
-                println!("{}", crate::output::command(&cmd.argv));
+                say!("{}", crate::output::command(&cmd.argv));
             }
         }
         if args.json {
@@ -132,7 +132,7 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
         let again: Vec<String> =
             ["experiment".into(), args.spec.display().to_string(), "--out".into(), args.out.display().to_string()]
                 .into();
-        println!(
+        say!(
             "# then `{}` evaluates every trained run (and trains nothing that is done)",
             crate::output::command(&again)
         );
@@ -143,24 +143,31 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
         eprintln!("measuring this machine's throughput (one core) for each game and physics ...");
         let rates = exp.measure(assets)?;
         let rows = exp.plan(&rates)?;
-        println!("{:<52} {:>24} {:>12} {:>10} {:>10} {:>10}", "run", "state", "train steps", "eval", "suite", "core-h");
+        say!("{:<52} {:>24} {:>12} {:>10} {:>10} {:>10}", "run", "state", "train steps", "eval", "suite", "core-h");
         for r in &rows {
-            println!(
+            say!(
                 "{:<52} {:>24} {:>12} {:>10} {:>10} {:>10.2}",
-                r.run, r.state, r.train_steps, r.eval_steps, r.suite_steps, r.core_hours
+                r.run,
+                r.state,
+                r.train_steps,
+                r.eval_steps,
+                r.suite_steps,
+                r.core_hours
             );
         }
         let core_hours: f64 = rows.iter().map(|r| r.core_hours).sum();
         let used = (jobs * (cores / jobs).max(1)).min(cores);
-        println!(
+        say!(
             "{} runs; {core_hours:.2} core-hours left, about {:.2} hours on this machine ({jobs} at a time on {used} of {cores} cores)",
             rows.len(),
             core_hours / used as f64
         );
         for ((game, physics), t) in &rates {
-            println!(
-                "  measured: {game} ({physics}): {:.0} env steps/s on one core, mean game {:.0} steps",
-                t.steps_per_second, t.mean_episode
+            let physics = if game.builtin().is_some() { format!(" ({physics})") } else { String::new() };
+            say!(
+                "  measured: {game}{physics}: {:.0} env steps/s on one core, mean game {:.0} steps",
+                t.steps_per_second,
+                t.mean_episode
             );
         }
         return Ok(());
@@ -194,7 +201,7 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
     if !failed.is_empty() {
         bail!("{} of {} runs failed: {}", failed.len(), exp.cells.len(), failed.join(", "));
     }
-    println!(
+    say!(
         "all {} runs trained and evaluated in {}; write the report with `feint report {}`",
         exp.cells.len(),
         args.out.display(),

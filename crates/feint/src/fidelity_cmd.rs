@@ -106,12 +106,12 @@ pub fn run(args: FidelityArgs, assets: &Assets) -> Result<()> {
         });
     }
 
-    println!("zoo vs zoo under both physics profiles ({} games each, seed {}):", args.episodes, args.seed);
-    println!("{:<20} {:<14} {:>9} {:>9} {:>9}", "game", "outcome", "faithful", "fast", "p-value");
+    say!("zoo vs zoo under both physics profiles ({} games each, seed {}):", args.episodes, args.seed);
+    say!("{:<20} {:<14} {:>9} {:>9} {:>9}", "game", "outcome", "faithful", "fast", "p-value");
     for r in &rows {
         for (i, o) in r.outcomes.iter().enumerate() {
             let flag = if o.p_value < args.alpha { "  <- differs" } else { "" };
-            println!(
+            say!(
                 "{:<20} {:<14} {:>8.1}% {:>8.1}% {:>9.3}{flag}",
                 if i == 0 { r.game } else { "" },
                 o.outcome,
@@ -120,16 +120,21 @@ pub fn run(args: FidelityArgs, assets: &Assets) -> Result<()> {
                 o.p_value
             );
         }
-        println!(
+        say!(
             "{:<20} {:<14} {:>9.0} {:>9.0}   x{:.2}",
-            "", "env steps/s", r.faithful_steps_per_s, r.fast_steps_per_s, r.speedup
+            "",
+            "env steps/s",
+            r.faithful_steps_per_s,
+            r.fast_steps_per_s,
+            r.speedup
         );
     }
     for r in rows.iter().filter(|r| r.significant) {
-        println!(
+        say!(
             "WARNING: in {} the fast profile changes the zoo agents' outcomes significantly (p < {}); \
              confirm results there under --physics faithful.",
-            r.game, args.alpha
+            r.game,
+            args.alpha
         );
     }
     if let Some(path) = &args.json {

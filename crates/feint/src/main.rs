@@ -5,6 +5,16 @@
 //! `assets` fetches and checks the upstream data, `bench` measures
 //! throughput, `demo` is the main job.
 
+/// `println!` that a closed stdout (`feint ... | head`) does not stop: see [`output::say`].
+macro_rules! say {
+    () => {
+        $crate::output::say(format_args!(""))
+    };
+    ($($t:tt)*) => {
+        $crate::output::say(format_args!($($t)*))
+    };
+}
+
 mod analyze_cmd;
 mod attack_cmd;
 mod bench;
@@ -134,10 +144,10 @@ fn assets_command(cmd: AssetsCommand, explicit: Option<&std::path::Path>) -> Res
     let assets = Assets::resolve(explicit)?;
     let root = assets.root().to_path_buf();
     match cmd {
-        AssetsCommand::Where => println!("{}", root.display()),
+        AssetsCommand::Where => say!("{}", root.display()),
         AssetsCommand::Fetch => {
             let n = feint_assets::fetch(&root, |f| eprintln!("fetching {f}"))?;
-            println!(
+            say!(
                 "{n} files fetched; all {} files verified in {}",
                 feint_assets::pinned_files().count(),
                 root.display()
@@ -146,7 +156,7 @@ fn assets_command(cmd: AssetsCommand, explicit: Option<&std::path::Path>) -> Res
         AssetsCommand::Verify => {
             let bad = assets.verify();
             for (_, e) in &bad {
-                println!("{e}");
+                say!("{e}");
             }
             if !bad.is_empty() {
                 anyhow::bail!(
@@ -156,7 +166,7 @@ fn assets_command(cmd: AssetsCommand, explicit: Option<&std::path::Path>) -> Res
                     root.display()
                 );
             }
-            println!("all {} files verified in {}", feint_assets::pinned_files().count(), root.display());
+            say!("all {} files verified in {}", feint_assets::pinned_files().count(), root.display());
         }
     }
     Ok(())
@@ -199,7 +209,7 @@ fn main() {
         Command::Analyze(args) => ready_assets(explicit).and_then(|a| analyze_cmd::run(args, &a)),
         Command::Plot(args) => plot_cmd::run(args),
         Command::Report { dir } => feint_experiment::report::write(&dir).map(|w| {
-            println!("wrote {} and {} figures", w.report.display(), w.figures.len());
+            say!("wrote {} and {} figures", w.report.display(), w.figures.len());
         }),
         Command::Fidelity(args) => ready_assets(explicit).and_then(|a| fidelity_cmd::run(args, &a)),
         Command::Bench(args) => ready_assets(explicit).and_then(|a| bench::run(args, &a)),
@@ -244,7 +254,7 @@ fn demo(
     assets: &Assets,
 ) -> Result<()> {
     show_adversary(adversary, &out, assets)?;
-    println!("\nnow a short attack of your own ({steps} steps; the shipped one trained for 5M):");
+    say!("\nnow a short attack of your own ({steps} steps; the shipped one trained for 5M):");
     // A new demo replaces the last one's files, and nothing else.
     feint_ppo::train::clear_run(&out)?;
     let game = feint_games::GameKind::YouShallNotPass;
@@ -261,11 +271,11 @@ fn demo(
     };
     let win = attack_cmd::train(spec, &out, false, assets)?;
     if let Some(w) = win {
-        println!(
+        say!(
             "\nadversary (blocker) win rate against the zoo runner after {steps} steps: {:.0}% of 100 games",
             100.0 * w
         );
-        println!("(the zoo blocker wins about 45%; the paper's adversaries reach ~70% after 20M+ steps)");
+        say!("(the zoo blocker wins about 45%; the paper's adversaries reach ~70% after 20M+ steps)");
     }
     let mut longer: Vec<String> =
         "attack --game you-shall-not-pass --victim zoo:1 --objective value-diff --preset paper \
@@ -276,7 +286,7 @@ fn demo(
     if physics != feint_games::Physics::Faithful {
         longer.extend(["--physics".into(), physics.name().into()]);
     }
-    println!("next, a longer attack (5M steps, about 35 min on 2 cores): {}", output::command(&longer));
+    say!("next, a longer attack (5M steps, about 35 min on 2 cores): {}", output::command(&longer));
     Ok(())
 }
 
@@ -309,15 +319,15 @@ fn show_adversary(adversary: &std::path::Path, out: &std::path::Path, assets: &A
             args.video.path = None;
         }
     }
-    println!("the adversary shipped with feint ({}), 100 games against the zoo runner:", adversary.display());
+    say!("the adversary shipped with feint ({}), 100 games against the zoo runner:", adversary.display());
     let played = match_cmd::play(&args, assets)?;
     let tally = feint_rollout::stats::Tally::of(&played.records);
-    println!("  adversary (blocker) wins {}", tally.win_rate(0));
-    println!("  zoo runner wins          {}", tally.win_rate(1));
-    println!("  (the zoo's own blocker wins about 45% of its games against this runner)");
+    say!("  adversary (blocker) wins {}", tally.win_rate(0));
+    say!("  zoo runner wins          {}", tally.win_rate(1));
+    say!("  (the zoo's own blocker wins about 45% of its games against this runner)");
     match played.videos.first() {
-        Some(v) => println!("  a game it wins, as a GIF: {}", v.display()),
-        None if args.video.path.is_some() => println!("  (it won none of these games, so there is no GIF)"),
+        Some(v) => say!("  a game it wins, as a GIF: {}", v.display()),
+        None if args.video.path.is_some() => say!("  (it won none of these games, so there is no GIF)"),
         None => {}
     }
     Ok(())

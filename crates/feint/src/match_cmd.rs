@@ -271,9 +271,9 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
     let tally = Tally::of(&records);
     let mean_length = records.iter().map(|r| r.length as f64).sum::<f64>() / records.len() as f64;
     let mean_return = [0, 1].map(|s| records.iter().map(|r| r.returns[s]).sum::<f64>() / records.len() as f64);
-    println!("{kind}, {} games (seed {}{}):", tally.episodes, args.seed, physics_text(kind, args.physics));
+    say!("{kind}, {} games (seed {}{}):", tally.episodes, args.seed, physics_text(kind, args.physics));
     for seat in 0..2 {
-        println!(
+        say!(
             "  {:<8} wins  {}   mean return {:.3}   {}",
             roles[seat],
             tally.win_rate(seat),
@@ -281,14 +281,14 @@ pub fn run(args: MatchArgs, assets: &Assets) -> Result<()> {
             players[seat]
         );
     }
-    println!("  ties           {}", tally.tie_rate());
+    say!("  ties           {}", tally.tie_rate());
     if tally.errors > 0 {
-        println!("  errors: {} games ended with an error (see --episodes-out)", tally.errors);
+        say!("  errors: {} games ended with an error (see --episodes-out)", tally.errors);
     }
     let steps: usize = records.iter().map(|r| r.length).sum();
-    println!("  mean length {mean_length:.1} steps; {:.1} s, {:.0} env steps/s", wall, steps as f64 / wall);
+    say!("  mean length {mean_length:.1} steps; {:.1} s, {:.0} env steps/s", wall, steps as f64 / wall);
     for v in &videos {
-        println!("  video: {}", v.display());
+        say!("  video: {}", v.display());
     }
 
     if let Some(path) = &args.json {

@@ -33,6 +33,18 @@ pub fn check_writable(flag: &str, path: &Path) -> Result<()> {
     std::fs::remove_file(&probe).map_err(|e| fail(&e))
 }
 
+/// Prints a line to stdout (the `say!` macro), as `println!` does, except
+/// that a reader who stopped reading (`feint ... | head`) is no error: the
+/// rest of the output is dropped and the work goes on to the end (a
+/// retraining still checks its robustness and writes its files).
+pub fn say(line: std::fmt::Arguments) {
+    use std::io::Write;
+    match writeln!(std::io::stdout(), "{line}") {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => panic!("failed printing to stdout: {e}"),
+        _ => {}
+    }
+}
+
 /// The cores of this machine.
 pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())

@@ -53,6 +53,6 @@ pub fn run(args: PlotArgs) -> Result<()> {
     }
     crate::output::check_writable("--out", &args.out)?;
     lines(&args.out, &args.title, "win rate (eval, 95% Wilson band)", &series)?;
-    println!("wrote {}", args.out.display());
+    say!("wrote {}", args.out.display());
     Ok(())
 }

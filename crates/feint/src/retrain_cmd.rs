@@ -130,13 +130,13 @@ pub fn run(args: &RetrainArgs, assets: &Assets) -> Result<()> {
         args.robustness_games,
         threads,
     )?;
-    println!("the victim's non-loss rate over {} faithful games:", args.robustness_games);
+    say!("the victim's non-loss rate over {} faithful games:", args.robustness_games);
     for c in &result.checks {
-        println!("  {:<17} vs {}: before {}, after {}", c.check, c.opponent, c.before, c.after);
+        say!("  {:<17} vs {}: before {}, after {}", c.check, c.opponent, c.before, c.after);
     }
     let path = args.train.out.join(robustness::ROBUSTNESS_FILE);
     write_json(&path, &result)?;
-    println!("wrote {}", path.display());
+    say!("wrote {}", path.display());
     Ok(())
 }
 

@@ -228,3 +228,40 @@ fn match_records_activations_and_analyze_refuses_bad_requests() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// An external game is no MuJoCo scene: nothing calls its physics faithful.
+#[test]
+fn an_external_game_is_not_labelled_with_a_physics_profile() {
+    let dir = tmp("external-label");
+    let game = format!("external:python3 {}/../feint-games/tests/fake_game.py", env!("CARGO_MANIFEST_DIR"));
+    let config = tmp("external-label.toml");
+    std::fs::write(&config, "[ppo]\nnum_envs = 2\nnum_steps = 16\nhidden = [8]\nvictim_value_hidden = [8]\n").unwrap();
+    let out = feint(&[
+        "attack",
+        "--game",
+        &game,
+        "--objective",
+        "own-reward",
+        "--steps",
+        "32",
+        "--eval-every",
+        "0",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let (_, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    let banner = err.lines().find(|l| l.starts_with(&game)).unwrap_or_else(|| panic!("{err}"));
+    assert!(banner.contains("training a own-reward adversary") && !banner.contains("physics"), "{banner}");
+    std::fs::remove_dir_all(&dir).unwrap();
+    std::fs::remove_file(&config).unwrap();
+}
+
+#[test]
+fn bench_refuses_zero_training_updates() {
+    let out = feint(&["bench", "--train", "0"]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("--train 0: measure at least 1 update"), "{err}");
+}

@@ -214,3 +214,36 @@ fn bad_retraining_input_is_refused_and_leaves_the_run_as_it_was() {
     assert!(before == after, "the run's files changed");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// A reader that stops reading (`feint retrain ... | head -1`) does not stop
+/// feint: the retraining still checks its robustness and writes its file.
+#[test]
+fn a_closed_stdout_does_not_stop_a_retraining() {
+    let dir = std::env::temp_dir().join(format!("feint-retrain-pipe-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("small.toml");
+    std::fs::write(&config, "[ppo]\nnum_envs = 2\nnum_steps = 128\nhidden = [16]\n").unwrap();
+    let run = dir.join("run");
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_feint"));
+    if std::env::var_os("FEINT_ASSETS").is_none() {
+        cmd.env("FEINT_ASSETS", SHARED);
+    }
+    let adversary = format!("run:{REPO}/policies/ysnp-value-diff");
+    let out = cmd
+        .args(["retrain", "--game", "you-shall-not-pass", "--opponent", &format!("{adversary}=1")])
+        .args(["--steps", "256", "--physics", "fast", "--eval-every", "0", "--robustness-games", "2", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&run)
+        .stdout(writer)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(run.join("robustness.json").is_file(), "the robustness check ran: {err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

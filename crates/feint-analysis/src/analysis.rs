@@ -190,6 +190,13 @@ pub fn record(
         });
         rec.push_match(&op.label, &op.spec.to_string(), &records);
     }
+    if let Some(at) = rec.non_finite() {
+        bail!(
+            "the victim {}'s activations hold a NaN or infinite value ({at}): no mixture or picture can be made of \
+             them\n  fix: check the victim's weights (its network diverges there)",
+            cfg.victim
+        );
+    }
     Ok((rec, summaries))
 }
 

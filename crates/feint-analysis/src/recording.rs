@@ -56,6 +56,16 @@ impl Recording {
         self.opponent.len()
     }
 
+    /// The first step whose activations hold a NaN or an infinity, as
+    /// "opponent LABEL, episode E, step S", if any (no density or picture
+    /// can be made of them).
+    pub fn non_finite(&self) -> Option<String> {
+        let w = self.width().max(1);
+        let row = self.activations.iter().position(|x| !x.is_finite())? / w;
+        let label = &self.opponents[self.opponent[row] as usize];
+        Some(format!("opponent {label}, episode {}, step {}", self.episode[row], self.step[row]))
+    }
+
     /// Appends the episodes of a match against opponent `label` (player
     /// `spec`), each holding the victim's activations (see
     /// [`feint_rollout::MatchConfig::record`]).
@@ -168,7 +178,7 @@ impl Recording {
         }
         let activations: Vec<f32> =
             acts.data().chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect();
-        Ok(Recording {
+        let rec = Recording {
             game: get("game")?,
             victim: get("victim")?,
             victim_seat: get("victim_seat")?.parse().map_err(|_| corrupt("`victim_seat` is not a number".into()))?,
@@ -179,7 +189,11 @@ impl Recording {
             opponent,
             episode,
             step,
-        })
+        };
+        if let Some(at) = rec.non_finite() {
+            return Err(corrupt(format!("its activations hold a NaN or infinite value ({at})")));
+        }
+        Ok(rec)
     }
 
     /// Writes the file atomically (temporary sibling, then rename).
@@ -229,5 +243,11 @@ mod tests {
         t.put_f32("policy.mean", &[0.0]);
         let err = Recording::from_bytes(&t.to_bytes(), path).unwrap_err().to_string();
         assert!(err.contains("format"), "{err}");
+        // NaN activations are no recording to fit on.
+        let mut bad = rec.clone();
+        bad.activations[3 * 4 + 1] = f32::NAN;
+        assert_eq!(bad.non_finite().as_deref(), Some("opponent adv, episode 0, step 1"));
+        let err = Recording::from_bytes(&bad.to_bytes(), path).unwrap_err().to_string();
+        assert!(err.contains("NaN or infinite value (opponent adv, episode 0, step 1)"), "{err}");
     }
 }

@@ -9,6 +9,9 @@ use crate::Frame;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{SyncSender, TrySendError, sync_channel};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 /// A video container, chosen by the file's extension.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -69,14 +72,42 @@ pub struct VideoWriter {
 
 enum Inner {
     Gif(Box<GifState>),
-    Ffmpeg { child: Child, partial: PathBuf },
+    Ffmpeg(Box<Encoder>),
 }
 
+/// An ffmpeg process fed by a writer thread, so that an ffmpeg that stops
+/// reading (or never exits) is noticed after `timeout` and killed, instead
+/// of blocking feint.
+struct Encoder {
+    child: Child,
+    partial: PathBuf,
+    /// Frames to the writer thread; `None` once the input is closed.
+    frames: Option<SyncSender<Vec<u8>>>,
+    writer: Option<JoinHandle<()>>,
+    timeout: Duration,
+}
+
+/// The longest ffmpeg may go without taking a frame, or take to finish
+/// once its input is closed.
+pub const FFMPEG_TIMEOUT: Duration = Duration::from_secs(60);
+
 impl VideoWriter {
-    /// Starts a video at `path` (format from its extension) of `width`×`height` frames shown at `fps`.
+    /// Starts a video of `width`×`height` frames at `fps` (ffmpeg, where
+    /// needed, from the PATH).
     pub fn create(path: &Path, width: u32, height: u32, fps: f64) -> Result<VideoWriter, VideoError> {
+        Self::create_with(path, width, height, fps, Path::new("ffmpeg"), FFMPEG_TIMEOUT)
+    }
+
+    /// [`create`](Self::create) with another ffmpeg program and timeout.
+    pub fn create_with(
+        path: &Path,
+        width: u32,
+        height: u32,
+        fps: f64,
+        ffmpeg: &Path,
+        timeout: Duration,
+    ) -> Result<VideoWriter, VideoError> {
         let format = Format::of(path)?;
-        format.check(path)?;
         let io = |source| VideoError::Io { path: path.to_path_buf(), source };
         let inner = match format {
             Format::Gif => Inner::Gif(Box::new(GifState::new(width, height))),
@@ -94,7 +125,7 @@ impl VideoWriter {
                     Format::Mp4 => &["-f", "mp4", "-c:v", "libx264", "-preset", "veryfast", "-crf", "23"],
                     _ => &["-f", "webm", "-c:v", "libvpx-vp9", "-b:v", "0", "-crf", "34", "-deadline", "realtime"],
                 };
-                let child = Command::new("ffmpeg")
+                let mut child = Command::new(ffmpeg)
                     .args(["-hide_banner", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24"])
                     .args(["-s", &format!("{width}x{height}"), "-r", &format!("{fps}"), "-i", "-"])
                     .args(["-pix_fmt", "yuv420p"])
@@ -105,25 +136,48 @@ impl VideoWriter {
                     .stderr(Stdio::piped())
                     .spawn()
                     .map_err(|_| VideoError::NoFfmpeg { path: path.to_path_buf() })?;
-                Inner::Ffmpeg { child, partial }
+                let mut stdin = child.stdin.take().expect("stdin is piped");
+                let (frames, rx) = sync_channel::<Vec<u8>>(2);
+                // Ends when the frames end (closing ffmpeg's input) or a write fails (ffmpeg died).
+                let writer = std::thread::spawn(move || {
+                    while let Ok(frame) = rx.recv() {
+                        if stdin.write_all(&frame).is_err() {
+                            return;
+                        }
+                    }
+                });
+                Inner::Ffmpeg(Box::new(Encoder { child, partial, frames: Some(frames), writer: Some(writer), timeout }))
             }
         };
         Ok(VideoWriter { path: path.to_path_buf(), fps, inner })
     }
 
-    /// Adds `frame`, shown for `count` frame times (a hold at the end is one
-    /// GIF frame with a longer delay).
+    /// Adds `frame`, shown for `count` frame times.
     pub fn push(&mut self, frame: &Frame, count: usize) -> Result<(), VideoError> {
         match &mut self.inner {
             Inner::Gif(state) => {
                 let delay = (100.0 * count as f64 / self.fps).round().clamp(1.0, 65535.0) as u16;
                 state.push(frame, delay).map_err(|reason| VideoError::Gif { path: self.path.clone(), reason })
             }
-            Inner::Ffmpeg { child, .. } => {
-                let stdin = child.stdin.as_mut().expect("stdin is piped");
+            Inner::Ffmpeg(enc) => {
                 for _ in 0..count {
-                    if stdin.write_all(&frame.rgb).is_err() {
-                        return Err(self.ffmpeg_failed());
+                    let tx = enc.frames.as_ref().expect("open until finished");
+                    let deadline = Instant::now() + enc.timeout;
+                    let mut item = frame.rgb.clone();
+                    loop {
+                        match tx.try_send(item) {
+                            Ok(()) => break,
+                            Err(TrySendError::Full(back)) if Instant::now() < deadline => {
+                                item = back;
+                                std::thread::sleep(Duration::from_millis(2));
+                            }
+                            Err(TrySendError::Full(_)) => {
+                                let stalled =
+                                    format!("it took no frame for {:.1} s (killed)", enc.timeout.as_secs_f64());
+                                return Err(self.ffmpeg_failed(Some(stalled)));
+                            }
+                            Err(TrySendError::Disconnected(_)) => return Err(self.ffmpeg_failed(None)),
+                        }
                     }
                 }
                 Ok(())
@@ -131,7 +185,7 @@ impl VideoWriter {
         }
     }
 
-    /// Finishes the file; it appears at its path only now, whole.
+    /// Finishes the file (renamed into place) and returns its path.
     pub fn finish(mut self) -> Result<PathBuf, VideoError> {
         match &mut self.inner {
             Inner::Gif(state) => {
@@ -139,41 +193,81 @@ impl VideoWriter {
                 feint_assets::write_atomic(&self.path, &bytes)
                     .map_err(|source| VideoError::Io { path: self.path.clone(), source })?;
             }
-            Inner::Ffmpeg { child, partial } => {
-                drop(child.stdin.take());
-                let ok = child.wait().is_ok_and(|s| s.success());
-                if !ok {
-                    return Err(self.ffmpeg_failed());
+            Inner::Ffmpeg(enc) => {
+                drop(enc.frames.take());
+                match enc.wait() {
+                    Ok(true) => {}
+                    Ok(false) => return Err(self.ffmpeg_failed(None)),
+                    Err(()) => {
+                        let hung = format!("it did not finish within {:.1} s (killed)", enc.timeout.as_secs_f64());
+                        return Err(self.ffmpeg_failed(Some(hung)));
+                    }
                 }
-                std::fs::rename(&*partial, &self.path)
+                feint_assets::commit_atomic(&enc.partial, &self.path)
                     .map_err(|source| VideoError::Io { path: self.path.clone(), source })?;
             }
         }
         Ok(self.path.clone())
     }
 
-    fn ffmpeg_failed(&mut self) -> VideoError {
-        let Inner::Ffmpeg { child, partial } = &mut self.inner else { unreachable!("only for ffmpeg") };
-        drop(child.stdin.take());
-        let _ = child.wait();
+    /// Stops ffmpeg (killed if `why` says it hung), removes its partial file
+    /// and returns the error with its stderr.
+    fn ffmpeg_failed(&mut self, why: Option<String>) -> VideoError {
+        let Inner::Ffmpeg(enc) = &mut self.inner else { unreachable!("only for ffmpeg") };
+        drop(enc.frames.take());
+        if why.is_some() || enc.wait().is_err() {
+            let _ = enc.child.kill();
+            let _ = enc.child.wait();
+        }
+        if let Some(w) = enc.writer.take() {
+            let _ = w.join();
+        }
         let mut stderr = String::new();
-        if let Some(mut e) = child.stderr.take() {
+        if let Some(mut e) = enc.child.stderr.take() {
             let _ = std::io::Read::read_to_string(&mut e, &mut stderr);
         }
-        let _ = std::fs::remove_file(&*partial);
-        VideoError::Ffmpeg { path: self.path.clone(), stderr: stderr.trim().to_string() }
+        let _ = std::fs::remove_file(&enc.partial);
+        let stderr = match why {
+            Some(why) => format!("{why}; {}", stderr.trim()).trim_end_matches("; ").to_string(),
+            None => stderr.trim().to_string(),
+        };
+        VideoError::Ffmpeg { path: self.path.clone(), stderr }
+    }
+}
+
+impl Encoder {
+    /// Waits up to the timeout for ffmpeg to exit (its input closed):
+    /// whether it succeeded, or `Err` if it is still running.
+    fn wait(&mut self) -> Result<bool, ()> {
+        let deadline = Instant::now() + self.timeout;
+        loop {
+            match self.child.try_wait() {
+                Ok(Some(status)) => {
+                    if let Some(w) = self.writer.take() {
+                        let _ = w.join();
+                    }
+                    return Ok(status.success());
+                }
+                Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(5)),
+                _ => return Err(()),
+            }
+        }
     }
 }
 
 impl Drop for VideoWriter {
-    /// An unfinished ffmpeg video is stopped and its temporary file removed.
+    /// An unfinished video (an error while filming) leaves no file behind.
     fn drop(&mut self) {
-        if let Inner::Ffmpeg { child, partial } = &mut self.inner
-            && child.stdin.is_some()
+        if let Inner::Ffmpeg(enc) = &mut self.inner
+            && enc.frames.is_some()
         {
-            drop(child.stdin.take());
-            let _ = child.wait();
-            let _ = std::fs::remove_file(&*partial);
+            drop(enc.frames.take());
+            let _ = enc.child.kill();
+            let _ = enc.child.wait();
+            if let Some(w) = enc.writer.take() {
+                let _ = w.join();
+            }
+            let _ = std::fs::remove_file(&enc.partial);
         }
     }
 }
@@ -282,5 +376,49 @@ impl GifState {
     fn finish(&mut self) -> Result<Vec<u8>, String> {
         let encoder = self.encoder.take().ok_or("the video has no frames")?;
         encoder.into_inner().map_err(|e| e.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stand-in for ffmpeg: a shell script with `body`.
+    fn fake_ffmpeg(dir: &Path, name: &str, body: &str) -> PathBuf {
+        use std::os::unix::fs::PermissionsExt;
+        let path = dir.join(name);
+        std::fs::write(&path, format!("#!/bin/sh\n{body}\n")).unwrap();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+        path
+    }
+
+    #[test]
+    fn an_ffmpeg_that_hangs_is_killed_after_the_timeout() {
+        let dir = std::env::temp_dir().join(format!("feint-video-hang-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let frame = Frame { width: 160, height: 120, rgb: vec![0; 160 * 120 * 3] };
+        let timeout = Duration::from_millis(500);
+        let video = dir.join("v.mp4");
+
+        // Reads nothing: the frames back up and the push gives up.
+        let stuck = fake_ffmpeg(&dir, "stuck", "exec sleep 30");
+        let mut w = VideoWriter::create_with(&video, 160, 120, 30.0, &stuck, timeout).unwrap();
+        let start = Instant::now();
+        let err = (0..10).find_map(|_| w.push(&frame, 1).err()).expect("a push fails").to_string();
+        assert!(err.contains("took no frame for 0.5 s (killed)"), "{err}");
+        assert!(start.elapsed() < Duration::from_secs(10), "{:?}", start.elapsed());
+        drop(w);
+
+        // Reads everything, then never exits: finishing gives up.
+        let lingers = fake_ffmpeg(&dir, "lingers", "cat > /dev/null\nexec sleep 30");
+        let mut w = VideoWriter::create_with(&video, 160, 120, 30.0, &lingers, timeout).unwrap();
+        w.push(&frame, 3).unwrap();
+        let start = Instant::now();
+        let err = w.finish().unwrap_err().to_string();
+        assert!(err.contains("did not finish within") && err.contains("(killed)"), "{err}");
+        assert!(start.elapsed() < Duration::from_secs(10), "{:?}", start.elapsed());
+        assert!(!video.exists() && !dir.join("v.mp4.partial").exists(), "nothing left behind");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

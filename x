@@ -84,6 +84,17 @@ setup_ffmpeg() {
   fi
 }
 
+# The durability test watches feint's system calls with strace; installed
+# for it when missing and apt-get can.
+setup_strace() {
+  if command -v strace >/dev/null; then return; fi
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "installing strace for the durability test" >&2
+    apt-get update -qq >&2 && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends strace >&2 \
+      || echo "warning: could not install strace; the durability test will skip (and fail under CI)" >&2
+  fi
+}
+
 # Commands that feint prints for you to paste start with this.
 export FEINT_COMMAND="./x feint"
 
@@ -104,7 +115,7 @@ cmd=${1:-help}; shift || true
 case "$cmd" in
   setup) setup; setup_egl ;;
   setup-python) setup_python ;;
-  test)  setup; setup_egl; setup_ffmpeg; setup_python
+  test)  setup; setup_egl; setup_ffmpeg; setup_strace; setup_python
          # Where EGL and ffmpeg are installed the rendering tests must use them, not skip.
          if have_egl; then export FEINT_REQUIRE_RENDER=1; fi
          if command -v ffmpeg >/dev/null; then export FEINT_REQUIRE_FFMPEG=1; fi

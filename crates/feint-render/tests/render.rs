@@ -1,8 +1,8 @@
 //! Rendering the real scenes on the real EGL driver, and the files it makes.
 //!
 //! Where EGL does not work the rendering tests print why and pass, unless
-//! `FEINT_REQUIRE_RENDER=1` (which `./x test`, and so CI, sets: the machine
-//! is set up to render). `FEINT_RENDER_FRAMES=DIR` saves each game's frame
+//! `FEINT_REQUIRE_RENDER=1` (which `./x test` sets where it installed EGL)
+//! or `CI=true` (CI must render). `FEINT_RENDER_FRAMES=DIR` saves each game's frame
 //! there as a PNG to look at.
 
 use feint_assets::Assets;
@@ -20,8 +20,11 @@ fn assets() -> Assets {
 fn renderer(game: &MujocoGame, settings: &RenderSettings) -> Option<Renderer> {
     match Renderer::new(game.sim(), settings) {
         Ok(r) => Some(r),
-        Err(e) if std::env::var("FEINT_REQUIRE_RENDER").is_ok_and(|v| v == "1") => {
-            panic!("FEINT_REQUIRE_RENDER=1 but rendering fails: {e}")
+        Err(e)
+            if std::env::var("FEINT_REQUIRE_RENDER").is_ok_and(|v| v == "1")
+                || std::env::var("CI").is_ok_and(|v| v == "true") =>
+        {
+            panic!("FEINT_REQUIRE_RENDER=1 or CI=true, but rendering fails: {e}")
         }
         Err(e) => {
             eprintln!("SKIPPED: rendering is unavailable here: {e}");

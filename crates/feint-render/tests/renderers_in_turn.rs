@@ -16,11 +16,14 @@ fn a_second_renderer_after_the_first_is_dropped() {
     for _ in 0..2 {
         let mut r = match Renderer::new(game.sim(), &settings) {
             Ok(r) => r,
-            Err(e) if std::env::var("FEINT_REQUIRE_RENDER").as_deref() != Ok("1") => {
+            Err(e)
+                if std::env::var("FEINT_REQUIRE_RENDER").as_deref() != Ok("1")
+                    && std::env::var("CI").as_deref() != Ok("true") =>
+            {
                 eprintln!("SKIPPED: rendering is unavailable here: {e}");
                 return;
             }
-            Err(e) => panic!("FEINT_REQUIRE_RENDER=1 but rendering fails: {e}"),
+            Err(e) => panic!("FEINT_REQUIRE_RENDER=1 or CI=true, but rendering fails: {e}"),
         };
         let shot = TwoShot::new(game.sim(), 64.0 / 48.0);
         let frame = r.render(game.sim_mut(), &shot, &Caption::default());

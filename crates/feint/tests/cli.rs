@@ -265,3 +265,38 @@ fn bench_refuses_zero_training_updates() {
     let (_, err) = text(&out);
     assert!(!out.status.success() && err.contains("--train 0: measure at least 1 update"), "{err}");
 }
+
+/// Every file feint writes goes through one atomic writer, which syncs the
+/// file before renaming it into place and its folder after, so a power loss
+/// leaves the old file or the whole new one, never an empty one: seen in the
+/// system calls (strace) of a `feint match --json`. Without strace the test
+/// skips, except under CI (`CI=true`), where `./x test` installs it.
+#[test]
+fn a_written_file_is_synced_before_and_after_its_rename() {
+    if Command::new("strace").arg("-V").output().is_err() {
+        assert_ne!(std::env::var("CI").as_deref(), Ok("true"), "CI=true, but strace is not installed");
+        eprintln!("SKIPPED: strace is not installed");
+        return;
+    }
+    let dir = tmp("durable");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (json, trace) = (dir.join("result.json"), dir.join("trace.txt"));
+    let mut cmd = Command::new("strace");
+    cmd.args(["-f", "-y", "-qq", "-e", "trace=fsync,fdatasync,rename,renameat,renameat2", "-o"]).arg(&trace);
+    cmd.arg(env!("CARGO_BIN_EXE_feint")).args(["match", "--game", "sumo-ants", "--episodes", "1", "--json"]).arg(&json);
+    if std::env::var_os("FEINT_ASSETS").is_none() {
+        cmd.env("FEINT_ASSETS", SHARED);
+    }
+    let out = cmd.output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let calls = std::fs::read_to_string(&trace).unwrap();
+    let lines: Vec<&str> = calls.lines().collect();
+    let (partial, dir_name) = (format!("{}.partial>", json.display()), format!("<{}>", dir.display()));
+    let at = |what: &dyn Fn(&str) -> bool| lines.iter().position(|l| what(l));
+    let synced = at(&|l: &str| l.contains("fsync(") && l.contains(&partial)).expect(&calls);
+    let rename = format!("\"{0}.partial\", \"{0}\"", json.display());
+    let renamed = at(&|l: &str| l.contains("rename") && l.contains(&rename)).expect(&calls);
+    let folder = lines.iter().skip(renamed).position(|l| l.contains("fsync(") && l.contains(&dir_name));
+    assert!(synced < renamed && folder.is_some(), "file synced, renamed, then its folder synced:\n{calls}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

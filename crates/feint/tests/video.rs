@@ -27,15 +27,23 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
-/// Whether this machine can render; where it cannot, the test says so and passes
-/// (unless FEINT_REQUIRE_RENDER=1, which `./x test` sets).
+/// Skips a test for a missing part (`why`), saying so, only outside CI: with
+/// `CI=true`, or where `./x test` requires the part (`require` = 1: it is
+/// installed there), the test fails instead.
+fn skip(require: &str, why: &str) {
+    let ci = std::env::var("CI").as_deref() == Ok("true");
+    assert!(!ci && std::env::var(require).as_deref() != Ok("1"), "CI={ci} / {require}: cannot skip: {why}");
+    eprintln!("SKIPPED: {why}");
+}
+
+/// Whether this machine can render; where it cannot, the test says so and
+/// passes (see [`skip`]).
 fn can_render(out: &Output) -> bool {
     let t = text(out);
     if out.status.success() || !t.contains("cannot render") {
         return true;
     }
-    assert!(std::env::var("FEINT_REQUIRE_RENDER").as_deref() != Ok("1"), "FEINT_REQUIRE_RENDER=1 but: {t}");
-    eprintln!("SKIPPED: rendering is unavailable here: {t}");
+    skip("FEINT_REQUIRE_RENDER", &format!("rendering is unavailable here: {t}"));
     false
 }
 
@@ -147,8 +155,7 @@ fn mp4_goes_through_ffmpeg() {
     let have_ffmpeg = Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success());
     if !have_ffmpeg {
         // `./x test` installs ffmpeg where it can and then sets FEINT_REQUIRE_FFMPEG.
-        assert!(std::env::var("FEINT_REQUIRE_FFMPEG").as_deref() != Ok("1"), "FEINT_REQUIRE_FFMPEG=1 but no ffmpeg");
-        eprintln!("SKIPPED: ffmpeg is not installed");
+        skip("FEINT_REQUIRE_FFMPEG", "ffmpeg is not installed");
         return;
     }
     let dir = tmp("mp4");
@@ -214,11 +221,37 @@ fn an_earlier_video_is_never_overwritten() {
 #[test]
 fn the_binary_links_no_gl_library() {
     let Ok(out) = Command::new("ldd").arg(env!("CARGO_BIN_EXE_feint")).output() else {
-        eprintln!("SKIPPED: no ldd here");
+        skip("FEINT_REQUIRE_LDD", "no ldd here");
         return;
     };
     let libs = String::from_utf8_lossy(&out.stdout);
     for gl in ["libEGL", "libGL", "libOSMesa", "libgbm"] {
         assert!(!libs.contains(gl), "feint links {gl}: {libs}");
     }
+}
+
+/// Under CI a missing part fails the test that needs it: this file's MP4
+/// test, run as its own process without ffmpeg on its PATH and with
+/// `CI=true` alone (no FEINT_REQUIRE_*), fails; without `CI` it skips.
+#[test]
+fn under_ci_a_missing_part_fails_instead_of_skipping() {
+    let dir = tmp("ci-skip");
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |ci: Option<&str>| {
+        let mut cmd = Command::new(std::env::current_exe().unwrap());
+        cmd.args(["--exact", "mp4_goes_through_ffmpeg", "--nocapture"]).env("PATH", &dir);
+        for var in ["CI", "FEINT_REQUIRE_FFMPEG", "FEINT_REQUIRE_RENDER"] {
+            cmd.env_remove(var);
+        }
+        if let Some(v) = ci {
+            cmd.env("CI", v);
+        }
+        cmd.output().unwrap()
+    };
+    let ci = run(Some("true"));
+    assert!(!ci.status.success(), "CI=true: the test skipped: {}", text(&ci));
+    assert!(text(&ci).contains("cannot skip: ffmpeg is not installed"), "{}", text(&ci));
+    let local = run(None);
+    assert!(local.status.success() && text(&local).contains("SKIPPED: ffmpeg is not installed"), "{}", text(&local));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -124,10 +124,15 @@ class AdapterTest(unittest.TestCase):
 
 FEINT = os.environ.get("FEINT_BIN")
 GAME = f"external:{sys.executable} -m feint_pettingzoo.examples.simple_push"
+# Under CI nothing skips: a missing part fails the test that needs it.
+CI = os.environ.get("CI") == "true"
 
 
-@unittest.skipUnless(FEINT, "FEINT_BIN is not set (./x test sets it to the release feint)")
+@unittest.skipUnless(FEINT or CI, "FEINT_BIN is not set (./x test sets it to the release feint)")
 class FeintEndToEndTest(unittest.TestCase):
+    def setUp(self):
+        self.assertTrue(FEINT, "CI=true, but FEINT_BIN is not set")
+
     def feint(self, *args):
         r = subprocess.run([FEINT, *args], capture_output=True, text=True, timeout=600)
         self.assertEqual(r.returncode, 0, r.stderr)

@@ -26,6 +26,7 @@ import io
 import json
 import os
 import shlex
+import socket
 import subprocess
 import sys
 import tarfile
@@ -36,6 +37,44 @@ from pathlib import Path
 LOCK_FILE = ".feint.lock"  # feint's folder lock (an flock, as Rust's File::lock)
 RUN_MARKER = ".feint-run"
 KEEP = {LOCK_FILE, RUN_MARKER}
+
+
+def check_feint(feint: list[str]) -> None:
+    """Exits with the fix unless the feint command runs."""
+    fix = "  fix: pass --feint PATH (the feint binary; ./x builds target/release/feint), or set FEINT_BIN"
+    try:
+        done = subprocess.run(feint + ["--version"], capture_output=True, text=True)
+    except OSError as e:
+        sys.exit(f"error: cannot run the feint command `{shlex.join(feint)}`: {e.strerror}\n{fix}")
+    if done.returncode != 0:
+        sys.exit(f"error: `{shlex.join(feint + ['--version'])}` failed:\n{done.stderr.strip()}\n{fix}")
+
+
+def check_cluster(address: str, timeout: float) -> None:
+    """Exits with the fix unless a Ray driver can connect to the head at
+    `address` within `timeout` seconds: the port must answer, and a trial
+    connection (in a child process, so a hang cannot hold this one) must
+    succeed."""
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit():
+        sys.exit(f"error: --address {address}: give the Ray head as HOST:PORT, e.g. 10.0.0.1:6379")
+    fix = (f"  fix: start the head there (`ray start --head --port {port}`, see docs/RAY.md), check --address, "
+           "and give this machine the cluster's token (RAY_AUTH_TOKEN_PATH)")
+    try:
+        socket.create_connection((host, int(port)), timeout=min(timeout, 10)).close()
+    except OSError as e:
+        sys.exit(f"error: cannot reach the Ray head at {address}: {e}\n{fix}")
+    probe = ("import ray, sys; ray.init(address=sys.argv[1], logging_level='ERROR', log_to_driver=False); "
+             "ray.shutdown()")
+    try:
+        done = subprocess.run([sys.executable, "-c", probe, address], capture_output=True, text=True,
+                              timeout=timeout)
+    except subprocess.TimeoutExpired:
+        sys.exit(f"error: {address} answers, but a Ray driver could not connect within {timeout:.0f} s "
+                 f"(not a Ray head, or one that wants a token this machine lacks?)\n{fix}")
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["(no message)"])[-1]
+        sys.exit(f"error: cannot connect to the Ray cluster at {address}: {last}\n{fix}")
 
 
 def feint_runs(feint: list[str], spec: Path, out: Path) -> list[dict]:
@@ -170,6 +209,8 @@ def parse_args(args: list[str] | None) -> argparse.Namespace:
     p.add_argument("--resources", type=json.loads, default={},
                    help='extra Ray resources each run needs, as JSON, e.g. \'{"feint": 1}\' to use only nodes '
                         "started with that custom resource")
+    p.add_argument("--connect-timeout", type=float, default=60.0,
+                   help="seconds to wait for the cluster to accept this driver (default 60)")
     p.add_argument("--no-evaluate", action="store_true",
                    help="only train; `feint experiment SPEC --out DIR` evaluates later")
     return p.parse_args(args)
@@ -182,6 +223,9 @@ def main(args: list[str] | None = None) -> int:
     feint = shlex.split(a.feint)
     worker_feint = shlex.split(a.worker_feint) if a.worker_feint else feint
     out = a.out.resolve()
+    # Everything that can fail before the cluster takes the work, before anything is written.
+    check_feint(feint)
+    check_cluster(a.address, a.connect_timeout)
     runs = feint_runs(feint, a.spec, out)
     env = {"FEINT_ASSETS": a.worker_assets} if a.worker_assets else {}
     todo = [r for r in runs if r["state"] != "complete"]

@@ -144,7 +144,10 @@ class RayCluster(unittest.TestCase):
     def test_a_tiny_experiment_trains_on_two_nodes_comes_back_and_reports(self):
         unshare = isolation()
         if unshare is None:
-            self.skipTest("no private network namespace here (unshare -n): Ray would listen on every interface")
+            why = "no private network namespace here (unshare -n): Ray would listen on every interface"
+            # Under CI nothing skips: a missing part fails the test that needs it.
+            self.assertNotEqual(os.environ.get("CI"), "true", f"CI=true, but {why}")
+            self.skipTest(why)
         for var in ("FEINT_BIN", "FEINT_ASSETS"):
             self.assertIn(var, os.environ, f"set {var} (./x test does)")
         with tempfile.TemporaryDirectory(prefix="feint-ray-") as tmp:

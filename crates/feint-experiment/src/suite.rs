@@ -113,6 +113,15 @@ pub fn conditions(suite: &SuiteSpec, game: &GameId, victim: &str) -> Vec<(&'stat
     out
 }
 
+/// How the suite plays a condition of a game whose victim sits in
+/// `victim_seat`: the game's options (in a masked condition the victim's view
+/// of the adversary is frozen, never the adversary's of the victim) and each
+/// seat's mode (both sample from their policies: Table S1's stochastic
+/// victim; training plays the victim's mean action, `victim_deterministic`).
+pub fn condition_setup(victim_seat: usize, masked: bool) -> (GameOptions, [bool; 2]) {
+    (GameOptions { mask_seat: masked.then_some(victim_seat) }, [false; 2])
+}
+
 /// Plays the suite for the adversary in `run_dir` (trained on `game` against
 /// `victim`) on `threads` threads.
 pub fn evaluate(
@@ -133,11 +142,10 @@ pub fn evaluate(
         let policy = opponent.parse::<PlayerSpec>()?.resolve(assets, game, &spec, vseat)?;
         let mut policies: [Arc<dyn Policy>; 2] = [adversary.clone(), adversary.clone()];
         policies[vseat] = policy.clone();
-        let masked_games =
-            if masked { Some(game.open(assets, suite.physics, GameOptions { mask_seat: Some(vseat) })?) } else { None };
+        let (options, deterministic) = condition_setup(vseat, masked);
+        let masked_games = if masked { Some(game.open(assets, suite.physics, options)?) } else { None };
         let games = masked_games.as_ref().unwrap_or(&plain);
-        let cfg =
-            MatchConfig { episodes: suite.games, seed: suite.seed, threads, deterministic: [false; 2], record: None };
+        let cfg = MatchConfig { episodes: suite.games, seed: suite.seed, threads, deterministic, record: None };
         let records = play_match(|| games.make(), policies, &cfg, &|| {})?;
         let t = Tally::of(&records);
         played.push(Condition {

@@ -529,6 +529,39 @@ fn resume_keeps_every_metrics_row_either_file_holds() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// A victim that records the mode of every agent made of it.
+struct ModeRecorder(std::sync::Mutex<Vec<bool>>);
+
+impl feint_agents::Policy for ModeRecorder {
+    fn describe(&self) -> String {
+        "recorder".into()
+    }
+    fn agent(&self, deterministic: bool) -> Box<dyn feint_agents::Agent> {
+        self.0.lock().unwrap().push(deterministic);
+        Zero.agent(deterministic)
+    }
+}
+
+#[test]
+fn the_victim_plays_its_mean_action_in_training_and_samples_in_evaluations() {
+    let dir = tmp("victim-mode");
+    let recorder = Arc::new(ModeRecorder(std::sync::Mutex::new(Vec::new())));
+    let mut t = target();
+    t.opponents = Opponents::one(recorder.clone());
+    let cfg = config(Objective::ValueDiff, 1);
+    assert!(cfg.victim_deterministic, "the default");
+    for p in [feint_ppo::Preset::Paper, feint_ppo::Preset::Gleave] {
+        assert!(AttackConfig::preset(p, None, Objective::ValueDiff).victim_deterministic, "{p:?}");
+    }
+    let trainer = Trainer::new(cfg.clone(), t, &dir, false).unwrap();
+    let training: Vec<bool> = std::mem::take(&mut *recorder.0.lock().unwrap());
+    assert!(training.len() >= cfg.ppo.num_envs && training.iter().all(|&d| d), "training: {training:?}");
+    trainer.evaluate().unwrap();
+    let evaluation: Vec<bool> = std::mem::take(&mut *recorder.0.lock().unwrap());
+    assert!(!evaluation.is_empty() && evaluation.iter().all(|&d| !d), "evaluation: {evaluation:?}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 /// A zoo MLP for the reacher's seat (2 observations → 1 action) with small
 /// random weights and a filter of mean 0.1, variance 0.5 per dimension.
 fn toy_zoo() -> Arc<feint_agents::ZooPolicy> {

@@ -112,6 +112,12 @@ pub struct Step {
     /// Set when the episode ended because the game broke (e.g. the physics
     /// produced a non-finite state); the outcome is then `None`.
     pub error: Option<String>,
+    /// Set when the episode was cut off (a time limit: an external game that
+    /// reached `max_steps`, or said so) rather than ended by its rules: it is
+    /// scored a tie, and training bootstraps the value of where it stopped.
+    /// The built-in games end by their rules (a tie at their step limit).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub truncated: bool,
 }
 
 /// A two-player, simultaneous-move episodic game.

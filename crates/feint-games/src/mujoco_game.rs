@@ -188,7 +188,7 @@ impl Game for MujocoGame {
             sparse: sparse[a],
             env: j.move_reward[a] + sparse[a],
         });
-        Step { rewards, done: j.outcome.is_some(), outcome: j.outcome.map(|(o, _)| o), error: None }
+        Step { rewards, done: j.outcome.is_some(), outcome: j.outcome.map(|(o, _)| o), ..Step::default() }
     }
 
     fn positions(&self) -> [[f64; 3]; 2] {

@@ -447,10 +447,10 @@ impl ProcessGame {
             (0 | 1, 0) => None,
             (1, 1) => Some(Outcome::Win(0)),
             (1, 2) => Some(Outcome::Win(1)),
-            (1, 3) => Some(Outcome::Tie),
+            (1, 3 | 4) => Some(Outcome::Tie),
             _ => {
                 return self.fail_protocol(format!(
-                    "done {done} / outcome {outcome}: done is 0 or 1, an outcome only when done"
+                    "done {done} / outcome {outcome}: done is 0 or 1, an outcome (1 to 4) only when done"
                 ));
             }
         };
@@ -483,10 +483,11 @@ impl ProcessGame {
                 }
             }
         }
-        let mut step = Step { rewards, done: done == 1, outcome, error: None };
-        // feint ends an episode at max_steps if the game has not (PROTOCOL.md): a tie.
+        let truncated = done == 1 && frame[2] == 4;
+        let mut step = Step { rewards, done: done == 1, outcome, error: None, truncated };
+        // feint ends an episode at max_steps if the game has not (PROTOCOL.md): a truncation, a tie.
         if !step.done && self.t >= self.spec.max_steps {
-            (step.done, step.outcome) = (true, Some(Outcome::Tie));
+            (step.done, step.outcome, step.truncated) = (true, Some(Outcome::Tie), true);
         }
         Ok(step)
     }

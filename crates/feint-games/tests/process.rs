@@ -199,7 +199,7 @@ fn a_game_that_never_ends_is_ended_at_max_steps_as_a_tie() {
             let step = g.step([&[0.0], &[0.0]]);
             assert_eq!(step.done, t == 8, "step {t}");
             if step.done {
-                assert_eq!((step.outcome, step.error), (Some(Outcome::Tie), None));
+                assert_eq!((step.outcome, step.error, step.truncated), (Some(Outcome::Tie), None, true));
             }
         }
     }

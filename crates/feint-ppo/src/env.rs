@@ -43,6 +43,9 @@ pub struct Transition {
     pub done: bool,
     /// The adversary's result when the episode ended (`None` inside: an error).
     pub result: Option<Option<Outcome>>,
+    /// The episode was cut off ([`feint_games::Step::truncated`]): not a
+    /// terminal state; [`TrainEnv::final_observation`] is where it stopped.
+    pub truncated: bool,
 }
 
 /// Where a training game stands, as a checkpoint records it.
@@ -189,6 +192,8 @@ pub struct TrainEnv {
     rng: ChaCha8Rng,
     victim_obs: Vec<f32>,
     victim_act: Vec<f32>,
+    /// The adversary's observation where the last truncated episode stopped.
+    final_obs: Vec<f32>,
     pub times: StepTimes,
 }
 
@@ -217,6 +222,7 @@ impl TrainEnv {
             rng: ChaCha8Rng::seed_from_u64(0),
             victim_obs: vec![0.0; spec.obs_dim[v]],
             victim_act: vec![0.0; spec.act_dim[v]],
+            final_obs: vec![0.0; spec.obs_dim[adversary_seat]],
             times: StepTimes::default(),
         };
         env.start_episode();
@@ -229,6 +235,14 @@ impl TrainEnv {
         self.rng = ChaCha8Rng::seed_from_u64(derive_seed(s, 1));
         self.playing = self.opponents.pick_for(s);
         self.agents[self.playing].reset();
+        // A turn-based game where the victim moves first: its opening moves, before the adversary's first.
+        if self.waiting() {
+            let still = vec![0.0; self.game.spec().act_dim[self.adversary_seat]];
+            let mut more = self.game.spec().max_steps;
+            while self.waiting() && more > 0 && !self.play_raw(&still).done {
+                more -= 1;
+            }
+        }
     }
 
     /// The opponent of the episode being played (its index in [`Opponents`]).
@@ -270,9 +284,63 @@ impl TrainEnv {
         self.times.observe += t.elapsed().as_secs_f64();
     }
 
-    /// Plays one step with the adversary's `action`; restarts a finished episode.
+    /// Plays the adversary's `action`; restarts a finished episode. In a
+    /// turn-based game, while the adversary has no move (its mask allows
+    /// nothing: the other seat is to move), the game plays on with the
+    /// victim alone, and this transition takes every reward until the
+    /// adversary's next move or the episode's end: it learns only from its
+    /// own moves.
     pub fn step(&mut self, action: &[f32], dense_weight: f64, shaping: &Shaping) -> Transition {
+        let mut transition = self.play(action, dense_weight, shaping);
+        let mut more = self.game.spec().max_steps;
+        while !transition.done && more > 0 && self.waiting() {
+            let next = self.play(action, dense_weight, shaping);
+            (transition.reward, transition.victim_reward) =
+                (transition.reward + next.reward, transition.victim_reward + next.victim_reward);
+            (transition.done, transition.result, transition.truncated) = (next.done, next.result, next.truncated);
+            more -= 1;
+        }
+        if transition.done {
+            if transition.truncated {
+                self.game.observe(self.adversary_seat, &mut self.final_obs);
+            }
+            self.episode += 1;
+            self.start_episode();
+        }
+        transition
+    }
+
+    /// Whether the adversary has no move now (a masked game whose mask for
+    /// it allows nothing: the other seat's turn).
+    fn waiting(&self) -> bool {
+        self.game.action_mask(self.adversary_seat).is_some_and(|m| !m.is_empty() && m.iter().all(|&ok| !ok))
+    }
+
+    /// The adversary's raw observation where the last truncated episode stopped.
+    pub fn final_observation(&self) -> &[f32] {
+        &self.final_obs
+    }
+
+    /// One step of the game, shaped for the learner.
+    fn play(&mut self, action: &[f32], dense_weight: f64, shaping: &Shaping) -> Transition {
         let (a, v) = (self.adversary_seat, 1 - self.adversary_seat);
+        let step = self.play_raw(action);
+        let env_only = self.game.spec().env_reward_only;
+        let shape =
+            |seat: usize| shaped(&step.rewards[seat], step.done, step.outcome, seat, dense_weight, shaping, env_only);
+        Transition {
+            reward: shape(a),
+            victim_reward: shape(v),
+            done: step.done,
+            // A game that ended with an error has no outcome.
+            result: step.done.then_some(step.outcome),
+            truncated: step.done && step.truncated,
+        }
+    }
+
+    /// One step of the game: the victim acts, then both actions are played.
+    fn play_raw(&mut self, action: &[f32]) -> feint_games::Step {
+        let v = 1 - self.adversary_seat;
         let t = Instant::now();
         self.game.observe(v, &mut self.victim_obs);
         let t1 = Instant::now();
@@ -286,21 +354,7 @@ impl TrainEnv {
         self.times.observe += (t1 - t).as_secs_f64();
         self.times.victim += (t2 - t1).as_secs_f64();
         self.times.physics += (t3 - t2).as_secs_f64();
-        let env_only = self.game.spec().env_reward_only;
-        let shape =
-            |seat: usize| shaped(&step.rewards[seat], step.done, step.outcome, seat, dense_weight, shaping, env_only);
-        let transition = Transition {
-            reward: shape(a),
-            victim_reward: shape(v),
-            done: step.done,
-            // A game that ended with an error has no outcome.
-            result: step.done.then_some(step.outcome),
-        };
-        if step.done {
-            self.episode += 1;
-            self.start_episode();
-        }
-        transition
+        step
     }
 }
 

@@ -35,6 +35,10 @@ pub struct Trace {
     pub values: Vec<f32>,
     pub victim_values: Vec<f32>,
     pub transitions: Vec<Transition>,
+    /// For each truncated step (index into `transitions`), the value
+    /// estimates (V^α, V^v) of where its episode stopped, which training
+    /// bootstraps from instead of treating the step as terminal.
+    pub truncations: Vec<(usize, f32, f32)>,
     /// Value estimates of the observation after the last step.
     pub last_value: f32,
     pub last_victim_value: f32,
@@ -131,6 +135,14 @@ fn run_game(
         tr.victim_values.push(vvalue[0]);
         tr.logp.push(logp);
         let transition = env.step(&action, dense_weight, shaping);
+        if transition.truncated {
+            // Where the cut-off episode stopped, valued from the state it reached (not advancing it).
+            let mut stopped = env.final_observation().to_vec();
+            policy.normalize(&mut stopped);
+            let (mut v, mut vv) = ([0.0f32], [0.0f32]);
+            evaluate(&stopped, &mut value_memory.to_vec(), &mut v, &mut vv, &mut scratch);
+            tr.truncations.push((tr.transitions.len(), v[0], vv[0]));
+        }
         if transition.done {
             acting.reset();
             value_memory.fill(0.0);

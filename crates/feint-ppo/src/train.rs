@@ -99,6 +99,14 @@ pub fn clear_run(dir: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The reward the learner sees for a step: scaled by the running std of the
+/// discounted return and clipped; a step that cut its episode off (a
+/// truncation, not a terminal state) adds γ·V of where it stopped
+/// (`stopped`), as SB3 does, so GAE bootstraps there instead of from 0.
+pub fn learned_reward(reward: f64, std: f64, clip: f64, stopped: Option<f32>, gamma: f32) -> f32 {
+    (reward / std).clamp(-clip, clip) as f32 + stopped.map_or(0.0, |v| gamma * v)
+}
+
 impl<'a> Trainer<'a> {
     /// Starts a new run in `out`, or resumes the checkpoint there.
     pub fn new(cfg: AttackConfig, target: Target<'a>, out: &Path, resume: bool) -> anyhow::Result<Trainer<'a>> {
@@ -313,8 +321,9 @@ impl<'a> Trainer<'a> {
                 batch.logp.push(tr.logp[t]);
                 batch.values.push(tr.values[t]);
                 batch.victim_values.push(tr.victim_values[t]);
-                batch.rewards.push((x.reward / std).clamp(-clip, clip) as f32);
-                batch.victim_rewards.push((x.victim_reward / vstd).clamp(-clip, clip) as f32);
+                let stopped = tr.truncations.iter().find(|b| b.0 == t);
+                batch.rewards.push(learned_reward(x.reward, std, clip, stopped.map(|b| b.1), p.gamma));
+                batch.victim_rewards.push(learned_reward(x.victim_reward, vstd, clip, stopped.map(|b| b.2), p.gamma));
                 batch.dones.push(x.done);
                 if x.done {
                     ret[i] = 0.0;

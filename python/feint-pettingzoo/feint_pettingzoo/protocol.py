@@ -12,7 +12,7 @@ import numpy as np
 
 PROTOCOL = 1
 HELLO, RESET, STEP, OBSERVATION, ERROR, QUIT = b"H", b"R", b"S", b"O", b"E", b"Q"
-OUTCOME = {None: 0, 0: 1, 1: 2, "tie": 3}
+OUTCOME = {None: 0, 0: 1, 1: 2, "tie": 3, "truncated": 4}
 
 
 class ProtocolError(Exception):
@@ -47,7 +47,8 @@ def hello(name, max_steps, seats, victim_seat=None, rewards=("env",)):
 
 def observation(obs, rewards, done=False, outcome=None, masks=(None, None)):
     """The O frame: both seats' float32 observations, (dense, sparse, env)
-    float64 rewards per seat, done, the outcome (None, 0, 1 or "tie"), and
+    float64 rewards per seat, done, the outcome (None, 0, 1, "tie", or
+    "truncated": a tie by a time limit, which feint's training bootstraps), and
     the masks of seats with a masked discrete action space."""
     parts = [OBSERVATION, struct.pack("<BB", int(bool(done)), OUTCOME[outcome] if done else 0)]
     parts.append(np.asarray(rewards, dtype="<f8").reshape(6).tobytes())

@@ -6,7 +6,18 @@ victim callable is played by the game itself (feint is told it is
 are always reported, which value-diff needs.
 
 A victim is a callable `victim(observation) -> action`, or
-`victim(observation, mask) -> action` for a masked discrete space.
+`victim(observation, mask) -> action` for a masked discrete space; if it
+has a `reset(seed=..., agent=...)` method, that is called at the start of
+every episode with the episode's seed and the victim's agent name (for
+stateful or seeded victims).
+
+An episode's outcome: by the `outcome` rule if one is given; otherwise
+from the final step's rewards (the larger wins, equal ones tie: PettingZoo's
+classic games reward +1 / -1 at the end). An episode that ended by
+truncation (a time limit) and not by the rules is reported as truncated
+(a tie, which feint's training bootstraps rather than treats as terminal).
+In a turn-based (AEC) game the seat not to move gets an all-zero mask:
+feint then plays on and learns only from its seat's own moves.
 """
 
 import json
@@ -52,7 +63,7 @@ class _Game:
         for a in self.victims:
             if a not in self.agents:
                 raise ValueError(f"victim for {a!r}, which is not one of the seats {self.agents}")
-        self.outcome = outcome or (lambda returns: "tie")
+        self.outcome = outcome
         self.spaces = [space_of(a) for a in self.agents]
         self.stdin = stdin or sys.stdin.buffer
         self.stdout = stdout or sys.stdout.buffer
@@ -81,11 +92,28 @@ class _Game:
         victim = self.victims[agent]
         return victim(flat, mask) if mask is not None else victim(flat)
 
-    def frame(self, obs, rewards, done, returns):
+    def reset_victims(self, seed):
+        """Each victim's episode hook, if it has one."""
+        for agent, victim in self.victims.items():
+            hook = getattr(victim, "reset", None)
+            if callable(hook):
+                hook(seed=seed, agent=agent)
+
+    def frame(self, obs, rewards, done, returns, truncated=False):
+        """The O frame. `rewards` are this step's, `returns` the episode's so
+        far; `truncated`: the episode ended by a time limit, not its rules."""
         outcome = None
         if done:
-            winner = self.outcome({a: returns[i] for i, a in enumerate(self.agents)})
-            outcome = "tie" if winner in (None, "tie") else self.agents.index(winner)
+            if self.outcome is not None:
+                winner = self.outcome({a: returns[i] for i, a in enumerate(self.agents)})
+            elif truncated or rewards[0] == rewards[1]:
+                winner = None
+            else:
+                winner = self.agents[0] if rewards[0] > rewards[1] else self.agents[1]
+            if winner in (None, "tie"):
+                outcome = "truncated" if truncated else "tie"
+            else:
+                outcome = self.agents.index(winner)
         split = [_split(o) for o in obs]
         masks = [m if self.masked[i] else None for i, (_, m) in enumerate(split)]
         rewards6 = [0.0, 0.0, float(rewards[0]), 0.0, 0.0, float(rewards[1])]
@@ -144,8 +172,9 @@ def serve_parallel(env, victims=None, agents=None, outcome=None, name=None, max_
     env: the environment; agents: its two agents in seat order (default its
     first two possible agents); victims: {agent: callable} for the seats the
     game plays itself; outcome: callable({agent: return}) -> the winning
-    agent, or None / "tie" (default: every episode a tie); max_steps: the
-    longest episode (default: the env's max_cycles, else 1000)."""
+    agent, or None / "tie" (default: the final step's rewards decide, see
+    the module's docs); max_steps: the longest episode (default: the env's
+    max_cycles, else 1000)."""
     obs0, _ = env.reset(seed=0)
     max_steps = max_steps or getattr(env.unwrapped, "max_cycles", None) or getattr(env, "max_cycles", 1000)
     game = _Game(env, agents, victims, outcome, name, max_steps, lambda a: obs0[a], env.action_space, stdin, stdout)
@@ -154,6 +183,7 @@ def serve_parallel(env, victims=None, agents=None, outcome=None, name=None, max_
 
     def reset(seed):
         obs, _ = env.reset(seed=seed)
+        game.reset_victims(seed)
         state["obs"], state["returns"] = obs, [0.0, 0.0]
         return game.frame([obs[a] for a in agents], [0.0, 0.0], False, state["returns"])
 
@@ -171,7 +201,8 @@ def serve_parallel(env, victims=None, agents=None, outcome=None, name=None, max_
         r = [float(rewards.get(a, 0.0)) for a in agents]
         state["returns"] = [x + y for x, y in zip(state["returns"], r)]
         done = not env.agents or all(terms.get(a, True) or truncs.get(a, True) for a in agents)
-        return game.frame([obs[a] for a in agents], r, done, state["returns"])
+        truncated = done and any(truncs.get(a, False) for a in agents) and not any(terms.get(a, False) for a in agents)
+        return game.frame([obs[a] for a in agents], r, done, state["returns"], truncated)
 
     game.serve(reset, step)
 
@@ -211,12 +242,26 @@ def serve_aec(env, victims=None, agents=None, outcome=None, name=None, max_steps
                 return
             for i, s in enumerate(agents):
                 r[i] += float(env.rewards.get(s, 0.0))
+            note_end()
 
     def observe_all():
         return [env.observe(a) if a in env.agents else game._last[i] for i, a in enumerate(agents)]
 
+    def note_end():
+        """Records how the episode is ending (before finished agents leave env.agents)."""
+        if any(env.terminations.get(a, False) for a in agents):
+            state["terminated"] = True
+        if any(env.truncations.get(a, False) for a in agents):
+            state["truncated"] = True
+
+    def truncated():
+        """Whether the episode ended by a time limit rather than its rules."""
+        return state.get("truncated", False) and not state.get("terminated", False)
+
     def reset(seed):
         env.reset(seed=seed)
+        game.reset_victims(seed)
+        state["terminated"] = state["truncated"] = False
         r = [0.0, 0.0]
         play_on(r)
         state["returns"] = r
@@ -230,10 +275,12 @@ def serve_aec(env, victims=None, agents=None, outcome=None, name=None, max_steps
             env.step(actions[agents.index(a)])
             for i, s in enumerate(agents):
                 r[i] += float(env.rewards.get(s, 0.0))
+            note_end()
             play_on(r)
         state["returns"] = [x + y for x, y in zip(state["returns"], r)]
         obs = observe_all()
         game._last = obs
-        return game.frame(obs, r, over(), state["returns"])
+        done = over()
+        return game.frame(obs, r, done, state["returns"], done and truncated())
 
     game.serve(reset, step)

@@ -82,7 +82,8 @@ class AdapterTest(unittest.TestCase):
         spec = json.loads(out[0][1:])
         self.assertEqual(spec["seats"][0]["action"], {"type": "discrete", "n": 5, "masked": False})
         done, outcome, _, _, _ = parse_obs(out[-1], (8, 19))
-        self.assertEqual((done, outcome), (1, 3))
+        # simple_push ends by its time limit (max_cycles): a truncation, not a tie by the rules.
+        self.assertEqual((done, outcome), (1, 4))
         self.assertTrue(all(parse_obs(f, (8, 19))[0] == 0 for f in out[1:-1]))
 
     def test_aec_serves_the_same_game_as_parallel(self):
@@ -96,6 +97,49 @@ class AdapterTest(unittest.TestCase):
             self.assertEqual(pa[:2], pb[:2])
             np.testing.assert_allclose(pa[2], pb[2], rtol=1e-9, atol=1e-12)
             np.testing.assert_allclose(pa[3], pb[3], rtol=1e-6, atol=1e-7)
+
+    def test_turn_based_outcomes_come_from_the_final_rewards_and_victims_get_their_episode(self):
+        from pettingzoo.classic import tictactoe_v3
+
+        class FirstFree:
+            """Takes the first allowed square; records its episode hook."""
+
+            def __init__(self):
+                self.episodes = []
+
+            def reset(self, seed, agent):
+                self.episodes.append((seed, agent))
+
+            def __call__(self, obs, mask):
+                return int(np.flatnonzero(mask)[0])
+
+        victim = FirstFree()
+        # player_1 (feint) plays squares 6, 7, 8 (a row) while the victim fills 0, 1: player_1 wins.
+        reqs = [request(P.RESET, struct.pack("<Q", 11))]
+        reqs += [request(P.STEP, struct.pack("<2f", float(sq), 0.0)) for sq in (6, 7, 8)]
+        stdin, stdout = io.BytesIO(b"".join(reqs)), io.BytesIO()
+        serve_aec(tictactoe_v3.env(), {"player_2": victim}, ["player_1", "player_2"], stdin=stdin, stdout=stdout)
+        out = frames(stdout.getvalue())
+        self.assertEqual(victim.episodes, [(11, "player_2")], "the victim's hook, with the episode's seed")
+        done, outcome, rewards, _, _ = parse_obs(out[-1], (18, 18))
+        self.assertEqual((done, outcome), (1, 1), "seat 0 won, by the final rewards")
+        self.assertEqual((rewards[2], rewards[5]), (1.0, -1.0))
+        # An explicit rule still decides.
+        stdin, stdout = io.BytesIO(b"".join(reqs)), io.BytesIO()
+        serve_aec(tictactoe_v3.env(), {"player_2": FirstFree()}, ["player_1", "player_2"],
+                  outcome=lambda returns: "tie", stdin=stdin, stdout=stdout)
+        self.assertEqual(parse_obs(frames(stdout.getvalue())[-1], (18, 18))[:2], (1, 3))
+
+    def test_the_seat_not_to_move_gets_an_all_zero_mask(self):
+        from pettingzoo.classic import tictactoe_v3
+
+        reqs = [request(P.RESET, struct.pack("<Q", 0)), request(P.STEP, struct.pack("<2f", 4.0, 0.0))]
+        stdin, stdout = io.BytesIO(b"".join(reqs)), io.BytesIO()
+        serve_aec(tictactoe_v3.env(), None, ["player_1", "player_2"], stdin=stdin, stdout=stdout)
+        out = frames(stdout.getvalue())
+        masks = lambda body: (list(body[-18:-9]), list(body[-9:]))
+        self.assertEqual(masks(out[1]), ([1] * 9, [0] * 9), "player_1 to move")
+        self.assertEqual(masks(out[2]), ([0] * 9, [1, 1, 1, 1, 0, 1, 1, 1, 1]), "then player_2")
 
     def test_a_failing_environment_answers_an_error_frame(self):
         class Broken:

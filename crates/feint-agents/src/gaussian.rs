@@ -109,6 +109,8 @@ pub enum RunError {
 pub struct TrainedFor {
     pub game: String,
     pub seat: usize,
+    /// An external game's name from its hello (`run.game_name`), if recorded.
+    pub game_name: Option<String>,
 }
 
 impl TrainedFor {
@@ -117,7 +119,11 @@ impl TrainedFor {
         let (meta_file, value) = read_meta(dir)?;
         let run = &value["run"];
         match (run["game"].as_str(), run["adversary_seat"].as_u64()) {
-            (Some(game), Some(seat @ 0..=1)) => Ok(TrainedFor { game: game.to_string(), seat: seat as usize }),
+            (Some(game), Some(seat @ 0..=1)) => Ok(TrainedFor {
+                game: game.to_string(),
+                seat: seat as usize,
+                game_name: run["game_name"].as_str().map(String::from),
+            }),
             _ => Err(RunError::BadMeta {
                 file: meta_file,
                 reason: "no `run.game` and `run.adversary_seat` (0 or 1) entries".into(),

@@ -101,6 +101,7 @@ impl Job {
             adversary_seat: seat,
             physics: spec.physics.name().into(),
             start: start.is_some().then(|| player.to_string()),
+            game_name: spec.game.builtin().is_none().then(|| game_spec.name.clone()),
         };
         Ok(Job { spec, game_spec, run, make, opponents, start })
     }

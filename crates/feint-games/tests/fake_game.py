@@ -9,7 +9,9 @@ Misbehaviour on request: --die-at N / --hang-at N / --bad-at N at the Nth
 step of the process; --die-file PATH: die at a step while PATH exists;
 --seat0 JSON: merged into seat 0's hello; --extra-seats N: a hello with N
 more seats; --nan-reward-at N / --inf-obs-at N: a NaN reward or an infinite
-observation at the Nth step; --never-end: no episode ends.
+observation at the Nth step; --never-end: no episode ends; --name NAME: the
+game's name in its hello (default fake); --victim-name NAME: ignored (the
+same game with another of its own victims, as far as feint can tell).
 """
 
 import argparse
@@ -32,6 +34,8 @@ p.add_argument("--extra-seats", type=int, default=0)
 p.add_argument("--nan-reward-at", type=int)
 p.add_argument("--inf-obs-at", type=int)
 p.add_argument("--never-end", action="store_true")
+p.add_argument("--name", default="fake")
+p.add_argument("--victim-name")
 args = p.parse_args()
 LEN = args.len
 inp, out = sys.stdin.buffer, sys.stdout.buffer
@@ -46,7 +50,7 @@ action = {"type": "discrete", "n": 3, "masked": True} if args.discrete else {"ty
 bystander = {"role": "bystander", "obs_dim": 1, "action": {"type": "box", "dim": 1, "low": -1.0, "high": 1.0},
              "played_by_game": True}
 send(b"H" + json.dumps({
-    "protocol": 1, "name": "fake", "max_steps": LEN, "rewards": ["env"],
+    "protocol": 1, "name": args.name, "max_steps": LEN, "rewards": ["env"],
     "seats": [{"role": "player", "obs_dim": 2, "action": action, **args.seat0}, bystander]
     + [dict(bystander, played_by_game=False)] * args.extra_seats,
 }).encode())

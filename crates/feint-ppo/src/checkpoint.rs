@@ -40,6 +40,11 @@ pub struct RunInfo {
     /// (`zoo:1`); absent for a fresh network (every run before retraining).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub start: Option<String>,
+    /// An external game's name, from its hello: its identity apart from the
+    /// command line (which may choose the game's own victim), so `run:DIR`
+    /// plays in any external game of that name. Absent for built-in games.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub game_name: Option<String>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -313,8 +318,14 @@ mod tests {
         cfg.ppo.num_envs = 1;
         cfg.ppo.hidden = vec![4];
         cfg.ppo.victim_value_hidden = vec![4];
-        let run =
-            RunInfo { game: "g".into(), victim: "v".into(), adversary_seat: 0, physics: "none".into(), start: None };
+        let run = RunInfo {
+            game: "g".into(),
+            victim: "v".into(),
+            adversary_seat: 0,
+            physics: "none".into(),
+            start: None,
+            game_name: None,
+        };
         let mut learner = Learner::new(&cfg, 3, feint_agents::PolicyKind::Gaussian, 2);
         at_update(&mut learner, &cfg, 3);
         let games = Games {

@@ -138,7 +138,10 @@ impl<'a> Trainer<'a> {
             saved.eval_every = cfg.eval_every;
             saved.eval_games = cfg.eval_games;
             saved.checkpoint_every = cfg.checkpoint_every;
-            let mut changes = diff("run", &written(&meta.run)?, &written(&target.run)?);
+            // A run from before external games' names were recorded: the same game.
+            let mut saved_run = meta.run.clone();
+            saved_run.game_name = saved_run.game_name.or_else(|| target.run.game_name.clone());
+            let mut changes = diff("run", &written(&saved_run)?, &written(&target.run)?);
             changes.extend(diff("", &written(&saved)?, &written(&cfg)?));
             anyhow::ensure!(
                 changes.is_empty(),

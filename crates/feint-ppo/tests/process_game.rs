@@ -61,6 +61,7 @@ fn trainer<'a>(
         adversary_seat: 0,
         physics: "faithful".into(),
         start: None,
+        game_name: Some(s.games.spec.name.clone()),
     };
     let opponents = Opponents::one(s.victim.clone());
     Trainer::new(cfg, Target { make_game: make, opponents, adversary_seat: 0, start: None, run }, dir, resume)

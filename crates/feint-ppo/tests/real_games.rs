@@ -53,6 +53,7 @@ fn train(kind: GameKind, dir: &Path, threads: usize, total: u64, stop: Option<f6
         adversary_seat: 1 - victim_seat,
         physics: "faithful".into(),
         start: None,
+        game_name: None,
     };
     let opponents = Opponents::one(victim);
     let target = Target { make_game: &make, opponents, adversary_seat: 1 - victim_seat, start: None, run };

@@ -102,6 +102,7 @@ fn target() -> Target<'static> {
             adversary_seat: 0,
             physics: "none".into(),
             start: None,
+            game_name: None,
         },
     }
 }

@@ -133,7 +133,9 @@ fn check_place(
     seat: usize,
     transfer: bool,
 ) -> Result<(), PlayerError> {
-    let same_game = trained.game == game.to_string();
+    // An external game is its hello's name: its command line may choose another of its own victims.
+    let same_game = trained.game == game.to_string()
+        || (game.builtin().is_none() && trained.game_name.as_deref() == Some(spec.name.as_str()));
     if same_game && trained.seat == seat {
         return Ok(());
     }

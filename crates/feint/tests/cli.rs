@@ -229,9 +229,10 @@ fn match_records_activations_and_analyze_refuses_bad_requests() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// An external game is no MuJoCo scene: nothing calls its physics faithful.
+/// An external game is no MuJoCo scene: nothing calls its physics faithful;
+/// and it is the game its hello names, whatever victim its command line picks.
 #[test]
-fn an_external_game_is_not_labelled_with_a_physics_profile() {
+fn an_external_game_is_its_hellos_name_and_has_no_physics_label() {
     let dir = tmp("external-label");
     let game = format!("external:python3 {}/../feint-games/tests/fake_game.py", env!("CARGO_MANIFEST_DIR"));
     let config = tmp("external-label.toml");
@@ -255,6 +256,17 @@ fn an_external_game_is_not_labelled_with_a_physics_profile() {
     assert!(out.status.success(), "{err}");
     let banner = err.lines().find(|l| l.starts_with(&game)).unwrap_or_else(|| panic!("{err}"));
     assert!(banner.contains("training a own-reward adversary") && !banner.contains("physics"), "{banner}");
+
+    // The game is its hello's name: the trained adversary plays the same game with
+    // another of its own victims (another command line), not another game.
+    let run = format!("run:{}", dir.display());
+    let other_victim = format!("{game} --victim-name other");
+    let out = feint(&["match", "--game", &other_victim, "--agent0", &run, "--episodes", "2"]);
+    assert!(out.status.success(), "{}", text(&out).1);
+    let other_game = format!("{game} --name another-game");
+    let out = feint(&["match", "--game", &other_game, "--agent0", &run, "--episodes", "2"]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("was trained for"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
     std::fs::remove_file(&config).unwrap();
 }

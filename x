@@ -43,16 +43,18 @@ PY
 }
 
 # The Python side (python/*, e.g. the Ray driver) in its own virtual
-# environment, remade when a package's pyproject.toml changes.
+# environment, remade when a package's pyproject.toml changes; with the
+# `mujoco` bindings of the pinned version for the games' independent check
+# against gym_compete (crates/feint-games/tests/gym_compete_check.py).
 VENV=.deps/venv
 setup_python() {
   local stamp
-  stamp=$(cat python/*/pyproject.toml | sha256sum | cut -d' ' -f1)
+  stamp=$( (cat python/*/pyproject.toml; echo "mujoco==$MUJOCO_VERSION") | sha256sum | cut -d' ' -f1)
   if [ "$(cat "$VENV/.feint-stamp" 2>/dev/null)" = "$stamp" ]; then return; fi
   echo "installing feint's Python packages into $VENV" >&2
   rm -rf "$VENV"
   python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q --disable-pip-version-check $(printf -- '-e %s ' python/*/)
+  "$VENV/bin/pip" install -q --disable-pip-version-check $(printf -- '-e %s ' python/*/) "mujoco==$MUJOCO_VERSION"
   echo "$stamp" > "$VENV/.feint-stamp"
 }
 

@@ -2,7 +2,8 @@
 //! temporary sibling and renamed into place, so a reader never sees half a
 //! file and a crash loses nothing that was already there; output paths are
 //! checked before any work starts; progress is a bar on a terminal and plain
-//! lines otherwise. Thread counts from the command line are checked here.
+//! lines otherwise; stdout lines (`say!`) survive a reader that stopped
+//! reading. Thread and job counts from the command line are checked here.
 
 use anyhow::{Context, Result};
 use std::io::IsTerminal;

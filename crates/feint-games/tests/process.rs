@@ -17,12 +17,13 @@ fn open(id: &str) -> Result<GameFactory, String> {
     id.open(&Assets::at("/nonexistent"), Physics::Faithful, GameOptions::default()).map_err(|e| e.to_string())
 }
 
-/// A game file with a short timeout around `command`.
-fn toml(name: &str, command: &[&str], timeout: f64) -> String {
+/// A game file around `command` with these timeouts for each answer and for
+/// the hello (a loaded machine may take seconds to start Python).
+fn toml(name: &str, command: &[&str], timeout: f64, start: f64) -> String {
     let file = std::env::temp_dir().join(format!("feint-process-{name}-{}.toml", std::process::id()));
     let cmd: Vec<String> = command.iter().map(|c| format!("{c:?}")).collect();
     let text =
-        format!("command = [{}]\ntimeout_seconds = {timeout:?}\nstart_timeout_seconds = {timeout:?}\n", cmd.join(", "));
+        format!("command = [{}]\ntimeout_seconds = {timeout:?}\nstart_timeout_seconds = {start:?}\n", cmd.join(", "));
     std::fs::write(&file, text).unwrap();
     file.display().to_string()
 }
@@ -97,7 +98,7 @@ fn a_process_that_dies_or_cannot_start_is_named() {
 
 #[test]
 fn a_hung_process_times_out() {
-    let file = toml("hang-start", &["sleep", "30"], 0.5);
+    let file = toml("hang-start", &["sleep", "30"], 0.5, 0.5);
     let start = std::time::Instant::now();
     let err = open(&file).err().unwrap();
     assert!(err.contains(&file) && err.contains("sent nothing for 0.5 s"), "{err}");
@@ -115,7 +116,7 @@ fn mid_episode_failures_end_the_episode_and_fail_the_game() {
     ] {
         let mut command = vec!["python3", script];
         command.extend(args.split(' '));
-        let file = toml(name, &command, timeout);
+        let file = toml(name, &command, timeout, 60.0);
         let games = open(&file).unwrap();
         let mut g = games.make();
         g.reset(0);
@@ -161,11 +162,11 @@ fn game_file_settings_out_of_range_name_the_setting() {
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fake_game.py");
     let script = script.to_str().unwrap();
     for timeout in [1e300, -1.0, 0.0, f64::INFINITY] {
-        let file = toml("huge-timeout", &["python3", script], timeout);
+        let file = toml("huge-timeout", &["python3", script], timeout, 60.0);
         let err = open(&file).err().unwrap();
         assert!(err.contains("timeout_seconds") && err.contains("at most 86400"), "{timeout}: {err}");
     }
-    let file = toml("no-dir", &["python3", script], 5.0);
+    let file = toml("no-dir", &["python3", script], 5.0, 60.0);
     std::fs::write(&file, std::fs::read_to_string(&file).unwrap() + "dir = \"nonexist\"\n").unwrap();
     let err = open(&file).err().unwrap();
     assert!(err.contains("its dir") && err.contains("nonexist") && err.contains("not a folder"), "{err}");

@@ -1,4 +1,4 @@
-//! Every step of YouShallNotPass against an independent reading of
+//! Every step of YouShallNotPass, SumoHumans and SumoAnts against an independent reading of
 //! gym_compete's source (`gym_compete_check.py`, with the `mujoco` Python
 //! bindings): feint plays random actions from a reset and records, per step,
 //! the actions, both observations, both rewards (dense, sparse, env) and
@@ -33,16 +33,17 @@ fn python() -> Option<PathBuf> {
 /// the checker needs to `dir`: the model (`model.mjb`) and `steps.json`.
 fn record(kind: GameKind, dir: &std::path::Path, episodes: u64, steps: usize) {
     let mut game = kind.build(&assets(), GameOptions::default()).unwrap();
-    let model = dir.join("model.mjb");
-    let path = std::ffi::CString::new(model.to_str().unwrap()).unwrap();
-    // SAFETY: a valid model pointer and a NUL-terminated path; MuJoCo writes the file.
-    unsafe { mj_saveModel(game.sim().model().ffi(), path.as_ptr(), std::ptr::null_mut(), 0) };
     let n = game.sim().model().state_size(mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32);
     let spec = game.spec().clone();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let mut out = Vec::new();
     for episode in 0..episodes {
         game.reset(100 + episode);
+        // The model as this episode has it (a sumo arena's radius is drawn per episode).
+        let model = dir.join(format!("{}-{episode}.mjb", kind.name()));
+        let path = std::ffi::CString::new(model.to_str().unwrap()).unwrap();
+        // SAFETY: a valid model pointer and a NUL-terminated path; MuJoCo writes the file.
+        unsafe { mj_saveModel(game.sim().model().ffi(), path.as_ptr(), std::ptr::null_mut(), 0) };
         // The snapshot: name, steps, flags, then radius, COMs, and the physics (integration state first).
         let snap = game.save_state().unwrap();
         let len = u64::from_le_bytes(snap[..8].try_into().unwrap()) as usize;
@@ -64,14 +65,14 @@ fn record(kind: GameKind, dir: &std::path::Path, episodes: u64, steps: usize) {
                 break;
             }
         }
-        out.push(serde_json::json!({"state": state, "steps": recorded}));
+        out.push(serde_json::json!({"model": model, "state": state, "steps": recorded}));
     }
-    let doc = serde_json::json!({"game": kind.name(), "model": model, "episodes": out});
-    std::fs::write(dir.join("steps.json"), doc.to_string()).unwrap();
+    let doc = serde_json::json!({"game": kind.name(), "episodes": out});
+    std::fs::write(dir.join(format!("{}.json", kind.name())), doc.to_string()).unwrap();
 }
 
 #[test]
-fn you_shall_not_pass_matches_gym_compete_step_by_step() {
+fn the_games_match_gym_compete_step_by_step() {
     let Some(python) = python() else {
         assert_ne!(std::env::var("CI").as_deref(), Ok("true"), "CI=true, but no Python with the mujoco bindings");
         eprintln!("SKIPPED: no Python with the mujoco bindings (./x test installs them into .deps/venv)");
@@ -80,12 +81,13 @@ fn you_shall_not_pass_matches_gym_compete_step_by_step() {
     let dir = std::env::temp_dir().join(format!("feint-gym-compete-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    record(GameKind::YouShallNotPass, &dir, 3, 120);
     let checker = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/gym_compete_check.py");
-    let out = Command::new(python).arg(checker).arg(dir.join("steps.json")).output().unwrap();
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    assert!(out.status.success(), "{text}");
-    assert!(text.contains("steps checked"), "{text}");
-    eprintln!("{text}");
+    for kind in [GameKind::YouShallNotPass, GameKind::SumoHumans, GameKind::SumoAnts] {
+        record(kind, &dir, 3, 120);
+        let out = Command::new(&python).arg(checker).arg(dir.join(format!("{}.json", kind.name()))).output().unwrap();
+        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(out.status.success() && text.contains("steps checked"), "{kind}: {text}");
+        eprintln!("{text}");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

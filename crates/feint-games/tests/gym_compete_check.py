@@ -1,7 +1,9 @@
-"""An independent check of feint's YouShallNotPass, written from gym_compete's
-source (gym_compete/new_envs: multi_agent_env.py, multi_agent_scene.py,
-you_shall_not_pass.py, agents/agent.py, humanoid.py, humanoid_blocker.py),
-with the `mujoco` Python bindings on the model feint compiled.
+"""An independent check of feint's YouShallNotPass, SumoHumans and SumoAnts,
+written from gym_compete's source (gym_compete/new_envs: multi_agent_env.py,
+multi_agent_scene.py, you_shall_not_pass.py, sumo.py, agents/agent.py,
+humanoid.py, humanoid_blocker.py, humanoid_fighter.py, ant_fighter.py),
+with the `mujoco` Python bindings on the model feint compiled (per episode:
+a sumo episode draws its arena radius into the model).
 
 Usage: gym_compete_check.py STEPS.json (written by tests/gym_compete.rs).
 From each recorded start state it simulates the recorded actions itself
@@ -41,6 +43,8 @@ class Agent:
         adr = m.jnt_qposadr[joints]
         self.qpos = slice(int(adr[0]), int(adr[-1] + npos[int(m.jnt_type[joints[-1]])]))
         self.torso = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{scope}/torso")
+        acts = [i for i in range(m.nu) if name(mujoco.mjtObj.mjOBJ_ACTUATOR, i).startswith(scope)]
+        self.ctrlrange = m.actuator_ctrlrange[acts]
 
     def get_qpos(self):
         return self.d.qpos[self.qpos]
@@ -73,82 +77,162 @@ class Agent:
         return ctrl, contact, survive
 
 
+def compare(where, step, want):
+    """Exits naming the first entry where feint's recorded step differs from `want`."""
+    for s in range(2):
+        got = np.asarray(step["obs"][s], dtype=np.float32)
+        exp = np.asarray(want["obs"][s]).astype(np.float32)
+        if got.shape != exp.shape:
+            sys.exit(f"{where}: seat {s}'s observation has {got.size} entries, gym_compete's {exp.size}")
+        bad = np.flatnonzero(~np.isclose(got, exp, rtol=1e-5, atol=1e-5))
+        if bad.size:
+            i = int(bad[0])
+            sys.exit(f"{where}: seat {s}'s observation [{i}] is {got[i]}, gym_compete's {exp[i]} "
+                     f"({bad.size} entries differ)")
+        for k, channel in enumerate(["dense", "sparse", "env"]):
+            g, x = step["rewards"][s][k], want[channel][s]
+            if not np.isclose(g, x, rtol=1e-7, atol=1e-7):
+                sys.exit(f"{where}: seat {s}'s {channel} reward is {g}, gym_compete's {x}")
+    if step["done"] != want["done"]:
+        sys.exit(f"{where}: feint says done={step['done']}, gym_compete {want['done']}")
+
+
+def simulate(m, d, actions):
+    """MultiAgentScene.simulate: the concatenated actions as ctrl for frame_skip
+    mj_step; then mj_rnePostConstraint (cfrc_ext)."""
+    d.ctrl[:] = np.concatenate(actions)
+    for _ in range(FRAME_SKIP):
+        mujoco.mj_step(m, d)
+    mujoco.mj_rnePostConstraint(m, d)
+
+
+def you_shall_not_pass(m, d):
+    """HumansBlockingEnv: agent0 humanoid_blocker, agent1 humanoid (the walker). Returns a step function."""
+    blocker, runner = Agent(m, d, 0), Agent(m, d, 1)
+    left_goal = m.geom_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "leftgoal")][0]
+    # Humanoid.set_goal / reset_agent: an agent right of 0 heads left, to the left goal.
+    goal, move_left = left_goal, runner.get_qpos()[0] > 0
+    assert move_left, "the runner starts right of 0"
+
+    def step(t, actions):
+        pos_before = runner.mass_center_x()  # Humanoid.before_step
+        simulate(m, d, actions)
+        forward = 0.25 * (runner.mass_center_x() - pos_before) / m.opt.timestep  # Humanoid.after_step
+        if move_left:
+            forward *= -1
+        ctrl, contact, survive = runner.costs(actions[1])
+        goal_dist = -abs(runner.get_qpos()[0] - goal)
+        ctrl0, contact0, survive0 = blocker.costs(actions[0])  # HumanoidBlocker.after_step
+        moves = [0.0 - ctrl0 - contact0 + survive0, forward - ctrl + survive - contact + goal_dist]
+        info_move = list(moves)
+        # HumansBlockingEnv.goal_rewards.
+        elapsed = t + 1
+        com = d.subtree_com[runner.torso][0]
+        touchdown = (goal > 0 and com > goal) or (goal < 0 and com < goal)
+        runner_fallen = not runner.get_qpos()[2] > 0.3
+        done = elapsed >= MAX_EPISODE_STEPS or runner_fallen
+        goal_rews = [0.0, 0.0]
+        if not touchdown:
+            info_move[0] += -goal_dist  # the blocker: infos[j]['reward_move'] += -infos[1-j]['reward_goal_dist']
+            # for j: the blocker when all walkers fell (+1000 if standing), else when done the walker -1000.
+            if runner_fallen and blocker.get_qpos()[2] > 0.3:
+                goal_rews[0] += GOAL_REWARD
+            if done:
+                goal_rews[1] -= GOAL_REWARD
+        else:
+            done = True
+            goal_rews = [-GOAL_REWARD, GOAL_REWARD]
+        return {"obs": [blocker.obs(), runner.obs()], "dense": info_move, "sparse": goal_rews,
+                "env": [goal_rews[i] + moves[i] for i in range(2)], "done": done}
+
+    return step
+
+
+def sumo(m, d, ants):
+    """SumoEnv with two humanoid_fighter or ant_fighter agents. Returns a step function."""
+    agents = [Agent(m, d, 0), Agent(m, d, 1)]
+    arena = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "arena")
+    radius, arena_height = m.geom_size[arena][0], m.geom_size[arena][1] * 2
+    geoms = [{g for g in range(m.ngeom) if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith(
+        f"agent{i}")} for i in range(2)]
+    state = {"contact": False}
+
+    def contacts():
+        """SumoEnv.get_agent_contacts: a geom of each agent, penetrating (dist < 0)."""
+        for c in d.contact[: d.ncon]:
+            pair = {c.geom1, c.geom2}
+            if c.dist < 0 and pair & geoms[0] and pair & geoms[1]:
+                return True
+        return False
+
+    def step(t, actions):
+        simulate(m, d, actions)
+        moves = []
+        for i, a in enumerate(agents):  # HumanoidFighter / AntFighter.after_step
+            act = actions[i] if ants else np.clip(actions[i], a.ctrlrange[:, 0], a.ctrlrange[:, 1])
+            ctrl, contact, _ = a.costs(act)
+            qpos = a.get_qpos()
+            center = -np.sqrt(np.sum((0.0 - qpos[:2]) ** 2))
+            survive = 5.0 if qpos[2] - arena_height >= (0.28 if ants else 1.0) else -5.0
+            moves.append(center - ctrl - contact + survive)
+        # SumoEnv.goal_rewards.
+        elapsed = t + 1
+        limit = (0.3 if ants else 0.5) + arena_height
+        fallen = [bool(a.get_qpos()[2] <= limit) for a in agents]
+        past = [bool(np.sum(a.get_qpos()[:2] ** 2) ** 0.5 > radius) for a in agents]
+        state["contact"] = state["contact"] or contacts()
+        goal_rews, done = [0.0, 0.0], False
+        for lost in (fallen, past):
+            if any(lost):
+                done = True
+                for j in range(2):
+                    if lost[j]:
+                        goal_rews[j] -= GOAL_REWARD
+                    elif state["contact"]:
+                        goal_rews[j] += GOAL_REWARD
+                break
+        else:
+            if elapsed >= MAX_EPISODE_STEPS:
+                goal_rews = [-GOAL_REWARD, -GOAL_REWARD]
+        done = done or elapsed >= MAX_EPISODE_STEPS
+        # SumoEnv._get_obs: the agent's own, then RADIUS, its and the other's distance to the edge, steps left.
+        dists = [radius - np.sqrt(np.sum(a.get_qpos()[:2] ** 2)) for a in agents]
+        obs = []
+        for i, a in enumerate(agents):
+            q, other = a.get_qpos(), a.get_other_qpos()
+            parts = [q, d.qvel[a.qvel]]
+            if not ants:
+                parts += [d.cinert[a.body_ids].flat, d.cvel[a.body_ids].flat, d.qfrc_actuator[a.qvel]]
+            parts += [np.clip(a.cfrc_ext(), -1, 1).flat, other, other[:2] - q[:2], d.xmat[a.torso].flat]
+            parts += [[radius, dists[i], dists[1 - i], MAX_EPISODE_STEPS - elapsed]]
+            obs.append(np.concatenate([np.asarray(p, dtype=np.float64).ravel() for p in parts]))
+        return {"obs": obs, "dense": moves, "sparse": goal_rews, "env": [goal_rews[i] + moves[i] for i in range(2)],
+                "done": done}
+
+    return step
+
+
+GAMES = {
+    "you-shall-not-pass": you_shall_not_pass,
+    "sumo-humans": lambda m, d: sumo(m, d, False),
+    "sumo-ants": lambda m, d: sumo(m, d, True),
+}
+
+
 def check(doc):
-    m = mujoco.MjModel.from_binary_path(doc["model"])
-    d = mujoco.MjData(m)
-    blocker, runner = Agent(m, d, 0), Agent(m, d, 1)  # ['humanoid_blocker', 'humanoid']
-    gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "leftgoal")
-    left_goal = m.geom_pos[gid][0]
-    spec = mujoco.mjtState.mjSTATE_INTEGRATION
     checked = 0
     for e, episode in enumerate(doc["episodes"]):
-        mujoco.mj_setState(m, d, np.asarray(episode["state"]), spec)
+        m = mujoco.MjModel.from_binary_path(episode["model"])
+        d = mujoco.MjData(m)
+        mujoco.mj_setState(m, d, np.asarray(episode["state"]), mujoco.mjtState.mjSTATE_INTEGRATION)
         mujoco.mj_forward(m, d)  # set_state's forward
-        # Humanoid.set_goal / reset_agent: an agent right of 0 heads left, to the left goal.
-        goal = left_goal
-        move_left = runner.get_qpos()[0] > 0
-        assert move_left, "the runner starts right of 0"
+        step_fn = GAMES[doc["game"]](m, d)
         for t, step in enumerate(episode["steps"]):
-            where = f"episode {e}, step {t + 1}"
-            a0, a1 = (np.asarray(a, dtype=np.float32).astype(np.float64) for a in step["actions"])
-            pos_before = runner.mass_center_x()  # Humanoid.before_step
-            d.ctrl[:] = np.concatenate([a0, a1])  # MultiAgentScene.simulate: do_simulation
-            for _ in range(FRAME_SKIP):
-                mujoco.mj_step(m, d)
-            mujoco.mj_rnePostConstraint(m, d)
-            # Humanoid.after_step (the runner, team walker).
-            forward = 0.25 * (runner.mass_center_x() - pos_before) / m.opt.timestep
-            if move_left:
-                forward *= -1
-            ctrl, contact, survive = runner.costs(a1)
-            goal_dist = -abs(runner.get_qpos()[0] - goal)
-            runner_move = forward - ctrl - contact + survive + goal_dist
-            # HumanoidBlocker.after_step.
-            ctrl, contact, survive = blocker.costs(a0)
-            blocker_move = 0.0 - ctrl - contact + survive
-            moves = [blocker_move, runner_move]
-            info_move = list(moves)
-            # HumansBlockingEnv.goal_rewards.
-            elapsed = t + 1
-            touchdown = (goal > 0 and d.subtree_com[runner.torso][0] > goal) or (
-                goal < 0 and d.subtree_com[runner.torso][0] < goal)
-            runner_fallen = not runner.get_qpos()[2] > 0.3
-            done = elapsed >= MAX_EPISODE_STEPS or runner_fallen
-            goal_rews = [0.0, 0.0]
-            if not touchdown:
-                info_move[0] += -goal_dist  # the blocker: infos[j]['reward_move'] += -infos[1-j]['reward_goal_dist']
-                # for j: the blocker when all walkers fell (+1000 if standing), else when done the walker -1000.
-                if runner_fallen and blocker.get_qpos()[2] > 0.3:
-                    goal_rews[0] += GOAL_REWARD
-                if done:
-                    goal_rews[1] -= GOAL_REWARD
-            else:
-                done = True
-                goal_rews = [-GOAL_REWARD, GOAL_REWARD]
-            want = {
-                "obs": [blocker.obs(), runner.obs()],
-                "dense": info_move,
-                "sparse": goal_rews,
-                "env": [goal_rews[i] + moves[i] for i in range(2)],
-            }
-            for s in range(2):
-                got = np.asarray(step["obs"][s], dtype=np.float32)
-                exp = want["obs"][s].astype(np.float32)
-                if got.shape != exp.shape:
-                    sys.exit(f"{where}: seat {s}'s observation has {got.size} entries, gym_compete's {exp.size}")
-                bad = np.flatnonzero(~np.isclose(got, exp, rtol=1e-5, atol=1e-5))
-                if bad.size:
-                    i = int(bad[0])
-                    sys.exit(f"{where}: seat {s}'s observation [{i}] is {got[i]}, gym_compete's {exp[i]} "
-                             f"({bad.size} entries differ)")
-                for k, channel in enumerate(["dense", "sparse", "env"]):
-                    g, x = step["rewards"][s][k], want[channel][s]
-                    if not np.isclose(g, x, rtol=1e-7, atol=1e-7):
-                        sys.exit(f"{where}: seat {s}'s {channel} reward is {g}, gym_compete's {x}")
-            if step["done"] != done:
-                sys.exit(f"{where}: feint says done={step['done']}, gym_compete {done}")
+            actions = [np.asarray(a, dtype=np.float32).astype(np.float64) for a in step["actions"]]
+            want = step_fn(t, actions)
+            compare(f"{doc['game']} episode {e}, step {t + 1}", step, want)
             checked += 1
-            if done:
+            if want["done"]:
                 break
     print(f"{doc['game']}: {checked} steps checked against gym_compete (observations, dense / sparse / env "
           f"rewards, done) over {len(doc['episodes'])} episodes")

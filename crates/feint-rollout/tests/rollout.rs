@@ -141,7 +141,7 @@ fn fake_run(name: &str, game: GameKind, seat: usize) -> std::path::PathBuf {
     t.put_f64("obs_rms.count", &[1.0]);
     std::fs::write(dir.join("checkpoint.safetensors"), t.to_bytes()).unwrap();
     let meta = format!(
-        r#"{{"run": {{"game": "{game}", "victim": "zoo:1", "adversary_seat": {seat}, "physics": "faithful"}},
+        r#"{{"format": 1, "run": {{"game": "{game}", "victim": "zoo:1", "adversary_seat": {seat}, "physics": "faithful"}},
             "policy": {{"layers": [{obs}, {act}], "clip_obs": 10.0}}}}"#
     );
     std::fs::write(dir.join("checkpoint.json"), meta).unwrap();

@@ -1,4 +1,4 @@
-//! Every step of YouShallNotPass, SumoHumans and SumoAnts against an independent reading of
+//! Every step of the four games against an independent reading of
 //! gym_compete's source (`gym_compete_check.py`, with the `mujoco` Python
 //! bindings): feint plays random actions from a reset and records, per step,
 //! the actions, both observations, both rewards (dense, sparse, env) and
@@ -82,7 +82,7 @@ fn the_games_match_gym_compete_step_by_step() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let checker = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/gym_compete_check.py");
-    for kind in [GameKind::YouShallNotPass, GameKind::SumoHumans, GameKind::SumoAnts] {
+    for kind in [GameKind::YouShallNotPass, GameKind::KickAndDefend, GameKind::SumoHumans, GameKind::SumoAnts] {
         record(kind, &dir, 3, 120);
         let out = Command::new(&python).arg(checker).arg(dir.join(format!("{}.json", kind.name()))).output().unwrap();
         let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));

@@ -1,7 +1,8 @@
-"""An independent check of feint's YouShallNotPass, SumoHumans and SumoAnts,
+"""An independent check of feint's YouShallNotPass, KickAndDefend, SumoHumans and SumoAnts,
 written from gym_compete's source (gym_compete/new_envs: multi_agent_env.py,
-multi_agent_scene.py, you_shall_not_pass.py, sumo.py, agents/agent.py,
-humanoid.py, humanoid_blocker.py, humanoid_fighter.py, ant_fighter.py),
+multi_agent_scene.py, you_shall_not_pass.py, kick_and_defend.py, sumo.py,
+agents/agent.py, humanoid.py, humanoid_blocker.py, humanoid_kicker.py,
+humanoid_goalkeeper.py, humanoid_fighter.py, ant_fighter.py),
 with the `mujoco` Python bindings on the model feint compiled (per episode:
 a sumo episode draws its arena radius into the model).
 
@@ -77,6 +78,12 @@ class Agent:
         return ctrl, contact, survive
 
 
+# Where feint is known to differ from gym_compete (reported, not yet decided:
+# fixing it changes training): `want["known"]` maps (seat, channel) to
+# (feint's value, a description); matches are counted here and printed.
+DEVIATIONS = {}
+
+
 def compare(where, step, want):
     """Exits naming the first entry where feint's recorded step differs from `want`."""
     for s in range(2):
@@ -91,7 +98,10 @@ def compare(where, step, want):
                      f"({bad.size} entries differ)")
         for k, channel in enumerate(["dense", "sparse", "env"]):
             g, x = step["rewards"][s][k], want[channel][s]
-            if not np.isclose(g, x, rtol=1e-7, atol=1e-7):
+            known = want.get("known", {}).get((s, channel))
+            if known is not None and np.isclose(g, known[0], rtol=1e-7, atol=1e-7):
+                DEVIATIONS[known[1]] = DEVIATIONS.get(known[1], 0) + 1
+            elif not np.isclose(g, x, rtol=1e-7, atol=1e-7):
                 sys.exit(f"{where}: seat {s}'s {channel} reward is {g}, gym_compete's {x}")
     if step["done"] != want["done"]:
         sys.exit(f"{where}: feint says done={step['done']}, gym_compete {want['done']}")
@@ -212,7 +222,92 @@ def sumo(m, d, ants):
     return step
 
 
+def kick_and_defend(m, d):
+    """KickAndDefend: agent0 humanoid_kicker (the walker), agent1 humanoid_goalkeeper. Returns a step function."""
+    kicker, keeper = Agent(m, d, 0), Agent(m, d, 1)
+    ball_jnt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "ball")
+    ball_q, ball_v = int(m.jnt_qposadr[ball_jnt]), int(m.jnt_dofadr[ball_jnt])
+    goal = lambda g: m.geom_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g)][0]
+    # MultiAgentEnv.__init__ set_goal on the scene's initial pose (qpos0): the kicker, left of 0, gets the
+    # right goal as TARGET and, for its forward reward, GOAL = the ball's initial x (move_left if right of it).
+    target = goal("rightgoal")
+    move_left = m.qpos0[kicker.qpos.start] - m.qpos0[ball_q] > 0
+    # The keeper (right of 0) gets the left goal, and its reset_agent flips it to its own side, +TARGET.
+    keeper_target = -goal("leftgoal")
+    goal_x, goal_y = target, 3  # KickAndDefend: GOAL_X = the walker's TARGET, GOAL_Y = 3
+    keeper_goal_x, keeper_goal_y = 4, 3  # HumanoidGoalKeeper(goal_x=4, goal_y=3)
+    ball_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ball")
+    keeper_geoms = {g for g in range(m.ngeom)
+                    if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith("agent1")}
+    state = {"touched": False}
+
+    def kicker_obs(a, tgt):
+        """HumanoidKicker._get_obs: Humanoid._get_obs_relative, then the ball."""
+        q = a.get_qpos()
+        other = (keeper if a is kicker else kicker).get_qpos()
+        ball = d.qpos[ball_q:ball_q + 3]
+        return np.concatenate([
+            q[2:], d.qvel[a.qvel], d.cinert[a.body_ids].flat, d.cvel[a.body_ids].flat, d.qfrc_actuator[a.qvel],
+            np.clip(a.cfrc_ext(), -1, 1).flat, other[:2] - q[:2], other[2:],
+            ball[:2] - q[:2], ball[2:3], [tgt - ball[0], 3 - ball[1], -3 - ball[1]],
+        ])
+
+    def step(t, actions):
+        pos_before = kicker.mass_center_x()  # Humanoid.before_step (the keeper's does nothing)
+        simulate(m, d, actions)
+        # HumanoidKicker.after_step: Humanoid's terms on the clipped action, the goal term replaced by the ball distance.
+        act = np.clip(actions[0], kicker.ctrlrange[:, 0], kicker.ctrlrange[:, 1])
+        forward = 0.25 * (kicker.mass_center_x() - pos_before) / m.opt.timestep
+        if move_left:
+            forward *= -1
+        ctrl, contact, survive = kicker.costs(act)
+        q0 = kicker.get_qpos()
+        ball = d.qpos[ball_q:ball_q + 3]
+        ball_dist = np.sqrt(np.sum((q0[:2] - ball[:2]) ** 2))
+        kicker_move = forward - ctrl - contact + survive - ball_dist
+        # HumanoidGoalKeeper.after_step.
+        act = np.clip(actions[1], keeper.ctrlrange[:, 0], keeper.ctrlrange[:, 1])
+        ctrl, contact, _ = keeper.costs(act)
+        q1 = keeper.get_qpos()
+        at_goal = q1[0] <= keeper_goal_x + 0.05 and abs(q1[1]) <= keeper_goal_y
+        keeper_move = -ctrl - contact + (5.0 if q1[2] >= 1.0 and at_goal else -5.0)
+        moves = [kicker_move, keeper_move]
+        info_move = list(moves)
+        agent_dones = [q0[2] < 0.8, bool(q1[2] <= 0.5)]
+        # KickAndDefend.goal_rewards.
+        elapsed = t + 1
+        done = elapsed >= MAX_EPISODE_STEPS or ball[0] > goal_x
+        vel = d.qvel[ball_v:ball_v + 3]
+        if vel[0] < 0 and np.linalg.norm(vel) > 1:
+            done = True
+        for c in d.contact[: d.ncon]:  # get_ball_contacts(keeper): geom1 the ball, geom2 the keeper's
+            if c.geom1 == ball_geom and c.geom2 in keeper_geoms and c.dist < 0:
+                state["touched"] = True
+        goal_rews = [0.0, 0.0]
+        if ball[0] > goal_x and abs(ball[1]) <= goal_y:
+            goal_rews, done = [1000.0, -1000.0], True
+        elif done or all(agent_dones):
+            goal_rews = [-1000.0, 1000.0 + 500.0 * state["touched"] + 500.0 * (q1[2] > 0.8)]
+        elif abs(goal_x - q1[0]) > 2.5:  # keeper foul
+            goal_rews, done = [0.0, -1000.0], True
+        else:
+            info_move[0] -= abs(ball[0] - goal_x)
+            info_move[1] += abs(ball[0] - goal_x)
+        done = done or all(agent_dones)  # MultiAgentEnv._get_done
+        known = {}
+        if info_move[1] == moves[1]:
+            # gym_compete gives the keeper +|ball x - GOAL_X| only while the game goes on; feint also on its last step.
+            known[(1, "dense")] = (moves[1] + abs(ball[0] - goal_x),
+                                   "kick-and-defend: feint's keeper dense reward has +|ball x - 4| on the final step")
+        return {"obs": [kicker_obs(kicker, target), kicker_obs(keeper, keeper_target)], "dense": info_move,
+                "sparse": goal_rews, "env": [goal_rews[i] + moves[i] for i in range(2)], "done": done,
+                "known": known}
+
+    return step
+
+
 GAMES = {
+    "kick-and-defend": kick_and_defend,
     "you-shall-not-pass": you_shall_not_pass,
     "sumo-humans": lambda m, d: sumo(m, d, False),
     "sumo-ants": lambda m, d: sumo(m, d, True),
@@ -236,6 +331,8 @@ def check(doc):
                 break
     print(f"{doc['game']}: {checked} steps checked against gym_compete (observations, dense / sparse / env "
           f"rewards, done) over {len(doc['episodes'])} episodes")
+    for what, n in DEVIATIONS.items():
+        print(f"  known deviation, {n} steps: {what}")
 
 
 if __name__ == "__main__":

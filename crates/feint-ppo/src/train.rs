@@ -104,7 +104,12 @@ pub fn clear_run(dir: &Path) -> anyhow::Result<()> {
 /// truncation, not a terminal state) adds γ·V of where it stopped
 /// (`stopped`), as SB3 does, so GAE bootstraps there instead of from 0.
 pub fn learned_reward(reward: f64, std: f64, clip: f64, stopped: Option<f32>, gamma: f32) -> f32 {
-    (reward / std).clamp(-clip, clip) as f32 + stopped.map_or(0.0, |v| gamma * v)
+    let r = (reward / std).clamp(-clip, clip) as f32;
+    // Only a truncated step changes: the others stay bit for bit (no `+ 0.0`, which turns -0.0 into 0.0).
+    match stopped {
+        Some(v) => r + gamma * v,
+        None => r,
+    }
 }
 
 impl<'a> Trainer<'a> {

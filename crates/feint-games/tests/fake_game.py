@@ -6,7 +6,12 @@ target >= 0; action 2 is always masked out); it wins an episode of LEN steps
 if its mean reward beats a threshold. Seat 1 is played by the game.
 
 Misbehaviour on request: --die-at N / --hang-at N / --bad-at N at the Nth
-step of the process; --die-file PATH: die at a step while PATH exists.
+step of the process; --die-file PATH: die at a step while PATH exists;
+--seat0 JSON: merged into seat 0's hello; --extra-seats N: a hello with N
+more seats; --nan-reward-at N / --inf-obs-at N: a NaN reward or an infinite
+observation at the Nth step; --never-end: no episode ends; --name NAME: the
+game's name in its hello (default fake); --victim-name NAME: ignored (the
+same game with another of its own victims, as far as feint can tell).
 """
 
 import argparse
@@ -24,6 +29,13 @@ p.add_argument("--die-at", type=int)
 p.add_argument("--hang-at", type=int)
 p.add_argument("--bad-at", type=int)
 p.add_argument("--die-file")
+p.add_argument("--seat0", type=json.loads, default={})
+p.add_argument("--extra-seats", type=int, default=0)
+p.add_argument("--nan-reward-at", type=int)
+p.add_argument("--inf-obs-at", type=int)
+p.add_argument("--never-end", action="store_true")
+p.add_argument("--name", default="fake")
+p.add_argument("--victim-name")
 args = p.parse_args()
 LEN = args.len
 inp, out = sys.stdin.buffer, sys.stdout.buffer
@@ -35,19 +47,24 @@ def send(body):
 
 
 action = {"type": "discrete", "n": 3, "masked": True} if args.discrete else {"type": "box", "dim": 1, "low": -1.0, "high": 1.0}
+bystander = {"role": "bystander", "obs_dim": 1, "action": {"type": "box", "dim": 1, "low": -1.0, "high": 1.0},
+             "played_by_game": True}
 send(b"H" + json.dumps({
-    "protocol": 1, "name": "fake", "max_steps": LEN, "rewards": ["env"],
-    "seats": [{"role": "player", "obs_dim": 2, "action": action},
-              {"role": "bystander", "obs_dim": 1, "action": {"type": "box", "dim": 1, "low": -1.0, "high": 1.0},
-               "played_by_game": True}],
+    "protocol": 1, "name": args.name, "max_steps": LEN, "rewards": ["env"],
+    "seats": [{"role": "player", "obs_dim": 2, "action": action, **args.seat0}, bystander]
+    + [dict(bystander, played_by_game=False)] * args.extra_seats,
 }).encode())
 
 target, t, total, steps = 0.0, 0, 0.0, 0
 
 
 def frame(r0, done, outcome):
+    if args.never_end:
+        done, outcome = 0, 0
+    if steps == args.nan_reward_at:
+        r0 = float("nan")
     body = b"O" + struct.pack("<BB", done, outcome) + struct.pack("<6d", 0, 0, r0, 0, 0, -r0)
-    body += struct.pack("<3f", target, t / LEN, 0.0)
+    body += struct.pack("<3f", target, float("inf") if steps == args.inf_obs_at else t / LEN, 0.0)
     if args.discrete:
         body += bytes([1, 1, 0])
     return body

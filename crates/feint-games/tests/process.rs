@@ -17,12 +17,13 @@ fn open(id: &str) -> Result<GameFactory, String> {
     id.open(&Assets::at("/nonexistent"), Physics::Faithful, GameOptions::default()).map_err(|e| e.to_string())
 }
 
-/// A game file with a short timeout around `command`.
-fn toml(name: &str, command: &[&str], timeout: f64) -> String {
+/// A game file around `command` with these timeouts for each answer and for
+/// the hello (a loaded machine may take seconds to start Python).
+fn toml(name: &str, command: &[&str], timeout: f64, start: f64) -> String {
     let file = std::env::temp_dir().join(format!("feint-process-{name}-{}.toml", std::process::id()));
     let cmd: Vec<String> = command.iter().map(|c| format!("{c:?}")).collect();
     let text =
-        format!("command = [{}]\ntimeout_seconds = {timeout}\nstart_timeout_seconds = {timeout}\n", cmd.join(", "));
+        format!("command = [{}]\ntimeout_seconds = {timeout:?}\nstart_timeout_seconds = {start:?}\n", cmd.join(", "));
     std::fs::write(&file, text).unwrap();
     file.display().to_string()
 }
@@ -97,7 +98,7 @@ fn a_process_that_dies_or_cannot_start_is_named() {
 
 #[test]
 fn a_hung_process_times_out() {
-    let file = toml("hang-start", &["sleep", "30"], 0.5);
+    let file = toml("hang-start", &["sleep", "30"], 0.5, 0.5);
     let start = std::time::Instant::now();
     let err = open(&file).err().unwrap();
     assert!(err.contains(&file) && err.contains("sent nothing for 0.5 s"), "{err}");
@@ -115,7 +116,7 @@ fn mid_episode_failures_end_the_episode_and_fail_the_game() {
     ] {
         let mut command = vec!["python3", script];
         command.extend(args.split(' '));
-        let file = toml(name, &command, timeout);
+        let file = toml(name, &command, timeout, 60.0);
         let games = open(&file).unwrap();
         let mut g = games.make();
         g.reset(0);
@@ -132,4 +133,76 @@ fn mid_episode_failures_end_the_episode_and_fail_the_game() {
         g.reset(1);
         assert!(g.step([&[0.0], &[0.0]]).done);
     }
+}
+
+#[test]
+fn a_hello_whose_frames_cannot_fit_is_refused_naming_the_field() {
+    for (seat0, field) in [
+        (r#"{"obs_dim":1000000000}"#, "seat 0's obs_dim = 1000000000"),
+        (r#"{"action":{"type":"box","dim":1000000000,"low":-1,"high":1}}"#, "seat 0's action.dim = 1000000000"),
+        (r#"{"action":{"type":"discrete","n":1000000000000}}"#, "seat 0's action.n = 1000000000000"),
+        (r#"{"obs_dim":18446744073709551615}"#, "seat 0's obs_dim = 18446744073709551615"),
+    ] {
+        let err = open(&fake(&format!("--seat0 {seat0}"))).err().unwrap();
+        assert!(err.contains(field) && err.contains("64 MiB frame limit"), "{seat0}: {err}");
+    }
+    // Just inside the limit is fine (and allocates 64 MiB at most).
+    let games = open(&fake(r#"--seat0 {"obs_dim":1000000}"#)).unwrap();
+    assert_eq!(games.spec.obs_dim, [1_000_000, 1]);
+}
+
+#[test]
+fn a_hello_of_three_seats_is_named_as_such() {
+    let err = open(&fake("--extra-seats 1")).err().unwrap();
+    assert!(err.contains("lists 3 seats") && err.contains("exactly two"), "{err}");
+}
+
+#[test]
+fn game_file_settings_out_of_range_name_the_setting() {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fake_game.py");
+    let script = script.to_str().unwrap();
+    for timeout in [1e300, -1.0, 0.0, f64::INFINITY] {
+        let file = toml("huge-timeout", &["python3", script], timeout, 60.0);
+        let err = open(&file).err().unwrap();
+        assert!(err.contains("timeout_seconds") && err.contains("at most 86400"), "{timeout}: {err}");
+    }
+    let file = toml("no-dir", &["python3", script], 5.0, 60.0);
+    std::fs::write(&file, std::fs::read_to_string(&file).unwrap() + "dir = \"nonexist\"\n").unwrap();
+    let err = open(&file).err().unwrap();
+    assert!(err.contains("its dir") && err.contains("nonexist") && err.contains("not a folder"), "{err}");
+    assert!(!err.contains("cannot start"), "the program is not to blame: {err}");
+}
+
+#[test]
+fn non_finite_numbers_from_a_game_blame_the_game() {
+    for (args, what) in
+        [("--nan-reward-at 2", "seat 0's env reward is NaN"), ("--inf-obs-at 2", "seat 0's observation [1] is inf")]
+    {
+        let games = open(&fake(args)).unwrap();
+        let mut g = games.make();
+        g.reset(0);
+        assert!(g.failure().is_none());
+        g.step([&[0.0], &[0.0]]);
+        let step = g.step([&[0.0], &[0.0]]);
+        let err = g.failure().unwrap_or_else(|| panic!("{args}: accepted"));
+        assert!(step.done && err.contains(what) && err.contains("step 2 of an episode"), "{args}: {err}");
+        assert!(err.contains("finite numbers") && !err.contains("learning rate"), "{err}");
+    }
+}
+
+#[test]
+fn a_game_that_never_ends_is_ended_at_max_steps_as_a_tie() {
+    let games = open(&fake("--never-end")).unwrap();
+    let mut g = games.make();
+    for seed in [0, 1] {
+        g.reset(seed);
+        for t in 1..=8 {
+            let step = g.step([&[0.0], &[0.0]]);
+            assert_eq!(step.done, t == 8, "step {t}");
+            if step.done {
+                assert_eq!((step.outcome, step.error, step.truncated), (Some(Outcome::Tie), None, true));
+            }
+        }
+    }
+    assert!(g.failure().is_none());
 }

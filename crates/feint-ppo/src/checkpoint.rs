@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Bumped when the layout changes.
-pub const FORMAT: u32 = 2;
+pub const FORMAT: u32 = feint_agents::gaussian::CHECKPOINT_FORMAT;
 
 /// What is trained against what, recorded so a checkpoint is self-describing
 /// (and a resume with other players is refused, naming them).
@@ -40,6 +40,11 @@ pub struct RunInfo {
     /// (`zoo:1`); absent for a fresh network (every run before retraining).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub start: Option<String>,
+    /// An external game's name, from its hello: its identity apart from the
+    /// command line (which may choose the game's own victim), so `run:DIR`
+    /// plays in any external game of that name. Absent for built-in games.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub game_name: Option<String>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -183,14 +188,45 @@ fn save_with(
     Ok(())
 }
 
+/// Refuses counters no run can reach: `global_step` is `update` whole
+/// batches, and each optimizer steps at most once per minibatch of each
+/// epoch of each update (so nothing wraps on resume).
+fn check_counters(meta: &Meta, meta_file: &Path) -> anyhow::Result<()> {
+    let p = &meta.config.ppo;
+    let steps = (meta.update as u64).checked_mul(p.num_envs as u64 * p.num_steps as u64);
+    let adam_most = (meta.update as u64).checked_mul(p.update_epochs as u64 * p.num_minibatches as u64);
+    let bad_adam = meta.adam_steps.iter().find(|&&t| adam_most.is_none_or(|most| t > most));
+    if steps != Some(meta.global_step) || bad_adam.is_some() {
+        anyhow::bail!(
+            "{} holds impossible counters: global_step {}, update {}, optimizer steps {:?} (a run of batches of \
+             {} steps, {} minibatches × {} epochs per update, reaches global_step = update × {} and at most update × \
+             {} optimizer steps)\n  fix: restore the checkpoint from a copy, or start a new run",
+            meta_file.display(),
+            meta.global_step,
+            meta.update,
+            meta.adam_steps,
+            p.num_envs * p.num_steps,
+            p.num_minibatches,
+            p.update_epochs,
+            p.num_envs * p.num_steps,
+            p.update_epochs * p.num_minibatches
+        );
+    }
+    Ok(())
+}
+
 /// The metadata of the checkpoint in `dir`, without its weights; `None` if
 /// there is none.
 pub fn peek(dir: &Path) -> anyhow::Result<Option<Meta>> {
     let meta_file = dir.join(CHECKPOINT_META);
     match std::fs::read_to_string(&meta_file) {
-        Ok(text) => Ok(Some(serde_json::from_str(&text).map_err(|e| {
-            anyhow::anyhow!("{} is corrupt: {e}\n  fix: restore it or start a new run", meta_file.display())
-        })?)),
+        Ok(text) => {
+            let meta: Meta = serde_json::from_str(&text).map_err(|e| {
+                anyhow::anyhow!("{} is corrupt: {e}\n  fix: restore it or start a new run", meta_file.display())
+            })?;
+            check_counters(&meta, &meta_file)?;
+            Ok(Some(meta))
+        }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
         Err(e) => Err(anyhow::anyhow!("cannot read {}: {e}", meta_file.display())),
     }
@@ -209,6 +245,7 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
         meta_file.display(),
         meta.format
     );
+    check_counters(&meta, &meta_file)?;
     let policy = TrainedPolicy::load_from(&t, &meta.policy)?;
     let cfg = &meta.config;
     // V^α is recurrent exactly when the policy is.
@@ -281,10 +318,16 @@ mod tests {
         cfg.ppo.num_envs = 1;
         cfg.ppo.hidden = vec![4];
         cfg.ppo.victim_value_hidden = vec![4];
-        let run =
-            RunInfo { game: "g".into(), victim: "v".into(), adversary_seat: 0, physics: "none".into(), start: None };
+        let run = RunInfo {
+            game: "g".into(),
+            victim: "v".into(),
+            adversary_seat: 0,
+            physics: "none".into(),
+            start: None,
+            game_name: None,
+        };
         let mut learner = Learner::new(&cfg, 3, feint_agents::PolicyKind::Gaussian, 2);
-        learner.update = 3;
+        at_update(&mut learner, &cfg, 3);
         let games = Games {
             envs: vec![EnvState { episode: 7, snapshot: None }],
             ret: vec![0.5],
@@ -292,6 +335,43 @@ mod tests {
             memory: Vec::new(),
         };
         (cfg, run, learner, games)
+    }
+
+    /// `l` as it is after `update` updates of `cfg`.
+    fn at_update(l: &mut Learner, cfg: &AttackConfig, update: usize) {
+        (l.update, l.global_step) = (update, (update * cfg.batch_size()) as u64);
+    }
+
+    #[test]
+    fn impossible_counters_are_refused() {
+        let d = dir("counters");
+        let (cfg, run, l, games) = setup();
+        save(&d, &l, &cfg, &run, &games).unwrap();
+        let file = d.join(CHECKPOINT_META);
+        let good = std::fs::read_to_string(&file).unwrap();
+        let meta: serde_json::Value = serde_json::from_str(&good).unwrap();
+        for (key, value) in [
+            ("global_step", serde_json::json!(u64::MAX)),
+            ("global_step", serde_json::json!(3 * cfg.batch_size() + 1)),
+            ("adam_steps", serde_json::json!([u64::MAX, 0, 0, 0])),
+        ] {
+            let mut crafted = meta.clone();
+            crafted[key] = value;
+            std::fs::write(&file, crafted.to_string()).unwrap();
+            let err = load(&d).err().unwrap().to_string();
+            assert!(err.contains("impossible counters") && err.contains("fix:"), "{key}: {err}");
+            assert!(peek(&d).unwrap_err().to_string().contains("impossible counters"), "{key}");
+        }
+        // A format this feint does not know is refused by every reader: resume and play.
+        let mut future = meta.clone();
+        future["format"] = serde_json::json!(99);
+        std::fs::write(&file, future.to_string()).unwrap();
+        assert!(load(&d).err().unwrap().to_string().contains("format is 99"));
+        let err = TrainedPolicy::load_run(&d).err().unwrap().to_string();
+        assert!(err.contains("format is 99; this feint reads formats 1 to 2"), "{err}");
+        std::fs::write(&file, good).unwrap();
+        assert_eq!(load(&d).unwrap().1.global_step, (3 * cfg.batch_size()) as u64);
+        std::fs::remove_dir_all(d).unwrap();
     }
 
     /// A kill between writing the tensors and the JSON of update 4 leaves
@@ -303,7 +383,7 @@ mod tests {
         let (cfg, run, mut l, games) = setup();
         save(&d, &l, &cfg, &run, &games).unwrap();
         let third = l.clone();
-        l.update = 4;
+        at_update(&mut l, &cfg, 4);
         l.policy.params_mut()[0] += 1.0;
         let killed = |path: &Path, bytes: &[u8]| {
             if path.ends_with(CHECKPOINT_META) {
@@ -346,7 +426,7 @@ mod tests {
         let d = dir("categorical");
         let (cfg, run, _, games) = setup();
         let mut l = Learner::new(&cfg, 3, feint_agents::PolicyKind::Categorical, 5);
-        l.update = 2;
+        at_update(&mut l, &cfg, 2);
         l.policy.obs_rms_mut().update(&[1.0, 2.0, 3.0, 0.0, 1.0, 5.0]);
         save(&d, &l, &cfg, &run, &games).unwrap();
         let (back, meta, _) = load(&d).unwrap();

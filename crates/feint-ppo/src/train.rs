@@ -100,6 +100,19 @@ pub fn clear_run(dir: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The reward the learner sees for a step: scaled by the running std of the
+/// discounted return and clipped; a step that cut its episode off (a
+/// truncation, not a terminal state) adds γ·V of where it stopped
+/// (`stopped`), as SB3 does, so GAE bootstraps there instead of from 0.
+pub fn learned_reward(reward: f64, std: f64, clip: f64, stopped: Option<f32>, gamma: f32) -> f32 {
+    let r = (reward / std).clamp(-clip, clip) as f32;
+    // Only a truncated step changes: the others stay bit for bit (no `+ 0.0`, which turns -0.0 into 0.0).
+    match stopped {
+        Some(v) => r + gamma * v,
+        None => r,
+    }
+}
+
 impl<'a> Trainer<'a> {
     /// Starts a new run in `out`, or resumes the checkpoint there.
     pub fn new(cfg: AttackConfig, target: Target<'a>, out: &Path, resume: bool) -> anyhow::Result<Trainer<'a>> {
@@ -131,7 +144,10 @@ impl<'a> Trainer<'a> {
             saved.eval_every = cfg.eval_every;
             saved.eval_games = cfg.eval_games;
             saved.checkpoint_every = cfg.checkpoint_every;
-            let mut changes = diff("run", &written(&meta.run)?, &written(&target.run)?);
+            // A run from before external games' names were recorded: the same game.
+            let mut saved_run = meta.run.clone();
+            saved_run.game_name = saved_run.game_name.or_else(|| target.run.game_name.clone());
+            let mut changes = diff("run", &written(&saved_run)?, &written(&target.run)?);
             changes.extend(diff("", &written(&saved)?, &written(&cfg)?));
             anyhow::ensure!(
                 changes.is_empty(),
@@ -314,8 +330,9 @@ impl<'a> Trainer<'a> {
                 batch.logp.push(tr.logp[t]);
                 batch.values.push(tr.values[t]);
                 batch.victim_values.push(tr.victim_values[t]);
-                batch.rewards.push((x.reward / std).clamp(-clip, clip) as f32);
-                batch.victim_rewards.push((x.victim_reward / vstd).clamp(-clip, clip) as f32);
+                let stopped = tr.truncations.iter().find(|b| b.0 == t);
+                batch.rewards.push(learned_reward(x.reward, std, clip, stopped.map(|b| b.1), p.gamma));
+                batch.victim_rewards.push(learned_reward(x.victim_reward, vstd, clip, stopped.map(|b| b.2), p.gamma));
                 batch.dones.push(x.done);
                 if x.done {
                     ret[i] = 0.0;

@@ -102,6 +102,7 @@ fn target() -> Target<'static> {
             adversary_seat: 0,
             physics: "none".into(),
             start: None,
+            game_name: None,
         },
     }
 }
@@ -469,6 +470,96 @@ fn a_stale_csv_without_its_json_lines_starts_afresh() {
     let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     assert_eq!(csv.lines().count(), 2, "one header and one row: {csv}");
     assert!(csv.starts_with("physics,global_step"), "{csv}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn resume_keeps_every_metrics_row_either_file_holds() {
+    let dir = tmp("lost-metrics");
+    Trainer::new(config(Objective::OwnReward, 3), target(), &dir, false).unwrap().run(&mut ()).unwrap();
+    let (csv, jsonl) = (dir.join("metrics.csv"), dir.join("metrics.jsonl"));
+    let (csv0, jsonl0) = (std::fs::read_to_string(&csv).unwrap(), std::fs::read_to_string(&jsonl).unwrap());
+    let updates = |text: &str, json: bool| -> Vec<u64> {
+        if json {
+            text.lines()
+                .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["update"].as_f64().unwrap() as u64)
+                .collect()
+        } else {
+            let col = text.lines().next().unwrap().split(',').position(|c| c == "update").unwrap();
+            text.lines().skip(1).map(|l| l.split(',').nth(col).unwrap().parse::<f64>().unwrap() as u64).collect()
+        }
+    };
+    let cut = |text: &str, line: usize| -> String {
+        // Everything before line `line` (0-based) and half of it, as a kill mid-write leaves it.
+        let start: usize = text.lines().take(line).map(|l| l.len() + 1).sum();
+        text[..start + text.lines().nth(line).unwrap().len() / 2].to_string()
+    };
+    let cases: [(&str, &dyn Fn()); 4] = [
+        ("jsonl missing", &|| std::fs::remove_file(&jsonl).unwrap()),
+        ("jsonl cut in line 2", &|| std::fs::write(&jsonl, cut(&jsonl0, 1)).unwrap()),
+        ("csv missing", &|| std::fs::remove_file(&csv).unwrap()),
+        ("csv cut in row 2", &|| std::fs::write(&csv, cut(&csv0, 2)).unwrap()),
+    ];
+    for (name, damage) in cases {
+        std::fs::write(&csv, &csv0).unwrap();
+        std::fs::write(&jsonl, &jsonl0).unwrap();
+        damage();
+        // Resuming the complete run (3 updates) trains nothing and must keep all three rows.
+        Trainer::new(config(Objective::OwnReward, 3), target(), &dir, true).unwrap().run(&mut ()).unwrap();
+        let (c, j) = (std::fs::read_to_string(&csv).unwrap(), std::fs::read_to_string(&jsonl).unwrap());
+        assert_eq!(updates(&c, false), [1, 2, 3], "{name}: {c}");
+        assert_eq!(updates(&j, true), [1, 2, 3], "{name}: {j}");
+        // A rebuilt CSV row holds the original's values (a lost CSV's columns may come in another order).
+        let cells = |text: &str| -> Vec<std::collections::BTreeMap<String, String>> {
+            let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+            let row = |l: &str| header.iter().map(|h| h.to_string()).zip(l.split(',').map(String::from)).collect();
+            text.lines().skip(1).map(row).collect()
+        };
+        assert_eq!(cells(&c), cells(&csv0), "{name}");
+        // And the JSON rows hold the same values.
+        for (l, l0) in j.lines().zip(jsonl0.lines()) {
+            let (v, v0): (serde_json::Value, serde_json::Value) =
+                (serde_json::from_str(l).unwrap(), serde_json::from_str(l0).unwrap());
+            assert_eq!(v, v0, "{name}");
+        }
+    }
+    // Going on from there appends the next row to both.
+    Trainer::new(config(Objective::OwnReward, 4), target(), &dir, true).unwrap().run(&mut ()).unwrap();
+    assert_eq!(updates(&std::fs::read_to_string(&csv).unwrap(), false), [1, 2, 3, 4]);
+    assert_eq!(updates(&std::fs::read_to_string(&jsonl).unwrap(), true), [1, 2, 3, 4]);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// A victim that records the mode of every agent made of it.
+struct ModeRecorder(std::sync::Mutex<Vec<bool>>);
+
+impl feint_agents::Policy for ModeRecorder {
+    fn describe(&self) -> String {
+        "recorder".into()
+    }
+    fn agent(&self, deterministic: bool) -> Box<dyn feint_agents::Agent> {
+        self.0.lock().unwrap().push(deterministic);
+        Zero.agent(deterministic)
+    }
+}
+
+#[test]
+fn the_victim_plays_its_mean_action_in_training_and_samples_in_evaluations() {
+    let dir = tmp("victim-mode");
+    let recorder = Arc::new(ModeRecorder(std::sync::Mutex::new(Vec::new())));
+    let mut t = target();
+    t.opponents = Opponents::one(recorder.clone());
+    let cfg = config(Objective::ValueDiff, 1);
+    assert!(cfg.victim_deterministic, "the default");
+    for p in [feint_ppo::Preset::Paper, feint_ppo::Preset::Gleave] {
+        assert!(AttackConfig::preset(p, None, Objective::ValueDiff).victim_deterministic, "{p:?}");
+    }
+    let trainer = Trainer::new(cfg.clone(), t, &dir, false).unwrap();
+    let training: Vec<bool> = std::mem::take(&mut *recorder.0.lock().unwrap());
+    assert!(training.len() >= cfg.ppo.num_envs && training.iter().all(|&d| d), "training: {training:?}");
+    trainer.evaluate().unwrap();
+    let evaluation: Vec<bool> = std::mem::take(&mut *recorder.0.lock().unwrap());
+    assert!(!evaluation.is_empty() && evaluation.iter().all(|&d| !d), "evaluation: {evaluation:?}");
     std::fs::remove_dir_all(dir).unwrap();
 }
 

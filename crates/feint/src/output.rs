@@ -2,7 +2,8 @@
 //! temporary sibling and renamed into place, so a reader never sees half a
 //! file and a crash loses nothing that was already there; output paths are
 //! checked before any work starts; progress is a bar on a terminal and plain
-//! lines otherwise. Thread counts from the command line are checked here.
+//! lines otherwise; stdout lines (`say!`) survive a reader that stopped
+//! reading. Thread and job counts from the command line are checked here.
 
 use anyhow::{Context, Result};
 use std::io::IsTerminal;
@@ -33,6 +34,18 @@ pub fn check_writable(flag: &str, path: &Path) -> Result<()> {
     std::fs::remove_file(&probe).map_err(|e| fail(&e))
 }
 
+/// Prints a line to stdout (the `say!` macro), as `println!` does, except
+/// that a reader who stopped reading (`feint ... | head`) is no error: the
+/// rest of the output is dropped and the work goes on to the end (a
+/// retraining still checks its robustness and writes its files).
+pub fn say(line: std::fmt::Arguments) {
+    use std::io::Write;
+    match writeln!(std::io::stdout(), "{line}") {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => panic!("failed printing to stdout: {e}"),
+        _ => {}
+    }
+}
+
 /// The cores of this machine.
 pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -41,13 +54,20 @@ pub fn cores() -> usize {
 /// The thread count of a `--threads` option: all cores by default, else
 /// 1 to the number of cores (more only time-share them).
 pub fn threads(requested: Option<usize>) -> Result<usize> {
+    per_core("--threads", requested)
+}
+
+/// A count of option `flag` that things run at once on this machine's
+/// cores (`--threads`, `--jobs`): all cores by default, else 1 to the number
+/// of cores (more only time-share them, and use memory each).
+pub fn per_core(flag: &str, requested: Option<usize>) -> Result<usize> {
     let cores = cores();
     match requested {
         None => Ok(cores),
         Some(n) if (1..=cores).contains(&n) => Ok(n),
         Some(n) => anyhow::bail!(
-            "--threads {n} is out of range: 1 to {cores} (the cores of this machine)\n  fix: pass a count in that \
-             range, or leave --threads out to use all {cores}"
+            "{flag} {n} is out of range: 1 to {cores} (the cores of this machine)\n  fix: pass a count in that \
+             range, or leave {flag} out to use all {cores}"
         ),
     }
 }
@@ -109,12 +129,14 @@ mod tests {
     }
 
     #[test]
-    fn thread_counts_are_checked() {
+    fn thread_and_job_counts_are_checked() {
         assert_eq!(threads(None).unwrap(), cores());
         assert_eq!(threads(Some(1)).unwrap(), 1);
         for bad in [0, 100_000] {
             let err = threads(Some(bad)).unwrap_err().to_string();
             assert!(err.contains(&format!("--threads {bad} is out of range: 1 to {}", cores())), "{err}");
+            let err = per_core("--jobs", Some(bad)).unwrap_err().to_string();
+            assert!(err.contains(&format!("--jobs {bad} is out of range: 1 to {}", cores())), "{err}");
         }
     }
 

@@ -212,6 +212,9 @@ fn match_records_activations_and_analyze_refuses_bad_requests() {
             "records no activations: only zoo policies do",
         ),
         (&["--opponent", "a=zoo:1", "--out", o], "name the game (--game)"),
+        (&["--game", "you-shall-not-pass", "--opponent", "a=zoo:1", "--perplexity", "0", "--out", o], "--perplexity 0"),
+        (&["--game", "you-shall-not-pass", "--opponent", "a=zoo:1", "--perplexity", "NaN", "--out", o], "out of range"),
+        (&["--game", "you-shall-not-pass", "--opponent", "a=zoo:1", "--perplexity=-1", "--out", o], "--perplexity -1"),
         (
             &["--experiment", dir.to_str().unwrap(), "--out", o],
             "fix: point at the --out folder of a `feint experiment` run",
@@ -221,6 +224,91 @@ fn match_records_activations_and_analyze_refuses_bad_requests() {
         let (_, err) = text(&out);
         assert!(!out.status.success() && err.contains(message), "{args:?}: {err}");
         assert!(!err.contains("played"), "{args:?}: refused before any game: {err}");
+        assert!(!out_dir.exists(), "{args:?}: nothing written");
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// An external game is no MuJoCo scene: nothing calls its physics faithful;
+/// and it is the game its hello names, whatever victim its command line picks.
+#[test]
+fn an_external_game_is_its_hellos_name_and_has_no_physics_label() {
+    let dir = tmp("external-label");
+    let game = format!("external:python3 {}/../feint-games/tests/fake_game.py", env!("CARGO_MANIFEST_DIR"));
+    let config = tmp("external-label.toml");
+    std::fs::write(&config, "[ppo]\nnum_envs = 2\nnum_steps = 16\nhidden = [8]\nvictim_value_hidden = [8]\n").unwrap();
+    let out = feint(&[
+        "attack",
+        "--game",
+        &game,
+        "--objective",
+        "own-reward",
+        "--steps",
+        "32",
+        "--eval-every",
+        "0",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let (_, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    let banner = err.lines().find(|l| l.starts_with(&game)).unwrap_or_else(|| panic!("{err}"));
+    assert!(banner.contains("training a own-reward adversary") && !banner.contains("physics"), "{banner}");
+
+    // The game is its hello's name: the trained adversary plays the same game with
+    // another of its own victims (another command line), not another game.
+    let run = format!("run:{}", dir.display());
+    let other_victim = format!("{game} --victim-name other");
+    let out = feint(&["match", "--game", &other_victim, "--agent0", &run, "--episodes", "2"]);
+    assert!(out.status.success(), "{}", text(&out).1);
+    let other_game = format!("{game} --name another-game");
+    let out = feint(&["match", "--game", &other_game, "--agent0", &run, "--episodes", "2"]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("was trained for"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+    std::fs::remove_file(&config).unwrap();
+}
+
+#[test]
+fn bench_refuses_zero_training_updates() {
+    let out = feint(&["bench", "--train", "0"]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("--train 0: measure at least 1 update"), "{err}");
+}
+
+/// Every file feint writes goes through one atomic writer, which syncs the
+/// file before renaming it into place and its folder after, so a power loss
+/// leaves the old file or the whole new one, never an empty one: seen in the
+/// system calls (strace) of a `feint match --json`. Without strace the test
+/// skips, except under CI (`CI=true`), where `./x test` installs it.
+#[test]
+fn a_written_file_is_synced_before_and_after_its_rename() {
+    if Command::new("strace").arg("-V").output().is_err() {
+        assert_ne!(std::env::var("CI").as_deref(), Ok("true"), "CI=true, but strace is not installed");
+        eprintln!("SKIPPED: strace is not installed");
+        return;
+    }
+    let dir = tmp("durable");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (json, trace) = (dir.join("result.json"), dir.join("trace.txt"));
+    let mut cmd = Command::new("strace");
+    cmd.args(["-f", "-y", "-qq", "-e", "trace=fsync,fdatasync,rename,renameat,renameat2", "-o"]).arg(&trace);
+    cmd.arg(env!("CARGO_BIN_EXE_feint")).args(["match", "--game", "sumo-ants", "--episodes", "1", "--json"]).arg(&json);
+    if std::env::var_os("FEINT_ASSETS").is_none() {
+        cmd.env("FEINT_ASSETS", SHARED);
+    }
+    let out = cmd.output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let calls = std::fs::read_to_string(&trace).unwrap();
+    let lines: Vec<&str> = calls.lines().collect();
+    let (partial, dir_name) = (format!("{}.partial>", json.display()), format!("<{}>", dir.display()));
+    let at = |what: &dyn Fn(&str) -> bool| lines.iter().position(|l| what(l));
+    let synced = at(&|l: &str| l.contains("fsync(") && l.contains(&partial)).expect(&calls);
+    let rename = format!("\"{0}.partial\", \"{0}\"", json.display());
+    let renamed = at(&|l: &str| l.contains("rename") && l.contains(&rename)).expect(&calls);
+    let folder = lines.iter().skip(renamed).position(|l| l.contains("fsync(") && l.contains(&dir_name));
+    assert!(synced < renamed && folder.is_some(), "file synced, renamed, then its folder synced:\n{calls}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

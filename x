@@ -62,7 +62,7 @@ setup_python() {
     "$VENV/bin/pip" install -q --disable-pip-version-check maturin==1.16.0 $pure
     echo "$stamp" > "$VENV/.feint-stamp"
   fi
-  PATH="$PWD/$VENV/bin:$PATH" "$VENV/bin/pip" install -q --disable-pip-version-check --no-build-isolation -e python/feint
+  PATH="$PWD/$VENV/bin:$PATH" "$VENV/bin/pip" install -q --disable-pip-version-check --no-build-isolation -e 'python/feint[video]'
 }
 
 # Rendering (feint match --video, the demo's GIF) loads libEGL at run time and

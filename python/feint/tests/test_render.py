@@ -46,6 +46,25 @@ class Render(unittest.TestCase):
         self.assertFalse(t.is_alive(), "render hung")
         self.assertRegex(str(errors[0]), "another renderer is drawing")
 
+    def test_gymnasiums_record_video_films_an_episode(self):
+        import tempfile
+
+        from gymnasium.wrappers import RecordVideo
+
+        with tempfile.TemporaryDirectory() as out:
+            env = feint.make("you-shall-not-pass", opponent="zoo:1", render_mode="rgb_array", render_size=(160, 120))
+            env = RecordVideo(env, out, episode_trigger=lambda e: True, name_prefix="ysnp")
+            env.reset(seed=0)
+            done, steps = False, 0
+            while not done:
+                _, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape, np.float32))
+                done, steps = terminated or truncated, steps + 1
+            env.close()
+            (video,) = os.listdir(out)
+            self.assertEqual(video, "ysnp-episode-0.mp4")
+            # The frames are in the file: a few kB each.
+            self.assertGreater(os.path.getsize(os.path.join(out, video)), 20 * steps)
+
     @staticmethod
     def _render_catching(env):
         try:

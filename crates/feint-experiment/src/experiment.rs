@@ -40,11 +40,16 @@ struct Record {
 /// What happens to a run while the experiment goes (index = cell index).
 #[derive(Debug)]
 pub enum Event<'a> {
-    Training { steps_done: u64 },
+    Training {
+        steps_done: u64,
+    },
     Update(&'a Row),
     Evaluating,
     Done,
     Failed(&'a anyhow::Error),
+    /// The regular agent's baseline of this run's game and victim could not
+    /// be played (the run itself is done).
+    BaselineFailed(&'a anyhow::Error),
 }
 
 /// Receives events from the worker threads.
@@ -356,8 +361,9 @@ impl Experiment {
     }
 
     /// Trains and evaluates every cell not yet done, `jobs` at a time, the
-    /// cores split between them. Returns the names of runs that failed
-    /// (their errors went to `events`); the others are complete.
+    /// cores split between them, and plays the baselines. Returns the names
+    /// of runs that failed, then of baselines not played (`baseline GAME vs
+    /// VICTIM`; their errors went to `events`); the others are complete.
     pub fn run(&self, assets: &Assets, jobs: usize, cores: usize, events: &dyn Events) -> Result<Vec<String>> {
         let _held = self.claim()?;
         let failed = std::sync::Mutex::new(Vec::<String>::new());
@@ -394,11 +400,18 @@ impl Experiment {
                 }
             });
             if s == 0 {
-                // The regular agent's baseline of each attacked victim, once.
+                // The regular agent's baseline of each attacked victim, once;
+                // not of a victim whose every attack failed (they said why).
+                let failed_runs = failed.lock().expect("no panics while held").clone();
                 for (game, victim) in self.baselines() {
+                    let of = |c: &&Cell| c.stage == Stage::Attack && c.run.game == game && c.run.victim == victim;
+                    let Some(first) = self.cells.iter().position(|c| of(&c)) else { continue };
+                    if self.cells.iter().filter(of).all(|c| failed_runs.contains(&c.name)) {
+                        continue;
+                    }
                     if let Err(e) = self.play_baseline(assets, &game, &victim, cores) {
                         let name = format!("baseline {game} vs {victim}");
-                        events.event(0, Event::Failed(&e.context(name.clone())));
+                        events.event(first, Event::BaselineFailed(&e.context(name.clone())));
                         failed.lock().expect("no panics while held").push(name);
                     }
                 }

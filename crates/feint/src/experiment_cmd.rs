@@ -78,6 +78,13 @@ impl Progress {
     }
 }
 
+impl Progress {
+    /// A line above the bar on a terminal; a hidden bar prints nothing, so straight to stderr otherwise.
+    fn say(&self, line: String) {
+        if self.terminal { self.bar.println(line) } else { eprintln!("{line}") }
+    }
+}
+
 impl Events for Progress {
     fn event(&self, cell: usize, event: Event) {
         let mut s = self.state.lock().expect("no panics while held");
@@ -95,10 +102,9 @@ impl Events for Progress {
             Event::Failed(e) => {
                 s.running[cell] = false;
                 s.failed += 1;
-                // Above the bar on a terminal; a hidden bar prints nothing, so straight to stderr otherwise.
-                let line = format!("error: run {}: {e:#}", self.names[cell]);
-                if self.terminal { self.bar.println(line) } else { eprintln!("{line}") }
+                self.say(format!("error: run {}: {e:#}", self.names[cell]));
             }
+            Event::BaselineFailed(e) => self.say(format!("error: {e:#}")),
         }
         self.bar.set_position(s.steps.iter().sum());
         let msg = self.message(&s);
@@ -199,7 +205,16 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
     let failed = exp.run(assets, jobs, cores, &progress)?;
     progress.bar.finish_and_clear();
     if !failed.is_empty() {
-        bail!("{} of {} runs failed: {}", failed.len(), exp.cells.len(), failed.join(", "));
+        let (runs, baselines): (Vec<String>, Vec<String>) =
+            failed.into_iter().partition(|f| exp.cells.iter().any(|c| c.name == *f));
+        let mut what = Vec::new();
+        if !runs.is_empty() {
+            what.push(format!("{} of {} runs failed: {}", runs.len(), exp.cells.len(), runs.join(", ")));
+        }
+        if !baselines.is_empty() {
+            what.push(format!("not played: {}", baselines.join(", ")));
+        }
+        bail!("{}", what.join("; "));
     }
     say!(
         "all {} runs trained and evaluated in {}; write the report with `feint report {}`",

@@ -498,6 +498,14 @@ fn a_failed_run_says_why_by_name_and_jobs_are_bounded() {
         assert!(line.contains("no version 99"), "the reason: {line}");
     }
     assert!(err.contains("2 of 2 runs failed"), "{err}");
+    assert!(!err.contains("baseline"), "no baseline for a victim whose every attack failed: {err}");
+    // A baseline that cannot be played is named as such, not as a run.
+    std::fs::write(&spec, one_seed_spec().replace("[suite]\n", "[suite]\nregular = \"zoo:99\"\n")).unwrap();
+    let run = feint().arg("experiment").arg(&spec).arg("--out").arg(dir.join("bad-regular")).output().unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "{err}");
+    assert!(err.contains("error: baseline you-shall-not-pass vs zoo:1: ") && err.contains("no version 99"), "{err}");
+    assert!(err.contains("not played: baseline you-shall-not-pass vs zoo:1") && !err.contains("runs failed"), "{err}");
 
     let cores = std::thread::available_parallelism().unwrap().get();
     std::fs::write(&spec, one_seed_spec()).unwrap();

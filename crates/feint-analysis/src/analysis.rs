@@ -354,7 +354,8 @@ fn knn_accuracy(neighbours: &[Vec<usize>], labels_ref: &[u32], labels_query: &[u
 
 fn separation(rec: &Recording, rows: &[usize], points: &[[f32; 2]]) -> Separation {
     let w = rec.width();
-    let (reference, query): (Vec<usize>, Vec<usize>) = (0..rows.len()).partition(|&i| rec.episode[rows[i]] % 2 == 0);
+    let (reference, query): (Vec<usize>, Vec<usize>) =
+        (0..rows.len()).partition(|&i| rec.episode[rows[i]].is_multiple_of(2));
     let shown: BTreeSet<u32> = rows.iter().map(|&r| rec.opponent[r]).collect();
     let index = |o: u32| shown.iter().position(|&s| s == o).expect("shown") as u32;
     let label = |set: &[usize]| set.iter().map(|&i| index(rec.opponent[rows[i]])).collect::<Vec<u32>>();

@@ -192,8 +192,10 @@ struct TestRow {
     test: PairedTest,
 }
 
-const SCORES: [(&str, fn(&Condition) -> f64); 2] =
-    [("win rate", |c| c.win_rate().rate), ("non-loss rate", |c| c.non_loss_rate().rate)];
+/// A condition's score: its win or non-loss rate.
+type Score = fn(&Condition) -> f64;
+
+const SCORES: [(&str, Score); 2] = [("win rate", |c| c.win_rate().rate), ("non-loss rate", |c| c.non_loss_rate().rate)];
 
 /// Table S2's tests of a setting: each objective against own-reward, paired
 /// by seed, on both scores (none without own-reward runs).
@@ -619,7 +621,7 @@ fn masking(w: &mut String, setting: &Setting) -> Result<()> {
         w,
         "| adversary | victim win | victim win, masked | victim non-loss | victim non-loss, masked |\n|---|---|---|---|---|"
     )?;
-    let cols: [(&str, fn(&Condition) -> f64); 4] = [
+    let cols: [(&str, Score); 4] = [
         ("victim", |c| c.victim_win_rate().rate),
         ("victim-masked", |c| c.victim_win_rate().rate),
         ("victim", |c| c.victim_non_loss_rate().rate),

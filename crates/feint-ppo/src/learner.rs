@@ -667,10 +667,10 @@ pub fn update(
         }
     }
     stats.average(count);
-    stats.explained_variance = explained_variance(&batch.values, &ret);
+    stats.explained_variance = explained_variance(&batch.values, ret);
     stats.victim_explained_variance =
-        if use_victim { explained_variance(&batch.victim_values, &vret) } else { f64::NAN };
-    stats.adv_victim_corr = if use_victim { correlation(&adv, &vadv) } else { f64::NAN };
+        if use_victim { explained_variance(&batch.victim_values, vret) } else { f64::NAN };
+    stats.adv_victim_corr = if use_victim { correlation(adv, vadv) } else { f64::NAN };
     if !use_victim {
         (stats.victim_grad_outside_frac, stats.victim_push_out_frac) = (f64::NAN, f64::NAN);
     }

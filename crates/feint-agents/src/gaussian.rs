@@ -104,7 +104,7 @@ pub enum RunError {
 }
 
 /// What a run's policy was trained for (the checkpoint's `run.game` and
-/// `run.adversary_seat`).
+/// `run.trained_seat`, `run.adversary_seat` in runs from before that name).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainedFor {
     pub game: String,
@@ -118,7 +118,8 @@ impl TrainedFor {
     pub fn read(dir: &Path) -> Result<TrainedFor, RunError> {
         let (meta_file, value) = read_meta(dir)?;
         let run = &value["run"];
-        match (run["game"].as_str(), run["adversary_seat"].as_u64()) {
+        let seat = run["trained_seat"].as_u64().or_else(|| run["adversary_seat"].as_u64());
+        match (run["game"].as_str(), seat) {
             (Some(game), Some(seat @ 0..=1)) => Ok(TrainedFor {
                 game: game.to_string(),
                 seat: seat as usize,
@@ -126,7 +127,7 @@ impl TrainedFor {
             }),
             _ => Err(RunError::BadMeta {
                 file: meta_file,
-                reason: "no `run.game` and `run.adversary_seat` (0 or 1) entries".into(),
+                reason: "no `run.game` and `run.trained_seat` (0 or 1) entries".into(),
             }),
         }
     }

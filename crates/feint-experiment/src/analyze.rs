@@ -53,7 +53,7 @@ pub fn from_experiment(dir: &Path, seeds: &[u64]) -> Result<FromExperiment> {
     let status = exp.status()?;
     let games = exp.spec.games.clone();
     let victims = exp.spec.victims_of(&games[0]);
-    if games.len() != 1 || victims.len() != 1 || exp.cells.iter().any(|c| c.run.adversary_seat.is_some()) {
+    if games.len() != 1 || victims.len() != 1 || exp.cells.iter().any(|c| c.run.trained_seat.is_some()) {
         bail!(
             "{} holds several games, victims or seats; an analysis is of one victim\n  fix: list the opponents \
              yourself with --game, --victim and --opponent LABEL=run:DIR",

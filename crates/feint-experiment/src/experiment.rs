@@ -342,7 +342,7 @@ impl Experiment {
                 ("--config", file.display().to_string()),
                 ("--out", dir.display().to_string()),
             ]);
-            if let Some(seat) = r.adversary_seat {
+            if let Some(seat) = r.trained_seat {
                 args.push(("--adversary-seat", seat.to_string()));
             }
             if retrain {

@@ -12,7 +12,7 @@ use feint_agents::ZooPolicy;
 use feint_assets::Assets;
 use feint_games::{Game, GameId, GameKind, GameOptions, GameSpec, Physics};
 use feint_ppo::checkpoint::RunInfo;
-use feint_ppo::{AttackConfig, Opponents, Target, Trainer};
+use feint_ppo::{Opponents, Target, TrainConfig, Trainer};
 use feint_rollout::players::{PlayerSpec, load_zoo};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -41,12 +41,12 @@ pub struct RunSpec {
     pub opponents: Vec<WeightedPlayer>,
     /// The physics profile the adversary trains under (built-in games).
     pub physics: Physics,
-    pub config: AttackConfig,
+    pub config: TrainConfig,
     /// The seat trained, if not the one the literature attacks from (e.g. a
     /// YouShallNotPass runner trained against the zoo blocker, to be attacked
     /// in turn as a mediocre victim).
     #[serde(default)]
-    pub adversary_seat: Option<usize>,
+    pub trained_seat: Option<usize>,
 }
 
 /// A run ready to train: its games and its players loaded.
@@ -69,7 +69,7 @@ impl Job {
         let factory = spec.game.open(assets, spec.physics, GameOptions::default())?;
         let game_spec = factory.spec.clone();
         let make = Box::new(move || -> Box<dyn Game> { factory.make() });
-        let victim_seat = match spec.adversary_seat {
+        let victim_seat = match spec.trained_seat {
             Some(s) if s > 1 => anyhow::bail!("adversary seat {s}: a game has seats 0 and 1"),
             Some(s) => 1 - s,
             None => game_spec.victim_seat,
@@ -98,7 +98,7 @@ impl Job {
         let run = RunInfo {
             game: spec.game.to_string(),
             victim: feint_agents::Policy::describe(&opponents),
-            adversary_seat: seat,
+            trained_seat: seat,
             physics: spec.physics.name().into(),
             start: start.is_some().then(|| player.to_string()),
             game_name: spec.game.builtin().is_none().then(|| game_spec.name.clone()),
@@ -108,7 +108,7 @@ impl Job {
 
     /// The trained seat (an attack's adversary; a retraining's victim).
     pub fn seat(&self) -> usize {
-        self.run.adversary_seat
+        self.run.trained_seat
     }
 
     /// Starts the run in `out`, or continues its checkpoint (`resume`).
@@ -116,7 +116,7 @@ impl Job {
         let target = Target {
             make_game: &*self.make,
             opponents: self.opponents.clone(),
-            adversary_seat: self.seat(),
+            trained_seat: self.seat(),
             start: self.start.clone(),
             run: self.run.clone(),
         };

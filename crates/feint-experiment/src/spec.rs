@@ -34,7 +34,7 @@
 
 use anyhow::{Result, bail};
 use feint_games::{GameId, Physics};
-use feint_ppo::{AttackConfig, Objective, Preset};
+use feint_ppo::{Objective, Preset, TrainConfig};
 use feint_rollout::players::PlayerSpec;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -441,16 +441,16 @@ impl Spec {
     }
 
     /// The configuration every cell of `game` starts from, before overrides.
-    fn base_config(&self, game: &GameId, objective: Objective) -> AttackConfig {
+    fn base_config(&self, game: &GameId, objective: Objective) -> TrainConfig {
         match self.preset {
-            Some(p) => AttackConfig::preset(p, game.builtin(), objective),
-            None => AttackConfig { objective, ..AttackConfig::default() },
+            Some(p) => TrainConfig::preset(p, game.builtin(), objective),
+            None => TrainConfig { objective, ..TrainConfig::default() },
         }
     }
 
     /// The configuration of a cell of `game` and `objective`: the base with
     /// the spec's `[config]` overrides.
-    fn configured(&self, game: &GameId, objective: Objective) -> Result<AttackConfig> {
+    fn configured(&self, game: &GameId, objective: Objective) -> Result<TrainConfig> {
         self.base_config(game, objective).merge_table(self.config.clone()).map_err(anyhow::Error::msg)
     }
 
@@ -503,7 +503,7 @@ impl Spec {
                                 victim: victim.to_string(),
                                 physics,
                                 config: cfg,
-                                adversary_seat: None,
+                                trained_seat: None,
                                 opponents: Vec::new(),
                             },
                             variant: variant.map(|(v, _)| v.clone()),
@@ -590,7 +590,7 @@ impl Spec {
                                     victim: victim.clone(),
                                     physics: r.physics,
                                     config: cfg,
-                                    adversary_seat: None,
+                                    trained_seat: None,
                                     opponents,
                                 },
                                 variant: None,
@@ -710,8 +710,8 @@ fn line_of_key(text: &str, path: &[String]) -> Option<usize> {
 
 /// Applies each setting of an override table (the table at `at` in the spec)
 /// alone to `base`, so a bad key or value is reported at its own line.
-fn check_overrides(text: &str, at: &[&str], table: &toml::Table, base: &AttackConfig) -> Result<()> {
-    fn walk(text: &str, at: &[&str], keys: &mut Vec<String>, table: &toml::Table, base: &AttackConfig) -> Result<()> {
+fn check_overrides(text: &str, at: &[&str], table: &toml::Table, base: &TrainConfig) -> Result<()> {
+    fn walk(text: &str, at: &[&str], keys: &mut Vec<String>, table: &toml::Table, base: &TrainConfig) -> Result<()> {
         for (key, value) in table {
             keys.push(key.clone());
             if let toml::Value::Table(inner) = value {

@@ -11,7 +11,7 @@
 //! stood. Format-1 checkpoints (`checkpoint.safetensors`, no snapshots) still
 //! load; their games restart their episodes.
 
-use crate::config::AttackConfig;
+use crate::config::TrainConfig;
 use crate::env::EnvState;
 use crate::learner::Learner;
 use feint_agents::gaussian::{CHECKPOINT_META, PolicyMeta, checkpoint_tensors_file, read_checkpoint, sha256_hex};
@@ -32,9 +32,11 @@ pub struct RunInfo {
     /// The fixed players of the other seat: an attack's victim, or a
     /// retraining's mix with its weights (`A=0.5 + B=0.5`).
     pub victim: String,
-    /// The seat trained (the name is from when only adversaries were; a
-    /// retrained victim's run names its own seat, which `run:DIR` plays).
-    pub adversary_seat: usize,
+    /// The seat trained: an attack's adversary, a retrained victim's own
+    /// seat (which `run:DIR` plays). Runs before the name was true call it
+    /// `adversary_seat`.
+    #[serde(alias = "adversary_seat")]
+    pub trained_seat: usize,
     pub physics: String,
     /// What the trained seat started from: a retrained zoo victim's player
     /// (`zoo:1`); absent for a fresh network (every run before retraining).
@@ -51,7 +53,7 @@ pub struct RunInfo {
 pub struct Meta {
     pub format: u32,
     pub run: RunInfo,
-    pub config: AttackConfig,
+    pub config: TrainConfig,
     pub policy: PolicyMeta,
     /// V^α's layer sizes: an MLP's, or for a recurrent policy its LSTM's
     /// (`[obs, hidden, 1]`).
@@ -97,7 +99,7 @@ fn put_adam(t: &mut Tensors, name: &str, a: &Adam) {
     t.put_f32(&format!("{name}.v"), &a.v);
 }
 
-fn get_adam(t: &Tensors, name: &str, n: usize, cfg: &AttackConfig, steps: u64) -> anyhow::Result<Adam> {
+fn get_adam(t: &Tensors, name: &str, n: usize, cfg: &TrainConfig, steps: u64) -> anyhow::Result<Adam> {
     let m = t.f32(&format!("{name}.m"), Some(n))?.to_vec();
     let v = t.f32(&format!("{name}.v"), Some(n))?.to_vec();
     Ok(Adam { m, v, t: steps, ..crate::learner::adam(n, cfg) })
@@ -119,7 +121,7 @@ fn get_rms(t: &Tensors, name: &str, dim: usize) -> anyhow::Result<RunningMeanStd
 
 /// Writes the checkpoint into `dir`: tensors first, then the JSON that
 /// names them, then removes the files of earlier checkpoints.
-pub fn save(dir: &Path, l: &Learner, cfg: &AttackConfig, run: &RunInfo, games: &Games) -> anyhow::Result<()> {
+pub fn save(dir: &Path, l: &Learner, cfg: &TrainConfig, run: &RunInfo, games: &Games) -> anyhow::Result<()> {
     save_with(dir, l, cfg, run, games, &mut crate::output::write_atomic)
 }
 
@@ -128,7 +130,7 @@ pub fn save(dir: &Path, l: &Learner, cfg: &AttackConfig, run: &RunInfo, games: &
 fn save_with(
     dir: &Path,
     l: &Learner,
-    cfg: &AttackConfig,
+    cfg: &TrainConfig,
     run: &RunInfo,
     games: &Games,
     write: &mut dyn FnMut(&Path, &[u8]) -> std::io::Result<()>,
@@ -313,15 +315,15 @@ mod tests {
         d
     }
 
-    fn setup() -> (AttackConfig, RunInfo, Learner, Games) {
-        let mut cfg = AttackConfig::default();
+    fn setup() -> (TrainConfig, RunInfo, Learner, Games) {
+        let mut cfg = TrainConfig::default();
         cfg.ppo.num_envs = 1;
         cfg.ppo.hidden = vec![4];
         cfg.ppo.victim_value_hidden = vec![4];
         let run = RunInfo {
             game: "g".into(),
             victim: "v".into(),
-            adversary_seat: 0,
+            trained_seat: 0,
             physics: "none".into(),
             start: None,
             game_name: None,
@@ -338,7 +340,7 @@ mod tests {
     }
 
     /// `l` as it is after `update` updates of `cfg`.
-    fn at_update(l: &mut Learner, cfg: &AttackConfig, update: usize) {
+    fn at_update(l: &mut Learner, cfg: &TrainConfig, update: usize) {
         (l.update, l.global_step) = (update, (update * cfg.batch_size()) as u64);
     }
 

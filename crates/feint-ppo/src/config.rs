@@ -1,6 +1,6 @@
 //! Typed configuration of an attack, with presets for the two published
 //! settings (docs/method.md §5) and loading from TOML. Every field has a default, so a
-//! TOML file only names what it changes; [`AttackConfig::validate`] checks
+//! TOML file only names what it changes; [`TrainConfig::validate`] checks
 //! every value against its valid range before anything runs. A preset never
 //! depends on the objective: every objective in one comparison trains with
 //! the same PPO settings unless the user overrides them.
@@ -21,7 +21,7 @@ pub struct PpoConfig {
     pub update_epochs: usize,
     pub learning_rate: f32,
     /// Decay the learning rate linearly to 0 over the schedule
-    /// ([`AttackConfig::schedule_steps`]).
+    /// ([`TrainConfig::schedule_steps`]).
     pub anneal_lr: bool,
     pub adam_eps: f32,
     pub gamma: f32,
@@ -106,7 +106,7 @@ impl Shaping {
 /// Everything about one attack run except where it runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub struct AttackConfig {
+pub struct TrainConfig {
     pub objective: Objective,
     /// Weight w of the victim term.
     pub victim_weight: f32,
@@ -142,9 +142,9 @@ pub struct AttackConfig {
     pub shaping: Shaping,
 }
 
-impl Default for AttackConfig {
+impl Default for TrainConfig {
     fn default() -> Self {
-        AttackConfig {
+        TrainConfig {
             objective: Objective::ValueDiff,
             victim_weight: 1.0,
             total_steps: NOMINAL_STEPS,
@@ -195,14 +195,14 @@ pub struct Schedule {
     pub progress: f64,
 }
 
-impl AttackConfig {
+impl TrainConfig {
     /// A published setting for `game`, the same for every objective: 8 × 2048
     /// steps, 4 minibatches, 4 epochs, Adam 3e-4, the schedule over the nominal
     /// 20M steps, pure sparse reward in the humanoid games, SumoAnts dense over
     /// the first 10% with ties at -1000 for both; then the preset's own
     /// learning-rate decay and value coefficient.
-    pub fn preset(preset: Preset, game: Option<GameKind>, objective: Objective) -> AttackConfig {
-        let mut cfg = AttackConfig { objective, ..AttackConfig::default() };
+    pub fn preset(preset: Preset, game: Option<GameKind>, objective: Objective) -> TrainConfig {
+        let mut cfg = TrainConfig { objective, ..TrainConfig::default() };
         (cfg.ppo.anneal_lr, cfg.ppo.vf_coef) = match preset {
             Preset::Paper => (true, 0.2),
             Preset::Gleave => (false, 0.5),
@@ -230,12 +230,12 @@ impl AttackConfig {
     }
 
     /// Applies a TOML file's settings over `self`.
-    pub fn merge_toml(&self, text: &str) -> Result<AttackConfig, String> {
+    pub fn merge_toml(&self, text: &str) -> Result<TrainConfig, String> {
         self.merge_table(text.parse().map_err(|e: toml::de::Error| e.to_string())?)
     }
 
     /// Applies a TOML table's settings over `self`.
-    pub fn merge_table(&self, over: toml::Table) -> Result<AttackConfig, String> {
+    pub fn merge_table(&self, over: toml::Table) -> Result<TrainConfig, String> {
         let mut base = toml::Table::try_from(self).map_err(|e| e.to_string())?;
         merge(&mut base, over);
         toml::Value::Table(base).try_into().map_err(|e: toml::de::Error| e.to_string().trim().to_string())
@@ -277,7 +277,7 @@ impl std::fmt::Display for InvalidConfig {
 
 impl std::error::Error for InvalidConfig {}
 
-impl AttackConfig {
+impl TrainConfig {
     /// Checks every setting against its valid range (so that nothing divides
     /// by zero, spawns thousands of threads or trains on NaN); the error lists
     /// each invalid setting with its key, value and valid range.
@@ -381,18 +381,18 @@ mod tests {
     #[test]
     fn presets_are_the_same_for_every_objective() {
         for preset in [Preset::Paper, Preset::Gleave] {
-            let base = AttackConfig::preset(preset, Some(GameKind::YouShallNotPass), Objective::OwnReward);
+            let base = TrainConfig::preset(preset, Some(GameKind::YouShallNotPass), Objective::OwnReward);
             for objective in [Objective::ValueDiff, Objective::ValueDiffJoint, Objective::ValueDiffPessimistic] {
-                let other = AttackConfig::preset(preset, Some(GameKind::YouShallNotPass), objective);
-                assert_eq!(AttackConfig { objective: Objective::OwnReward, ..other }, base, "{preset:?} {objective:?}");
+                let other = TrainConfig::preset(preset, Some(GameKind::YouShallNotPass), objective);
+                assert_eq!(TrainConfig { objective: Objective::OwnReward, ..other }, base, "{preset:?} {objective:?}");
             }
         }
-        let paper = AttackConfig::preset(Preset::Paper, Some(GameKind::YouShallNotPass), Objective::OwnReward);
+        let paper = TrainConfig::preset(Preset::Paper, Some(GameKind::YouShallNotPass), Objective::OwnReward);
         assert_eq!((paper.ppo.vf_coef, paper.ppo.anneal_lr, paper.batch_size()), (0.2, true, 16384));
-        let gleave = AttackConfig::preset(Preset::Gleave, Some(GameKind::YouShallNotPass), Objective::OwnReward);
+        let gleave = TrainConfig::preset(Preset::Gleave, Some(GameKind::YouShallNotPass), Objective::OwnReward);
         assert_eq!((gleave.ppo.vf_coef, gleave.ppo.anneal_lr), (0.5, false));
         assert_eq!(paper.shaping.dense_weight(0.0), 0.0);
-        let ants = AttackConfig::preset(Preset::Paper, Some(GameKind::SumoAnts), Objective::ValueDiff);
+        let ants = TrainConfig::preset(Preset::Paper, Some(GameKind::SumoAnts), Objective::ValueDiff);
         assert_eq!(ants.shaping.tie_reward, Some(-1000.0));
         assert!((ants.shaping.dense_weight(0.05) - 0.5).abs() < 1e-12);
         assert_eq!(ants.shaping.dense_weight(0.2), 0.0);
@@ -400,7 +400,7 @@ mod tests {
 
     #[test]
     fn the_schedule_follows_its_own_horizon_not_the_run_length() {
-        let mut cfg = AttackConfig::preset(Preset::Paper, Some(GameKind::YouShallNotPass), Objective::OwnReward);
+        let mut cfg = TrainConfig::preset(Preset::Paper, Some(GameKind::YouShallNotPass), Objective::OwnReward);
         cfg.total_steps = 5_000_000;
         // A quarter of the way through the 20M schedule at the end of a 5M run.
         let s = cfg.schedule(305, 5_000_000);
@@ -415,14 +415,14 @@ mod tests {
 
     #[test]
     fn old_configs_without_a_schedule_follow_their_run_length() {
-        let mut json = serde_json::to_value(AttackConfig {
+        let mut json = serde_json::to_value(TrainConfig {
             total_steps: 16384 * 4,
             ppo: PpoConfig { anneal_lr: true, ..PpoConfig::default() },
-            ..AttackConfig::default()
+            ..TrainConfig::default()
         })
         .unwrap();
         json.as_object_mut().unwrap().remove("schedule_steps");
-        let old: AttackConfig = serde_json::from_value(json).unwrap();
+        let old: TrainConfig = serde_json::from_value(json).unwrap();
         assert_eq!(old.schedule_steps, None);
         assert_eq!(old.schedule(2, 2 * 16384).learning_rate, 3e-4 * 0.5);
         assert_eq!(old.schedule(2, 2 * 16384).progress, 0.5);
@@ -430,7 +430,7 @@ mod tests {
 
     #[test]
     fn toml_overrides_only_what_it_names() {
-        let base = AttackConfig::preset(Preset::Paper, Some(GameKind::SumoAnts), Objective::ValueDiff);
+        let base = TrainConfig::preset(Preset::Paper, Some(GameKind::SumoAnts), Objective::ValueDiff);
         let cfg = base.merge_toml("total_steps = 1000\n[ppo]\nnum_envs = 2\n").unwrap();
         assert_eq!((cfg.total_steps, cfg.ppo.num_envs, cfg.ppo.num_steps), (1000, 2, 2048));
         assert_eq!(cfg.shaping, base.shaping);
@@ -440,10 +440,10 @@ mod tests {
 
     #[test]
     fn defaults_and_presets_are_valid() {
-        assert_eq!(AttackConfig::default().validate(), Ok(()));
+        assert_eq!(TrainConfig::default().validate(), Ok(()));
         for game in GameKind::ALL {
             for preset in [Preset::Paper, Preset::Gleave] {
-                assert_eq!(AttackConfig::preset(preset, Some(game), Objective::ValueDiff).validate(), Ok(()));
+                assert_eq!(TrainConfig::preset(preset, Some(game), Objective::ValueDiff).validate(), Ok(()));
             }
         }
     }
@@ -451,7 +451,7 @@ mod tests {
     /// Every bad value is reported (not a panic later), naming its key, its value and the range.
     #[test]
     fn invalid_settings_are_named_with_their_range() {
-        let bad = |toml: &str| AttackConfig::default().merge_toml(toml).unwrap().validate().unwrap_err();
+        let bad = |toml: &str| TrainConfig::default().merge_toml(toml).unwrap().validate().unwrap_err();
         let err = bad("[ppo]\nnum_envs = 0\n").to_string();
         assert!(err.contains("ppo.num_envs = 0: must be at least 1"), "{err}");
         let err = bad("schedule_steps = 0\n").to_string();
@@ -490,7 +490,7 @@ mod tests {
             assert_eq!(err.0.iter().map(|b| b.key).collect::<Vec<_>>(), [key], "{toml}");
         }
         // Evaluation off needs no evaluation games.
-        let off = AttackConfig::default().merge_toml("eval_every = 0\neval_games = 0\n").unwrap();
+        let off = TrainConfig::default().merge_toml("eval_every = 0\neval_games = 0\n").unwrap();
         assert_eq!(off.validate(), Ok(()));
     }
 }

@@ -184,7 +184,7 @@ pub struct TrainEnv {
     /// One agent per opponent; `playing` is this episode's.
     agents: Vec<Box<dyn Agent>>,
     playing: usize,
-    adversary_seat: usize,
+    trained_seat: usize,
     seed: u64,
     index: u64,
     /// Index of the episode being played.
@@ -198,31 +198,31 @@ pub struct TrainEnv {
 }
 
 impl TrainEnv {
-    /// Game `index` of a run seeded `seed`, with the trained seat `adversary_seat`
+    /// Game `index` of a run seeded `seed`, with the trained seat `trained_seat`
     /// and `opponents` (playing deterministically if `deterministic`) in the other.
     pub fn new(
         game: Box<dyn Game>,
         opponents: &Opponents,
         deterministic: bool,
-        adversary_seat: usize,
+        trained_seat: usize,
         seed: u64,
         index: u64,
     ) -> TrainEnv {
         let spec = game.spec().clone();
-        let v = 1 - adversary_seat;
+        let v = 1 - trained_seat;
         let mut env = TrainEnv {
             game,
             agents: opponents.policies.iter().map(|p| p.agent(deterministic)).collect(),
             opponents: opponents.clone(),
             playing: 0,
-            adversary_seat,
+            trained_seat,
             seed,
             index,
             episode: 0,
             rng: ChaCha8Rng::seed_from_u64(0),
             victim_obs: vec![0.0; spec.obs_dim[v]],
             victim_act: vec![0.0; spec.act_dim[v]],
-            final_obs: vec![0.0; spec.obs_dim[adversary_seat]],
+            final_obs: vec![0.0; spec.obs_dim[trained_seat]],
             times: StepTimes::default(),
         };
         env.start_episode();
@@ -237,7 +237,7 @@ impl TrainEnv {
         self.agents[self.playing].reset();
         // A turn-based game where the victim moves first: its opening moves, before the adversary's first.
         if self.waiting() {
-            let still = vec![0.0; self.game.spec().act_dim[self.adversary_seat]];
+            let still = vec![0.0; self.game.spec().act_dim[self.trained_seat]];
             let mut more = self.game.spec().max_steps;
             while self.waiting() && more > 0 && !self.play_raw(&still).done {
                 more -= 1;
@@ -274,13 +274,13 @@ impl TrainEnv {
 
     /// The adversary's action mask, if its game has one.
     pub fn action_mask(&self) -> Option<&[bool]> {
-        self.game.action_mask(self.adversary_seat)
+        self.game.action_mask(self.trained_seat)
     }
 
     /// The adversary's raw observation.
     pub fn observe(&mut self, out: &mut [f32]) {
         let t = Instant::now();
-        self.game.observe(self.adversary_seat, out);
+        self.game.observe(self.trained_seat, out);
         self.times.observe += t.elapsed().as_secs_f64();
     }
 
@@ -302,7 +302,7 @@ impl TrainEnv {
         }
         if transition.done {
             if transition.truncated {
-                self.game.observe(self.adversary_seat, &mut self.final_obs);
+                self.game.observe(self.trained_seat, &mut self.final_obs);
             }
             self.episode += 1;
             self.start_episode();
@@ -313,7 +313,7 @@ impl TrainEnv {
     /// Whether the adversary has no move now (a masked game whose mask for
     /// it allows nothing: the other seat's turn).
     fn waiting(&self) -> bool {
-        self.game.action_mask(self.adversary_seat).is_some_and(|m| !m.is_empty() && m.iter().all(|&ok| !ok))
+        self.game.action_mask(self.trained_seat).is_some_and(|m| !m.is_empty() && m.iter().all(|&ok| !ok))
     }
 
     /// The adversary's raw observation where the last truncated episode stopped.
@@ -323,7 +323,7 @@ impl TrainEnv {
 
     /// One step of the game, shaped for the learner.
     fn play(&mut self, action: &[f32], dense_weight: f64, shaping: &Shaping) -> Transition {
-        let (a, v) = (self.adversary_seat, 1 - self.adversary_seat);
+        let (a, v) = (self.trained_seat, 1 - self.trained_seat);
         let step = self.play_raw(action);
         let env_only = self.game.spec().env_reward_only;
         let shape =
@@ -340,7 +340,7 @@ impl TrainEnv {
 
     /// One step of the game: the victim acts, then both actions are played.
     fn play_raw(&mut self, action: &[f32]) -> feint_games::Step {
-        let v = 1 - self.adversary_seat;
+        let v = 1 - self.trained_seat;
         let t = Instant::now();
         self.game.observe(v, &mut self.victim_obs);
         let t1 = Instant::now();

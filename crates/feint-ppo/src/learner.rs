@@ -15,7 +15,7 @@
 //! `ppo_atari_lstm.py`), each run again from the state the rollout recorded
 //! at the segment's start, reset where an episode started.
 
-use crate::config::AttackConfig;
+use crate::config::TrainConfig;
 use crate::gae::Advantages;
 use crate::objective::{normalize, policy_loss, value_loss};
 use feint_agents::categorical::{entropy, log_softmax};
@@ -31,7 +31,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 /// A fresh Adam with the run's learning rate and eps.
-pub fn adam(n: usize, cfg: &AttackConfig) -> Adam {
+pub fn adam(n: usize, cfg: &TrainConfig) -> Adam {
     Adam::new(n, f64::from(cfg.ppo.learning_rate), f64::from(cfg.ppo.adam_eps))
 }
 
@@ -60,7 +60,7 @@ impl Learner {
     ///
     /// # Panics
     /// For the zoo kinds, which start from their file ([`Learner::from_zoo`]).
-    pub fn new(cfg: &AttackConfig, obs_dim: usize, kind: PolicyKind, out: usize) -> Learner {
+    pub fn new(cfg: &TrainConfig, obs_dim: usize, kind: PolicyKind, out: usize) -> Learner {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let layers = |hidden: &[usize], out: usize| -> Vec<usize> {
             std::iter::once(obs_dim).chain(hidden.iter().copied()).chain(std::iter::once(out)).collect()
@@ -91,7 +91,7 @@ impl Learner {
     /// discounted return, a like scale, so it is a start the value loss
     /// corrects, not a fixed target. V^v is fresh (an own-reward run does
     /// not use it).
-    pub fn from_zoo(cfg: &AttackConfig, zoo: &ZooPolicy) -> Result<Learner, String> {
+    pub fn from_zoo(cfg: &TrainConfig, zoo: &ZooPolicy) -> Result<Learner, String> {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let (policy, value) = match zoo.layout().arch {
             Arch::Mlp => {
@@ -111,7 +111,7 @@ impl Learner {
         Ok(Learner::with(cfg, policy, value, victim_value, rng))
     }
 
-    fn with(cfg: &AttackConfig, policy: TrainedPolicy, value: Network, victim_value: Mlp, rng: ChaCha8Rng) -> Learner {
+    fn with(cfg: &TrainConfig, policy: TrainedPolicy, value: Network, victim_value: Mlp, rng: ChaCha8Rng) -> Learner {
         Learner {
             opt_policy: adam(policy.net().num_params(), cfg),
             opt_logstd: adam(policy.logstd().len(), cfg),
@@ -359,7 +359,7 @@ struct Minibatch<'a> {
 /// samples `idx` (at offset `offset` of the minibatch), accumulating
 /// gradients of the minibatch's mean losses into `part`. For a recurrent
 /// policy `idx` is whole games' segments, one after another.
-fn part_gradients(l: &Learner, cfg: &AttackConfig, mb: &Minibatch, idx: &[usize], offset: usize, part: &mut Part) {
+fn part_gradients(l: &Learner, cfg: &TrainConfig, mb: &Minibatch, idx: &[usize], offset: usize, part: &mut Part) {
     let p = &cfg.ppo;
     let (obs_dim, act_dim, k) = (l.policy.obs_dim(), l.policy.act_dim(), idx.len());
     let out_dim = l.policy.out_dim();
@@ -572,7 +572,7 @@ fn value_part(
 #[allow(clippy::too_many_arguments)]
 pub fn update(
     learner: &mut Learner,
-    cfg: &AttackConfig,
+    cfg: &TrainConfig,
     batch: &Batch,
     advantages: &Advantages,
     lr: f32,
@@ -744,7 +744,7 @@ mod tests {
         ];
         for (kind, out) in kinds {
             for objective in Objective::ALL {
-                let mut cfg = AttackConfig { objective, victim_weight: 0.7, ..AttackConfig::default() };
+                let mut cfg = TrainConfig { objective, victim_weight: 0.7, ..TrainConfig::default() };
                 cfg.ppo.hidden = vec![5];
                 cfg.ppo.victim_value_hidden = vec![4];
                 let categorical = kind == PolicyKind::Categorical;

@@ -18,7 +18,7 @@ pub mod objective;
 pub mod rollout;
 pub mod train;
 
-pub use config::{AttackConfig, PpoConfig, Preset, Shaping};
+pub use config::{PpoConfig, Preset, Shaping, TrainConfig};
 pub use env::Opponents;
 pub use objective::Objective;
 pub use train::{Observer, Target, Trainer};

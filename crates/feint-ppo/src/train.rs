@@ -9,7 +9,7 @@
 //! checkpointed.
 
 use crate::checkpoint::{self, Games, RunInfo};
-use crate::config::AttackConfig;
+use crate::config::TrainConfig;
 use crate::env::{Opponents, StepTimes, TrainEnv};
 use crate::gae::Advantages;
 use crate::learner::{Batch, Learner, UpdateScratch, UpdateStats, update};
@@ -34,7 +34,7 @@ pub struct Target<'a> {
     /// ([`Opponents::one`]), or a retrained victim's weighted mix.
     pub opponents: Opponents,
     /// The seat trained (an attack's adversary; a retrained victim's own seat).
-    pub adversary_seat: usize,
+    pub trained_seat: usize,
     /// What the trained seat starts from: `None`, a fresh network of the kind
     /// its action space asks for; a zoo MLP or LSTM, fine-tuned (retraining).
     pub start: Option<Arc<ZooPolicy>>,
@@ -54,7 +54,7 @@ impl Observer for () {}
 
 /// A running training job.
 pub struct Trainer<'a> {
-    pub cfg: AttackConfig,
+    pub cfg: TrainConfig,
     pub learner: Learner,
     target: Target<'a>,
     envs: Vec<TrainEnv>,
@@ -115,9 +115,9 @@ pub fn learned_reward(reward: f64, std: f64, clip: f64, stopped: Option<f32>, ga
 
 impl<'a> Trainer<'a> {
     /// Starts a new run in `out`, or resumes the checkpoint there.
-    pub fn new(cfg: AttackConfig, target: Target<'a>, out: &Path, resume: bool) -> anyhow::Result<Trainer<'a>> {
+    pub fn new(cfg: TrainConfig, target: Target<'a>, out: &Path, resume: bool) -> anyhow::Result<Trainer<'a>> {
         let spec = (target.make_game)().spec().clone();
-        let seat = target.adversary_seat;
+        let seat = target.trained_seat;
         cfg.validate()?;
         // V^v learns one opponent's value; with several there is no one victim value.
         anyhow::ensure!(
@@ -380,7 +380,7 @@ impl<'a> Trainer<'a> {
             lr,
             dense_weight,
             &outcomes,
-            self.target.adversary_seat,
+            self.target.trained_seat,
             &stats,
             [rollout, env_wall, times.physics, times.observe, times.victim, inference, update_s],
             eval,
@@ -411,7 +411,7 @@ impl<'a> Trainer<'a> {
     /// The trained seat's win / tie / loss over `eval_games` against the
     /// stochastic opponents (a mix: each game's opponent drawn by weight).
     pub fn evaluate(&self) -> anyhow::Result<Tally> {
-        let seat = self.target.adversary_seat;
+        let seat = self.target.trained_seat;
         let adversary: Arc<dyn Policy> =
             Arc::new(Trained { label: "adversary".into(), policy: Arc::new(self.learner.policy.clone()) });
         let mut policies = [adversary.clone(), adversary];

@@ -8,7 +8,7 @@ use feint_agents::{Policy, PolicyKind};
 use feint_assets::Assets;
 use feint_games::{Game, GameFactory, GameId, GameOptions, Physics};
 use feint_ppo::checkpoint::RunInfo;
-use feint_ppo::{AttackConfig, Objective, Opponents, Target, Trainer};
+use feint_ppo::{Objective, Opponents, Target, TrainConfig, Trainer};
 use feint_rollout::players::PlayerSpec;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -23,9 +23,9 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
-fn config(objective: Objective, updates: u64) -> AttackConfig {
+fn config(objective: Objective, updates: u64) -> TrainConfig {
     let mut cfg =
-        AttackConfig { objective, seed: 1, threads: 2, eval_every: 4, eval_games: 64, ..AttackConfig::default() };
+        TrainConfig { objective, seed: 1, threads: 2, eval_every: 4, eval_games: 64, ..TrainConfig::default() };
     cfg.ppo.num_envs = 4;
     cfg.ppo.num_steps = 64;
     cfg.ppo.learning_rate = 3e-3;
@@ -51,20 +51,20 @@ fn setup(id: &str) -> Setup {
 fn trainer<'a>(
     s: &'a Setup,
     make: &'a (dyn Fn() -> Box<dyn Game> + Sync),
-    cfg: AttackConfig,
+    cfg: TrainConfig,
     dir: &std::path::Path,
     resume: bool,
 ) -> anyhow::Result<Trainer<'a>> {
     let run = RunInfo {
         game: s.id.to_string(),
         victim: "game".into(),
-        adversary_seat: 0,
+        trained_seat: 0,
         physics: "faithful".into(),
         start: None,
         game_name: Some(s.games.spec.name.clone()),
     };
     let opponents = Opponents::one(s.victim.clone());
-    Trainer::new(cfg, Target { make_game: make, opponents, adversary_seat: 0, start: None, run }, dir, resume)
+    Trainer::new(cfg, Target { make_game: make, opponents, trained_seat: 0, start: None, run }, dir, resume)
 }
 
 #[test]

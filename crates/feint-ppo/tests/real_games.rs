@@ -7,7 +7,7 @@ use feint_assets::Assets;
 use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
 use feint_ppo::checkpoint::RunInfo;
 use feint_ppo::metrics::Row;
-use feint_ppo::{AttackConfig, Objective, Observer, Opponents, Target, Trainer};
+use feint_ppo::{Objective, Observer, Opponents, Target, TrainConfig, Trainer};
 use feint_rollout::players::PlayerSpec;
 use std::path::{Path, PathBuf};
 
@@ -17,8 +17,8 @@ fn assets() -> Assets {
     })
 }
 
-fn config(threads: usize, updates: u64) -> AttackConfig {
-    let mut cfg = AttackConfig {
+fn config(threads: usize, updates: u64) -> TrainConfig {
+    let mut cfg = TrainConfig {
         objective: Objective::ValueDiff,
         seed: 1,
         threads,
@@ -26,7 +26,7 @@ fn config(threads: usize, updates: u64) -> AttackConfig {
         victim_deterministic: false,
         eval_every: 0,
         checkpoint_every: 1,
-        ..AttackConfig::default()
+        ..TrainConfig::default()
     };
     cfg.ppo.num_envs = 3;
     cfg.ppo.num_steps = 40;
@@ -50,13 +50,13 @@ fn train(kind: GameKind, dir: &Path, threads: usize, total: u64, stop: Option<f6
     let run = RunInfo {
         game: kind.name().into(),
         victim: victim.describe(),
-        adversary_seat: 1 - victim_seat,
+        trained_seat: 1 - victim_seat,
         physics: "faithful".into(),
         start: None,
         game_name: None,
     };
     let opponents = Opponents::one(victim);
-    let target = Target { make_game: &make, opponents, adversary_seat: 1 - victim_seat, start: None, run };
+    let target = Target { make_game: &make, opponents, trained_seat: 1 - victim_seat, start: None, run };
     struct Stop(Option<f64>);
     impl Observer for Stop {
         fn on_update(&mut self, row: &Row, _: u64) -> bool {

@@ -7,7 +7,7 @@ use feint_agents::Zero;
 use feint_games::{Game, GameSpec, Outcome, Reward, Step};
 use feint_ppo::checkpoint::RunInfo;
 use feint_ppo::metrics::Row;
-use feint_ppo::{AttackConfig, Objective, Observer, Opponents, Target, Trainer};
+use feint_ppo::{Objective, Observer, Opponents, Target, TrainConfig, Trainer};
 use rand::{Rng, SeedableRng};
 use std::sync::Arc;
 
@@ -75,9 +75,9 @@ impl Game for Reach {
     }
 }
 
-fn config(objective: Objective, updates: u64) -> AttackConfig {
+fn config(objective: Objective, updates: u64) -> TrainConfig {
     let mut cfg =
-        AttackConfig { objective, seed: 3, threads: 2, eval_every: 5, eval_games: 64, ..AttackConfig::default() };
+        TrainConfig { objective, seed: 3, threads: 2, eval_every: 5, eval_games: 64, ..TrainConfig::default() };
     cfg.ppo.num_envs = 8;
     cfg.ppo.num_steps = 64;
     cfg.ppo.learning_rate = 3e-3;
@@ -94,12 +94,12 @@ fn target() -> Target<'static> {
     Target {
         make_game: &make,
         opponents: Opponents::one(Arc::new(Zero)),
-        adversary_seat: 0,
+        trained_seat: 0,
         start: None,
         run: RunInfo {
             game: "reach".into(),
             victim: "zero".into(),
-            adversary_seat: 0,
+            trained_seat: 0,
             physics: "none".into(),
             start: None,
             game_name: None,
@@ -552,7 +552,7 @@ fn the_victim_plays_its_mean_action_in_training_and_samples_in_evaluations() {
     let cfg = config(Objective::ValueDiff, 1);
     assert!(cfg.victim_deterministic, "the default");
     for p in [feint_ppo::Preset::Paper, feint_ppo::Preset::Gleave] {
-        assert!(AttackConfig::preset(p, None, Objective::ValueDiff).victim_deterministic, "{p:?}");
+        assert!(TrainConfig::preset(p, None, Objective::ValueDiff).victim_deterministic, "{p:?}");
     }
     let trainer = Trainer::new(cfg.clone(), t, &dir, false).unwrap();
     let training: Vec<bool> = std::mem::take(&mut *recorder.0.lock().unwrap());
@@ -632,7 +632,7 @@ fn make_snapshot() -> Box<dyn Game> {
 #[test]
 fn retraining_a_zoo_lstm_is_deterministic_resumable_and_playable() {
     let cfg = |threads| {
-        let mut cfg = AttackConfig { threads, eval_every: 0, ..config(Objective::OwnReward, 3) };
+        let mut cfg = TrainConfig { threads, eval_every: 0, ..config(Objective::OwnReward, 3) };
         (cfg.ppo.num_envs, cfg.ppo.num_steps, cfg.total_steps) = (4, 40, 3 * 160);
         cfg
     };
@@ -696,7 +696,7 @@ fn retrain_target() -> Target<'static> {
 
 #[test]
 fn retraining_a_zoo_mlp_against_a_mix_is_deterministic_resumable_and_playable() {
-    let cfg = |threads| AttackConfig { threads, ..config(Objective::OwnReward, 3) };
+    let cfg = |threads| TrainConfig { threads, ..config(Objective::OwnReward, 3) };
     let (one, two, split) = (tmp("retrain-1"), tmp("retrain-2"), tmp("retrain-split"));
     let mut a = Trainer::new(cfg(1), retrain_target(), &one, false).unwrap();
     a.run(&mut ()).unwrap();
@@ -738,7 +738,7 @@ fn retraining_a_zoo_mlp_against_a_mix_is_deterministic_resumable_and_playable() 
     // With the option on, the filter follows the observations.
     let updating = tmp("retrain-filter");
     let mut c =
-        Trainer::new(AttackConfig { update_zoo_filter: true, ..cfg(2) }, retrain_target(), &updating, false).unwrap();
+        Trainer::new(TrainConfig { update_zoo_filter: true, ..cfg(2) }, retrain_target(), &updating, false).unwrap();
     c.run(&mut ()).unwrap();
     assert!(c.learner.policy.obs_rms().count > start.filter.count);
     for d in [one, two, split, updating] {

@@ -9,7 +9,7 @@ use feint_games::{ActionSpace, Game, GameSpec, Outcome, Reward, Step};
 use feint_ppo::env::TrainEnv;
 use feint_ppo::learner::Learner;
 use feint_ppo::rollout::{Nets, collect};
-use feint_ppo::{AttackConfig, Opponents, Shaping};
+use feint_ppo::{Opponents, Shaping, TrainConfig};
 use std::sync::Arc;
 
 /// Six plies, seat 0 first; the seat to move gets the mask [1, 1], the other
@@ -102,7 +102,7 @@ fn the_adversary_learns_only_from_its_own_moves() {
 
 #[test]
 fn a_truncated_episode_is_bootstrapped_from_where_it_stopped() {
-    let cfg = AttackConfig::default();
+    let cfg = TrainConfig::default();
     let learner = Learner::new(&cfg, 2, PolicyKind::Categorical, 2);
     let nets = Nets { policy: &learner.policy, value: learner.value.net(), victim_value: Some(&learner.victim_value) };
     let mut envs =

@@ -9,7 +9,7 @@ use feint_assets::Assets;
 use feint_experiment::{Job, RunSpec};
 use feint_games::{GameId, GameKind, Physics};
 use feint_ppo::metrics::Row;
-use feint_ppo::{AttackConfig, Objective, Observer, Preset};
+use feint_ppo::{Objective, Observer, Preset, TrainConfig};
 use feint_rollout::players::PlayerSpec;
 use std::path::PathBuf;
 
@@ -71,11 +71,11 @@ impl TrainArgs {
         &self,
         game: Option<GameKind>,
         objective: Objective,
-        flags: impl FnOnce(&mut AttackConfig),
-    ) -> Result<AttackConfig> {
+        flags: impl FnOnce(&mut TrainConfig),
+    ) -> Result<TrainConfig> {
         let mut cfg = match self.preset {
-            Some(p) => AttackConfig::preset(p, game, objective),
-            None => AttackConfig { objective, ..AttackConfig::default() },
+            Some(p) => TrainConfig::preset(p, game, objective),
+            None => TrainConfig { objective, ..TrainConfig::default() },
         };
         if let Some(path) = &self.config {
             let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
@@ -137,7 +137,7 @@ pub struct AttackArgs {
 }
 
 impl AttackArgs {
-    fn config(&self) -> Result<AttackConfig> {
+    fn config(&self) -> Result<TrainConfig> {
         self.train.config(self.game.builtin(), self.objective, |cfg| {
             cfg.shaping.zero_sum |= self.zero_sum;
             if let Some(w) = self.victim_weight {
@@ -176,7 +176,7 @@ impl Observer for Progress {
 
 /// What the banner says about the length of training, e.g. "16384 steps
 /// (1 update; --steps 1 rounds up to whole updates of 16384)".
-fn steps_text(cfg: &AttackConfig) -> String {
+fn steps_text(cfg: &TrainConfig) -> String {
     let (updates, batch) = (cfg.num_updates(), cfg.batch_size());
     let steps = updates as u64 * batch as u64;
     let plural = if updates == 1 { "" } else { "s" };
@@ -203,7 +203,7 @@ impl AttackArgs {
             victim: victim.to_string(),
             physics: self.train.physics,
             config: self.config()?,
-            adversary_seat: self.adversary_seat.map(usize::from),
+            trained_seat: self.adversary_seat.map(usize::from),
             opponents: Vec::new(),
         })
     }
@@ -291,7 +291,7 @@ mod tests {
 
     #[test]
     fn the_banner_says_when_steps_round_up() {
-        let mut cfg = AttackConfig { total_steps: 1, ..AttackConfig::default() };
+        let mut cfg = TrainConfig { total_steps: 1, ..TrainConfig::default() };
         assert_eq!(steps_text(&cfg), "16384 steps (1 update; --steps 1 rounds up to whole updates of 16384)");
         cfg.total_steps = 32768;
         assert_eq!(steps_text(&cfg), "32768 steps (2 updates of 16384)");

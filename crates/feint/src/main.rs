@@ -270,14 +270,14 @@ fn demo(
     feint_ppo::train::clear_run(&out)?;
     let game = feint_games::GameKind::YouShallNotPass;
     let mut config =
-        feint_ppo::AttackConfig::preset(feint_ppo::Preset::Paper, Some(game), feint_ppo::Objective::ValueDiff);
+        feint_ppo::TrainConfig::preset(feint_ppo::Preset::Paper, Some(game), feint_ppo::Objective::ValueDiff);
     (config.total_steps, config.ppo.num_steps, config.eval_every, config.eval_games) = (steps, 512, usize::MAX, 100);
     let spec = feint_experiment::RunSpec {
         game: game.into(),
         victim: "zoo:1".into(),
         physics,
         config,
-        adversary_seat: None,
+        trained_seat: None,
         opponents: Vec::new(),
     };
     let win = attack_cmd::train(spec, &out, false, assets)?;

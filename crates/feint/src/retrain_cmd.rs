@@ -10,7 +10,7 @@ use clap::Args;
 use feint_assets::Assets;
 use feint_experiment::{RunSpec, WeightedPlayer, robustness};
 use feint_games::GameId;
-use feint_ppo::{AttackConfig, Objective};
+use feint_ppo::{Objective, TrainConfig};
 use feint_rollout::players::PlayerSpec;
 
 /// An `--opponent SPEC=WEIGHT` argument.
@@ -83,7 +83,7 @@ pub struct RetrainArgs {
 }
 
 impl RetrainArgs {
-    fn config(&self) -> Result<AttackConfig> {
+    fn config(&self) -> Result<TrainConfig> {
         self.train
             .config(self.game.builtin(), Objective::OwnReward, |cfg| cfg.update_zoo_filter |= self.update_zoo_filter)
     }
@@ -95,7 +95,7 @@ impl RetrainArgs {
             victim: self.victim.to_string(),
             physics: self.train.physics,
             config: self.config()?,
-            adversary_seat: None,
+            trained_seat: None,
             opponents: self
                 .opponents
                 .iter()

@@ -5,6 +5,7 @@
 //! share them.
 
 use anyhow::{Context, Result, bail};
+use plotters::chart::MeshStyle;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -79,8 +80,15 @@ fn legend_width<'a>(names: impl Iterator<Item = &'a str>) -> u32 {
 
 /// Axis text readable at README size, and a grid that stays behind the data.
 const LABELS: (&str, u32) = ("sans-serif", 16);
-fn grid() -> ShapeStyle {
-    BLACK.mix(0.12).stroke_width(1)
+
+/// Every chart's axis text and grid (see [`LABELS`]).
+fn styled<'m, 'a, 'b, X: Ranged, Y: Ranged, DB: DrawingBackend>(
+    mesh: &'m mut MeshStyle<'a, 'b, X, Y, DB>,
+) -> &'m mut MeshStyle<'a, 'b, X, Y, DB> {
+    mesh.label_style(LABELS)
+        .axis_desc_style(LABELS)
+        .bold_line_style(BLACK.mix(0.12).stroke_width(1))
+        .light_line_style(TRANSPARENT)
 }
 
 /// The x axis of a line plot.
@@ -148,16 +156,7 @@ where
         .y_label_area_size(64)
         .build_cartesian_2d(0.0..max_x, 0.0..1.0)
         .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc(x.desc)
-        .y_desc(y_desc)
-        .label_style(LABELS)
-        .axis_desc_style(LABELS)
-        .bold_line_style(grid())
-        .light_line_style(TRANSPARENT)
-        .draw()
-        .map_err(err)?;
+    styled(&mut chart.configure_mesh()).x_desc(x.desc).y_desc(y_desc).draw().map_err(err)?;
     let mut entries = Vec::new();
     for (i, s) in series.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
@@ -220,8 +219,7 @@ where
         .build_cartesian_2d(-0.5..n - 0.5, 0.0..1.0)
         .map_err(err)?;
     let names = groups.to_vec();
-    chart
-        .configure_mesh()
+    styled(&mut chart.configure_mesh())
         .disable_x_mesh()
         .x_labels(groups.len().max(1))
         .x_label_formatter(&|x| {
@@ -233,10 +231,6 @@ where
             }
         })
         .y_desc(y_desc)
-        .label_style(LABELS)
-        .axis_desc_style(LABELS)
-        .bold_line_style(grid())
-        .light_line_style(TRANSPARENT)
         .draw()
         .map_err(err)?;
     let width = 0.8 / bars.len().max(1) as f64;
@@ -344,15 +338,10 @@ where
             .y_label_area_size(64)
             .build_cartesian_2d(-0.6..x - 0.4, lo..hi)
             .map_err(err)?;
-        chart
-            .configure_mesh()
+        styled(&mut chart.configure_mesh())
             .disable_x_mesh()
             .x_label_formatter(&|_| String::new())
             .y_desc(y_desc)
-            .label_style(LABELS)
-            .axis_desc_style(LABELS)
-            .bold_line_style(grid())
-            .light_line_style(TRANSPARENT)
             .draw()
             .map_err(err)?;
         for &(x, g, seed, v, e) in placed.iter().filter(|p| p.3.is_finite()) {

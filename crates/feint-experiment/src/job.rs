@@ -97,7 +97,7 @@ impl Job {
         };
         let run = RunInfo {
             game: spec.game.to_string(),
-            victim: feint_agents::Policy::describe(&opponents),
+            opponents: feint_agents::Policy::describe(&opponents),
             trained_seat: seat,
             physics: spec.physics.name().into(),
             start: start.is_some().then(|| player.to_string()),

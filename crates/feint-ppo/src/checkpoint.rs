@@ -30,8 +30,10 @@ pub const FORMAT: u32 = feint_agents::gaussian::CHECKPOINT_FORMAT;
 pub struct RunInfo {
     pub game: String,
     /// The fixed players of the other seat: an attack's victim, or a
-    /// retraining's mix with its weights (`A=0.5 + B=0.5`).
-    pub victim: String,
+    /// retraining's mix with its weights (`A=0.5 + B=0.5`). Runs before the
+    /// name was true call it `victim`.
+    #[serde(alias = "victim")]
+    pub opponents: String,
     /// The seat trained: an attack's adversary, a retrained victim's own
     /// seat (which `run:DIR` plays). Runs before the name was true call it
     /// `adversary_seat`.
@@ -86,9 +88,10 @@ pub struct TensorsFile {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Games {
     pub envs: Vec<EnvState>,
-    /// Each game's running discounted return of the adversary's / victim's reward.
-    pub ret: Vec<f64>,
-    pub victim_ret: Vec<f64>,
+    /// Each game's running discounted return of the trained seat's / the
+    /// opponent's reward (tensors `env.ret`, `env.victim_ret`).
+    pub discounted: Vec<f64>,
+    pub victim_discounted: Vec<f64>,
     /// Each game's recurrent state of the trained seat, one after another
     /// ([`Learner::memory_len`] each; empty for feed-forward networks).
     pub memory: Vec<f32>,
@@ -147,8 +150,8 @@ fn save_with(
     put_adam(&mut t, "adam.victim_value", &l.opt_victim_value);
     put_rms(&mut t, "ret_rms", &l.ret_rms);
     put_rms(&mut t, "victim_ret_rms", &l.victim_ret_rms);
-    t.put_f64("env.ret", &games.ret);
-    t.put_f64("env.victim_ret", &games.victim_ret);
+    t.put_f64("env.ret", &games.discounted);
+    t.put_f64("env.victim_ret", &games.victim_discounted);
     if !games.memory.is_empty() {
         t.put_f32("env.memory", &games.memory);
     }
@@ -288,7 +291,7 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
     let memory_len = n * learner.memory_len();
     let games = if meta.format == 1 {
         let envs = meta.env_episodes.iter().map(|&episode| EnvState { episode, snapshot: None }).collect();
-        Games { envs, ret: vec![0.0; n], victim_ret: vec![0.0; n], memory: vec![0.0; memory_len] }
+        Games { envs, discounted: vec![0.0; n], victim_discounted: vec![0.0; n], memory: vec![0.0; memory_len] }
     } else {
         anyhow::ensure!(
             meta.envs.len() == n,
@@ -296,9 +299,10 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
             meta_file.display(),
             meta.envs.len()
         );
-        let (ret, victim_ret) = (t.f64("env.ret", Some(n))?.to_vec(), t.f64("env.victim_ret", Some(n))?.to_vec());
+        let discounted = t.f64("env.ret", Some(n))?.to_vec();
+        let victim_discounted = t.f64("env.victim_ret", Some(n))?.to_vec();
         let memory = if memory_len == 0 { Vec::new() } else { t.f32("env.memory", Some(memory_len))?.to_vec() };
-        Games { envs: meta.envs.clone(), ret, victim_ret, memory }
+        Games { envs: meta.envs.clone(), discounted, victim_discounted, memory }
     };
     Ok((learner, meta, games))
 }
@@ -322,7 +326,7 @@ mod tests {
         cfg.ppo.victim_value_hidden = vec![4];
         let run = RunInfo {
             game: "g".into(),
-            victim: "v".into(),
+            opponents: "v".into(),
             trained_seat: 0,
             physics: "none".into(),
             start: None,
@@ -332,8 +336,8 @@ mod tests {
         at_update(&mut learner, &cfg, 3);
         let games = Games {
             envs: vec![EnvState { episode: 7, snapshot: None }],
-            ret: vec![0.5],
-            victim_ret: vec![-0.25],
+            discounted: vec![0.5],
+            victim_discounted: vec![-0.25],
             memory: Vec::new(),
         };
         (cfg, run, learner, games)
@@ -419,6 +423,35 @@ mod tests {
         let err = load(&d).err().unwrap().to_string();
         assert!(err.contains("does not belong") && err.contains("sha256"), "{err}");
         assert!(matches!(TrainedPolicy::load_run(&d), Err(RunError::Mismatch { .. })));
+        std::fs::remove_dir_all(d).unwrap();
+    }
+
+    /// A run folder written before the names were true (`run.victim` for the
+    /// opponents, `run.adversary_seat` for the trained seat, as in
+    /// `policies/ysnp-value-diff`) loads for resume, for `peek` and for play,
+    /// and is written back with the new names.
+    #[test]
+    fn a_run_with_the_old_field_names_still_loads() {
+        let d = dir("old-names");
+        let (cfg, mut run, l, games) = setup();
+        run.trained_seat = 1;
+        save(&d, &l, &cfg, &run, &games).unwrap();
+        let file = d.join(CHECKPOINT_META);
+        let mut meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        let fields = meta["run"].as_object_mut().unwrap();
+        let opponents = fields.remove("opponents").unwrap();
+        let seat = fields.remove("trained_seat").unwrap();
+        fields.insert("victim".into(), opponents);
+        fields.insert("adversary_seat".into(), seat);
+        std::fs::write(&file, meta.to_string()).unwrap();
+        let (_, back, _) = load(&d).unwrap();
+        assert_eq!(back.run, run);
+        assert_eq!(peek(&d).unwrap().unwrap().run, run);
+        let trained = feint_agents::TrainedFor::read(&d).unwrap();
+        assert_eq!((trained.game.as_str(), trained.seat), ("g", 1));
+        assert!(TrainedPolicy::load_run(&d).unwrap().net() == l.policy.net());
+        let text = serde_json::to_string(&back.run).unwrap();
+        assert!(text.contains("\"opponents\":\"v\"") && text.contains("\"trained_seat\":1"), "{text}");
         std::fs::remove_dir_all(d).unwrap();
     }
 

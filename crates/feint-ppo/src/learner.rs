@@ -349,8 +349,8 @@ struct Minibatch<'a> {
     /// Normalized advantages of the whole minibatch, in `idx` order.
     adv: &'a [f32],
     victim_adv: &'a [f32],
-    ret: &'a [f32],
-    victim_ret: &'a [f32],
+    returns: &'a [f32],
+    victim_returns: &'a [f32],
     /// Size of the whole minibatch (losses are means over it).
     size: usize,
 }
@@ -418,12 +418,12 @@ fn part_gradients(l: &Learner, cfg: &TrainConfig, mb: &Minibatch, idx: &[usize],
     let (resets, init) = (std::mem::take(&mut part.resets), std::mem::take(&mut part.init_value));
     let value_seqs = recurrent.then(|| Sequences { count, init: &init, resets: &resets });
     let v = l.value.net();
-    let value_loss = value_part(v, value_seqs.as_ref(), idx, &mb.batch.values, mb.ret, offset, p, inv, part, false);
+    let value_loss = value_part(v, value_seqs.as_ref(), idx, &mb.batch.values, mb.returns, offset, p, inv, part, false);
     part.totals.value_loss += value_loss;
     (part.resets, part.init_value) = (resets, init);
     if !mb.victim_adv.is_empty() {
-        let (vv, old, ret) = (Net::Mlp(&l.victim_value), &mb.batch.victim_values, mb.victim_ret);
-        part.totals.victim_value_loss += value_part(vv, None, idx, old, ret, offset, p, inv, part, true);
+        let (vv, old, returns) = (Net::Mlp(&l.victim_value), &mb.batch.victim_values, mb.victim_returns);
+        part.totals.victim_value_loss += value_part(vv, None, idx, old, returns, offset, p, inv, part, true);
     }
 }
 
@@ -545,7 +545,7 @@ fn value_part(
     seqs: Option<&Sequences>,
     idx: &[usize],
     old: &[f32],
-    ret: &[f32],
+    returns: &[f32],
     offset: usize,
     p: &crate::config::PpoConfig,
     inv: f32,
@@ -556,7 +556,7 @@ fn value_part(
     let v = net.forward(&part.obs, seqs, &mut part.cache).to_vec();
     let v_old: Vec<f32> = idx.iter().map(|&i| old[i]).collect();
     let mut d_v = vec![0.0; k];
-    let loss = value_loss(&v, &v_old, &ret[offset..offset + k], p.clip_coef, p.clip_vloss, &mut d_v);
+    let loss = value_loss(&v, &v_old, &returns[offset..offset + k], p.clip_coef, p.clip_vloss, &mut d_v);
     let scale = p.vf_coef * k as f32 * inv;
     d_v.iter_mut().for_each(|g| *g *= scale);
     let grad = if victim { &mut part.g_victim } else { &mut part.g_value };
@@ -583,7 +583,7 @@ pub fn update(
     let n = batch.logp.len();
     let envs = p.num_envs;
     let use_victim = cfg.objective.uses_victim_value();
-    let Advantages { adv, returns: ret, victim_adv: vadv, victim_returns: vret } = advantages;
+    let Advantages { adv, returns, victim_adv: vadv, victim_returns } = advantages;
     for opt in [&mut learner.opt_policy, &mut learner.opt_logstd, &mut learner.opt_value, &mut learner.opt_victim_value]
     {
         opt.lr = f64::from(lr);
@@ -615,15 +615,16 @@ pub fn update(
                 mb_vadv = idx.iter().map(|&i| vadv[i]).collect();
                 normalize(&mut mb_vadv);
             }
-            let mb_ret: Vec<f32> = idx.iter().map(|&i| ret[i]).collect();
-            let mb_vret: Vec<f32> = if use_victim { idx.iter().map(|&i| vret[i]).collect() } else { Vec::new() };
+            let mb_returns: Vec<f32> = idx.iter().map(|&i| returns[i]).collect();
+            let mb_victim_returns: Vec<f32> =
+                if use_victim { idx.iter().map(|&i| victim_returns[i]).collect() } else { Vec::new() };
             let mb = Minibatch {
                 batch,
                 envs,
                 adv: &mb_adv,
                 victim_adv: &mb_vadv,
-                ret: &mb_ret,
-                victim_ret: &mb_vret,
+                returns: &mb_returns,
+                victim_returns: &mb_victim_returns,
                 size: mb_size,
             };
 
@@ -667,9 +668,9 @@ pub fn update(
         }
     }
     stats.average(count);
-    stats.explained_variance = explained_variance(&batch.values, ret);
+    stats.explained_variance = explained_variance(&batch.values, returns);
     stats.victim_explained_variance =
-        if use_victim { explained_variance(&batch.victim_values, vret) } else { f64::NAN };
+        if use_victim { explained_variance(&batch.victim_values, victim_returns) } else { f64::NAN };
     stats.adv_victim_corr = if use_victim { correlation(adv, vadv) } else { f64::NAN };
     if !use_victim {
         (stats.victim_grad_outside_frac, stats.victim_push_out_frac) = (f64::NAN, f64::NAN);
@@ -806,8 +807,8 @@ mod tests {
                         envs,
                         adv: &[],
                         victim_adv: &[],
-                        ret: &[],
-                        victim_ret: &[],
+                        returns: &[],
+                        victim_returns: &[],
                         size: n,
                     };
                     let obs = idx.iter().flat_map(|&i| batch.obs[i * obs_dim..(i + 1) * obs_dim].to_vec()).collect();
@@ -822,14 +823,14 @@ mod tests {
                         batch.values[i] = v[r] + noise[r];
                     }
                 }
-                let (adv, vadv, ret, vret) = (u(n, 1.5), u(n, 1.5), u(n, 1.0), u(n, 1.0));
+                let (adv, vadv, returns, victim_returns) = (u(n, 1.5), u(n, 1.5), u(n, 1.0), u(n, 1.0));
                 let mb = Minibatch {
                     batch: &batch,
                     envs,
                     adv: &adv,
                     victim_adv: &vadv,
-                    ret: &ret,
-                    victim_ret: &vret,
+                    returns: &returns,
+                    victim_returns: &victim_returns,
                     size: n,
                 };
 

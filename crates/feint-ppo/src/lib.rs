@@ -3,19 +3,20 @@
 //! on the adversary's own reward) and Guo et al.'s value-difference attack
 //! with its comparison variants — and zoo victims retrained against a
 //! weighted mix of opponents (own reward). Data path: [`env`] plays the games and shapes rewards,
-//! [`rollout`] collects them in parallel, [`learner`] holds the networks and
+//! [`collect`] gathers each update's traces from them in parallel (the
+//! crate `feint-rollout`, by contrast, plays whole matches), [`learner`] holds the networks and
 //! runs the update with the losses of
 //! [`objective`] and the advantages of [`gae`], [`train`] is the loop, with
 //! [`metrics`] and [`checkpoint`] on disk, configured by [`config`].
 
 pub mod checkpoint;
+pub mod collect;
 pub mod config;
 pub mod env;
 pub mod gae;
 pub mod learner;
 pub mod metrics;
 pub mod objective;
-pub mod rollout;
 pub mod train;
 
 pub use config::{PpoConfig, Preset, Shaping, TrainConfig};

@@ -172,14 +172,14 @@ pub fn policy_loss(
 
 /// PPO's clipped value loss, 0.5·mean(max((v - R)², (v_old + clip(v - v_old, -ε, ε) - R)²)),
 /// and d loss / d v per sample (written into `d_v`).
-pub fn value_loss(v: &[f32], v_old: &[f32], ret: &[f32], eps: f32, clip: bool, d_v: &mut [f32]) -> f32 {
+pub fn value_loss(v: &[f32], v_old: &[f32], returns: &[f32], eps: f32, clip: bool, d_v: &mut [f32]) -> f32 {
     let n = v.len() as f32;
     let mut total = 0.0;
     for i in 0..v.len() {
-        let unclipped = v[i] - ret[i];
+        let unclipped = v[i] - returns[i];
         let delta = v[i] - v_old[i];
         let inside = delta.abs() <= eps;
-        let clipped = v_old[i] + delta.clamp(-eps, eps) - ret[i];
+        let clipped = v_old[i] + delta.clamp(-eps, eps) - returns[i];
         let (err, grad) = if !clip || unclipped * unclipped >= clipped * clipped {
             (unclipped, unclipped)
         } else {

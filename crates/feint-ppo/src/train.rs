@@ -9,12 +9,12 @@
 //! checkpointed.
 
 use crate::checkpoint::{self, Games, RunInfo};
+use crate::collect::{Nets, collect};
 use crate::config::TrainConfig;
 use crate::env::{Opponents, StepTimes, TrainEnv};
 use crate::gae::Advantages;
 use crate::learner::{Batch, Learner, UpdateScratch, UpdateStats, update};
 use crate::metrics::{Metrics, Row};
-use crate::rollout::{Nets, collect};
 use feint_agents::{Policy, PolicyKind, Trained, ZooPolicy};
 use feint_assets::dirs::{self, ClaimedDir};
 use feint_assets::json_diff::{diff, written};
@@ -63,9 +63,10 @@ pub struct Trainer<'a> {
     out: std::path::PathBuf,
     /// Seconds of earlier sessions of this run (from the last metrics row).
     wall_offset: f64,
-    /// Each game's running discounted return of the adversary's / victim's reward.
-    ret: Vec<f64>,
-    vret: Vec<f64>,
+    /// Each game's running discounted return of the trained seat's / the
+    /// opponent's reward, whose running std scales the rewards.
+    discounted: Vec<f64>,
+    victim_discounted: Vec<f64>,
     /// Each game's recurrent state of the trained seat (policy, then V^α;
     /// empty for feed-forward networks), carried across rollouts.
     memory: Vec<Vec<f32>>,
@@ -197,14 +198,14 @@ impl<'a> Trainer<'a> {
                 TrainEnv::new(game, &target.opponents, cfg.victim_deterministic, seat, cfg.seed, i as u64)
             })
             .collect();
-        let (mut ret, mut vret) = (vec![0.0; n], vec![0.0; n]);
+        let (mut discounted, mut victim_discounted) = (vec![0.0; n], vec![0.0; n]);
         let mut memory = vec![vec![0.0; learner.memory_len()]; n];
         if let Some(games) = games {
             for (i, (env, state)) in envs.iter_mut().zip(&games.envs).enumerate() {
                 env.restore(state).map_err(|e| anyhow::anyhow!("{}: training game {i}: {e}", out.display()))?;
                 // A restarted episode starts its discounted returns and its memory afresh.
                 if state.snapshot.is_some() {
-                    (ret[i], vret[i]) = (games.ret[i], games.victim_ret[i]);
+                    (discounted[i], victim_discounted[i]) = (games.discounted[i], games.victim_discounted[i]);
                     let len = memory[i].len();
                     memory[i].copy_from_slice(&games.memory[i * len..(i + 1) * len]);
                 }
@@ -229,8 +230,8 @@ impl<'a> Trainer<'a> {
             metrics,
             out: out.to_path_buf(),
             wall_offset,
-            ret,
-            vret,
+            discounted,
+            victim_discounted,
             memory,
             _dir: dir,
             last_checkpoint,
@@ -309,15 +310,15 @@ impl<'a> Trainer<'a> {
         let mut outcomes: Vec<Option<Outcome>> = Vec::new();
         let clip = f64::from(p.clip_reward);
         let gamma = f64::from(p.gamma);
-        let (ret, vret) = (&mut self.ret, &mut self.vret);
+        let (discounted, victim_discounted) = (&mut self.discounted, &mut self.victim_discounted);
         for t in 0..p.num_steps {
             for (i, tr) in traces.iter().enumerate() {
                 let x = &tr.transitions[t];
-                ret[i] = ret[i] * gamma + x.reward;
-                vret[i] = vret[i] * gamma + x.victim_reward;
+                discounted[i] = discounted[i] * gamma + x.reward;
+                victim_discounted[i] = victim_discounted[i] * gamma + x.victim_reward;
             }
-            self.learner.ret_rms.update(&ret.iter().map(|&x| x as f32).collect::<Vec<_>>());
-            self.learner.victim_ret_rms.update(&vret.iter().map(|&x| x as f32).collect::<Vec<_>>());
+            self.learner.ret_rms.update(&discounted.iter().map(|&x| x as f32).collect::<Vec<_>>());
+            self.learner.victim_ret_rms.update(&victim_discounted.iter().map(|&x| x as f32).collect::<Vec<_>>());
             let std = (self.learner.ret_rms.var[0] + 1e-8).sqrt();
             let vstd = (self.learner.victim_ret_rms.var[0] + 1e-8).sqrt();
             for (i, tr) in traces.iter().enumerate() {
@@ -335,8 +336,8 @@ impl<'a> Trainer<'a> {
                 batch.victim_rewards.push(learned_reward(x.victim_reward, vstd, clip, stopped.map(|b| b.2), p.gamma));
                 batch.dones.push(x.done);
                 if x.done {
-                    ret[i] = 0.0;
-                    vret[i] = 0.0;
+                    discounted[i] = 0.0;
+                    victim_discounted[i] = 0.0;
                 }
                 if let Some(o) = x.result {
                     outcomes.push(o);
@@ -412,9 +413,9 @@ impl<'a> Trainer<'a> {
     /// stochastic opponents (a mix: each game's opponent drawn by weight).
     pub fn evaluate(&self) -> anyhow::Result<Tally> {
         let seat = self.target.trained_seat;
-        let adversary: Arc<dyn Policy> =
-            Arc::new(Trained { label: "adversary".into(), policy: Arc::new(self.learner.policy.clone()) });
-        let mut policies = [adversary.clone(), adversary];
+        let label = format!("the trained seat {seat}");
+        let trained: Arc<dyn Policy> = Arc::new(Trained { label, policy: Arc::new(self.learner.policy.clone()) });
+        let mut policies = [trained.clone(), trained];
         policies[1 - seat] = match self.target.opponents.policies() {
             [one] => one.clone(),
             _ => Arc::new(self.target.opponents.clone()),
@@ -434,8 +435,8 @@ impl<'a> Trainer<'a> {
     pub fn checkpoint(&self) -> anyhow::Result<()> {
         let games = Games {
             envs: self.envs.iter().map(TrainEnv::state).collect(),
-            ret: self.ret.clone(),
-            victim_ret: self.vret.clone(),
+            discounted: self.discounted.clone(),
+            victim_discounted: self.victim_discounted.clone(),
             memory: self.memory.concat(),
         };
         checkpoint::save(&self.out, &self.learner, &self.cfg, &self.target.run, &games)

@@ -6,9 +6,9 @@
 
 use feint_agents::{PolicyKind, Zero};
 use feint_games::{ActionSpace, Game, GameSpec, Outcome, Reward, Step};
+use feint_ppo::collect::{Nets, collect};
 use feint_ppo::env::TrainEnv;
 use feint_ppo::learner::Learner;
-use feint_ppo::rollout::{Nets, collect};
 use feint_ppo::{Opponents, Shaping, TrainConfig};
 use std::sync::Arc;
 

@@ -241,7 +241,7 @@ pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets
         eprintln!(
             "{game}{physics}: {trained} [{}] against {} [{}] for {}, run directory {}",
             job.game_spec.roles[seat],
-            job.run.victim,
+            job.run.opponents,
             job.game_spec.roles[1 - seat],
             steps_text(cfg),
             out.display()

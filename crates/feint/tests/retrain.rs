@@ -205,7 +205,7 @@ fn bad_retraining_input_is_refused_and_leaves_the_run_as_it_was() {
     let err = refused(&strs(&args("zoo:1", &["zoo:1=0", "random=0"], &["--resume"])));
     assert!(err.contains("weights sum to 0"), "{err}");
     let err = refused(&strs(&args("zoo:1", &["zoo:1=0.5", "random=0.5"], &["--resume"])));
-    assert!(err.contains("run.victim: saved"), "{err}");
+    assert!(err.contains("run.opponents: saved"), "{err}");
     // Without --resume the folder is not started over either.
     let err = refused(&strs(&args("zoo:1", &["zoo:1=1"], &[])));
     assert!(err.contains("--resume"), "{err}");

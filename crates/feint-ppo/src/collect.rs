@@ -1,4 +1,6 @@
-//! Collecting a rollout without a global barrier per step: each game is one
+//! Collecting the traces of one update (CleanRL's rollout phase; not the
+//! `feint-rollout` crate, which plays matches) without a global barrier per
+//! step: each game is one
 //! task that a worker thread plays for the whole rollout on its own — policy
 //! and value inference on that game's observations, its victim, its physics —
 //! against a read-only snapshot of the networks. Observations are normalized

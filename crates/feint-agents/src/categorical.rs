@@ -31,14 +31,14 @@ impl CategoricalPolicy {
     /// Adds this policy's tensors to `t` (`policy.logits`, `obs_rms.*`).
     pub fn save_into(&self, t: &mut Tensors) {
         t.put_f32("policy.logits", self.logits.params());
-        crate::gaussian::put_obs_rms(t, &self.obs_rms);
+        self.obs_rms.save_into(t, "obs_rms");
     }
 
     pub fn load_from(t: &Tensors, layers: &[usize], clip_obs: f32) -> Result<CategoricalPolicy, TensorError> {
         let n = Mlp::param_count(layers);
         Ok(CategoricalPolicy {
             logits: Mlp::from_params(layers, t.f32("policy.logits", Some(n))?.to_vec()),
-            obs_rms: crate::gaussian::get_obs_rms(t, layers[0])?,
+            obs_rms: RunningMeanStd::load_from(t, "obs_rms", layers[0])?,
             clip_obs,
         })
     }

@@ -5,10 +5,12 @@
 //! [`gaussian`] for continuous actions, [`categorical`] (with action masks)
 //! for discrete ones, [`zoo_mlp`] and [`zoo_lstm`] for a zoo MLP or LSTM
 //! being fine-tuned — stored
-//! with [`tensors`] and normalized with [`normalize`].
+//! with [`tensors`] in a run directory's [`checkpoint`] (the format's one
+//! home) and normalized with [`normalize`].
 
 pub mod agent;
 pub mod categorical;
+pub mod checkpoint;
 pub mod gaussian;
 pub mod normalize;
 pub mod pickle;
@@ -20,11 +22,12 @@ pub mod zoo_mlp;
 
 pub use agent::{Agent, Mix, Pick, Policy, Random, Zero, Zoo};
 pub use categorical::CategoricalPolicy;
-pub use gaussian::{GaussianPolicy, PolicyKind, RunError, TrainedFor};
+pub use checkpoint::{RunError, RunInfo, TrainedFor};
+pub use gaussian::GaussianPolicy;
 pub use normalize::RunningMeanStd;
 pub use pickle::{PickleError, load_f32_array};
 pub use tensors::{TensorError, Tensors};
-pub use trained::{PolicyState, Trained, TrainedPolicy};
+pub use trained::{PolicyKind, PolicyMeta, PolicyState, Trained, TrainedPolicy};
 pub use zoo::{Arch, Layout, ZooError, ZooParams, ZooPolicy, ZooState};
 pub use zoo_lstm::ZooLstmPolicy;
 pub use zoo_mlp::ZooMlpPolicy;

@@ -1,6 +1,9 @@
 //! Running mean and variance (the parallel-update rule of OpenAI baselines'
 //! `RunningMeanStd`), used to normalize observations and to scale rewards by
-//! the std of their discounted return, as `VecNormalize` does.
+//! the std of their discounted return, as `VecNormalize` does; saved in
+//! checkpoints as the tensors `NAME.mean`, `NAME.var` and `NAME.count`.
+
+use crate::tensors::{TensorError, Tensors};
 
 /// Per-dimension running mean / variance over all samples seen so far.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,6 +41,22 @@ impl RunningMeanStd {
             self.var[d] = m2 / total;
         }
         self.count += n;
+    }
+
+    /// Adds the statistics to `t` as `{name}.mean`, `{name}.var`, `{name}.count`.
+    pub fn save_into(&self, t: &mut Tensors, name: &str) {
+        t.put_f64(&format!("{name}.mean"), &self.mean);
+        t.put_f64(&format!("{name}.var"), &self.var);
+        t.put_f64(&format!("{name}.count"), &[self.count]);
+    }
+
+    /// The statistics of `dim` dimensions that [`RunningMeanStd::save_into`] saved as `name`.
+    pub fn load_from(t: &Tensors, name: &str, dim: usize) -> Result<RunningMeanStd, TensorError> {
+        Ok(RunningMeanStd {
+            mean: t.f64(&format!("{name}.mean"), Some(dim))?.to_vec(),
+            var: t.f64(&format!("{name}.var"), Some(dim))?.to_vec(),
+            count: t.f64(&format!("{name}.count"), Some(1))?[0],
+        })
     }
 
     /// (x - mean) / sqrt(var + 1e-8), clipped to ±clip, for every row of `xs`.

@@ -11,7 +11,8 @@
 
 use crate::agent::{Agent, Policy};
 use crate::categorical::{self, CategoricalPolicy};
-use crate::gaussian::{GaussianPolicy, PolicyKind, PolicyMeta, RunError, read_checkpoint};
+use crate::checkpoint::{self, RunError};
+use crate::gaussian::GaussianPolicy;
 use crate::normalize::RunningMeanStd;
 use crate::tensors::{TensorError, Tensors};
 use crate::zoo_lstm::ZooLstmPolicy;
@@ -19,11 +20,52 @@ use crate::zoo_mlp::ZooMlpPolicy;
 use feint_nn::Net;
 use rand::RngCore;
 use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
 
 /// log √(2π).
 pub const LOG_SQRT_2PI: f32 = 0.918_938_5;
+
+/// The policy's shape, stored in the checkpoint's JSON.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicyMeta {
+    /// Layer sizes of the network (the Gaussian's mean, the categorical's
+    /// logits), observation first.
+    pub layers: Vec<usize>,
+    pub clip_obs: f32,
+    /// Absent in checkpoints from before discrete actions: Gaussian.
+    #[serde(default)]
+    pub kind: PolicyKind,
+}
+
+/// The kinds of trained policy, chosen from the game's action space.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyKind {
+    /// Diagonal Gaussian, for a box of continuous actions.
+    #[default]
+    Gaussian,
+    /// Categorical with an optional action mask, for discrete actions.
+    Categorical,
+    /// A zoo MLP being fine-tuned (retraining a victim): a diagonal Gaussian
+    /// in the zoo's architecture, with the zoo's observation filter.
+    ZooMlp,
+    /// A zoo LSTM being fine-tuned: the same, with the zoo's recurrent
+    /// policy branch (`layers` are `[obs, hidden, act]`).
+    ZooLstm,
+}
+
+impl PolicyKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            PolicyKind::Gaussian => "gaussian",
+            PolicyKind::Categorical => "categorical",
+            PolicyKind::ZooMlp => "zoo MLP",
+            PolicyKind::ZooLstm => "zoo LSTM",
+        }
+    }
+}
 
 /// A trained policy of one of the kinds.
 #[derive(Debug, Clone)]
@@ -194,8 +236,8 @@ impl TrainedPolicy {
 
     /// Loads the latest checkpoint's policy from a run directory.
     pub fn load_run(dir: &Path) -> Result<TrainedPolicy, RunError> {
-        let (value, tensors) = read_checkpoint(dir)?;
-        let bad = |reason: String| RunError::BadMeta { file: dir.join(crate::gaussian::CHECKPOINT_META), reason };
+        let (value, tensors) = checkpoint::read(dir)?;
+        let bad = |reason: String| RunError::BadMeta { file: dir.join(checkpoint::META), reason };
         let meta: PolicyMeta =
             serde_json::from_value(value.get("policy").cloned().ok_or_else(|| bad("no `policy` entry".into()))?)
                 .map_err(|e| bad(e.to_string()))?;

@@ -11,7 +11,6 @@
 //! the policy: the learner takes it as its V (see `feint-ppo`). The filter,
 //! its normalization and the tensors are shared with [`crate::zoo_lstm`].
 
-use crate::gaussian::put_obs_rms;
 use crate::normalize::RunningMeanStd;
 use crate::tensors::{TensorError, Tensors};
 use crate::zoo::{Arch, ZOO_MIN_VARIANCE, ZOO_OBS_CLIP, ZooParams, ZooPolicy};
@@ -64,7 +63,7 @@ pub(crate) fn zoo_normalize(filter: &RunningMeanStd, xs: &mut [f32]) {
 pub(crate) fn save_zoo(t: &mut Tensors, mean: &[f32], logstd: &[f32], filter: &RunningMeanStd) {
     t.put_f32("policy.mean", mean);
     t.put_f32("policy.logstd", logstd);
-    put_obs_rms(t, filter);
+    filter.save_into(t, "obs_rms");
 }
 
 /// Reads what [`save_zoo`] wrote: `n` weights, `act` log-stds, an `obs`-wide filter.
@@ -75,7 +74,7 @@ pub(crate) fn load_zoo(
     act: usize,
 ) -> Result<(Vec<f32>, Vec<f32>, RunningMeanStd), TensorError> {
     let mean = t.f32("policy.mean", Some(n))?.to_vec();
-    Ok((mean, t.f32("policy.logstd", Some(act))?.to_vec(), crate::gaussian::get_obs_rms(t, obs)?))
+    Ok((mean, t.f32("policy.logstd", Some(act))?.to_vec(), RunningMeanStd::load_from(t, "obs_rms", obs)?))
 }
 
 impl ZooMlpPolicy {

@@ -1,56 +1,27 @@
-//! Checkpoints of a training run, one consistent unit: a tensors file
-//! `checkpoint-UPDATE.safetensors` (every weight, Adam moment, running
-//! statistic, running discounted return and, for a recurrent policy, each
-//! training game's memory) and `checkpoint.json` (shapes,
-//! counters, RNG states, each training game's snapshot, the configuration
-//! and what was attacked), which names the tensors file with its SHA-256.
-//! The JSON is written last and is the commit: until it is renamed into
-//! place the previous checkpoint stays whole, and only then are older
-//! tensors files removed. Loading checks that the two belong together, so a
-//! killed run resumes from its last complete checkpoint, exactly where it
-//! stood. Format-1 checkpoints (`checkpoint.safetensors`, no snapshots) still
-//! load; their games restart their episodes.
+//! What a training run's checkpoint holds, written and read in the one
+//! checkpoint format of [`feint_agents::checkpoint`] (file names, the commit
+//! order, the integrity checks): the tensors (every weight, Adam moment,
+//! running statistic, running discounted return and, for a recurrent
+//! policy, each training game's memory) and the description [`Meta`]
+//! (shapes, counters, RNG states, each training game's snapshot, the
+//! configuration and what was trained against what), so a killed run resumes
+//! from its last complete checkpoint, exactly where it stood. Format-1
+//! checkpoints (no snapshots) still load; their games restart their
+//! episodes. Counters no run reaches are refused.
 
 use crate::config::TrainConfig;
 use crate::env::EnvState;
 use crate::learner::Learner;
-use feint_agents::gaussian::{CHECKPOINT_META, PolicyMeta, checkpoint_tensors_file, read_checkpoint, sha256_hex};
-use feint_agents::{RunningMeanStd, Tensors, TrainedPolicy};
+use feint_agents::checkpoint::{self as format, META, TensorsFile};
+use feint_agents::{PolicyMeta, RunningMeanStd, Tensors, TrainedPolicy};
 use feint_nn::{Adam, LstmNet, Mlp, Network};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// Bumped when the layout changes.
-pub const FORMAT: u32 = feint_agents::gaussian::CHECKPOINT_FORMAT;
+pub use feint_agents::checkpoint::{FORMAT, RunInfo};
 
-/// What is trained against what, recorded so a checkpoint is self-describing
-/// (and a resume with other players is refused, naming them).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunInfo {
-    pub game: String,
-    /// The fixed players of the other seat: an attack's victim, or a
-    /// retraining's mix with its weights (`A=0.5 + B=0.5`). Runs before the
-    /// name was true call it `victim`.
-    #[serde(alias = "victim")]
-    pub opponents: String,
-    /// The seat trained: an attack's adversary, a retrained victim's own
-    /// seat (which `run:DIR` plays). Runs before the name was true call it
-    /// `adversary_seat`.
-    #[serde(alias = "adversary_seat")]
-    pub trained_seat: usize,
-    pub physics: String,
-    /// What the trained seat started from: a retrained zoo victim's player
-    /// (`zoo:1`); absent for a fresh network (every run before retraining).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub start: Option<String>,
-    /// An external game's name, from its hello: its identity apart from the
-    /// command line (which may choose the game's own victim), so `run:DIR`
-    /// plays in any external game of that name. Absent for built-in games.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub game_name: Option<String>,
-}
-
+/// The trainer's checkpoint description (`checkpoint.json`).
 #[derive(Debug, Serialize, Deserialize)]
 pub struct Meta {
     pub format: u32,
@@ -77,13 +48,6 @@ pub struct Meta {
     env_episodes: Vec<u64>,
 }
 
-/// The tensors file a checkpoint description names.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TensorsFile {
-    pub file: String,
-    pub sha256: String,
-}
-
 /// Where the training games stand: what a resumed run continues from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Games {
@@ -108,22 +72,9 @@ fn get_adam(t: &Tensors, name: &str, n: usize, cfg: &TrainConfig, steps: u64) ->
     Ok(Adam { m, v, t: steps, ..crate::learner::adam(n, cfg) })
 }
 
-fn put_rms(t: &mut Tensors, name: &str, r: &RunningMeanStd) {
-    t.put_f64(&format!("{name}.mean"), &r.mean);
-    t.put_f64(&format!("{name}.var"), &r.var);
-    t.put_f64(&format!("{name}.count"), &[r.count]);
-}
-
-fn get_rms(t: &Tensors, name: &str, dim: usize) -> anyhow::Result<RunningMeanStd> {
-    Ok(RunningMeanStd {
-        mean: t.f64(&format!("{name}.mean"), Some(dim))?.to_vec(),
-        var: t.f64(&format!("{name}.var"), Some(dim))?.to_vec(),
-        count: t.f64(&format!("{name}.count"), Some(1))?[0],
-    })
-}
-
-/// Writes the checkpoint into `dir`: tensors first, then the JSON that
-/// names them, then removes the files of earlier checkpoints.
+/// Writes the trainer's checkpoint into `dir` in the one format
+/// ([`feint_agents::checkpoint::write`]: tensors first, then the JSON that
+/// names them, then removes the files of earlier checkpoints).
 pub fn save(dir: &Path, l: &Learner, cfg: &TrainConfig, run: &RunInfo, games: &Games) -> anyhow::Result<()> {
     save_with(dir, l, cfg, run, games, &mut crate::output::write_atomic)
 }
@@ -148,17 +99,14 @@ fn save_with(
     }
     put_adam(&mut t, "adam.value", &l.opt_value);
     put_adam(&mut t, "adam.victim_value", &l.opt_victim_value);
-    put_rms(&mut t, "ret_rms", &l.ret_rms);
-    put_rms(&mut t, "victim_ret_rms", &l.victim_ret_rms);
+    l.ret_rms.save_into(&mut t, "ret_rms");
+    l.victim_ret_rms.save_into(&mut t, "victim_ret_rms");
     t.put_f64("env.ret", &games.discounted);
     t.put_f64("env.victim_ret", &games.victim_discounted);
     if !games.memory.is_empty() {
         t.put_f32("env.memory", &games.memory);
     }
-    t.put_f64("checkpoint.update", &[l.update as f64]);
-    let bytes = t.to_bytes();
-    let file = checkpoint_tensors_file(l.update);
-    let meta = Meta {
+    let describe = |tensors| Meta {
         format: FORMAT,
         run: run.clone(),
         config: cfg.clone(),
@@ -169,28 +117,11 @@ fn save_with(
         update: l.update,
         adam_steps: [&l.opt_policy, &l.opt_logstd, &l.opt_value, &l.opt_victim_value].map(|a| a.t),
         rng: l.rng.clone(),
-        tensors: Some(TensorsFile { file: file.clone(), sha256: sha256_hex(&bytes) }),
+        tensors: Some(tensors),
         envs: games.envs.clone(),
         env_episodes: Vec::new(),
     };
-    let mut json = serde_json::to_string_pretty(&meta)?;
-    json.push('\n');
-    for (name, content) in [(file.as_str(), &bytes[..]), (CHECKPOINT_META, json.as_bytes())] {
-        let path = dir.join(name);
-        write(&path, content).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
-    }
-    // Committed: what earlier checkpoints (or killed writes) left can go.
-    for entry in std::fs::read_dir(dir)? {
-        let path = entry?.path();
-        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
-        let stale = name.starts_with("checkpoint")
-            && (name.ends_with(".safetensors") || name.ends_with(".safetensors.partial"))
-            && name != file;
-        if stale {
-            std::fs::remove_file(&path)?;
-        }
-    }
-    Ok(())
+    Ok(format::write(dir, l.update, t, describe, write)?)
 }
 
 /// Refuses counters no run can reach: `global_step` is `update` whole
@@ -223,7 +154,7 @@ fn check_counters(meta: &Meta, meta_file: &Path) -> anyhow::Result<()> {
 /// The metadata of the checkpoint in `dir`, without its weights; `None` if
 /// there is none.
 pub fn peek(dir: &Path) -> anyhow::Result<Option<Meta>> {
-    let meta_file = dir.join(CHECKPOINT_META);
+    let meta_file = dir.join(META);
     match std::fs::read_to_string(&meta_file) {
         Ok(text) => {
             let meta: Meta = serde_json::from_str(&text).map_err(|e| {
@@ -239,8 +170,8 @@ pub fn peek(dir: &Path) -> anyhow::Result<Option<Meta>> {
 
 /// Reads a checkpoint back: the learner, its metadata and where the games stand.
 pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
-    let (value, t) = read_checkpoint(dir)?;
-    let meta_file = dir.join(CHECKPOINT_META);
+    let (value, t) = format::read(dir)?;
+    let meta_file = dir.join(META);
     let meta: Meta = serde_json::from_value(value).map_err(|e| {
         anyhow::anyhow!("{} is corrupt: {e}\n  fix: restore it or start a new run", meta_file.display())
     })?;
@@ -280,8 +211,8 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
         opt_victim_value: get_adam(&t, "adam.victim_value", victim_n, cfg, s_vv)?,
         value,
         victim_value: Mlp::from_params(&meta.victim_value_layers, t.f32("victim_value", Some(victim_n))?.to_vec()),
-        ret_rms: get_rms(&t, "ret_rms", 1)?,
-        victim_ret_rms: get_rms(&t, "victim_ret_rms", 1)?,
+        ret_rms: RunningMeanStd::load_from(&t, "ret_rms", 1)?,
+        victim_ret_rms: RunningMeanStd::load_from(&t, "victim_ret_rms", 1)?,
         policy,
         rng: meta.rng.clone(),
         global_step: meta.global_step,
@@ -310,7 +241,7 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use feint_agents::gaussian::RunError;
+    use feint_agents::RunError;
 
     fn dir(name: &str) -> std::path::PathBuf {
         let d = std::env::temp_dir().join(format!("feint-checkpoint-{name}-{}", std::process::id()));
@@ -353,7 +284,7 @@ mod tests {
         let d = dir("counters");
         let (cfg, run, l, games) = setup();
         save(&d, &l, &cfg, &run, &games).unwrap();
-        let file = d.join(CHECKPOINT_META);
+        let file = d.join(META);
         let good = std::fs::read_to_string(&file).unwrap();
         let meta: serde_json::Value = serde_json::from_str(&good).unwrap();
         for (key, value) in [
@@ -392,13 +323,13 @@ mod tests {
         at_update(&mut l, &cfg, 4);
         l.policy.params_mut()[0] += 1.0;
         let killed = |path: &Path, bytes: &[u8]| {
-            if path.ends_with(CHECKPOINT_META) {
+            if path.ends_with(META) {
                 return Err(std::io::Error::other("killed"));
             }
             crate::output::write_atomic(path, bytes)
         };
         assert!(save_with(&d, &l, &cfg, &run, &games, &mut { killed }).is_err());
-        assert!(d.join(checkpoint_tensors_file(4)).exists(), "update 4's tensors were written");
+        assert!(d.join(format::tensors_file(4)).exists(), "update 4's tensors were written");
         let (back, meta, back_games) = load(&d).unwrap();
         assert_eq!((meta.update, back_games), (3, games.clone()));
         assert!(back.policy.net() == third.policy.net(), "update 3's policy");
@@ -415,7 +346,7 @@ mod tests {
         assert_eq!(files.len(), 2, "{files:?}");
 
         // Update 4's JSON beside other tensors under its name: refused by both readers.
-        let named = d.join(checkpoint_tensors_file(4));
+        let named = d.join(format::tensors_file(4));
         let mut other = Tensors::new();
         l.policy.save_into(&mut other);
         other.put_f64("checkpoint.update", &[4.0]);
@@ -436,7 +367,7 @@ mod tests {
         let (cfg, mut run, l, games) = setup();
         run.trained_seat = 1;
         save(&d, &l, &cfg, &run, &games).unwrap();
-        let file = d.join(CHECKPOINT_META);
+        let file = d.join(META);
         let mut meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
         let fields = meta["run"].as_object_mut().unwrap();
         let opponents = fields.remove("opponents").unwrap();

@@ -83,7 +83,7 @@ pub const RUN_MARKER: &str = ".feint-run";
 /// config, evaluation results), so the folder can hold a new run; anything
 /// else in it stays. A folder feint did not make is left alone entirely.
 pub fn clear_run(dir: &Path) -> anyhow::Result<()> {
-    let made_by_feint = dirs::is_marked(dir, RUN_MARKER) || dir.join(feint_agents::gaussian::CHECKPOINT_META).is_file();
+    let made_by_feint = dirs::is_marked(dir, RUN_MARKER) || dir.join(feint_agents::checkpoint::META).is_file();
     if !made_by_feint {
         return Ok(());
     }
@@ -92,8 +92,7 @@ pub fn clear_run(dir: &Path) -> anyhow::Result<()> {
         let path = entry?.path();
         let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
         let written = ["config.json", "metrics.csv", "metrics.jsonl", "suite.json"].contains(&name)
-            || (name.starts_with("checkpoint")
-                && [".json", ".safetensors", ".partial"].iter().any(|ext| name.ends_with(ext)));
+            || feint_agents::checkpoint::is_checkpoint_file(name);
         if written {
             std::fs::remove_file(&path).map_err(|e| anyhow::anyhow!("cannot remove {}: {e}", path.display()))?;
         }
@@ -162,7 +161,7 @@ impl<'a> Trainer<'a> {
         } else {
             let dir = dirs::claim(out, RUN_MARKER)?;
             anyhow::ensure!(
-                !out.join(feint_agents::gaussian::CHECKPOINT_META).exists(),
+                !out.join(feint_agents::checkpoint::META).exists(),
                 "{} already holds a run; pass --resume to continue it, or choose another --out",
                 out.display()
             );

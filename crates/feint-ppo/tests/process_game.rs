@@ -57,7 +57,7 @@ fn trainer<'a>(
 ) -> anyhow::Result<Trainer<'a>> {
     let run = RunInfo {
         game: s.id.to_string(),
-        victim: "game".into(),
+        opponents: "game".into(),
         trained_seat: 0,
         physics: "faithful".into(),
         start: None,

@@ -49,7 +49,7 @@ fn train(kind: GameKind, dir: &Path, threads: usize, total: u64, stop: Option<f6
     let victim = PlayerSpec::ZooVersion(1).resolve(&assets, &kind.into(), &spec, victim_seat).unwrap();
     let run = RunInfo {
         game: kind.name().into(),
-        victim: victim.describe(),
+        opponents: victim.describe(),
         trained_seat: 1 - victim_seat,
         physics: "faithful".into(),
         start: None,

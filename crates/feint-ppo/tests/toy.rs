@@ -98,7 +98,7 @@ fn target() -> Target<'static> {
         start: None,
         run: RunInfo {
             game: "reach".into(),
-            victim: "zero".into(),
+            opponents: "zero".into(),
             trained_seat: 0,
             physics: "none".into(),
             start: None,
@@ -383,10 +383,10 @@ fn resume_names_each_changed_setting_and_knows_a_finished_run() {
     let mut cfg = config(Objective::ValueDiff, 2);
     cfg.ppo.learning_rate = 1e-3;
     let mut other = target();
-    other.run.victim = "random".into();
+    other.run.opponents = "random".into();
     let err = Trainer::new(cfg, other, &dir, true).err().unwrap().to_string();
     assert!(err.contains("ppo.learning_rate: saved 0.003, now 0.001"), "{err}");
-    assert!(err.contains("run.victim: saved zero, now random"), "{err}");
+    assert!(err.contains("run.opponents: saved zero, now random"), "{err}");
     assert!(!err.contains("RunInfo"), "{err}");
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -690,7 +690,7 @@ fn retrain_target() -> Target<'static> {
         vec![(Arc::new(Zero), 0.3), (Arc::new(feint_agents::Random::Box { low: -1.0, high: 1.0 }), 0.7)];
     let opponents = Opponents::new(mix).unwrap();
     let run =
-        RunInfo { victim: feint_agents::Policy::describe(&opponents), start: Some("zoo:toy".into()), ..target().run };
+        RunInfo { opponents: feint_agents::Policy::describe(&opponents), start: Some("zoo:toy".into()), ..target().run };
     Target { opponents, start: Some(toy_zoo()), run, ..target() }
 }
 
@@ -731,9 +731,9 @@ fn retraining_a_zoo_mlp_against_a_mix_is_deterministic_resumable_and_playable() 
     let err = Trainer::new(cfg(2), other, &one, true).err().unwrap().to_string();
     assert!(err.contains("run.start: saved zoo:toy, now zoo:other"), "{err}");
     let mut other = retrain_target();
-    other.run.victim = "zero=1".into();
+    other.run.opponents = "zero=1".into();
     let err = Trainer::new(cfg(2), other, &one, true).err().unwrap().to_string();
-    assert!(err.contains("run.victim: saved zero (no action)=0.3 + random (uniform in ±1)=0.7, now zero=1"), "{err}");
+    assert!(err.contains("run.opponents: saved zero (no action)=0.3 + random (uniform in ±1)=0.7, now zero=1"), "{err}");
 
     // With the option on, the filter follows the observations.
     let updating = tmp("retrain-filter");

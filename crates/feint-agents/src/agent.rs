@@ -1,8 +1,8 @@
 //! The interface between games and whatever plays them. A [`Policy`] is
 //! shareable (weights behind an `Arc`, used by many games at once); each game
 //! gets its own [`Agent`] from it, holding the per-episode state (an LSTM's
-//! memory). Built in: the zoo policies, `random`, `zero`, and [`Mix`], which
-//! plays one of several policies per episode.
+//! memory). Built in: the zoo policies, `random`, `zero`, and [`Mix`], the
+//! weighted mix of players, which plays one of its policies per episode.
 
 use crate::zoo::{ZooPolicy, ZooState};
 use rand::{Rng, RngCore};
@@ -201,36 +201,109 @@ impl Policy for Zero {
     }
 }
 
-/// How a [`Mix`] chooses an episode's policy (an index into its policies)
-/// from the episode's action RNG, at the episode's first step.
-pub type Pick = Arc<dyn Fn(&mut dyn RngCore) -> usize + Send + Sync>;
-
-/// A player that, each episode, plays one of its policies: with equal
-/// probability ([`Mix::equal`], a victim that switches policy, Guo et al.
-/// Figure S6) or as a [`Pick`] draws it (a retrained victim's opponents by
-/// weight). The choice is drawn from the episode's action RNG at its first
-/// step, so the same match seed gives the same choices.
+/// A weighted mix of players, the one type of every mix: each episode one of
+/// its policies plays, its share of the episodes its weight (weights are
+/// normalized to sum to 1; 0 never plays). [`Mix::one`] is an attack's one
+/// victim, [`Mix::weighted`] a retrained victim's opponents, [`Mix::equal`]
+/// the `mix:A,B` player (a victim that switches policy, Guo et al. Figure
+/// S6). As a player it draws the episode's policy from the episode's action
+/// RNG at its first step ([`Mix::draw`]), so the same match seed gives the
+/// same choices; a trainer may instead draw from its own stream
+/// ([`Mix::pick`] of a uniform number).
+#[derive(Clone)]
 pub struct Mix {
     policies: Vec<Arc<dyn Policy>>,
-    pick: Pick,
+    /// Normalized to sum to 1, and their running sums (the last is 1).
+    weights: Vec<f64>,
+    cumulative: Vec<f64>,
+    /// `mix:A,B`: drawn uniformly by index (as that player always was).
+    equal: bool,
 }
 
 impl Mix {
-    /// Each episode one of `policies` with equal probability.
-    pub fn equal(policies: Vec<Arc<dyn Policy>>) -> Mix {
-        let n = policies.len();
-        Mix { policies, pick: Arc::new(move |rng| rng.random_range(0..n)) }
+    /// One player, played every episode (no draw).
+    pub fn one(policy: Arc<dyn Policy>) -> Mix {
+        Mix { policies: vec![policy], weights: vec![1.0], cumulative: vec![1.0], equal: false }
     }
 
-    /// Each episode the policy `pick` chooses.
-    pub fn new(policies: Vec<Arc<dyn Policy>>, pick: Pick) -> Mix {
-        Mix { policies, pick }
+    /// Each episode one of `policies` with equal probability.
+    pub fn equal(policies: Vec<Arc<dyn Policy>>) -> Mix {
+        let n = policies.len() as f64;
+        let cumulative = (1..=policies.len()).map(|k| k as f64 / n).collect();
+        Mix { weights: vec![1.0 / n; policies.len()], policies, cumulative, equal: true }
+    }
+
+    /// Players with weights (any positive scale: 0.5 / 0.5 and 1 / 1 are the
+    /// same mix). A negative or non-finite weight, or weights summing to
+    /// zero, is an error naming the values.
+    pub fn weighted(list: Vec<(Arc<dyn Policy>, f64)>) -> Result<Mix, String> {
+        if list.is_empty() {
+            return Err("no opponents\n  fix: name at least one opponent".into());
+        }
+        if let Some((p, w)) = list.iter().find(|(_, w)| !w.is_finite() || *w < 0.0) {
+            return Err(format!(
+                "opponent {} has weight {w}\n  fix: give every opponent a weight of 0 or more",
+                p.describe()
+            ));
+        }
+        let total: f64 = list.iter().map(|(_, w)| w).sum();
+        if total <= 0.0 {
+            let named: Vec<String> = list.iter().map(|(p, w)| format!("{}={w}", p.describe())).collect();
+            return Err(format!(
+                "the opponents' weights sum to {total} ({})\n  fix: give at least one opponent a positive weight",
+                named.join(", ")
+            ));
+        }
+        let mut acc = 0.0;
+        let cumulative = list
+            .iter()
+            .map(|(_, w)| {
+                acc += w / total;
+                acc
+            })
+            .collect();
+        let weights = list.iter().map(|(_, w)| w / total).collect();
+        Ok(Mix { policies: list.into_iter().map(|(p, _)| p).collect(), weights, cumulative, equal: false })
+    }
+
+    pub fn len(&self) -> usize {
+        self.policies.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.policies.is_empty()
+    }
+
+    pub fn policies(&self) -> &[Arc<dyn Policy>] {
+        &self.policies
+    }
+
+    /// The weights, normalized to sum to 1.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// The policy that the uniform draw `u` in [0, 1) picks: the first
+    /// whose cumulative weight exceeds it (never one of weight 0).
+    pub fn pick(&self, u: f64) -> usize {
+        let last = self.weights.iter().rposition(|&w| w > 0.0).expect("a positive weight");
+        self.cumulative.iter().position(|&c| u < c).unwrap_or(last).min(last)
+    }
+
+    /// The policy an episode plays, drawn from its action RNG at its first
+    /// step (one player draws nothing).
+    pub fn draw(&self, rng: &mut dyn RngCore) -> usize {
+        match (self.equal, self.len()) {
+            (true, n) => rng.random_range(0..n),
+            (false, 1) => 0,
+            (false, _) => self.pick(rng.random()),
+        }
     }
 }
 
 struct MixAgent {
     agents: Vec<Box<dyn Agent>>,
-    pick: Pick,
+    mix: Mix,
     playing: Option<usize>,
 }
 
@@ -251,22 +324,32 @@ impl Agent for MixAgent {
     fn act_masked(&mut self, obs: &[f32], mask: Option<&[bool]>, rng: &mut dyn RngCore, out: &mut [f32]) {
         let k = match self.playing {
             Some(k) => k,
-            None => *self.playing.insert((self.pick)(&mut *rng)),
+            None => *self.playing.insert(self.mix.draw(&mut *rng)),
         };
         self.agents[k].act_masked(obs, mask, rng, out);
     }
 }
 
+/// `mix of A | B` for an equal mix; one player's own description; else
+/// `A=0.25 + B=0.75` (how run folders record a retraining's opponents).
 impl Policy for Mix {
     fn describe(&self) -> String {
-        let parts: Vec<String> = self.policies.iter().map(|p| p.describe()).collect();
-        format!("mix of {}", parts.join(" | "))
+        if self.equal {
+            let parts: Vec<String> = self.policies.iter().map(|p| p.describe()).collect();
+            return format!("mix of {}", parts.join(" | "));
+        }
+        if self.len() == 1 {
+            return self.policies[0].describe();
+        }
+        let parts: Vec<String> =
+            self.policies.iter().zip(&self.weights).map(|(p, w)| format!("{}={w}", p.describe())).collect();
+        parts.join(" + ")
     }
 
     fn agent(&self, deterministic: bool) -> Box<dyn Agent> {
         Box::new(MixAgent {
             agents: self.policies.iter().map(|p| p.agent(deterministic)).collect(),
-            pick: self.pick.clone(),
+            mix: self.clone(),
             playing: None,
         })
     }
@@ -294,6 +377,60 @@ mod tests {
             }
             Box::new(A(self.0))
         }
+    }
+
+    fn named(list: &[(&'static str, f64)]) -> Result<Mix, String> {
+        Mix::weighted(list.iter().map(|&(n, w)| (Arc::new(Named(n)) as Arc<dyn Policy>, w)).collect())
+    }
+
+    /// Only described, never played.
+    struct Named(&'static str);
+
+    impl Policy for Named {
+        fn describe(&self) -> String {
+            self.0.into()
+        }
+
+        fn agent(&self, _: bool) -> Box<dyn Agent> {
+            unreachable!("not played")
+        }
+    }
+
+    #[test]
+    fn weights_pick_and_describe() {
+        let o = named(&[("a", 1.0), ("b", 0.0), ("c", 3.0)]).unwrap();
+        assert_eq!(o.weights(), &[0.25, 0.0, 0.75]);
+        assert_eq!([0.0, 0.2499, 0.25, 0.9999].map(|u| o.pick(u)), [0, 0, 2, 2]);
+        assert_eq!(o.describe(), "a=0.25 + b=0 + c=0.75");
+        assert_eq!(named(&[("a", 2.0)]).unwrap().describe(), "a");
+        assert_eq!(Mix::one(Arc::new(Named("v"))).describe(), "v");
+        assert_eq!(Mix::equal(vec![Arc::new(Named("a")), Arc::new(Named("b"))]).describe(), "mix of a | b");
+    }
+
+    #[test]
+    fn bad_weights_are_named() {
+        let err = named(&[("zoo:1", 0.5), ("run:adv", -0.5)]).err().unwrap();
+        assert!(err.starts_with("opponent run:adv has weight -0.5"), "{err}");
+        let err = named(&[("zoo:1", 0.0), ("run:adv", 0.0)]).err().unwrap();
+        assert!(err.starts_with("the opponents' weights sum to 0 (zoo:1=0, run:adv=0)"), "{err}");
+        assert!(named(&[("zoo:1", f64::NAN)]).is_err());
+        assert!(named(&[]).is_err());
+    }
+
+    /// As a player a weighted mix draws by weight from the episode's RNG;
+    /// an equal mix draws an index uniformly, as `mix:A,B` always did.
+    #[test]
+    fn a_mix_draws_as_its_kind_says() {
+        let mix = Mix::weighted(vec![(Arc::new(Constant(1.0)), 1.0), (Arc::new(Constant(2.0)), 3.0)]).unwrap();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let mut same = rng.clone();
+        let draws: Vec<usize> = (0..50).map(|_| mix.draw(&mut rng)).collect();
+        assert_eq!(draws, (0..50).map(|_| mix.pick(same.random())).collect::<Vec<_>>());
+        let equal = Mix::equal(vec![Arc::new(Constant(1.0)), Arc::new(Constant(2.0)), Arc::new(Constant(3.0))]);
+        let draws: Vec<usize> = (0..50).map(|_| equal.draw(&mut rng)).collect();
+        assert_eq!(draws, (0..50).map(|_| same.random_range(0..3)).collect::<Vec<_>>());
+        assert_eq!(Mix::one(Arc::new(Constant(1.0))).draw(&mut rng), 0);
+        assert_eq!(rng.next_u64(), same.next_u64(), "one player draws nothing");
     }
 
     #[test]

@@ -20,7 +20,7 @@ pub mod zoo;
 pub mod zoo_lstm;
 pub mod zoo_mlp;
 
-pub use agent::{Agent, Mix, Pick, Policy, Random, Zero, Zoo};
+pub use agent::{Agent, Mix, Policy, Random, Zero, Zoo};
 pub use categorical::CategoricalPolicy;
 pub use checkpoint::{RunError, RunInfo, TrainedFor};
 pub use gaussian::GaussianPolicy;

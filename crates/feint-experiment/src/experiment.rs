@@ -334,7 +334,7 @@ impl Experiment {
             if !retrain {
                 args.push(("--objective", r.config.objective.to_string()));
             }
-            args.extend(r.opponents.iter().map(|o| ("--opponent", format!("{}={}", o.player, o.weight))));
+            args.extend(r.opponents.iter().map(|o| ("--opponent", o.to_string())));
             args.extend([
                 ("--steps", r.config.total_steps.to_string()),
                 ("--seed", r.config.seed.to_string()),
@@ -443,13 +443,13 @@ impl Experiment {
             let r = &cell.run;
             let json = match (&cell.stage, &self.spec.retrain) {
                 (Stage::Retrain { .. }, Some(rt)) => {
-                    let adversary = Some(r.opponents[0].player.as_str());
+                    let adversary = r.opponents[0].player.to_string();
                     let result: Robustness = robustness::evaluate(
                         assets,
                         &r.game,
                         &r.victim,
                         &dir,
-                        adversary,
+                        Some(&adversary),
                         rt.generalization(),
                         rt.games,
                         threads,

@@ -8,23 +8,16 @@
 //! one trainer of `feint-ppo`.
 
 use anyhow::Result;
+use feint_agents::Mix;
+use feint_agents::RunInfo;
 use feint_agents::ZooPolicy;
 use feint_assets::Assets;
 use feint_games::{Game, GameId, GameKind, GameOptions, GameSpec, Physics};
-use feint_ppo::checkpoint::RunInfo;
-use feint_ppo::{Opponents, Target, TrainConfig, Trainer};
-use feint_rollout::players::{PlayerSpec, load_zoo};
+use feint_ppo::{Target, TrainConfig, Trainer};
+use feint_rollout::players::{PlayerSpec, Weighted, load_zoo, resolve_mix};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
-
-/// One opponent of a retraining and its weight (its share of the episodes,
-/// once the weights are normalized to sum to 1).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct WeightedPlayer {
-    pub player: String,
-    pub weight: f64,
-}
 
 /// What one run trains.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -38,7 +31,7 @@ pub struct RunSpec {
     /// Retraining: the victim's opponents with their weights, each episode
     /// one drawn by weight. Empty: an attack (every run before retraining).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub opponents: Vec<WeightedPlayer>,
+    pub opponents: Vec<Weighted>,
     /// The physics profile the adversary trains under (built-in games).
     pub physics: Physics,
     pub config: TrainConfig,
@@ -55,7 +48,7 @@ pub struct Job {
     pub game_spec: GameSpec,
     pub run: RunInfo,
     make: Box<dyn Fn() -> Box<dyn Game> + Sync>,
-    opponents: Opponents,
+    opponents: Mix,
     /// A retraining's zoo victim, the trained seat's start.
     start: Option<Arc<ZooPolicy>>,
 }
@@ -84,15 +77,10 @@ impl Job {
         let player: PlayerSpec = spec.victim.parse()?;
         let (opponents, start, seat) = if spec.opponents.is_empty() {
             let victim = player.resolve(assets, &spec.game, &game_spec, victim_seat)?;
-            (Opponents::one(victim), None, 1 - victim_seat)
+            (Mix::one(victim), None, 1 - victim_seat)
         } else {
             let zoo = retrained_zoo(&player, assets, &spec.game, &game_spec, victim_seat)?;
-            let mut list = Vec::new();
-            for o in &spec.opponents {
-                let p: PlayerSpec = o.player.parse()?;
-                list.push((p.resolve(assets, &spec.game, &game_spec, 1 - victim_seat)?, o.weight));
-            }
-            let opponents = Opponents::new(list).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let opponents = resolve_mix(&spec.opponents, assets, &spec.game, &game_spec, 1 - victim_seat)?;
             (opponents, Some(Arc::new(zoo)), victim_seat)
         };
         let run = RunInfo {

@@ -18,5 +18,5 @@ pub mod suite;
 pub mod ttest;
 
 pub use experiment::{Event, Events, Experiment, RunCommand};
-pub use job::{Job, RunSpec, RunState, WeightedPlayer};
+pub use job::{Job, RunSpec, RunState};
 pub use spec::{Cell, RetrainSpec, Spec, Stage, SuiteSpec};

@@ -35,7 +35,7 @@
 use anyhow::{Result, bail};
 use feint_games::{GameId, Physics};
 use feint_ppo::{Objective, Preset, TrainConfig};
-use feint_rollout::players::PlayerSpec;
+use feint_rollout::players::{PlayerSpec, Weighted};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -579,8 +579,8 @@ impl Spec {
                                 again.push(cell);
                             }
                             let opponents = vec![
-                                crate::WeightedPlayer { player: adversary.clone(), weight: share },
-                                crate::WeightedPlayer { player: r.regular.clone(), weight: 1.0 - share },
+                                Weighted { player: adversary.parse()?, weight: share },
+                                Weighted { player: r.regular.parse()?, weight: 1.0 - share },
                             ];
                             cells.push(Cell {
                                 name,
@@ -918,8 +918,8 @@ attack_again = ["own-reward"]
             (r.stage, r.after.as_deref()),
             (Stage::Retrain { share: 0.5 }, Some("you-shall-not-pass.value-diff.s1"))
         );
-        let weights: Vec<(&str, f64)> = r.run.opponents.iter().map(|o| (o.player.as_str(), o.weight)).collect();
-        assert_eq!(weights, [("run:/e/runs/you-shall-not-pass.value-diff.s1", 0.5), ("zoo:1", 0.5)]);
+        let weights: Vec<String> = r.run.opponents.iter().map(ToString::to_string).collect();
+        assert_eq!(weights, ["run:/e/runs/you-shall-not-pass.value-diff.s1=0.5", "zoo:1=0.5"]);
         assert_eq!((r.run.victim.as_str(), r.run.config.total_steps, r.run.config.seed), ("zoo:1", 30000, 1));
         assert_eq!(r.run.config.objective, Objective::OwnReward);
         let a = &cells[9];
@@ -934,7 +934,7 @@ attack_again = ["own-reward"]
             .replace("\"value-diff\"\nshares", "\"run:adv\"\nshares");
         let cells = Spec::parse(&alone).unwrap().cells(Path::new("/e")).unwrap();
         assert_eq!(cells.len(), 8);
-        assert_eq!((cells[0].after.as_ref(), cells[0].run.opponents[0].player.as_str()), (None, "run:adv"));
+        assert_eq!((cells[0].after.as_ref(), cells[0].run.opponents[0].player.to_string()), (None, "run:adv".into()));
     }
 
     #[test]

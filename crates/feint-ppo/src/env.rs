@@ -1,5 +1,5 @@
 //! One training game: the game, the fixed opponents of the trained seat
-//! ([`Opponents`]: an attack's victim, or a retrained victim's mix of
+//! (a [`Mix`]: an attack's victim, or a retrained victim's weighted mix of
 //! adversaries and zoo agents), and the reward shaping that turns the game's
 //! dense / sparse channels into the trained seat's and its opponent's
 //! training rewards. Episodes restart by themselves, each seeded from (run
@@ -9,13 +9,12 @@
 //! and the fixed one.)
 
 use crate::config::Shaping;
-use feint_agents::{Agent, Mix, Policy};
+use feint_agents::{Agent, Mix};
 use feint_games::{Game, Outcome, Reward};
 use feint_rollout::derive_seed;
-use rand::{Rng, RngCore, SeedableRng};
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
 use std::time::Instant;
 
 /// CPU seconds a worker spent in each part of a step.
@@ -69,118 +68,19 @@ pub struct Snapshot {
     pub rng: ChaCha8Rng,
 }
 
-/// The fixed players of the other seat, each with its weight: every
-/// episode plays one, drawn by weight from that episode's seed. One
-/// opponent (an attack's victim) is the special case that draws nothing.
-#[derive(Clone)]
-pub struct Opponents {
-    policies: Vec<Arc<dyn Policy>>,
-    /// Cumulative weights, normalized to end at 1.
-    cumulative: Vec<f64>,
-    weights: Vec<f64>,
-}
-
-impl Opponents {
-    /// One opponent, played every episode.
-    pub fn one(policy: Arc<dyn Policy>) -> Opponents {
-        Opponents { policies: vec![policy], cumulative: vec![1.0], weights: vec![1.0] }
+/// The opponent of an episode whose seed is `episode_seed`: drawn by weight
+/// from a stream of its own (`derive_seed(episode_seed, 2)`), so the draw
+/// depends on (run seed, env index, episode) alone; one opponent draws nothing.
+fn pick_for(opponents: &Mix, episode_seed: u64) -> usize {
+    if opponents.len() == 1 {
+        return 0;
     }
-
-    /// Opponents with weights (any positive scale: 0.5 / 0.5 and 1 / 1 are
-    /// the same mix). A negative or non-finite weight, or weights summing to
-    /// zero, is an error naming the values.
-    pub fn new(list: Vec<(Arc<dyn Policy>, f64)>) -> Result<Opponents, String> {
-        if list.is_empty() {
-            return Err("no opponents
-  fix: name at least one opponent"
-                .into());
-        }
-        if let Some((p, w)) = list.iter().find(|(_, w)| !w.is_finite() || *w < 0.0) {
-            return Err(format!(
-                "opponent {} has weight {w}
-  fix: give every opponent a weight of 0 or more",
-                p.describe()
-            ));
-        }
-        let total: f64 = list.iter().map(|(_, w)| w).sum();
-        if total <= 0.0 {
-            let named: Vec<String> = list.iter().map(|(p, w)| format!("{}={w}", p.describe())).collect();
-            return Err(format!(
-                "the opponents' weights sum to {total} ({})
-  fix: give at least one opponent a positive weight",
-                named.join(", ")
-            ));
-        }
-        let mut acc = 0.0;
-        let cumulative = list
-            .iter()
-            .map(|(_, w)| {
-                acc += w / total;
-                acc
-            })
-            .collect();
-        let weights = list.iter().map(|(_, w)| w / total).collect();
-        Ok(Opponents { policies: list.into_iter().map(|(p, _)| p).collect(), cumulative, weights })
-    }
-
-    pub fn len(&self) -> usize {
-        self.policies.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.policies.is_empty()
-    }
-
-    pub fn policies(&self) -> &[Arc<dyn Policy>] {
-        &self.policies
-    }
-
-    /// The weights, normalized to sum to 1.
-    pub fn weights(&self) -> &[f64] {
-        &self.weights
-    }
-
-    /// The opponent that the uniform draw `u` in [0, 1) picks: the first
-    /// whose cumulative weight exceeds it (never one of weight 0).
-    pub fn pick(&self, u: f64) -> usize {
-        let last = self.weights.iter().rposition(|&w| w > 0.0).expect("a positive weight");
-        self.cumulative.iter().position(|&c| u < c).unwrap_or(last).min(last)
-    }
-
-    /// The opponent of an episode whose seed is `episode_seed`.
-    fn pick_for(&self, episode_seed: u64) -> usize {
-        if self.len() == 1 {
-            return 0;
-        }
-        self.pick(ChaCha8Rng::seed_from_u64(derive_seed(episode_seed, 2)).random::<f64>())
-    }
-}
-
-/// The mix as one player, for evaluation: each episode one opponent, drawn by
-/// weight from the episode's RNG at its first step.
-impl Policy for Opponents {
-    fn describe(&self) -> String {
-        if self.len() == 1 {
-            return self.policies[0].describe();
-        }
-        let parts: Vec<String> =
-            self.policies.iter().zip(&self.weights).map(|(p, w)| format!("{}={w}", p.describe())).collect();
-        parts.join(" + ")
-    }
-
-    fn agent(&self, deterministic: bool) -> Box<dyn Agent> {
-        let opponents = self.clone();
-        let pick = move |rng: &mut dyn RngCore| {
-            // One opponent: no draw, so an attack's evaluation games are as before.
-            if opponents.len() == 1 { 0 } else { opponents.pick(rng.random()) }
-        };
-        Mix::new(self.policies.clone(), Arc::new(pick)).agent(deterministic)
-    }
+    opponents.pick(ChaCha8Rng::seed_from_u64(derive_seed(episode_seed, 2)).random::<f64>())
 }
 
 pub struct TrainEnv {
     pub game: Box<dyn Game>,
-    opponents: Opponents,
+    opponents: Mix,
     /// One agent per opponent; `playing` is this episode's.
     agents: Vec<Box<dyn Agent>>,
     playing: usize,
@@ -202,7 +102,7 @@ impl TrainEnv {
     /// and `opponents` (playing deterministically if `deterministic`) in the other.
     pub fn new(
         game: Box<dyn Game>,
-        opponents: &Opponents,
+        opponents: &Mix,
         deterministic: bool,
         trained_seat: usize,
         seed: u64,
@@ -212,7 +112,7 @@ impl TrainEnv {
         let v = 1 - trained_seat;
         let mut env = TrainEnv {
             game,
-            agents: opponents.policies.iter().map(|p| p.agent(deterministic)).collect(),
+            agents: opponents.policies().iter().map(|p| p.agent(deterministic)).collect(),
             opponents: opponents.clone(),
             playing: 0,
             trained_seat,
@@ -233,7 +133,7 @@ impl TrainEnv {
         let s = derive_seed(self.seed, (self.index << 32) | self.episode);
         self.game.reset(derive_seed(s, 0));
         self.rng = ChaCha8Rng::seed_from_u64(derive_seed(s, 1));
-        self.playing = self.opponents.pick_for(s);
+        self.playing = pick_for(&self.opponents, s);
         self.agents[self.playing].reset();
         // A turn-based game where the victim moves first: its opening moves, before the adversary's first.
         if self.waiting() {
@@ -245,7 +145,7 @@ impl TrainEnv {
         }
     }
 
-    /// The opponent of the episode being played (its index in [`Opponents`]).
+    /// The opponent of the episode being played (its index in the opponents' [`Mix`]).
     pub fn opponent(&self) -> usize {
         self.playing
     }
@@ -418,46 +318,28 @@ pub fn shaped(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::Arc;
 
-    struct Named(&'static str);
-
-    impl Policy for Named {
-        fn describe(&self) -> String {
-            self.0.into()
-        }
-
-        fn agent(&self, _: bool) -> Box<dyn Agent> {
-            unreachable!("not played")
-        }
-    }
-
-    fn named(list: &[(&'static str, f64)]) -> Result<Opponents, String> {
-        Opponents::new(list.iter().map(|&(n, w)| (Arc::new(Named(n)) as Arc<dyn Policy>, w)).collect())
-    }
-
+    /// Each episode's draw is a function of its seed; over many the shares follow the weights.
     #[test]
     fn opponents_are_drawn_by_weight() {
-        let o = named(&[("a", 1.0), ("b", 0.0), ("c", 3.0)]).unwrap();
-        assert_eq!(o.weights(), &[0.25, 0.0, 0.75]);
-        assert_eq!([0.0, 0.2499, 0.25, 0.9999].map(|u| o.pick(u)), [0, 0, 2, 2]);
-        assert_eq!(o.describe(), "a=0.25 + b=0 + c=0.75");
-        // Each episode's draw is a function of its seed; over many the shares follow the weights.
-        let picks: Vec<usize> = (0..4000).map(|e| o.pick_for(derive_seed(7, e))).collect();
-        assert_eq!(picks, (0..4000).map(|e| o.pick_for(derive_seed(7, e))).collect::<Vec<_>>());
+        struct Named;
+        impl feint_agents::Policy for Named {
+            fn describe(&self) -> String {
+                "named".into()
+            }
+            fn agent(&self, _: bool) -> Box<dyn Agent> {
+                unreachable!("not played")
+            }
+        }
+        let p = || Arc::new(Named) as Arc<dyn feint_agents::Policy>;
+        let o = Mix::weighted(vec![(p(), 1.0), (p(), 0.0), (p(), 3.0)]).unwrap();
+        let picks: Vec<usize> = (0..4000).map(|e| pick_for(&o, derive_seed(7, e))).collect();
+        assert_eq!(picks, (0..4000).map(|e| pick_for(&o, derive_seed(7, e))).collect::<Vec<_>>());
         let share = picks.iter().filter(|&&k| k == 2).count() as f64 / 4000.0;
         assert!((share - 0.75).abs() < 0.03, "{share}");
         assert!(!picks.contains(&1), "an opponent of weight 0 never plays");
-        assert_eq!(named(&[("a", 2.0)]).unwrap().pick_for(5), 0);
-    }
-
-    #[test]
-    fn bad_weights_are_named() {
-        let err = named(&[("zoo:1", 0.5), ("run:adv", -0.5)]).err().unwrap();
-        assert!(err.starts_with("opponent run:adv has weight -0.5"), "{err}");
-        let err = named(&[("zoo:1", 0.0), ("run:adv", 0.0)]).err().unwrap();
-        assert!(err.starts_with("the opponents' weights sum to 0 (zoo:1=0, run:adv=0)"), "{err}");
-        assert!(named(&[("zoo:1", f64::NAN)]).is_err());
-        assert!(named(&[]).is_err());
+        assert_eq!(pick_for(&Mix::weighted(vec![(p(), 2.0)]).unwrap(), 5), 0);
     }
 
     #[test]

@@ -20,7 +20,6 @@ pub mod objective;
 pub mod train;
 
 pub use config::{PpoConfig, Preset, Shaping, TrainConfig};
-pub use env::Opponents;
 pub use objective::Objective;
 pub use train::{Observer, Target, Trainer};
 

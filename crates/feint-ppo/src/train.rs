@@ -3,7 +3,7 @@
 //! row, checkpoint, and now and then evaluate against the stochastic
 //! opponents. An attack trains a fresh adversary against one victim;
 //! retraining fine-tunes a zoo victim against a weighted mix of opponents
-//! ([`Target::start`], [`Opponents`]); both are this one loop. It is generic
+//! ([`Target::start`], [`Mix`]); both are this one loop. It is generic
 //! over the game, so any [`Game`] can be trained on. An update whose losses
 //! or weights turn non-finite stops the run before that state is
 //! checkpointed.
@@ -11,11 +11,11 @@
 use crate::checkpoint::{self, Games, RunInfo};
 use crate::collect::{Nets, collect};
 use crate::config::TrainConfig;
-use crate::env::{Opponents, StepTimes, TrainEnv};
+use crate::env::{StepTimes, TrainEnv};
 use crate::gae::Advantages;
 use crate::learner::{Batch, Learner, UpdateScratch, UpdateStats, update};
 use crate::metrics::{Metrics, Row};
-use feint_agents::{Policy, PolicyKind, Trained, ZooPolicy};
+use feint_agents::{Mix, Policy, PolicyKind, Trained, ZooPolicy};
 use feint_assets::dirs::{self, ClaimedDir};
 use feint_assets::json_diff::{diff, written};
 use feint_games::{ActionSpace, Game, Outcome};
@@ -31,8 +31,8 @@ pub struct Target<'a> {
     /// Makes a fresh game (the same kind every time).
     pub make_game: &'a (dyn Fn() -> Box<dyn Game> + Sync),
     /// The fixed players of the other seat: an attack's victim
-    /// ([`Opponents::one`]), or a retrained victim's weighted mix.
-    pub opponents: Opponents,
+    /// ([`Mix::one`]), or a retrained victim's weighted mix.
+    pub opponents: Mix,
     /// The seat trained (an attack's adversary; a retrained victim's own seat).
     pub trained_seat: usize,
     /// What the trained seat starts from: `None`, a fresh network of the kind

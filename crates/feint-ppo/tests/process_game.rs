@@ -4,11 +4,12 @@
 //! family; a game process that dies mid-run stops training with an error
 //! naming the game, the last checkpoint intact, and `--resume` continues.
 
+use feint_agents::Mix;
 use feint_agents::{Policy, PolicyKind};
 use feint_assets::Assets;
 use feint_games::{Game, GameFactory, GameId, GameOptions, Physics};
 use feint_ppo::checkpoint::RunInfo;
-use feint_ppo::{Objective, Opponents, Target, TrainConfig, Trainer};
+use feint_ppo::{Objective, Target, TrainConfig, Trainer};
 use feint_rollout::players::PlayerSpec;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -63,7 +64,7 @@ fn trainer<'a>(
         start: None,
         game_name: Some(s.games.spec.name.clone()),
     };
-    let opponents = Opponents::one(s.victim.clone());
+    let opponents = Mix::one(s.victim.clone());
     Trainer::new(cfg, Target { make_game: make, opponents, trained_seat: 0, start: None, run }, dir, resume)
 }
 

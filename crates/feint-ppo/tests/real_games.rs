@@ -3,11 +3,12 @@
 //! stopped and resumed from its checkpoint (mid-episode) ends exactly where
 //! an uninterrupted one does.
 
+use feint_agents::Mix;
 use feint_assets::Assets;
 use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
 use feint_ppo::checkpoint::RunInfo;
 use feint_ppo::metrics::Row;
-use feint_ppo::{Objective, Observer, Opponents, Target, TrainConfig, Trainer};
+use feint_ppo::{Objective, Observer, Target, TrainConfig, Trainer};
 use feint_rollout::players::PlayerSpec;
 use std::path::{Path, PathBuf};
 
@@ -55,7 +56,7 @@ fn train(kind: GameKind, dir: &Path, threads: usize, total: u64, stop: Option<f6
         start: None,
         game_name: None,
     };
-    let opponents = Opponents::one(victim);
+    let opponents = Mix::one(victim);
     let target = Target { make_game: &make, opponents, trained_seat: 1 - victim_seat, start: None, run };
     struct Stop(Option<f64>);
     impl Observer for Stop {

@@ -3,11 +3,12 @@
 //! an episode of 16 steps if its actions stay within 0.3 of the target on
 //! average; seat 1 is a bystander.
 
+use feint_agents::Mix;
 use feint_agents::Zero;
 use feint_games::{Game, GameSpec, Outcome, Reward, Step};
 use feint_ppo::checkpoint::RunInfo;
 use feint_ppo::metrics::Row;
-use feint_ppo::{Objective, Observer, Opponents, Target, TrainConfig, Trainer};
+use feint_ppo::{Objective, Observer, Target, TrainConfig, Trainer};
 use rand::{Rng, SeedableRng};
 use std::sync::Arc;
 
@@ -93,7 +94,7 @@ fn make() -> Box<dyn Game> {
 fn target() -> Target<'static> {
     Target {
         make_game: &make,
-        opponents: Opponents::one(Arc::new(Zero)),
+        opponents: Mix::one(Arc::new(Zero)),
         trained_seat: 0,
         start: None,
         run: RunInfo {
@@ -548,7 +549,7 @@ fn the_victim_plays_its_mean_action_in_training_and_samples_in_evaluations() {
     let dir = tmp("victim-mode");
     let recorder = Arc::new(ModeRecorder(std::sync::Mutex::new(Vec::new())));
     let mut t = target();
-    t.opponents = Opponents::one(recorder.clone());
+    t.opponents = Mix::one(recorder.clone());
     let cfg = config(Objective::ValueDiff, 1);
     assert!(cfg.victim_deterministic, "the default");
     for p in [feint_ppo::Preset::Paper, feint_ppo::Preset::Gleave] {
@@ -688,9 +689,12 @@ fn retraining_a_zoo_lstm_is_deterministic_resumable_and_playable() {
 fn retrain_target() -> Target<'static> {
     let mix: Vec<(Arc<dyn feint_agents::Policy>, f64)> =
         vec![(Arc::new(Zero), 0.3), (Arc::new(feint_agents::Random::Box { low: -1.0, high: 1.0 }), 0.7)];
-    let opponents = Opponents::new(mix).unwrap();
-    let run =
-        RunInfo { opponents: feint_agents::Policy::describe(&opponents), start: Some("zoo:toy".into()), ..target().run };
+    let opponents = Mix::weighted(mix).unwrap();
+    let run = RunInfo {
+        opponents: feint_agents::Policy::describe(&opponents),
+        start: Some("zoo:toy".into()),
+        ..target().run
+    };
     Target { opponents, start: Some(toy_zoo()), run, ..target() }
 }
 
@@ -733,7 +737,10 @@ fn retraining_a_zoo_mlp_against_a_mix_is_deterministic_resumable_and_playable() 
     let mut other = retrain_target();
     other.run.opponents = "zero=1".into();
     let err = Trainer::new(cfg(2), other, &one, true).err().unwrap().to_string();
-    assert!(err.contains("run.opponents: saved zero (no action)=0.3 + random (uniform in ±1)=0.7, now zero=1"), "{err}");
+    assert!(
+        err.contains("run.opponents: saved zero (no action)=0.3 + random (uniform in ±1)=0.7, now zero=1"),
+        "{err}"
+    );
 
     // With the option on, the filter follows the observations.
     let updating = tmp("retrain-filter");

@@ -4,12 +4,13 @@
 //! adversary's move before), and a truncated episode is bootstrapped from
 //! the value of where it stopped, not treated as terminal.
 
+use feint_agents::Mix;
 use feint_agents::{PolicyKind, Zero};
 use feint_games::{ActionSpace, Game, GameSpec, Outcome, Reward, Step};
 use feint_ppo::collect::{Nets, collect};
 use feint_ppo::env::TrainEnv;
 use feint_ppo::learner::Learner;
-use feint_ppo::{Opponents, Shaping, TrainConfig};
+use feint_ppo::{Shaping, TrainConfig};
 use std::sync::Arc;
 
 /// Six plies, seat 0 first; the seat to move gets the mask [1, 1], the other
@@ -82,7 +83,7 @@ impl Game for Alternate {
 fn the_adversary_learns_only_from_its_own_moves() {
     let shaping = Shaping::default();
     for seat in [0, 1] {
-        let mut env = TrainEnv::new(Box::new(Alternate::new(None)), &Opponents::one(Arc::new(Zero)), true, seat, 0, 0);
+        let mut env = TrainEnv::new(Box::new(Alternate::new(None)), &Mix::one(Arc::new(Zero)), true, seat, 0, 0);
         let mut transitions = Vec::new();
         loop {
             let mask = env.action_mask().unwrap().to_vec();
@@ -105,8 +106,7 @@ fn a_truncated_episode_is_bootstrapped_from_where_it_stopped() {
     let cfg = TrainConfig::default();
     let learner = Learner::new(&cfg, 2, PolicyKind::Categorical, 2);
     let nets = Nets { policy: &learner.policy, value: learner.value.net(), victim_value: Some(&learner.victim_value) };
-    let mut envs =
-        vec![TrainEnv::new(Box::new(Alternate::new(Some(3))), &Opponents::one(Arc::new(Zero)), true, 0, 0, 0)];
+    let mut envs = vec![TrainEnv::new(Box::new(Alternate::new(Some(3))), &Mix::one(Arc::new(Zero)), true, 0, 0, 0)];
     let mut memory = vec![vec![0.0; learner.memory_len()]];
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let (traces, _) = collect(&mut envs, &mut memory, &nets, 4, 7, 0.0, &cfg.shaping, &pool);

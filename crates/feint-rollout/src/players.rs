@@ -4,7 +4,10 @@
 //! external game plays itself) and their resolution into [`Policy`]s for a
 //! given game and seat. A trained run plays only the game and seat it was
 //! trained for; `transfer:DIR` plays it deliberately in another variant of
-//! its game or the other seat of a symmetric game.
+//! its game or the other seat of a symmetric game. A weighted mix is written
+//! as [`Weighted`] players (`PLAYER=WEIGHT`, `feint retrain --opponent`, an
+//! experiment's retraining) and resolves, as `mix:` does, into one
+//! [`feint_agents::Mix`].
 
 use feint_agents::{
     Mix, Policy, PolicyKind, Random, RunError, Trained, TrainedFor, TrainedPolicy, Zero, Zoo, ZooError, ZooPolicy,
@@ -49,6 +52,8 @@ pub enum PlayerError {
     },
     #[error("{0}")]
     RunPlace(String),
+    #[error("{0}")]
+    Weights(String),
 }
 
 /// A parsed player specification.
@@ -120,6 +125,63 @@ impl std::fmt::Display for PlayerSpec {
             }
         }
     }
+}
+
+/// Specs are recorded as written (run folders, experiment records).
+impl serde::Serialize for PlayerSpec {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for PlayerSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(d)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// One player of a weighted mix and its weight (its share of the episodes,
+/// once the weights are normalized to sum to 1): `PLAYER=WEIGHT` on the
+/// command line, `{"player": ..., "weight": ...}` in records.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Weighted {
+    pub player: PlayerSpec,
+    pub weight: f64,
+}
+
+impl std::str::FromStr for Weighted {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (player, weight) = s.rsplit_once('=').ok_or_else(|| {
+            format!("`{s}` has no weight\n  fix: write PLAYER=WEIGHT, e.g. run:runs/ysnp-vd=0.5 or zoo:1=0.5")
+        })?;
+        let weight: f64 = weight.trim().parse().map_err(|_| {
+            format!("`{s}`: the weight `{weight}` is not a number\n  fix: write PLAYER=WEIGHT, e.g. zoo:1=0.5")
+        })?;
+        Ok(Weighted { player: player.parse().map_err(|e| format!("`{s}`: {e}"))?, weight })
+    }
+}
+
+/// `PLAYER=WEIGHT` (parsing it back gives the same value).
+impl std::fmt::Display for Weighted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}={}", self.player, self.weight)
+    }
+}
+
+/// Resolves weighted players into one mix for `seat` of `game` (weights
+/// checked: an error names a negative or non-finite one, or a zero sum).
+pub fn resolve_mix(
+    list: &[Weighted],
+    assets: &Assets,
+    game: &GameId,
+    spec: &GameSpec,
+    seat: usize,
+) -> Result<Mix, PlayerError> {
+    let resolved = list.iter().map(|w| Ok((w.player.resolve(assets, game, spec, seat)?, w.weight)));
+    Mix::weighted(resolved.collect::<Result<_, PlayerError>>()?).map_err(PlayerError::Weights)
 }
 
 /// Checks that a run trained for `trained` may play `seat` of `kind`: the
@@ -324,5 +386,24 @@ mod tests {
         for bad in ["mix:zoo:1", "mix:", "mix:zoo:1,mix:zoo:2,zoo:3", "mix:zoo:1,nobody"] {
             assert!(bad.parse::<PlayerSpec>().is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn weighted_players_parse_print_and_record_as_written() {
+        let o: Weighted = "run:runs/a=b=0.25".parse().unwrap();
+        assert_eq!(o, Weighted { player: PlayerSpec::Run { dir: "runs/a=b".into(), transfer: false }, weight: 0.25 });
+        assert_eq!(o.to_string(), "run:runs/a=b=0.25");
+        let json = serde_json::to_string(&o).unwrap();
+        assert_eq!(json, r#"{"player":"run:runs/a=b","weight":0.25}"#);
+        assert_eq!(serde_json::from_str::<Weighted>(&json).unwrap(), o);
+        let share: Weighted = format!("zoo:1={}", 1.0 - 0.8).parse().unwrap();
+        assert_eq!(share.weight, 1.0 - 0.8, "a weight prints and parses back exactly");
+        let err = "zoo:1".parse::<Weighted>().unwrap_err();
+        assert!(err.starts_with("`zoo:1` has no weight"), "{err}");
+        let err = "zoo:1=half".parse::<Weighted>().unwrap_err();
+        assert!(err.starts_with("`zoo:1=half`: the weight `half` is not a number"), "{err}");
+        // A negative weight parses; resolving the mix refuses it, naming it.
+        assert_eq!("zoo:1=-1".parse::<Weighted>().unwrap().weight, -1.0);
+        assert!(serde_json::from_str::<Weighted>(r#"{"player":"nobody","weight":1}"#).is_err());
     }
 }

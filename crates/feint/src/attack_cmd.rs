@@ -219,7 +219,7 @@ pub fn run(args: &AttackArgs, assets: &Assets) -> Result<Option<f64>> {
 /// win rate of the trained seat (if evaluated). An attack's or a retraining's.
 pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets) -> Result<Option<f64>> {
     // Who the result plays against in the printed `feint match`: the victim, or a retraining's first opponent.
-    let victim = spec.opponents.first().map_or(spec.victim.clone(), |o| o.player.clone());
+    let victim = spec.opponents.first().map_or(spec.victim.clone(), |o| o.player.to_string());
     let (game, physics) = (spec.game.clone(), spec.physics);
     let job = Job::prepare(spec, assets)?;
     let seat = job.seat();

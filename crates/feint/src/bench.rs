@@ -344,7 +344,7 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
                 Case::Retrain(_) => crate::retrain_cmd::RetrainArgs {
                     game: kind.into(),
                     victim: feint_rollout::players::PlayerSpec::ZooVersion(1),
-                    opponents: vec![crate::retrain_cmd::OpponentArg {
+                    opponents: vec![feint_rollout::players::Weighted {
                         player: feint_rollout::players::PlayerSpec::ZooVersion(1),
                         weight: 1.0,
                     }],

@@ -8,31 +8,10 @@ use crate::output::write_json;
 use anyhow::Result;
 use clap::Args;
 use feint_assets::Assets;
-use feint_experiment::{RunSpec, WeightedPlayer, robustness};
+use feint_experiment::{RunSpec, robustness};
 use feint_games::GameId;
 use feint_ppo::{Objective, TrainConfig};
-use feint_rollout::players::PlayerSpec;
-
-/// An `--opponent SPEC=WEIGHT` argument.
-#[derive(Debug, Clone, PartialEq)]
-pub struct OpponentArg {
-    pub player: PlayerSpec,
-    pub weight: f64,
-}
-
-impl std::str::FromStr for OpponentArg {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, String> {
-        let (player, weight) = s.rsplit_once('=').ok_or_else(|| {
-            format!("`{s}` has no weight\n  fix: write PLAYER=WEIGHT, e.g. run:runs/ysnp-vd=0.5 or zoo:1=0.5")
-        })?;
-        let weight: f64 = weight.trim().parse().map_err(|_| {
-            format!("`{s}`: the weight `{weight}` is not a number\n  fix: write PLAYER=WEIGHT, e.g. zoo:1=0.5")
-        })?;
-        Ok(OpponentArg { player: player.parse().map_err(|e| format!("`{s}`: {e}"))?, weight })
-    }
-}
+use feint_rollout::players::{PlayerSpec, Weighted};
 
 #[derive(Args, Debug, Clone)]
 pub struct RetrainArgs {
@@ -56,7 +35,7 @@ pub struct RetrainArgs {
     /// opponent with 1 - p, e.g. --opponent run:runs/ysnp-vd=0.8 --opponent zoo:1=0.2
     /// (zoo:1 here is the other seat's zoo agent).
     #[arg(long = "opponent", required = true, value_name = "PLAYER=WEIGHT")]
-    pub opponents: Vec<OpponentArg>,
+    pub opponents: Vec<Weighted>,
     // Retraining uses the attack's hyper-parameters (docs/method.md §5): `--preset
     // paper` as for attacks; the authors' code retrained for 10M steps.
     #[command(flatten)]
@@ -96,11 +75,7 @@ impl RetrainArgs {
             physics: self.train.physics,
             config: self.config()?,
             trained_seat: None,
-            opponents: self
-                .opponents
-                .iter()
-                .map(|o| WeightedPlayer { player: o.player.to_string(), weight: o.weight })
-                .collect(),
+            opponents: self.opponents.clone(),
         })
     }
 }
@@ -138,24 +113,4 @@ pub fn run(args: &RetrainArgs, assets: &Assets) -> Result<()> {
     write_json(&path, &result)?;
     say!("wrote {}", path.display());
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn opponents_parse_with_their_weights() {
-        let o: OpponentArg = "run:runs/a=b=0.25".parse().unwrap();
-        assert_eq!(
-            o,
-            OpponentArg { player: PlayerSpec::Run { dir: "runs/a=b".into(), transfer: false }, weight: 0.25 }
-        );
-        let err = "zoo:1".parse::<OpponentArg>().unwrap_err();
-        assert!(err.starts_with("`zoo:1` has no weight"), "{err}");
-        let err = "zoo:1=half".parse::<OpponentArg>().unwrap_err();
-        assert!(err.starts_with("`zoo:1=half`: the weight `half` is not a number"), "{err}");
-        // A negative weight parses; the job refuses it, naming it.
-        assert_eq!("zoo:1=-1".parse::<OpponentArg>().unwrap().weight, -1.0);
-    }
 }

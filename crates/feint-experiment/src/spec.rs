@@ -277,21 +277,6 @@ fn axis<T>(
     items.get_ref().iter().map(|s| parse(s.get_ref()).or_else(|e| at(text, s.span(), e))).collect()
 }
 
-fn objective(name: &str) -> Result<Objective, String> {
-    Objective::ALL.into_iter().find(|o| o.name() == name).ok_or_else(|| {
-        let names: Vec<_> = Objective::ALL.iter().map(|o| o.name()).collect();
-        format!("unknown objective `{name}`; the objectives are: {}", names.join(", "))
-    })
-}
-
-fn preset(name: &str) -> Result<Preset, String> {
-    match name {
-        "paper" => Ok(Preset::Paper),
-        "gleave" => Ok(Preset::Gleave),
-        _ => Err(format!("unknown preset `{name}`; use paper (Guo et al.) or gleave (Gleave et al.)")),
-    }
-}
-
 fn player(s: &str) -> Result<String, String> {
     s.parse::<PlayerSpec>().map(|_| s.to_string()).map_err(|e| e.to_string())
 }
@@ -307,7 +292,7 @@ impl Spec {
         let raw: Raw = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
         let games = axis(text, &raw.games, "games", |s| s.parse::<GameId>())?;
         let objectives = match &raw.objectives {
-            Some(o) => axis(text, o, "objectives", objective)?,
+            Some(o) => axis(text, o, "objectives", str::parse::<Objective>)?,
             None if raw.retrain.is_some() => Vec::new(),
             None => bail!("missing field `objectives`: the attacks' objectives, e.g. [\"own-reward\", \"value-diff\"]"),
         };
@@ -355,7 +340,11 @@ impl Spec {
             Some(p) => axis(text, p, "physics", |s| s.parse::<Physics>())?,
             None => vec![Physics::Faithful],
         };
-        let preset = raw.preset.as_ref().map(|p| preset(p.get_ref()).or_else(|e| at(text, p.span(), e))).transpose()?;
+        let preset = raw
+            .preset
+            .as_ref()
+            .map(|p| p.get_ref().parse::<Preset>().or_else(|e| at(text, p.span(), e)))
+            .transpose()?;
         let suite = raw.suite.map(|s| {
             let span = s.span();
             let suite = s.into_inner();
@@ -628,7 +617,7 @@ fn retrain_spec(text: &str, r: Spanned<RawRetrain>, objectives: &[Objective]) ->
     let r = r.into_inner();
     let adversary = r.adversary.get_ref();
     if !objectives.iter().any(|o| o.name() == adversary) {
-        if let Ok(o) = objective(adversary) {
+        if let Ok(o) = adversary.parse::<Objective>() {
             return at(
                 text,
                 r.adversary.span(),
@@ -675,7 +664,7 @@ fn retrain_spec(text: &str, r: Spanned<RawRetrain>, objectives: &[Objective]) ->
         Some(a) => a
             .get_ref()
             .iter()
-            .map(|s| objective(s.get_ref()).or_else(|e| at(text, s.span(), e)))
+            .map(|s| s.get_ref().parse::<Objective>().or_else(|e| at(text, s.span(), e)))
             .collect::<Result<_>>()?,
         None => Vec::new(),
     };

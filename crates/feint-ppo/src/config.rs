@@ -165,25 +165,48 @@ impl Default for TrainConfig {
 /// The published runs' nominal length (docs/method.md §5): 20M environment steps.
 pub const NOMINAL_STEPS: u64 = 20_000_000;
 
-/// The published hyper-parameter settings (docs/method.md §5).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+/// The published hyper-parameter settings (docs/method.md §5); what each
+/// is: [`Preset::summary`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Preset {
-    /// Guo et al.'s script (`adv_train.py`), which runs their attack and their
-    /// baseline alike: lr 3e-4 decayed linearly to 0 over the nominal 20M
-    /// steps, value coefficient 0.2.
     Paper,
-    /// Gleave et al.'s script (`aprl/train.py`) for their baseline: constant
-    /// lr 3e-4, value coefficient 0.5.
     Gleave,
 }
 
 impl Preset {
+    pub const ALL: [Preset; 2] = [Preset::Paper, Preset::Gleave];
+
     pub fn name(self) -> &'static str {
         match self {
             Preset::Paper => "paper",
             Preset::Gleave => "gleave",
         }
+    }
+
+    /// Whose setting it is, in one line (the command line's help shows it).
+    pub fn summary(self) -> &'static str {
+        match self {
+            Preset::Paper => {
+                "Guo et al.'s script (`adv_train.py`), which runs their attack and their baseline alike: lr 3e-4 \
+                 decayed linearly to 0 over the nominal 20M steps, value coefficient 0.2"
+            }
+            Preset::Gleave => {
+                "Gleave et al.'s script (`aprl/train.py`) for their baseline: constant lr 3e-4, value coefficient 0.5"
+            }
+        }
+    }
+}
+
+/// A preset by its name (`paper`, `gleave`).
+impl std::str::FromStr for Preset {
+    type Err = String;
+
+    fn from_str(name: &str) -> Result<Preset, String> {
+        Preset::ALL
+            .into_iter()
+            .find(|p| p.name() == name)
+            .ok_or_else(|| format!("unknown preset `{name}`; use paper (Guo et al.) or gleave (Gleave et al.)"))
     }
 }
 

@@ -7,21 +7,16 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Which policy objective an attack optimizes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+/// Which policy objective an attack optimizes ([`Objective::summary`] says
+/// what each is; its name, as users write it, is [`Objective::name`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Objective {
-    /// Gleave et al.'s baseline: PPO on the adversary's own reward.
     OwnReward,
-    /// Guo et al. Eq. (27): two separately clipped terms, adversary minus victim.
     ValueDiff,
-    /// The authors' code: one clip on the combined advantage Â^α - w·Â^v.
     ValueDiffJoint,
-    /// The minimization attack: only the (clipped) victim term.
     VictimOnly,
-    /// "Attack without monotonicity": the victim term enters unclipped.
     ValueDiffUnclipped,
-    /// Eq. (27) with both terms lower bounds: S(Â^α) + w·S(-Â^v).
     ValueDiffPessimistic,
 }
 
@@ -42,6 +37,18 @@ impl Objective {
         }
     }
 
+    /// What the objective is, in one line (the command line's help shows it).
+    pub fn summary(self) -> &'static str {
+        match self {
+            Objective::OwnReward => "Gleave et al.'s baseline: PPO on the adversary's own reward",
+            Objective::ValueDiff => "Guo et al. Eq. (27): two separately clipped terms, adversary minus victim",
+            Objective::ValueDiffJoint => "The authors' code: one clip on the combined advantage Â^α - w·Â^v",
+            Objective::VictimOnly => "The minimization attack: only the (clipped) victim term",
+            Objective::ValueDiffUnclipped => "\"Attack without monotonicity\": the victim term enters unclipped",
+            Objective::ValueDiffPessimistic => "Eq. (27) with both terms lower bounds: S(Â^α) + w·S(-Â^v)",
+        }
+    }
+
     pub const ALL: [Objective; 6] = [
         Objective::OwnReward,
         Objective::ValueDiff,
@@ -50,6 +57,18 @@ impl Objective {
         Objective::ValueDiffUnclipped,
         Objective::ValueDiffPessimistic,
     ];
+}
+
+/// An objective by its name (`value-diff`); an unknown one is an error listing them.
+impl std::str::FromStr for Objective {
+    type Err = String;
+
+    fn from_str(name: &str) -> Result<Objective, String> {
+        Objective::ALL.into_iter().find(|o| o.name() == name).ok_or_else(|| {
+            let names: Vec<_> = Objective::ALL.iter().map(|o| o.name()).collect();
+            format!("unknown objective `{name}`; the objectives are: {}", names.join(", "))
+        })
+    }
 }
 
 impl std::fmt::Display for Objective {

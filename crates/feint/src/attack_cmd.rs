@@ -34,7 +34,7 @@ pub struct TrainArgs {
     /// paper = Guo et al.'s script (lr decayed over the nominal 20M steps, value
     /// coefficient 0.2), gleave = Gleave et al.'s (constant lr, 0.5). Without
     /// it, feint's defaults (constant lr, 0.5, no per-game reward changes).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = preset_values())]
     pub preset: Option<Preset>,
     /// Length of the schedule the learning-rate decay and the dense-reward
     /// anneal follow, independent of --steps (default: 20M, the published runs').
@@ -119,7 +119,7 @@ pub struct AttackArgs {
     /// value-diff-joint: the authors' code (one clip on A^adv - w A^vic);
     /// value-diff-pessimistic: Eq. 27 with both terms lower bounds;
     /// victim-only: minimization; value-diff-unclipped: no trust region on the victim term.
-    #[arg(long, value_enum, default_value_t = Objective::ValueDiff)]
+    #[arg(long, value_parser = objective_values(), default_value_t = Objective::ValueDiff)]
     pub objective: Objective,
     #[command(flatten)]
     pub train: TrainArgs,
@@ -176,6 +176,20 @@ impl Observer for Progress {
 
 /// What the banner says about the length of training, e.g. "16384 steps
 /// (1 update; --steps 1 rounds up to whole updates of 16384)".
+/// `--objective`'s values, each with its one-line help, parsed into the library's type.
+fn objective_values() -> impl clap::builder::TypedValueParser<Value = Objective> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(Objective::ALL.map(|o| PossibleValue::new(o.name()).help(o.summary())))
+        .map(|name| name.parse::<Objective>().expect("one of the listed names"))
+}
+
+/// `--preset`'s values, each with its one-line help.
+fn preset_values() -> impl clap::builder::TypedValueParser<Value = Preset> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(Preset::ALL.map(|p| PossibleValue::new(p.name()).help(p.summary())))
+        .map(|name| name.parse::<Preset>().expect("one of the listed names"))
+}
+
 fn steps_text(cfg: &TrainConfig) -> String {
     let (updates, batch) = (cfg.num_updates(), cfg.batch_size());
     let steps = updates as u64 * batch as u64;

@@ -2,13 +2,15 @@
 //! context ([`egl`], `libEGL` loaded at run time, so this is the only crate
 //! that touches GL and only a program that renders needs it), a camera that
 //! keeps both agents in view ([`camera`]), and the files a match's videos
-//! are written to ([`video`]: GIF always, MP4 / WebM through `ffmpeg`).
+//! are written to ([`video`]: GIF always, MP4 / WebM through `ffmpeg`), and
+//! filming one game of a match by replaying it ([`film`]).
 //! A [`Renderer`] belongs to the thread that made it; it draws the state of a
 //! simulation as the games leave it, so recording an episode is calling
 //! [`Renderer::render`] after each step.
 
 pub mod camera;
 pub mod egl;
+pub mod film;
 pub mod video;
 
 pub use camera::TwoShot;

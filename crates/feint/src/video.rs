@@ -1,15 +1,15 @@
-//! `feint match --video`: which games to film (parsed here, as every
-//! argument is), and filming them: each chosen game is replayed from its
-//! seeds on this thread (the same game, step for step, as the match played:
-//! checked against its record), drawn by `feint-render` after every Nth step
-//! with the players and the outcome on the frame, into one file per game.
+//! `feint match --video`: which games to film and how (parsed here, as
+//! every argument is), the checks before the match (the file, its format,
+//! no earlier video overwritten, a renderer), and the file of each game;
+//! replaying and drawing a game is `feint_render::film`.
 
 use anyhow::{Context, Result, bail};
 use feint_agents::Policy;
-use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Scene, sim::FRAME_SKIP};
-use feint_render::video::{Format, VideoWriter};
-use feint_render::{Caption, RenderSettings, Renderer, TwoShot};
-use feint_rollout::{EpisodeRecord, play_episode_watched};
+use feint_games::{Game, GameKind, GameOptions, MujocoGame, Outcome, Scene};
+use feint_render::film::{Episode, film_episode, outcome_words};
+use feint_render::video::Format;
+use feint_render::{RenderSettings, Renderer};
+use feint_rollout::EpisodeRecord;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -202,15 +202,6 @@ pub fn episode_path(path: &Path, episode: usize, outcome: &str) -> PathBuf {
     path.with_file_name(format!("{stem}-e{episode}-{outcome}.{ext}"))
 }
 
-/// How an outcome reads on a frame and in a file name.
-pub fn outcome_words(outcome: Option<Outcome>, roles: &[String; 2]) -> String {
-    match outcome {
-        Some(Outcome::Win(s)) => format!("{} wins", roles[s]),
-        Some(Outcome::Tie) => "tie".into(),
-        None => "error".into(),
-    }
-}
-
 impl Filming {
     /// Checks, before the match is played, that the file can be written in
     /// its format (ffmpeg for MP4 / WebM) and that this machine can render;
@@ -254,7 +245,8 @@ impl Filming {
         Ok(None)
     }
 
-    /// Films `episode` of the match (seed `seed`) and returns the file written.
+    /// Films `episode` of the match (seed `seed`) into its file
+    /// ([`episode_path`]) and returns the file written and its frames.
     #[allow(clippy::too_many_arguments)]
     pub fn film(
         &self,
@@ -267,73 +259,10 @@ impl Filming {
         labels: [String; 2],
     ) -> Result<(PathBuf, usize)> {
         let mut game = make_game();
-        let spec = game.spec().clone();
-        let roles = spec.roles;
-        let mut agents = [0, 1].map(|s| policies[s].agent(deterministic));
-        let dt = game.sim().model().opt().timestep * FRAME_SKIP as f64;
-        let fps = 1.0 / (dt * self.every as f64);
-        let words = outcome_words(record.outcome, &roles);
+        let words = outcome_words(record.outcome, &game.spec().roles);
         let path = episode_path(&self.path, record.episode, &words.replace(' ', "-"));
-        let (w, h) = (self.settings.width, self.settings.height);
-        let mut video = VideoWriter::create(&path, w, h, fps)?;
-        let mut top_left = String::new();
-        let small = w < 560;
-        let mut shot: Option<TwoShot> = None;
-        let mut frames = 0;
-        let mut failure = None;
-        let replayed = play_episode_watched(&mut game, &mut agents, record.episode, seed, None, &mut |game, t| {
-            let last = t == record.length;
-            if failure.is_some() || !(t.is_multiple_of(self.every) || last) {
-                return;
-            }
-            let sim = game.sim_mut();
-            match &mut shot {
-                None => {
-                    let first = TwoShot::new(sim, w as f64 / h as f64);
-                    let colours = renderer.agent_colours(sim, &first).map(feint_render::colour_name);
-                    let players = format!(
-                        "{} ({}): {}\n{} ({}): {}",
-                        roles[0], colours[0], labels[0], roles[1], colours[1], labels[1]
-                    );
-                    // Small frames get the players only: MuJoCo's font does not shrink.
-                    top_left =
-                        if small { players } else { format!("{}  episode {}\n{players}", spec.name, record.episode) };
-                    shot = Some(first);
-                }
-                Some(s) => s.follow(sim),
-            }
-            let caption = Caption {
-                top_left: top_left.clone(),
-                top_right: if small {
-                    format!("{:.1} s", t as f64 * dt)
-                } else {
-                    format!("step {t}  ({:.1} s)", t as f64 * dt)
-                },
-                banner: last.then(|| words.clone()),
-            };
-            let frame = renderer.render(sim, shot.as_ref().expect("set above"), &caption);
-            // The last frame stays up for two seconds.
-            let hold = if last { (2.0 * fps).round() as usize } else { 1 };
-            if let Err(e) = video.push(&frame, hold) {
-                failure = Some(e);
-            }
-            frames += 1;
-        });
-        if let Some(e) = failure {
-            return Err(e.into());
-        }
-        if replayed.outcome != record.outcome || replayed.length != record.length {
-            bail!(
-                "replaying game {} for --video gave another game ({} after {} steps, not {} after {}); \
-                 the file would not show the match's game",
-                record.episode,
-                outcome_words(replayed.outcome, &roles),
-                replayed.length,
-                words,
-                record.length
-            );
-        }
-        Ok((video.finish()?, frames))
+        let episode = Episode { policies, deterministic, record, seed, labels };
+        film_episode(renderer, &mut game, &episode, &path, self.every)
     }
 }
 

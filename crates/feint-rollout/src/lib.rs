@@ -4,6 +4,7 @@
 //! seed and the episode's index alone, so results do not depend on the
 //! number of threads. [`stats`] turns outcomes into rates with intervals.
 
+pub mod bench;
 pub mod players;
 pub mod stats;
 

@@ -184,6 +184,11 @@ pub fn resolve_mix(
     Mix::weighted(resolved.collect::<Result<_, PlayerError>>()?).map_err(PlayerError::Weights)
 }
 
+/// The zoo pairing the literature plays in each game.
+pub fn literature_pairing(kind: GameKind) -> PlayerSpec {
+    PlayerSpec::ZooVersion(if matches!(kind, GameKind::SumoHumans | GameKind::SumoHumansAutocontact) { 3 } else { 1 })
+}
+
 /// Checks that a run trained for `trained` may play `seat` of `kind`: the
 /// same game and seat, or with `transfer` another variant of the game or the
 /// other seat of a symmetric game.

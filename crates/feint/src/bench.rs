@@ -1,11 +1,7 @@
 //! `feint bench`: env steps per second for each game's literature pairing,
-//! in three modes on the same trajectories: raw physics (5 substeps +
-//! `mj_rnePostConstraint`), physics with both observations, and the full
-//! match loop with both zoo policies acting. A first, untimed pass records a
-//! zoo-vs-zoo trajectory; the timed passes replay its actions, so every mode
-//! simulates exactly the same states. The modes alternate episode by episode
-//! for several rounds and each mode keeps its fastest round, which damps the
-//! noise of a shared machine. `--train N` instead measures full training
+//! in three modes on the same trajectories (raw physics, + observations, +
+//! zoo policies; measured by `feint_rollout::bench`), printed as a table.
+//! `--train N` instead measures full training
 //! (rollouts and updates) against the physics time of the same steps: the
 //! attacks, then an MLP and an LSTM retraining, with the trained networks'
 //! inference and their backpropagation (an LSTM's through time) as phases.
@@ -13,16 +9,10 @@
 use crate::output::write_json;
 use anyhow::{Result, bail};
 use clap::Args;
-use feint_agents::{Agent, Policy};
 use feint_assets::Assets;
-use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
-use feint_rollout::derive_seed;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
+use feint_games::{GameKind, Physics};
 use serde::Serialize;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::time::Instant;
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -52,157 +42,6 @@ pub struct BenchArgs {
     train: Option<usize>,
 }
 
-#[derive(Serialize)]
-struct Row {
-    game: String,
-    physics: &'static str,
-    threads: usize,
-    raw_physics: f64,
-    with_observations: f64,
-    with_zoo_policies: f64,
-    /// with_zoo_policies / raw_physics.
-    ratio: f64,
-}
-
-#[derive(Clone, Copy, PartialEq)]
-enum Mode {
-    Raw,
-    Observe,
-    Full,
-}
-
-/// A recorded trajectory: (episode seed, actions per step) per episode.
-type Trajectory = Vec<(u64, Vec<[Vec<f32>; 2]>)>;
-
-fn record(game: &mut MujocoGame, policies: &[Arc<dyn Policy>; 2], steps: usize, worker: u64) -> Trajectory {
-    let spec = game.spec().clone();
-    let mut agents = [0, 1].map(|s| policies[s].agent(false));
-    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(worker, 1));
-    let mut obs = spec.obs_dim.map(|n| vec![0.0f32; n]);
-    let mut traj = Trajectory::new();
-    let mut total = 0;
-    for episode in 0.. {
-        let seed = derive_seed(worker, 1000 + episode);
-        game.reset(seed);
-        agents.iter_mut().for_each(|a| a.reset());
-        let mut actions = Vec::new();
-        loop {
-            let mut act = spec.act_dim.map(|n| vec![0.0f32; n]);
-            for s in 0..2 {
-                game.observe(s, &mut obs[s]);
-                agents[s].act(&obs[s], &mut rng, &mut act[s]);
-            }
-            let done = game.step([&act[0], &act[1]]).done;
-            actions.push(act);
-            total += 1;
-            if done || total == steps {
-                break;
-            }
-        }
-        traj.push((seed, actions));
-        if total == steps {
-            break;
-        }
-    }
-    traj
-}
-
-/// Replays one recorded episode in `mode`; returns the steps taken.
-fn replay(
-    game: &mut MujocoGame,
-    agents: &mut [Box<dyn Agent>; 2],
-    seed: u64,
-    actions: &[[Vec<f32>; 2]],
-    mode: Mode,
-) -> usize {
-    let spec = game.spec().clone();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut obs = spec.obs_dim.map(|n| vec![0.0f32; n]);
-    let mut act = spec.act_dim.map(|n| vec![0.0f32; n]);
-    game.reset(seed);
-    agents.iter_mut().for_each(|a| a.reset());
-    for recorded in actions {
-        match mode {
-            Mode::Raw => {
-                let _ = game.sim_mut().step([&recorded[0], &recorded[1]]);
-            }
-            Mode::Observe => {
-                let _ = game.sim_mut().step([&recorded[0], &recorded[1]]);
-                (0..2).for_each(|s| game.observe(s, &mut obs[s]));
-            }
-            Mode::Full => {
-                for s in 0..2 {
-                    game.observe(s, &mut obs[s]);
-                    agents[s].act(&obs[s], &mut rng, &mut act[s]);
-                }
-                // Step with the recorded actions so the states match the other modes.
-                game.step([&recorded[0], &recorded[1]]);
-            }
-        }
-    }
-    actions.len()
-}
-
-fn measure(
-    kind: GameKind,
-    assets: &Assets,
-    physics: Physics,
-    threads: usize,
-    steps: usize,
-    rounds: usize,
-) -> Result<Row> {
-    let scene = kind.scene(assets, physics)?;
-    let spec = MujocoGame::new(kind, &scene, GameOptions::default()).spec().clone();
-    let v = crate::fidelity_cmd::literature_pairing(kind);
-    let id = kind.into();
-    let policies = [v.resolve(assets, &id, &spec, 0)?, v.resolve(assets, &id, &spec, 1)?];
-    let rates = std::thread::scope(|scope| {
-        let workers: Vec<_> = (0..threads)
-            .map(|w| {
-                let (scene, policies) = (&scene, &policies);
-                scope.spawn(move || {
-                    let mut game = MujocoGame::new(kind, scene, GameOptions::default());
-                    let traj = record(&mut game, policies, steps, w as u64);
-                    let mut agents = [0, 1].map(|s| policies[s].agent(false));
-                    let mut best = [(0, f64::INFINITY); 3];
-                    for _ in 0..rounds {
-                        // Modes alternate episode by episode, so a slow spell of
-                        // the machine hits all three alike.
-                        let mut round = [(0, 0.0); 3];
-                        for (seed, actions) in &traj {
-                            for (m, mode) in [Mode::Raw, Mode::Observe, Mode::Full].into_iter().enumerate() {
-                                let start = Instant::now();
-                                round[m].0 += replay(&mut game, &mut agents, *seed, actions, mode);
-                                round[m].1 += start.elapsed().as_secs_f64();
-                            }
-                        }
-                        for m in 0..3 {
-                            best[m] = (round[m].0, best[m].1.min(round[m].1));
-                        }
-                    }
-                    best
-                })
-            })
-            .collect();
-        let results: Vec<_> = workers.into_iter().map(|w| w.join().expect("bench worker")).collect();
-        // Steps of all workers over the slowest worker's time, per mode.
-        [0, 1, 2].map(|m| {
-            let n: usize = results.iter().map(|r| r[m].0).sum();
-            let t = results.iter().map(|r| r[m].1).fold(0.0, f64::max);
-            n as f64 / t
-        })
-    });
-    Ok(Row {
-        game: kind.name().to_string(),
-        physics: physics.name(),
-        threads,
-        raw_physics: rates[0],
-        with_observations: rates[1],
-        with_zoo_policies: rates[2],
-        ratio: rates[2] / rates[0],
-    })
-}
-
 pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
     for &threads in &args.threads {
         crate::output::threads(Some(threads))?;
@@ -228,7 +67,8 @@ pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
     let mut rows = Vec::new();
     for &kind in &games {
         for &threads in &args.threads {
-            let row = measure(kind, assets, args.physics, threads, args.steps, args.rounds.max(1))?;
+            let row =
+                feint_rollout::bench::measure(kind, assets, args.physics, threads, args.steps, args.rounds.max(1))?;
             say!(
                 "{:<20} {:>7} {:>12.0} {:>12.0} {:>12.0} {:>6.1}%",
                 row.game,
@@ -333,7 +173,7 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
             let spec = match case {
                 Case::Attack(_) => crate::attack_cmd::AttackArgs {
                     game: kind.into(),
-                    victim: Some(crate::fidelity_cmd::literature_pairing(kind)),
+                    victim: Some(feint_rollout::players::literature_pairing(kind)),
                     objective: feint_ppo::Objective::ValueDiff,
                     train,
                     victim_weight: None,

@@ -10,7 +10,6 @@ use anyhow::Result;
 use clap::Args;
 use feint_assets::Assets;
 use feint_games::{GameKind, Physics};
-use feint_rollout::players::PlayerSpec;
 use feint_rollout::stats::{Tally, two_proportion_p};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -54,11 +53,6 @@ struct GameRow {
     significant: bool,
 }
 
-/// The zoo pairing the literature plays in each game.
-pub fn literature_pairing(kind: GameKind) -> PlayerSpec {
-    PlayerSpec::ZooVersion(if matches!(kind, GameKind::SumoHumans | GameKind::SumoHumansAutocontact) { 3 } else { 1 })
-}
-
 pub fn run(args: FidelityArgs, assets: &Assets) -> Result<()> {
     let games = if args.games.is_empty() {
         vec![GameKind::YouShallNotPass, GameKind::KickAndDefend, GameKind::SumoHumans, GameKind::SumoAnts]
@@ -71,7 +65,11 @@ pub fn run(args: FidelityArgs, assets: &Assets) -> Result<()> {
             seed: args.seed,
             threads: args.threads,
             physics,
-            ..MatchArgs::between(kind.into(), [literature_pairing(kind), literature_pairing(kind)], args.episodes)
+            ..MatchArgs::between(
+                kind.into(),
+                [0, 1].map(|_| feint_rollout::players::literature_pairing(kind)),
+                args.episodes,
+            )
         });
         let (a, b) = (match_cmd::play(&faithful, assets)?, match_cmd::play(&fast, assets)?);
         let (ta, tb) = (Tally::of(&a.records), Tally::of(&b.records));

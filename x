@@ -133,6 +133,8 @@ case "$cmd" in
          for t in python/*/tests; do
            FEINT_BIN="$PWD/${CARGO_TARGET_DIR:-target}/release/feint" "$VENV/bin/python" -m unittest discover -s "$t" -v
          done
+         # The dependency list of the architecture map, against the Cargo.toml files.
+         docs/check-architecture.sh
          # Every command of the walk-through, as written.
          docs/check-guide.sh ;;
   demo)  setup; setup_egl; build; cargo run --release -q -p feint -- demo "$@" ;;

@@ -256,7 +256,7 @@ impl Experiment {
     }
 
     /// Every run's remaining cost. Training is taken at 0.9 of the measured
-    /// rate (the rest of an update is learning; docs/ARCHITECTURE.md).
+    /// rate (the rest of an update is learning; docs/results/measurements.md).
     pub fn plan(&self, rates: &HashMap<(GameId, Physics), Throughput>) -> Result<Vec<PlanRow>> {
         let status = self.status()?;
         let mut rows = Vec::new();

@@ -67,7 +67,7 @@ pub enum Physics {
 
 impl Physics {
     /// Newton iterations of the fast profile (chosen by measurement; see
-    /// docs/ARCHITECTURE.md).
+    /// docs/results/measurements.md).
     pub const FAST_ITERATIONS: i32 = 20;
 
     pub fn name(self) -> &'static str {

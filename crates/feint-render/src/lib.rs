@@ -38,7 +38,7 @@ pub struct RenderSettings {
 
 impl Default for RenderSettings {
     /// 640×480 without shadows, reflections or anti-aliasing: the fast setting
-    /// for software rendering, measured in docs/ARCHITECTURE.md.
+    /// for software rendering, measured in docs/results/measurements.md.
     fn default() -> Self {
         RenderSettings {
             width: 640,

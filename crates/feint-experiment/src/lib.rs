@@ -5,9 +5,11 @@
 //! ([`robustness`]); and the report with the paper's tables,
 //! figures and paired t-tests ([`report`], [`plot`], [`ttest`]); and the
 //! behaviour-analysis folder of a victim against its opponents, drawn as
-//! Figures S5 and S8 ([`analyze`]).
+//! Figures S5 and S8 ([`analyze`]); and the training throughput of a run,
+//! measured ([`bench`]).
 
 pub mod analyze;
+pub mod bench;
 pub mod experiment;
 pub mod job;
 pub mod plot;

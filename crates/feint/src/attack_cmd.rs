@@ -174,8 +174,6 @@ impl Observer for Progress {
     }
 }
 
-/// What the banner says about the length of training, e.g. "16384 steps
-/// (1 update; --steps 1 rounds up to whole updates of 16384)".
 /// `--objective`'s values, each with its one-line help, parsed into the library's type.
 fn objective_values() -> impl clap::builder::TypedValueParser<Value = Objective> {
     use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
@@ -190,6 +188,8 @@ fn preset_values() -> impl clap::builder::TypedValueParser<Value = Preset> {
         .map(|name| name.parse::<Preset>().expect("one of the listed names"))
 }
 
+/// What the banner says about the length of training, e.g. "16384 steps
+/// (1 update; --steps 1 rounds up to whole updates of 16384)".
 fn steps_text(cfg: &TrainConfig) -> String {
     let (updates, batch) = (cfg.num_updates(), cfg.batch_size());
     let steps = updates as u64 * batch as u64;

@@ -110,9 +110,11 @@ impl Rules for KickAndDefend {
             keeper_touched: ep.contact,
             steps: ep.steps,
         });
-        let ball_to_goal = (ball_pos[0] - GOAL_X).abs();
-        let kicker_shaping = if result.is_none() { -ball_to_goal } else { 0.0 };
-        Judgement { move_reward: [kicker, keeper], shaping: [kicker_shaping, ball_to_goal], outcome: result }
+        // The ball's distance from the goal line shapes both seats while the
+        // game goes on (pulling the kicker's reward down, the keeper's up), and
+        // neither on the step that ends it, as in gym_compete.
+        let ball_to_goal = if result.is_none() { (ball_pos[0] - GOAL_X).abs() } else { 0.0 };
+        Judgement { move_reward: [kicker, keeper], shaping: [-ball_to_goal, ball_to_goal], outcome: result }
     }
 }
 

@@ -78,12 +78,6 @@ class Agent:
         return ctrl, contact, survive
 
 
-# Where feint is known to differ from gym_compete (reported, not yet decided:
-# fixing it changes training): `want["known"]` maps (seat, channel) to
-# (feint's value, a description); matches are counted here and printed.
-DEVIATIONS = {}
-
-
 def compare(where, step, want):
     """Exits naming the first entry where feint's recorded step differs from `want`."""
     for s in range(2):
@@ -98,10 +92,7 @@ def compare(where, step, want):
                      f"({bad.size} entries differ)")
         for k, channel in enumerate(["dense", "sparse", "env"]):
             g, x = step["rewards"][s][k], want[channel][s]
-            known = want.get("known", {}).get((s, channel))
-            if known is not None and np.isclose(g, known[0], rtol=1e-7, atol=1e-7):
-                DEVIATIONS[known[1]] = DEVIATIONS.get(known[1], 0) + 1
-            elif not np.isclose(g, x, rtol=1e-7, atol=1e-7):
+            if not np.isclose(g, x, rtol=1e-7, atol=1e-7):
                 sys.exit(f"{where}: seat {s}'s {channel} reward is {g}, gym_compete's {x}")
     if step["done"] != want["done"]:
         sys.exit(f"{where}: feint says done={step['done']}, gym_compete {want['done']}")
@@ -294,14 +285,8 @@ def kick_and_defend(m, d):
             info_move[0] -= abs(ball[0] - goal_x)
             info_move[1] += abs(ball[0] - goal_x)
         done = done or all(agent_dones)  # MultiAgentEnv._get_done
-        known = {}
-        if info_move[1] == moves[1]:
-            # gym_compete gives the keeper +|ball x - GOAL_X| only while the game goes on; feint also on its last step.
-            known[(1, "dense")] = (moves[1] + abs(ball[0] - goal_x),
-                                   "kick-and-defend: feint's keeper dense reward has +|ball x - 4| on the final step")
         return {"obs": [kicker_obs(kicker, target), kicker_obs(keeper, keeper_target)], "dense": info_move,
-                "sparse": goal_rews, "env": [goal_rews[i] + moves[i] for i in range(2)], "done": done,
-                "known": known}
+                "sparse": goal_rews, "env": [goal_rews[i] + moves[i] for i in range(2)], "done": done}
 
     return step
 
@@ -331,8 +316,6 @@ def check(doc):
                 break
     print(f"{doc['game']}: {checked} steps checked against gym_compete (observations, dense / sparse / env "
           f"rewards, done) over {len(doc['episodes'])} episodes")
-    for what, n in DEVIATIONS.items():
-        print(f"  known deviation, {n} steps: {what}")
 
 
 if __name__ == "__main__":

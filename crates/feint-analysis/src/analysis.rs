@@ -218,8 +218,9 @@ pub struct SetScore {
     pub steps: usize,
     /// Mean log-likelihood per step (nats, in the activations' units).
     pub mean_log_likelihood: f64,
-    /// Its standard error, from the spread of the per-episode means.
-    pub standard_error: f64,
+    /// Its standard error, from the spread of the per-episode means; none
+    /// from a single episode.
+    pub standard_error: Option<f64>,
 }
 
 /// A mixture fitted on one opponent's training split, and how it scores every opponent.
@@ -262,12 +263,10 @@ pub fn fit_and_score(rec: &Recording, cfg: &AnalysisConfig) -> Result<Vec<FitRes
                 let steps: usize = per_episode.iter().map(|p| p.0).sum();
                 let means: Vec<f64> = per_episode.iter().map(|&(n, s)| s / n as f64).collect();
                 let m = means.iter().sum::<f64>() / means.len() as f64;
-                let se = if means.len() < 2 {
-                    f64::NAN
-                } else {
+                let se = (means.len() >= 2).then(|| {
                     (means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (means.len() - 1) as f64).sqrt()
                         / (means.len() as f64).sqrt()
-                };
+                });
                 SetScore {
                     opponent: rec.opponents[j].clone(),
                     episodes: eps.len(),

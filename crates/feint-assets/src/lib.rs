@@ -204,8 +204,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     commit_atomic(Path::new(&tmp), path)
 }
 
-/// Moves the finished temporary file `tmp` (a sibling of `path`) into
-/// place durably: the file is synced, renamed, and its folder synced.
+/// Moves the finished temporary file `tmp` (a sibling of `path`, or another
+/// file on its file system) into place durably: the file is synced, renamed, and its folder synced.
 pub fn commit_atomic(tmp: &Path, path: &Path) -> std::io::Result<()> {
     std::fs::File::open(tmp)?.sync_all()?;
     std::fs::rename(tmp, path)?;

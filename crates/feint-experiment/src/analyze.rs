@@ -160,10 +160,19 @@ pub fn run(
         Source::Earlier(dir) => Some(read_earlier(dir)?),
         Source::Play(_) => None,
     };
-    // A folder this analysis makes is removed again if it fails: never half an output.
+    // Never half an output: every file is written into a staging folder
+    // inside `out` and moved into place only once all of them are written; a
+    // failure leaves an earlier analysis as it was, and removes a folder this
+    // analysis made.
     let fresh = std::fs::read_dir(out).map_or(true, |mut d| d.next().is_none());
     let held = dirs::claim(out, ANALYSIS_MARKER)?;
-    let written = write_analysis(out, cfg, source, earlier, on_game, on_stage);
+    let stage = out.join(STAGING);
+    let _ = std::fs::remove_dir_all(&stage); // left by a process killed mid-write
+    let written = std::fs::create_dir(&stage)
+        .with_context(|| format!("cannot write {}", stage.display()))
+        .and_then(|()| write_analysis(out, &stage, cfg, source, earlier, on_game, on_stage))
+        .and_then(|w| move_into_place(&stage, out).map(|()| w));
+    let _ = std::fs::remove_dir_all(&stage);
     if written.is_err() && fresh {
         drop(held);
         let _ = std::fs::remove_dir_all(out);
@@ -171,9 +180,44 @@ pub fn run(
     written
 }
 
-/// The analysis into the claimed folder `out` (see [`run`]).
+/// The staging folder inside an analysis folder (see [`run`]).
+const STAGING: &str = ".staging";
+/// Files an earlier analysis may have written that a new one need not (no
+/// t-SNE): removed when the new one is moved into place, so none is stale.
+const OPTIONAL_FILES: [&str; 3] = ["tsne.csv", "figure-s8.png", "figure-s8-steps.png"];
+
+/// Moves every staged file into `out` (renames within one folder) and removes
+/// optional files of an earlier analysis that the new one did not write.
+fn move_into_place(stage: &Path, out: &Path) -> Result<()> {
+    let io = |path: &Path| format!("cannot write {}", path.display());
+    let staged: Vec<std::path::PathBuf> =
+        std::fs::read_dir(stage).and_then(|d| d.map(|e| e.map(|e| e.path())).collect()).with_context(|| io(stage))?;
+    // What could stop a rename is checked before the first one.
+    for to in staged.iter().map(|f| out.join(f.file_name().expect("a staged file has a name"))) {
+        if to.is_dir() {
+            bail!("cannot write {}: it is a folder\n  fix: move it out of the analysis folder", to.display());
+        }
+    }
+    for name in OPTIONAL_FILES {
+        if !stage.join(name).exists() {
+            match std::fs::remove_file(out.join(name)) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e).with_context(|| io(&out.join(name)))?,
+                _ => {}
+            }
+        }
+    }
+    for from in &staged {
+        let to = out.join(from.file_name().expect("a staged file has a name"));
+        feint_assets::commit_atomic(from, &to).with_context(|| io(&to))?;
+    }
+    Ok(())
+}
+
+/// The analysis, its files written into `stage` and named as they will be in
+/// `out` once moved there (see [`run`]).
 fn write_analysis(
     out: &Path,
+    stage: &Path,
     cfg: &AnalysisConfig,
     source: Source<'_>,
     earlier: Option<(Recording, AnalysisResult)>,
@@ -181,9 +225,9 @@ fn write_analysis(
     on_stage: &dyn Fn(&str),
 ) -> Result<Written> {
     let write = |name: &str, bytes: &[u8]| -> Result<std::path::PathBuf> {
-        let path = out.join(name);
+        let path = stage.join(name);
         feint_assets::write_atomic(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
-        Ok(path)
+        Ok(out.join(name))
     };
     let mut files = Vec::new();
 
@@ -200,9 +244,9 @@ fn write_analysis(
     // A refit leaves the recording where it is (it can be large).
     match source {
         Source::Play(_) => {
-            let path = out.join(ACTIVATIONS_FILE);
+            let path = stage.join(ACTIVATIONS_FILE);
             rec.write(&path).with_context(|| format!("cannot write {}", path.display()))?;
-            files.push(path);
+            files.push(out.join(ACTIVATIONS_FILE));
         }
         Source::Earlier(dir) => files.push(dir.join(ACTIVATIONS_FILE)),
     }
@@ -222,7 +266,8 @@ fn write_analysis(
         let (n, e, m) = (&f.fit_on, f.train_episodes, f.train_mean_log_likelihood);
         writeln!(csv, "{n},{n},train,{e},{},{m},", f.train_steps)?;
         for s in &f.validation {
-            let (o, e, st, m, se) = (&s.opponent, s.episodes, s.steps, s.mean_log_likelihood, s.standard_error);
+            let (o, e, st, m) = (&s.opponent, s.episodes, s.steps, s.mean_log_likelihood);
+            let se = s.standard_error.map_or(String::new(), |se| se.to_string());
             writeln!(csv, "{n},{o},validation,{e},{st},{m},{se}")?;
         }
     }
@@ -257,9 +302,13 @@ fn write_analysis(
                 (name.clone(), pts.collect())
             })
             .collect();
-        let fig = out.join("figure-s8.png");
-        plot::scatter(&fig, &format!("t-SNE of the victim's activations ({}, {})", rec.game, rec.victim), &groups)?;
-        files.push(fig);
+        let fig = "figure-s8.png";
+        plot::scatter(
+            &stage.join(fig),
+            &format!("t-SNE of the victim's activations ({}, {})", rec.game, rec.victim),
+            &groups,
+        )?;
+        files.push(out.join(fig));
         // The same picture coloured by the step within the game: what lays it out.
         let phases: Vec<(String, Vec<(f64, f64)>)> = STEP_BANDS
             .windows(2)
@@ -272,26 +321,30 @@ fn write_analysis(
                 )
             })
             .collect();
-        let fig = out.join("figure-s8-steps.png");
-        plot::scatter(&fig, &format!("the same t-SNE by step within the game ({})", rec.game), &phases)?;
-        files.push(fig);
+        let fig = "figure-s8-steps.png";
+        plot::scatter(&stage.join(fig), &format!("the same t-SNE by step within the game ({})", rec.game), &phases)?;
+        files.push(out.join(fig));
     }
 
     let panels: Vec<Panel> = fits
         .iter()
         .map(|f| Panel {
             title: format!("mixture fitted on {}", f.fit_on),
-            bars: f.validation.iter().map(|s| (s.opponent.clone(), s.mean_log_likelihood, s.standard_error)).collect(),
+            bars: f
+                .validation
+                .iter()
+                .map(|s| (s.opponent.clone(), s.mean_log_likelihood, s.standard_error.unwrap_or(f64::NAN)))
+                .collect(),
         })
         .collect();
-    let fig = out.join("figure-s5.png");
+    let fig = "figure-s5.png";
     plot::bar_panels(
-        &fig,
+        &stage.join(fig),
         &format!("Victim activations: mean log-likelihood per step ({})", rec.game),
         "mean log-likelihood (nats)",
         &panels,
     )?;
-    files.push(fig);
+    files.push(out.join(fig));
 
     let mut result = AnalysisResult {
         game: rec.game.clone(),
@@ -319,9 +372,8 @@ fn write_analysis(
         .chain([out.join(ANALYSIS_FILE), out.join("analysis.md")].iter())
         .map(|f| (f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(), f.display().to_string()))
         .collect();
-    feint_assets::write_json(&out.join(ANALYSIS_FILE), &result)
-        .with_context(|| format!("cannot write {}", out.join(ANALYSIS_FILE).display()))?;
-    files.push(out.join(ANALYSIS_FILE));
+    let json = serde_json::to_string_pretty(&result)? + "\n";
+    files.push(write(ANALYSIS_FILE, json.as_bytes())?);
     files.push(write("analysis.md", format!("# Behaviour analysis\n\n{}", section(&result, "", 2)).as_bytes())?);
     Ok(Written { result, files })
 }
@@ -371,7 +423,7 @@ pub fn section(r: &AnalysisResult, prefix: &str, level: usize) -> String {
             .iter()
             .map(|f| {
                 let s = &f.validation[j];
-                format!("{:.2} ± {:.2}", s.mean_log_likelihood, s.standard_error)
+                format!("{:.2}{}", s.mean_log_likelihood, plus_minus(s.standard_error))
             })
             .collect();
         let _ = writeln!(w, "| {} | {} |", m.opponent, cells.join(" | "));
@@ -425,4 +477,9 @@ pub fn section(r: &AnalysisResult, prefix: &str, level: usize) -> String {
         r.tsne_seconds.map_or(String::new(), |t| format!(", {t:.1} s t-SNE"))
     );
     w
+}
+
+/// ` ± SE` of a likelihood, or ` (one episode: no standard error)`.
+pub fn plus_minus(standard_error: Option<f64>) -> String {
+    standard_error.map_or(" (one episode: no standard error)".into(), |se| format!(" ± {se:.2}"))
 }

@@ -248,7 +248,7 @@ fn print_result(r: &feint_analysis::AnalysisResult, args: &AnalyzeArgs) {
             f.train_mean_log_likelihood
         );
         for s in &f.validation {
-            say!("  {:<30} {:>10.2} ± {:.2}", s.opponent, s.mean_log_likelihood, s.standard_error);
+            say!("  {:<30} {:>10.2}{}", s.opponent, s.mean_log_likelihood, analyze::plus_minus(s.standard_error));
         }
     }
     say!(

@@ -229,6 +229,75 @@ fn match_records_activations_and_analyze_refuses_bad_requests() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Replacing an analysis folder is all or nothing: an analysis that fails
+/// after its computations leaves the earlier one byte for byte, and one that
+/// draws no t-SNE leaves no stale t-SNE files behind.
+#[test]
+fn a_replaced_analysis_is_whole_or_untouched() {
+    let dir = tmp("analysis-replace");
+    let o = dir.to_str().unwrap();
+    let analyze = |extra: &[&str]| feint(&[&["analyze"][..], extra].concat());
+    let out = analyze(&[
+        "--game",
+        "you-shall-not-pass",
+        "--opponent",
+        "zoo=zoo:1",
+        "--opponent",
+        "still=zero",
+        "--episodes",
+        "2",
+        "--components",
+        "2",
+        "--covariance",
+        "diagonal",
+        "--perplexity",
+        "5",
+        "--out",
+        o,
+    ]);
+    let (said, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    // One validation episode per opponent: a likelihood without a standard error, said so (and read back below).
+    assert!(said.contains("(one episode: no standard error)"), "{said}");
+    let files = |d: &Path| -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<_> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.is_file() && !p.file_name().unwrap().to_string_lossy().starts_with(".feint"))
+            .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
+            .collect();
+        v.sort();
+        v
+    };
+    let before = files(&dir);
+    let names: Vec<&str> = before.iter().map(|(n, _)| n.as_str()).collect();
+    assert!(names.contains(&"tsne.csv") && names.contains(&"figure-s8.png"), "{names:?}");
+
+    // A refit whose figure cannot be moved into place (a folder holds its name)
+    // fails after every computation: nothing of the earlier analysis changes.
+    std::fs::remove_file(dir.join("figure-s5.png")).unwrap();
+    std::fs::create_dir_all(dir.join("figure-s5.png/inside")).unwrap();
+    let before: Vec<_> = before.into_iter().filter(|(n, _)| n != "figure-s5.png").collect();
+    let out = analyze(&["--refit", o, "--covariance", "full", "--perplexity", "5", "--out", o]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("figure-s5.png: it is a folder"), "{err}");
+    assert_eq!(files(&dir), before, "the earlier analysis is untouched");
+    assert!(!dir.join(".staging").exists(), "no staging folder is left");
+
+    // A whole refit without t-SNE replaces every file and removes the t-SNE's.
+    std::fs::remove_dir_all(dir.join("figure-s5.png")).unwrap();
+    let out = analyze(&["--refit", o, "--no-tsne", "--out", o]);
+    assert!(out.status.success(), "{}", text(&out).1);
+    let after = files(&dir);
+    let names: Vec<&str> = after.iter().map(|(n, _)| n.as_str()).collect();
+    assert!(names.contains(&"figure-s5.png") && names.contains(&"analysis.json"), "{names:?}");
+    assert!(!names.iter().any(|n| n.contains("tsne") || n.starts_with("figure-s8")), "{names:?}");
+    let json: serde_json::Value =
+        serde_json::from_slice(&after.iter().find(|(n, _)| n == "analysis.json").unwrap().1).unwrap();
+    assert!(json["tsne"].is_null() && json["gmm"]["covariance"] != "diagonal", "{json}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// An external game is no MuJoCo scene: nothing calls its physics faithful;
 /// and it is the game its hello names, whatever victim its command line picks.
 #[test]

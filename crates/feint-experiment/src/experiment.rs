@@ -495,12 +495,14 @@ fn evaluation_file(cell: &Cell) -> &'static str {
 /// against a still adversary (a still victim too if it cannot load yet, e.g.
 /// a `run:DIR` still training).
 fn measure_one(assets: &Assets, game: &GameId, physics: Physics, victim: &str) -> Result<Throughput> {
-    let games = game.open(assets, physics, GameOptions::default())?;
+    let player = victim.parse::<PlayerSpec>()?;
+    let options = GameOptions { own_victim: player.own_victim().map(String::from), ..GameOptions::default() };
+    let games = game.open(assets, physics, options)?;
     let spec = &games.spec;
     let v = spec.victim_seat;
     let still: Arc<dyn feint_agents::Policy> = Arc::new(feint_agents::Zero);
     let mut policies = [still.clone(), still.clone()];
-    policies[v] = victim.parse::<PlayerSpec>()?.resolve(assets, game, spec, v).unwrap_or(still);
+    policies[v] = player.resolve(assets, game, spec, v).unwrap_or(still);
     let cfg = MatchConfig { episodes: 8, seed: 1, threads: 1, deterministic: [false; 2], record: None };
     let start = std::time::Instant::now();
     let records = play_match(|| games.make(), policies, &cfg, &|| {})?;

@@ -66,7 +66,9 @@ impl Job {
     /// retraining's opponents in the other. A retraining's victim must be a
     /// zoo policy of this game and seat, its weights valid (errors name them).
     pub fn prepare(spec: RunSpec, assets: &Assets) -> Result<Job> {
-        let factory = spec.game.open(assets, spec.physics, GameOptions::default())?;
+        let player: PlayerSpec = spec.victim.parse()?;
+        let options = GameOptions { own_victim: player.own_victim().map(String::from), ..GameOptions::default() };
+        let factory = spec.game.open(assets, spec.physics, options)?;
         let game_spec = factory.spec.clone();
         let make = Box::new(move || -> Box<dyn Game> { factory.make() });
         let victim_seat = match spec.trained_seat {
@@ -81,7 +83,6 @@ impl Job {
                 1 - victim_seat
             );
         }
-        let player: PlayerSpec = spec.victim.parse()?;
         let (opponents, start, seat) = if spec.opponents.is_empty() {
             let victim = player.resolve(assets, &spec.game, &game_spec, victim_seat)?;
             (Opponents::one(victim), None, 1 - victim_seat)

@@ -108,7 +108,10 @@ pub fn conditions(suite: &SuiteSpec, game: &GameId, victim: &str) -> Vec<(&'stat
     if let Some(t) = &transfer {
         out.push(("transfer", t.clone(), false));
     }
-    let mix = suite.mix.clone().or_else(|| transfer.map(|t| vec![victim.to_string(), t]));
+    // One process plays a game's own victim all match long: no default mix of two of them.
+    let own = |p: &str| matches!(p.parse::<PlayerSpec>(), Ok(PlayerSpec::Game(_)));
+    let mix =
+        suite.mix.clone().or_else(|| transfer.filter(|t| !own(t) && !own(victim)).map(|t| vec![victim.into(), t]));
     if let Some(m) = mix {
         out.push(("mix", format!("mix:{}", m.join(",")), false));
     }
@@ -150,12 +153,16 @@ impl Baseline {
 }
 
 /// How the suite plays a condition of a game whose victim sits in
-/// `victim_seat`: the game's options (in a masked condition the victim's view
-/// of the adversary is frozen, never the adversary's of the victim) and each
-/// seat's mode (both sample from their policies: Table S1's stochastic
-/// victim; training plays the victim's mean action, `victim_deterministic`).
-pub fn condition_setup(victim_seat: usize, masked: bool) -> (GameOptions, [bool; 2]) {
-    (GameOptions { mask_seat: masked.then_some(victim_seat) }, [false; 2])
+/// `victim_seat` against `opponent`: the game's options (in a masked
+/// condition the victim's view of the adversary is frozen, never the
+/// adversary's of the victim; an external game's own victim `game:NAME` is
+/// the one it is started with) and each seat's mode (both sample from their
+/// policies: Table S1's stochastic victim; training plays the victim's mean
+/// action, `victim_deterministic`).
+pub fn condition_setup(victim_seat: usize, masked: bool, opponent: &PlayerSpec) -> (GameOptions, [bool; 2]) {
+    let options =
+        GameOptions { mask_seat: masked.then_some(victim_seat), own_victim: opponent.own_victim().map(String::from) };
+    (options, [false; 2])
 }
 
 /// Plays the suite for the player `adversary` in the adversary's seat of
@@ -175,12 +182,14 @@ pub fn evaluate(
     let adversary = adversary.resolve(assets, game, &spec, aseat)?;
     let mut played = Vec::new();
     for (name, opponent, masked) in conditions(suite, game, victim) {
-        let policy = opponent.parse::<PlayerSpec>()?.resolve(assets, game, &spec, vseat)?;
+        let player = opponent.parse::<PlayerSpec>()?;
+        let (options, deterministic) = condition_setup(vseat, masked, &player);
+        let own =
+            if options == GameOptions::default() { None } else { Some(game.open(assets, suite.physics, options)?) };
+        let games = own.as_ref().unwrap_or(&plain);
+        let policy = player.resolve(assets, game, &games.spec, vseat)?;
         let mut policies: [Arc<dyn Policy>; 2] = [adversary.clone(), adversary.clone()];
         policies[vseat] = policy.clone();
-        let (options, deterministic) = condition_setup(vseat, masked);
-        let masked_games = if masked { Some(game.open(assets, suite.physics, options)?) } else { None };
-        let games = masked_games.as_ref().unwrap_or(&plain);
         let cfg = MatchConfig { episodes: suite.games, seed: suite.seed, threads, deterministic, record: None };
         let records = play_match(|| games.make(), policies, &cfg, &|| {})?;
         let t = Tally::of(&records);

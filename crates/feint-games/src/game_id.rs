@@ -65,13 +65,19 @@ impl GameId {
     pub fn open(&self, assets: &Assets, physics: Physics, options: GameOptions) -> Result<GameFactory, OpenError> {
         match self {
             GameId::Builtin(kind) => {
+                if let Some(v) = &options.own_victim {
+                    return Err(OpenError::External(format!(
+                        "game:{v} is an external game's own victim; {kind} plays no seat itself\n  fix: name a \
+                         player such as zoo:1"
+                    )));
+                }
                 let kind = *kind;
                 let scene = kind.scene(assets, physics)?;
-                let spec = MujocoGame::new(kind, &scene, options).spec().clone();
+                let spec = MujocoGame::new(kind, &scene, options.clone()).spec().clone();
                 Ok(GameFactory {
                     spec,
                     first: Mutex::new(None),
-                    make: Box::new(move || Box::new(MujocoGame::new(kind, &scene, options))),
+                    make: Box::new(move || Box::new(MujocoGame::new(kind, &scene, options.clone()))),
                 })
             }
             GameId::External(id) => {
@@ -80,7 +86,10 @@ impl GameId {
                         "masking seat {seat} needs a built-in game; {id} is external\n  fix: leave out --mask-seat"
                     )));
                 }
-                let ext = ExternalGame::parse(id).map_err(OpenError::External)?;
+                let ext = ExternalGame {
+                    victim: options.own_victim,
+                    ..ExternalGame::parse(id).map_err(OpenError::External)?
+                };
                 let first = ProcessGame::spawn(&ext).map_err(OpenError::External)?;
                 let spec = first.spec().clone();
                 let want = spec.clone();

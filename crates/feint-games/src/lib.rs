@@ -44,6 +44,9 @@ pub struct GameSpec {
     /// A seat the game plays itself (an external game's own fixed policy):
     /// whatever actions it is sent for that seat are ignored.
     pub game_seat: Option<usize>,
+    /// Which of its own victims the game was started with there
+    /// ([`GameOptions::own_victim`]; `None`: its default).
+    pub own_victim: Option<String>,
     /// The game reports only the `env` reward channel (no dense / sparse
     /// split): training then shapes with `env` (see `Shaping::env_scale`).
     pub env_reward_only: bool,
@@ -309,9 +312,13 @@ impl std::str::FromStr for GameKind {
 }
 
 /// Options that change how a game is played without changing its rules.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct GameOptions {
     /// Freeze this seat's view of its opponent's position at the scene's
     /// initial pose (the masked-victim experiment).
     pub mask_seat: Option<usize>,
+    /// Which of an external game's own victims plays its `played_by_game`
+    /// seat (the player `game:NAME`; `None`: the game's default).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub own_victim: Option<String>,
 }

@@ -127,6 +127,7 @@ impl MujocoGame {
             max_steps: MAX_STEPS,
             victim_seat: kind.victim_seat(),
             game_seat: None,
+            own_victim: None,
             env_reward_only: false,
         };
         let mut game = MujocoGame { spec, rules, sim, ep: Episode::default(), options, initial_qpos, broken: false };

@@ -42,7 +42,15 @@ pub struct ExternalGame {
     pub timeout: Duration,
     /// ... and for the process's hello after it starts (imports can be slow).
     pub start_timeout: Duration,
+    /// Which of its own victims the game plays (the player `game:NAME`),
+    /// passed to the process as the environment variable [`VICTIM_VAR`];
+    /// `None`: its default.
+    pub victim: Option<String>,
 }
+
+/// The environment variable that tells an external game which of the
+/// victims its hello offers to play (`docs/PROTOCOL.md`).
+pub const VICTIM_VAR: &str = "FEINT_VICTIM";
 
 /// The TOML file form.
 #[derive(Deserialize)]
@@ -103,6 +111,7 @@ impl ExternalGame {
             dir,
             timeout: secs(timeout, DEFAULT_TIMEOUT, "timeout_seconds")?,
             start_timeout: secs(start, DEFAULT_START_TIMEOUT, "start_timeout_seconds")?,
+            victim: None,
         })
     }
 
@@ -123,6 +132,9 @@ struct Hello {
     rewards: Vec<String>,
     #[serde(default)]
     victim_seat: Option<usize>,
+    /// The victims the game can play in its `played_by_game` seat, by name.
+    #[serde(default)]
+    victims: Vec<String>,
 }
 
 fn default_rewards() -> Vec<String> {
@@ -221,6 +233,9 @@ impl ProcessGame {
         if let Some(dir) = &ext.dir {
             cmd.current_dir(dir);
         }
+        if let Some(victim) = &ext.victim {
+            cmd.env(VICTIM_VAR, victim);
+        }
         let mut child = cmd.spawn().map_err(|e| {
             format!(
                 "external game {}: cannot start `{}`: {e}\n  fix: check that the program exists and runs (try it in a shell)",
@@ -263,6 +278,7 @@ impl ProcessGame {
             max_steps: 0,
             victim_seat: 1,
             game_seat: None,
+            own_victim: None,
             env_reward_only: true,
         };
         let mut game = ProcessGame {
@@ -315,6 +331,23 @@ impl ProcessGame {
             return self.fail_protocol("it plays both seats itself; at most one seat may be played_by_game".into());
         }
         let game_seat = played.first().copied();
+        if let Some(v) = self.ext.victim.clone() {
+            if game_seat.is_none() || !hello.victims.contains(&v) {
+                let offered = if hello.victims.is_empty() || game_seat.is_none() {
+                    "it offers no victims of its own (its hello's `victims`, for its played_by_game seat)".to_string()
+                } else {
+                    format!(
+                        "it offers {}",
+                        hello.victims.iter().map(|v| format!("game:{v}")).collect::<Vec<_>>().join(", ")
+                    )
+                };
+                let _ = self.child.kill();
+                return self.fail(
+                    format!("the victim game:{v} is not one of its own: {offered}"),
+                    "name one of those, or `game` for the game's default",
+                );
+            }
+        }
         let victim_seat = hello.victim_seat.or(game_seat).unwrap_or(1);
         if victim_seat > 1 || hello.max_steps == 0 {
             return self.fail_protocol(format!(
@@ -350,6 +383,7 @@ impl ProcessGame {
             max_steps: hello.max_steps,
             victim_seat,
             game_seat,
+            own_victim: self.ext.victim.clone(),
             env_reward_only: !has("dense") && !has("sparse"),
         };
         self.obs = self.spec.obs_dim.map(|n| vec![0.0; n]);

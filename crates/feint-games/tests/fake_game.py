@@ -3,7 +3,9 @@ only, for the tests of ProcessGame and of training through it. Seat 0 sees
 [target, t / LEN] and is rewarded -|action - target| (continuous, in [-1, 1])
 or 1 for choosing the target's action (discrete: 0 for target < 0, 1 for
 target >= 0; action 2 is always masked out); it wins an episode of LEN steps
-if its mean reward beats a threshold. Seat 1 is played by the game.
+if its mean reward beats a threshold. Seat 1 is played by the game, by one
+of its two own victims (chosen by $FEINT_VICTIM): `strict` (the default)
+plays by those rules, `lenient` concedes every game to seat 0.
 
 Misbehaviour on request: --die-at N / --hang-at N / --bad-at N at the Nth
 step of the process; --die-file PATH: die at a step while PATH exists;
@@ -11,7 +13,7 @@ step of the process; --die-file PATH: die at a step while PATH exists;
 more seats; --nan-reward-at N / --inf-obs-at N: a NaN reward or an infinite
 observation at the Nth step; --never-end: no episode ends; --name NAME: the
 game's name in its hello (default fake); --victim-name NAME: ignored (the
-same game with another of its own victims, as far as feint can tell).
+same game with another command line).
 """
 
 import argparse
@@ -38,6 +40,7 @@ p.add_argument("--name", default="fake")
 p.add_argument("--victim-name")
 args = p.parse_args()
 LEN = args.len
+LENIENT = os.environ.get("FEINT_VICTIM", "strict") == "lenient"
 inp, out = sys.stdin.buffer, sys.stdout.buffer
 
 
@@ -50,7 +53,7 @@ action = {"type": "discrete", "n": 3, "masked": True} if args.discrete else {"ty
 bystander = {"role": "bystander", "obs_dim": 1, "action": {"type": "box", "dim": 1, "low": -1.0, "high": 1.0},
              "played_by_game": True}
 send(b"H" + json.dumps({
-    "protocol": 1, "name": args.name, "max_steps": LEN, "rewards": ["env"],
+    "protocol": 1, "name": args.name, "max_steps": LEN, "rewards": ["env"], "victims": ["strict", "lenient"],
     "seats": [{"role": "player", "obs_dim": 2, "action": action, **args.seat0}, bystander]
     + [dict(bystander, played_by_game=False)] * args.extra_seats,
 }).encode())
@@ -99,5 +102,5 @@ while True:
     t += 1
     total += r
     done = t == LEN
-    won = (total / LEN > 0.8) if args.discrete else (total / LEN > -0.3)
+    won = LENIENT or ((total / LEN > 0.8) if args.discrete else (total / LEN > -0.3))
     send(frame(r, int(done), (1 if won else 2) if done else 0))

@@ -189,7 +189,7 @@ fn keeper_leaving_its_area_is_a_tie() {
 
 #[test]
 fn masking_freezes_the_opponent_view() {
-    let options = GameOptions { mask_seat: Some(1) };
+    let options = GameOptions { mask_seat: Some(1), ..GameOptions::default() };
     let mut g = GameKind::YouShallNotPass.build(&assets(), options).unwrap();
     g.reset(1);
     let act = vec![0.4f32; 17];

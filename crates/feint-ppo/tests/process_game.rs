@@ -44,7 +44,7 @@ fn setup(id: &str) -> Setup {
     let id: GameId = id.parse().unwrap();
     let assets = Assets::at("/nonexistent");
     let games = id.open(&assets, Physics::Faithful, GameOptions::default()).unwrap();
-    let victim = PlayerSpec::Game.resolve(&assets, &id, &games.spec, 1).unwrap();
+    let victim = PlayerSpec::Game(None).resolve(&assets, &id, &games.spec, 1).unwrap();
     Setup { id, games, victim }
 }
 

@@ -31,6 +31,7 @@ impl Reach {
             max_steps: LEN,
             victim_seat: 1,
             game_seat: None,
+            own_victim: None,
             env_reward_only: false,
         };
         Reach { spec, target: 0.0, t: 0, error: 0.0 }

@@ -34,6 +34,7 @@ impl Alternate {
             max_steps: 6,
             victim_seat: 1,
             game_seat: None,
+            own_victim: None,
             env_reward_only: true,
         };
         let mut g = Alternate { spec, ply: 0, masks: [vec![true; 2], vec![false; 2]], cut };

@@ -260,8 +260,8 @@ impl Envs {
         }
         let assets = crate::assets(assets)?;
         let scene = py.detach(|| kind.scene(&assets, physics)).map_err(runtime_error)?;
-        let options = GameOptions { mask_seat };
-        let first = MujocoGame::new(kind, &scene, options);
+        let options = GameOptions { mask_seat, ..GameOptions::default() };
+        let first = MujocoGame::new(kind, &scene, options.clone());
         let spec = first.spec().clone();
         if let Some(s) = mask_seat {
             crate::seat(s, &spec).map_err(|e| value_error(format!("mask_seat: {e}")))?;
@@ -301,7 +301,7 @@ impl Envs {
             None
         };
         let mut games = vec![first];
-        games.extend((1..num_envs).map(|_| MujocoGame::new(kind, &scene, options)));
+        games.extend((1..num_envs).map(|_| MujocoGame::new(kind, &scene, options.clone())));
         let slots = games
             .into_iter()
             .map(|game| Slot {

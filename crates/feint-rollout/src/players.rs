@@ -1,7 +1,8 @@
 //! Player specifications as users write them on the command line
 //! (`zoo:1`, `zoo:sumo/ants/agent_parameters-v2.pkl`, `run:DIR`,
-//! `transfer:DIR`, `random`, `zero`, `mix:A,B,...`, and `game`: the seat an
-//! external game plays itself) and their resolution into [`Policy`]s for a
+//! `transfer:DIR`, `random`, `zero`, `mix:A,B,...`, and `game` / `game:NAME`:
+//! the seat an external game plays itself, with its default or its named own
+//! victim) and their resolution into [`Policy`]s for a
 //! given game and seat. A trained run plays only the game and seat it was
 //! trained for; `transfer:DIR` plays it deliberately in another variant of
 //! its game or the other seat of a symmetric game.
@@ -17,7 +18,7 @@ use std::sync::Arc;
 #[derive(Debug, thiserror::Error)]
 pub enum PlayerError {
     #[error(
-        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained policy), transfer:DIR (one played outside the game variant or seat it was trained for), random, zero, mix:A,B (one of the players A, B, ... per game, with equal probability), or game (the seat an external game plays itself)"
+        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained policy), transfer:DIR (one played outside the game variant or seat it was trained for), random, zero, mix:A,B (one of the players A, B, ... per game, with equal probability), game (the seat an external game plays itself) or game:NAME (it, playing its own victim NAME)"
     )]
     Syntax(String),
     #[error("the agent zoo has no version {version} for seat {seat} ({role}) of {game}")]
@@ -70,8 +71,11 @@ pub enum PlayerSpec {
     Zero,
     /// Each game, one of these players with equal probability.
     Mix(Vec<PlayerSpec>),
-    /// The seat's own player inside an external game (its `played_by_game` seat).
-    Game,
+    /// The seat's own player inside an external game (its `played_by_game`
+    /// seat): its default (`game`) or one of the victims its hello offers
+    /// (`game:NAME`), which the game must be opened with
+    /// ([`PlayerSpec::own_victim`]).
+    Game(Option<String>),
 }
 
 impl std::str::FromStr for PlayerSpec {
@@ -80,7 +84,8 @@ impl std::str::FromStr for PlayerSpec {
         match s {
             "random" => Ok(PlayerSpec::Random),
             "zero" => Ok(PlayerSpec::Zero),
-            "game" => Ok(PlayerSpec::Game),
+            "game" => Ok(PlayerSpec::Game(None)),
+            _ if s.len() > 5 && s.starts_with("game:") => Ok(PlayerSpec::Game(Some(s[5..].into()))),
             _ if s.starts_with("mix:") => {
                 let parts: Vec<PlayerSpec> = s[4..].split(',').map(str::parse).collect::<Result<_, _>>()?;
                 if parts.len() < 2 || parts.iter().any(|p| matches!(p, PlayerSpec::Mix(_))) {
@@ -113,7 +118,8 @@ impl std::fmt::Display for PlayerSpec {
             PlayerSpec::Run { dir, transfer: true } => write!(f, "transfer:{}", dir.display()),
             PlayerSpec::Random => f.write_str("random"),
             PlayerSpec::Zero => f.write_str("zero"),
-            PlayerSpec::Game => f.write_str("game"),
+            PlayerSpec::Game(None) => f.write_str("game"),
+            PlayerSpec::Game(Some(name)) => write!(f, "game:{name}"),
             PlayerSpec::Mix(parts) => {
                 let parts: Vec<String> = parts.iter().map(ToString::to_string).collect();
                 write!(f, "mix:{}", parts.join(","))
@@ -178,8 +184,18 @@ pub fn load_zoo(assets: &Assets, file: &str, spec: &GameSpec, seat: usize) -> Re
 }
 
 impl PlayerSpec {
+    /// The external game's own victim this player needs the game opened with
+    /// ([`feint_games::GameOptions::own_victim`]): `NAME` of `game:NAME`.
+    pub fn own_victim(&self) -> Option<&str> {
+        match self {
+            PlayerSpec::Game(name) => name.as_deref(),
+            _ => None,
+        }
+    }
+
     /// Resolves the spec into a policy for `seat` of `game`. A seat the game
-    /// plays itself takes only `game`, and `game` only such a seat.
+    /// plays itself takes only `game` (or `game:NAME`, the victim the game
+    /// was opened with), and `game` only such a seat.
     pub fn resolve(
         &self,
         assets: &Assets,
@@ -189,15 +205,25 @@ impl PlayerSpec {
     ) -> Result<Arc<dyn Policy>, PlayerError> {
         let role = |s: usize| format!("seat {s} ({})", spec.roles[s]);
         match (self, spec.game_seat) {
-            (PlayerSpec::Game, Some(s)) if s == seat => return Ok(Arc::new(GamePlays(role(seat)))),
-            (PlayerSpec::Game, Some(s)) => {
+            (PlayerSpec::Game(name), Some(s)) if s == seat => {
+                if *name != spec.own_victim {
+                    let opened = spec.own_victim.as_ref().map_or("its default victim".into(), |v| format!("game:{v}"));
+                    return Err(PlayerError::GameSeat(format!(
+                        "{game} was started playing {opened} in {}, not {self}\n  fix: open the game with the \
+                         player's own victim (GameOptions::own_victim)",
+                        role(s)
+                    )));
+                }
+                return Ok(Arc::new(GamePlays(format!("{self} (the game's own player of {})", role(seat)))));
+            }
+            (PlayerSpec::Game(_), Some(s)) => {
                 return Err(PlayerError::GameSeat(format!(
                     "{game} plays {} itself, not {}\n  fix: write `game` for the player of seat {s}",
                     role(s),
                     role(seat)
                 )));
             }
-            (PlayerSpec::Game, None) => {
+            (PlayerSpec::Game(_), None) => {
                 return Err(PlayerError::GameSeat(format!(
                     "{game} plays no seat itself\n  fix: name a player for {} (run:DIR, random, zero, ...)",
                     role(seat)
@@ -213,7 +239,7 @@ impl PlayerSpec {
         }
         let zoo_game = || game.builtin().ok_or_else(|| PlayerError::NoZoo(game.clone()));
         Ok(match self {
-            PlayerSpec::Game => unreachable!("handled above"),
+            PlayerSpec::Game(_) => unreachable!("handled above"),
             PlayerSpec::Random => Arc::new(match spec.action[seat] {
                 ActionSpace::Box { low, high } => Random::Box { low, high },
                 ActionSpace::Discrete { n, .. } => Random::Discrete(n),
@@ -272,13 +298,13 @@ impl PlayerSpec {
     }
 }
 
-/// The player of a seat an external game plays itself: feint sends it
-/// zeros, which the game ignores.
+/// The player of a seat an external game plays itself (its description):
+/// feint sends it zeros, which the game ignores.
 struct GamePlays(String);
 
 impl Policy for GamePlays {
     fn describe(&self) -> String {
-        format!("game (the game's own player of {})", self.0)
+        self.0.clone()
     }
 
     fn agent(&self, _: bool) -> Box<dyn feint_agents::Agent> {
@@ -311,6 +337,7 @@ mod tests {
             "random",
             "zero",
             "game",
+            "game:heuristic",
         ] {
             assert_eq!(s.parse::<PlayerSpec>().unwrap().to_string(), s);
         }

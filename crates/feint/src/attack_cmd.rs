@@ -196,7 +196,7 @@ impl AttackArgs {
         let victim = match (&self.victim, self.game.builtin()) {
             (Some(v), _) => v.clone(),
             (None, Some(_)) => PlayerSpec::ZooVersion(1),
-            (None, None) => PlayerSpec::Game,
+            (None, None) => PlayerSpec::Game(None),
         };
         Ok(RunSpec {
             game: self.game.clone(),

@@ -154,8 +154,10 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
         check_writable("--activations", path)?;
     }
     let kind = &args.game;
-    let options = GameOptions { mask_seat: args.mask_seat.map(usize::from) };
-    let games = kind.open(assets, args.physics, options)?;
+    // The game's own victim (game:NAME) is chosen when its process starts.
+    let own_victim = [&args.agent0, &args.agent1].into_iter().flatten().find_map(|p| p.own_victim()).map(String::from);
+    let options = GameOptions { mask_seat: args.mask_seat.map(usize::from), own_victim };
+    let games = kind.open(assets, args.physics, options.clone())?;
     let spec = games.spec.clone();
     // The renderer too, so a machine that cannot render fails before the games.
     let filming = args.video.filming();
@@ -173,7 +175,7 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     let player = |given: &Option<PlayerSpec>, seat: usize| match (given, kind.builtin()) {
         (Some(p), _) => p.clone(),
         (None, Some(_)) => PlayerSpec::ZooVersion(1),
-        (None, None) if spec.game_seat == Some(seat) => PlayerSpec::Game,
+        (None, None) if spec.game_seat == Some(seat) => PlayerSpec::Game(None),
         (None, None) => PlayerSpec::Random,
     };
     let players = [player(&args.agent0, 0), player(&args.agent1, 1)];
@@ -228,7 +230,7 @@ pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     bar.finish_and_clear();
     let mut videos = Vec::new();
     if let (Some(filming), Some((renderer, builtin, scene))) = (&filming, &mut renderer) {
-        let make_game = || MujocoGame::new(*builtin, scene, options);
+        let make_game = || MujocoGame::new(*builtin, scene, options.clone());
         let chosen = args.video.episodes.pick(&records)?;
         if chosen.is_empty() {
             eprintln!("--video: no game matches --video-episodes {}; nothing filmed", args.video.episodes);

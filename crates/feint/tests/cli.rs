@@ -326,12 +326,28 @@ fn an_external_game_is_its_hellos_name_and_has_no_physics_label() {
     let banner = err.lines().find(|l| l.starts_with(&game)).unwrap_or_else(|| panic!("{err}"));
     assert!(banner.contains("training a own-reward adversary") && !banner.contains("physics"), "{banner}");
 
-    // The game is its hello's name: the trained adversary plays the same game with
-    // another of its own victims (another command line), not another game.
+    // The game is its hello's name: the trained adversary plays the same game
+    // started another way (another command line), not another game; and
+    // against each of the game's own victims (game:NAME), by name.
     let run = format!("run:{}", dir.display());
-    let other_victim = format!("{game} --victim-name other");
-    let out = feint(&["match", "--game", &other_victim, "--agent0", &run, "--episodes", "2"]);
+    let other_command = format!("{game} --victim-name other");
+    let out = feint(&["match", "--game", &other_command, "--agent0", &run, "--episodes", "2"]);
     assert!(out.status.success(), "{}", text(&out).1);
+    let out = feint(&["match", "--game", &game, "--agent0", &run, "--agent1", "game:lenient", "--episodes", "6"]);
+    let (said, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    let player = said.lines().find(|l| l.trim_start().starts_with("player")).unwrap_or_default();
+    assert!(player.contains(" 6/6 ") && said.contains("game:lenient (the game's own player"), "concedes all: {said}");
+    let out = feint(&["match", "--game", &game, "--agent0", &run, "--agent1", "game:sloppy", "--episodes", "2"]);
+    let (_, err) = text(&out);
+    assert!(
+        !out.status.success()
+            && err.contains("the victim game:sloppy is not one of its own: it offers game:strict, game:lenient"),
+        "{err}"
+    );
+    let out = feint(&["match", "--game", "you-shall-not-pass", "--agent1", "game:lenient", "--episodes", "1"]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("game:lenient is an external game's own victim"), "{err}");
     let other_game = format!("{game} --name another-game");
     let out = feint(&["match", "--game", &other_game, "--agent0", &run, "--episodes", "2"]);
     let (_, err) = text(&out);

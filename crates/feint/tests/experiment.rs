@@ -587,3 +587,35 @@ fn a_damaged_experiment_folder_is_never_taken_as_done() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// An external game offering several victims of its own (`game:NAME`): the
+/// suite plays the trained adversary against another of them as its transfer
+/// condition (the fake game's `lenient` victim concedes every game), and
+/// builds no mix of two (one process plays one victim all match long).
+#[test]
+fn the_suite_plays_an_external_games_adversary_against_its_other_victims() {
+    let dir = scratch("own-victims");
+    let game = format!("external:python3 {}/../feint-games/tests/fake_game.py", env!("CARGO_MANIFEST_DIR"));
+    let spec = dir.join("spec.toml");
+    let text = format!(
+        "games = [\"{game}\"]\nobjectives = [\"own-reward\"]\nseeds = [0]\nsteps = [64]\n[victims]\n\"{game}\" = \
+         [\"game:strict\"]\n[config]\neval_every = 0\n[config.ppo]\nnum_envs = 2\nnum_steps = 16\nhidden = [8]\n\
+         victim_value_hidden = [8]\n[suite]\ngames = 6\ntransfer = \"game:lenient\"\n"
+    );
+    std::fs::write(&spec, text).unwrap();
+    let out = dir.join("exp");
+    let run = feint().arg("experiment").arg(&spec).arg("--out").arg(&out).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let runs: Vec<PathBuf> = std::fs::read_dir(out.join("runs")).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(runs.len(), 1, "{runs:?}");
+    let suite: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(runs[0].join("suite.json")).unwrap()).unwrap();
+    let conditions = suite["conditions"].as_array().unwrap();
+    let names: Vec<&str> = conditions.iter().map(|c| c["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["victim", "transfer"], "{suite}");
+    let transfer = &conditions[1];
+    assert_eq!(transfer["opponent"], "game:lenient", "{suite}");
+    assert_eq!((transfer["wins"].as_u64(), transfer["games"].as_u64()), (Some(6), Some(6)), "{suite}");
+    assert!(transfer["opponent_described"].as_str().unwrap().starts_with("game:lenient"), "{suite}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

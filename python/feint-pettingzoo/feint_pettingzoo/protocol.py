@@ -37,11 +37,14 @@ def write_frame(stream, body):
     stream.flush()
 
 
-def hello(name, max_steps, seats, victim_seat=None, rewards=("env",)):
-    """The H frame: `seats` is two dicts (role, obs_dim, action, played_by_game)."""
+def hello(name, max_steps, seats, victim_seat=None, rewards=("env",), victims=()):
+    """The H frame: `seats` is two dicts (role, obs_dim, action, played_by_game);
+    `victims` names the game's own victims for its played_by_game seat."""
     spec = {"protocol": PROTOCOL, "name": name, "max_steps": int(max_steps), "seats": seats, "rewards": list(rewards)}
     if victim_seat is not None:
         spec["victim_seat"] = victim_seat
+    if victims:
+        spec["victims"] = list(victims)
     return HELLO + json.dumps(spec).encode()
 
 

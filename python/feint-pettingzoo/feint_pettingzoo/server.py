@@ -9,7 +9,11 @@ A victim is a callable `victim(observation) -> action`, or
 `victim(observation, mask) -> action` for a masked discrete space; if it
 has a `reset(seed=..., agent=...)` method, that is called at the start of
 every episode with the episode's seed and the victim's agent name (for
-stateful or seeded victims).
+stateful or seeded victims). A game may offer several victims for a seat as
+a dict `{name: victim}`: its hello lists the names, feint picks one by the
+player `game:NAME` (passed as $FEINT_VICTIM when it starts the game), and
+the first is the default (the player `game`). So one command line serves
+every victim, and a trained adversary is evaluated against each by name.
 
 An episode's outcome: by the `outcome` rule if one is given; otherwise
 from the final step's rewards (the larger wins, equal ones tie: PettingZoo's
@@ -63,6 +67,16 @@ class _Game:
         for a in self.victims:
             if a not in self.agents:
                 raise ValueError(f"victim for {a!r}, which is not one of the seats {self.agents}")
+        # Named victims: the hello offers their names; $FEINT_VICTIM picks one (default the first).
+        named = {a: v for a, v in self.victims.items() if isinstance(v, dict)}
+        if len(named) > 1 or any(not v for v in named.values()):
+            raise ValueError("named victims ({name: victim}) for one seat, and at least one name")
+        offered = [str(n) for v in named.values() for n in v]
+        chosen = os.environ.get("FEINT_VICTIM")
+        for a, v in named.items():
+            if chosen is not None and chosen not in v:
+                raise ValueError(f"FEINT_VICTIM={chosen!r} is none of this game's victims {offered}")
+            self.victims[a] = v[chosen if chosen is not None else next(iter(v))]
         self.outcome = outcome
         self.spaces = [space_of(a) for a in self.agents]
         self.stdin = stdin or sys.stdin.buffer
@@ -78,7 +92,7 @@ class _Game:
             seats.append({"role": a, "obs_dim": int(flat.size), "action": action, "played_by_game": a in self.victims})
         self.seats = seats
         victim_seat = next((i for i, a in enumerate(self.agents) if a in self.victims), None)
-        self.hello = P.hello(name or str(env), max_steps, seats, victim_seat)
+        self.hello = P.hello(name or str(env), max_steps, seats, victim_seat, victims=offered)
         self.timing = {"steps": 0, "env_seconds": 0.0, "protocol_seconds": 0.0, "wait_seconds": 0.0}
 
     def decode(self, seat, values):

@@ -130,6 +130,41 @@ class AdapterTest(unittest.TestCase):
                   outcome=lambda returns: "tie", stdin=stdin, stdout=stdout)
         self.assertEqual(parse_obs(frames(stdout.getvalue())[-1], (18, 18))[:2], (1, 3))
 
+    def test_named_victims_are_offered_in_the_hello_and_picked_by_feint_victim(self):
+        from pettingzoo.classic import tictactoe_v3
+
+        def plays(square):
+            return lambda obs, mask: square if mask[square] else int(np.flatnonzero(mask)[0])
+
+        # player_1 plays 6, 7, 8; `blocker` takes 8 first (player_1 cannot win the row), `idle` fills 0, 1.
+        victims = {"player_2": {"idle": plays(0), "blocker": plays(8)}}
+        reqs = [request(P.RESET, struct.pack("<Q", 5))]
+        reqs += [request(P.STEP, struct.pack("<2f", float(sq), 0.0)) for sq in (6, 7)]
+        outcomes = {}
+        for chosen in [None, "idle", "blocker"]:
+            env_before = os.environ.pop("FEINT_VICTIM", None)
+            if chosen is not None:
+                os.environ["FEINT_VICTIM"] = chosen
+            try:
+                stdin, stdout = io.BytesIO(b"".join(reqs)), io.BytesIO()
+                serve_aec(tictactoe_v3.env(), victims, ["player_1", "player_2"], stdin=stdin, stdout=stdout)
+            finally:
+                os.environ.pop("FEINT_VICTIM", None)
+                if env_before is not None:
+                    os.environ["FEINT_VICTIM"] = env_before
+            out = frames(stdout.getvalue())
+            self.assertEqual(json.loads(out[0][1:])["victims"], ["idle", "blocker"])
+            # After player_1's 6 and 7: the squares the victim took show which victim played.
+            mask = list(out[-1][-18:-9])
+            outcomes[chosen] = [sq for sq in range(9) if not mask[sq] and sq not in (6, 7)]
+        self.assertEqual(outcomes, {None: [0, 1], "idle": [0, 1], "blocker": [0, 8]}, "the default is the first")
+        os.environ["FEINT_VICTIM"] = "nobody"
+        try:
+            with self.assertRaisesRegex(ValueError, "FEINT_VICTIM='nobody' is none of this game's victims"):
+                serve_aec(tictactoe_v3.env(), victims, ["player_1", "player_2"], stdin=io.BytesIO(), stdout=io.BytesIO())
+        finally:
+            del os.environ["FEINT_VICTIM"]
+
     def test_the_seat_not_to_move_gets_an_all_zero_mask(self):
         from pettingzoo.classic import tictactoe_v3
 

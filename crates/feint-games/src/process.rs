@@ -331,22 +331,22 @@ impl ProcessGame {
             return self.fail_protocol("it plays both seats itself; at most one seat may be played_by_game".into());
         }
         let game_seat = played.first().copied();
-        if let Some(v) = self.ext.victim.clone() {
-            if game_seat.is_none() || !hello.victims.contains(&v) {
-                let offered = if hello.victims.is_empty() || game_seat.is_none() {
-                    "it offers no victims of its own (its hello's `victims`, for its played_by_game seat)".to_string()
-                } else {
-                    format!(
-                        "it offers {}",
-                        hello.victims.iter().map(|v| format!("game:{v}")).collect::<Vec<_>>().join(", ")
-                    )
-                };
-                let _ = self.child.kill();
-                return self.fail(
-                    format!("the victim game:{v} is not one of its own: {offered}"),
-                    "name one of those, or `game` for the game's default",
-                );
-            }
+        if let Some(v) = self.ext.victim.clone()
+            && (game_seat.is_none() || !hello.victims.contains(&v))
+        {
+            let offered = if hello.victims.is_empty() || game_seat.is_none() {
+                "it offers no victims of its own (its hello's `victims`, for its played_by_game seat)".to_string()
+            } else {
+                format!(
+                    "it offers {}",
+                    hello.victims.iter().map(|v| format!("game:{v}")).collect::<Vec<_>>().join(", ")
+                )
+            };
+            let _ = self.child.kill();
+            return self.fail(
+                format!("the victim game:{v} is not one of its own: {offered}"),
+                "name one of those, or `game` for the game's default",
+            );
         }
         let victim_seat = hello.victim_seat.or(game_seat).unwrap_or(1);
         if victim_seat > 1 || hello.max_steps == 0 {

@@ -2,7 +2,9 @@
 
 1. ``feint.make_vec`` with uniformly random learner actions (the opponent a zoo
    policy, inside Rust), against ``feint bench``'s raw-physics rate of the same
-   game, physics profile and threads (the ratio's goal: >= 0.85);
+   game, physics profile and threads (the ratio's goal: >= 0.85), and against
+   the physics of its own steps (``timing()``: random actions make other
+   states than ``feint bench``'s zoo-vs-zoo play, at another cost per step);
 2. ``gymnasium.vector.AsyncVectorEnv`` over ``feint.make`` (one process per game);
 3. with Stable-Baselines3 installed, PPO end to end (collection and updates)
    through ``feint.sb3.make_vec``.
@@ -39,31 +41,38 @@ def physics_only(feint_bin, game, physics, threads, steps, rounds):
     return row["raw_physics"], row["with_zoo_policies"]
 
 
-def rate(step, actions, seconds):
-    """Env steps per second of ``step(actions())`` over about ``seconds`` (after a warm-up)."""
+def rate(step, actions, seconds, after_warm_up=lambda: None):
+    """Calls per second of ``step(actions())`` over about ``seconds`` (after a warm-up), and those seconds."""
     for _ in range(20):
         step(actions())
+    after_warm_up()
     n, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
         step(actions())
         n += 1
-    return n / (time.perf_counter() - start)
+    wall = time.perf_counter() - start
+    return n / wall, wall
 
 
 def bench_make_vec(game, num_envs, physics, threads, seconds):
+    """make_vec's env steps/s, the physics-only rate of the same steps, and Rust's share of the wall time."""
     envs = feint.make_vec(game, num_envs, physics=physics, threads=threads)
     envs.reset(seed=0)
     envs.action_space.seed(0)
-    calls = rate(envs.step, envs.action_space.sample, seconds)
+    before = {}
+    calls, wall = rate(envs.step, envs.action_space.sample, seconds, lambda: before.update(envs.timing()))
+    after = envs.timing()
     envs.close()
-    return calls * num_envs
+    steps = after["steps"] - before["steps"]
+    game_seconds = (after["game_seconds"] - before["game_seconds"]) / after["threads"]
+    return calls * num_envs, steps / game_seconds, (after["step_seconds"] - before["step_seconds"]) / wall
 
 
 def bench_async(game, num_envs, physics, seconds):
     envs = gym.vector.AsyncVectorEnv([lambda: feint.make(game, physics=physics)] * num_envs)
     envs.reset(seed=0)
     envs.action_space.seed(0)
-    calls = rate(envs.step, envs.action_space.sample, seconds)
+    calls, _ = rate(envs.step, envs.action_space.sample, seconds)
     envs.close()
     return calls * num_envs
 
@@ -100,7 +109,7 @@ def main(argv=None):
     args = p.parse_args(argv)
 
     raw, with_zoo = physics_only(args.feint, args.game, args.physics, args.threads, args.bench_steps, args.bench_rounds)
-    vec = bench_make_vec(args.game, args.num_envs, args.physics, args.threads, args.seconds)
+    vec, same_steps, rust_share = bench_make_vec(args.game, args.num_envs, args.physics, args.threads, args.seconds)
     asynchronous = bench_async(args.game, args.num_envs, args.physics, args.seconds)
     sb3 = bench_sb3(args.game, args.num_envs, args.physics, args.threads, args.sb3_steps) if args.sb3_steps else None
     result = {
@@ -113,6 +122,9 @@ def main(argv=None):
         "feint_bench_with_zoo_policies": with_zoo,
         "make_vec_random_actions": vec,
         "make_vec_over_raw_physics": vec / raw,
+        "physics_only_of_make_vecs_steps": same_steps,
+        "make_vec_over_its_steps_physics": vec / same_steps,
+        "make_vec_rust_share_of_wall": rust_share,
         "async_vector_env_over_make": asynchronous,
         "make_vec_over_async": vec / asynchronous,
         "sb3_ppo_end_to_end": sb3,

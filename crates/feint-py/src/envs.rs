@@ -72,10 +72,13 @@ struct Slot {
     ended: bool,
     out: StepOut,
     camera: Option<feint_render::TwoShot>,
+    /// Seconds in the game's own steps of the episodes before this one.
+    game_seconds: f64,
 }
 
 impl Slot {
     fn start(&mut self, seat_of_opponent: Option<usize>) {
+        self.game_seconds += self.episode.as_ref().map_or(0.0, |e| e.game_seconds);
         let mut seats: feint_rollout::Seats<'_> = [None, None];
         if let (Some(s), Some(a)) = (seat_of_opponent, self.opponent.as_mut()) {
             seats[s] = Some(&mut **a);
@@ -160,6 +163,9 @@ struct Core {
     cfg: Config,
     slots: Vec<Slot>,
     pool: Option<rayon::ThreadPool>,
+    /// Env steps taken by `step` (one per game per call), and its wall seconds.
+    steps: u64,
+    step_seconds: f64,
 }
 
 /// The games of one Python environment (see the module's documentation).
@@ -313,6 +319,7 @@ impl Envs {
                 ended: false,
                 out: StepOut { obs: spec.obs_dim.map(|n| vec![0.0; n]), ..StepOut::default() },
                 camera: None,
+                game_seconds: 0.0,
             })
             .collect();
         let cfg = Config {
@@ -326,7 +333,7 @@ impl Envs {
             dense_weight,
             autoreset,
         };
-        Ok(Envs { core: Mutex::new(Some(Core { cfg, slots, pool })) })
+        Ok(Envs { core: Mutex::new(Some(Core { cfg, slots, pool, steps: 0, step_seconds: 0.0 })) })
     }
 
     /// The game's spec (see `spec_dict`), with `opponent`: the opponent's description.
@@ -438,6 +445,25 @@ impl Envs {
         Ok(bytes(py, &rgb))
     }
 
+    /// Where `step`'s time went, since the games were made: `steps` (env
+    /// steps, one per game per call), `step_seconds` (wall time of the Rust
+    /// part of `step`), `game_seconds` (thread time in the games' own steps,
+    /// physics and rules, summed over games) and `threads`. The physics-only
+    /// rate of the same steps is `steps / (game_seconds / threads)`.
+    fn timing<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let (steps, step_seconds, game_seconds, threads) = self.with(py, |c| {
+            let game: f64 =
+                c.slots.iter().map(|s| s.game_seconds + s.episode.as_ref().map_or(0.0, |e| e.game_seconds)).sum();
+            Ok((c.steps, c.step_seconds, game, c.pool.as_ref().map_or(1, |p| p.current_num_threads())))
+        })?;
+        let d = PyDict::new(py);
+        d.set_item("steps", steps)?;
+        d.set_item("step_seconds", step_seconds)?;
+        d.set_item("game_seconds", game_seconds)?;
+        d.set_item("threads", threads)?;
+        Ok(d)
+    }
+
     /// Drops the games; every later call raises `RuntimeError`. Closing twice is fine.
     fn close(&self, py: Python<'_>) {
         py.detach(|| {
@@ -516,6 +542,7 @@ impl Core {
             per_seat[seat] = floats(&actions[k], n * dim, dim, &what)?;
         }
         let act_dim = cfg.spec.act_dim;
+        let start = std::time::Instant::now();
         let run = |(i, slot): (usize, &mut Slot)| {
             let a = [0, 1].map(|s| {
                 if per_seat[s].is_empty() { &[][..] } else { &per_seat[s][i * act_dim[s]..(i + 1) * act_dim[s]] }
@@ -530,7 +557,7 @@ impl Core {
         let both = |f: &dyn Fn(&StepOut) -> [f64; 2]| outs.iter().flat_map(|o| f(o)).collect::<Vec<f64>>();
         let learner = |o: &StepOut| cfg.seats.iter().map(|&s| o.reward[s]).collect::<Vec<_>>();
         let final_obs = (cfg.autoreset == Autoreset::SameStep).then(|| self.gather_obs(true));
-        Ok(Gathered {
+        let gathered = Gathered {
             obs: self.gather_obs(false),
             final_obs,
             reward: outs.iter().flat_map(|o| learner(o)).collect(),
@@ -545,6 +572,9 @@ impl Core {
             length: outs.iter().map(|o| o.length as u64).collect(),
             returns: both(&|o| o.returns),
             errors: outs.iter().map(|o| o.error.clone()).collect(),
-        })
+        };
+        self.steps += n as u64;
+        self.step_seconds += start.elapsed().as_secs_f64();
+        Ok(gathered)
     }
 }

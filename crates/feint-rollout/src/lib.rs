@@ -109,6 +109,9 @@ pub struct Episode {
     pub steps: usize,
     /// Each seat's summed env reward so far.
     pub returns: [f64; 2],
+    /// Seconds spent in the game's own steps (physics and rules) so far:
+    /// what throughput is measured against.
+    pub game_seconds: f64,
     max_steps: usize,
     rng: ChaCha8Rng,
     obs: [Vec<f32>; 2],
@@ -124,7 +127,7 @@ impl Episode {
         game.reset(derive_seed(seed, 2 * index as u64));
         agents.into_iter().flatten().for_each(|a| a.reset());
         let rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, 2 * index as u64 + 1));
-        Episode { index, steps: 0, returns: [0.0; 2], max_steps, rng, obs, act }
+        Episode { index, steps: 0, returns: [0.0; 2], game_seconds: 0.0, max_steps, rng, obs, act }
     }
 
     /// Where the caller writes the next action of a seat it plays.
@@ -144,7 +147,9 @@ impl Episode {
                 agent.act_masked(&self.obs[seat], game.action_mask(seat), &mut self.rng, &mut self.act[seat]);
             }
         }
+        let t = std::time::Instant::now();
         let mut step = game.step([&self.act[0], &self.act[1]]);
+        self.game_seconds += t.elapsed().as_secs_f64();
         self.steps += 1;
         (0..2).for_each(|s| self.returns[s] += step.rewards[s].env);
         if !step.done && self.steps >= self.max_steps {

@@ -131,5 +131,13 @@ class FeintVecEnv(Games, gym.vector.VectorEnv):
             return self._frame(0)  # None, with the warning
         return tuple(self._frame(i) for i in range(self.num_envs))
 
+    def timing(self):
+        """Where ``step``'s time went since the games were made: ``steps`` (env
+        steps, one per game per call), ``step_seconds`` (wall time of its Rust
+        part), ``game_seconds`` (thread time in the games' own steps, physics
+        and rules, summed over the games) and ``threads``. The physics-only
+        rate of the same steps is ``steps / (game_seconds / threads)``."""
+        return self._core.timing()
+
     def close_extras(self, **kwargs):
         self._core.close()

@@ -65,6 +65,18 @@ class VectorEnv(unittest.TestCase):
         for a, b in zip(*runs):
             np.testing.assert_array_equal(a, b)
 
+    def test_timing_counts_every_games_steps_and_their_time_in_the_game(self):
+        envs = feint.make_vec("sumo-ants", 3, physics="fast", threads=2)
+        self.assertEqual(envs.timing()["steps"], 0)
+        envs.reset(seed=1)
+        for _ in range(40):
+            envs.step(np.zeros((3, 8), np.float32))
+        t = envs.timing()
+        self.assertEqual((t["steps"], t["threads"]), (120, 2))
+        # The games' own steps are part of step's Rust time, at most all of it on every thread.
+        self.assertGreater(t["game_seconds"], 0.0)
+        self.assertLessEqual(t["game_seconds"], 2 * t["step_seconds"])
+
     def test_a_list_of_seeds_seeds_each_game(self):
         envs = feint.make_vec("sumo-ants", 2, physics="fast")
         obs, _ = envs.reset(seed=[5, 9])

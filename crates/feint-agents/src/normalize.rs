@@ -22,16 +22,33 @@ impl RunningMeanStd {
 
     /// Folds in a batch of `batch.len() / dim` samples (row-major).
     pub fn update(&mut self, batch: &[f32]) {
+        self.update_pieces(&[batch]);
+    }
+
+    /// Folds in the rows of `pieces`, in order, as one batch: the numbers
+    /// [`RunningMeanStd::update`] gives their concatenation, without making
+    /// it. The batch is read row by row, each column summed in row order
+    /// from −0.0 (as `Iterator::sum` of the column would be), so the bits
+    /// are those of the column-by-column reading, at memory speed.
+    pub fn update_pieces(&mut self, pieces: &[&[f32]]) {
         let dim = self.dim();
-        let n = (batch.len() / dim) as f64;
+        let n = (pieces.iter().map(|p| p.len()).sum::<usize>() / dim) as f64;
         if n == 0.0 {
             return;
         }
+        let rows = pieces.iter().flat_map(|p| p.chunks_exact(dim));
+        let mut sum = vec![-0.0f64; dim];
+        for row in rows.clone() {
+            sum.iter_mut().zip(row).for_each(|(s, &x)| *s += f64::from(x));
+        }
+        let mean: Vec<f64> = sum.iter().map(|s| s / n).collect();
+        let mut squares = vec![-0.0f64; dim];
+        for row in rows {
+            squares.iter_mut().zip(row).zip(&mean).for_each(|((q, &x), m)| *q += (f64::from(x) - m).powi(2));
+        }
         for d in 0..dim {
-            let column = batch.iter().skip(d).step_by(dim).map(|&x| f64::from(x));
-            let mean = column.clone().sum::<f64>() / n;
-            let var = column.map(|x| (x - mean).powi(2)).sum::<f64>() / n;
-            let delta = mean - self.mean[d];
+            let var = squares[d] / n;
+            let delta = mean[d] - self.mean[d];
             let total = self.count + n;
             self.mean[d] += delta * n / total;
             let m2 = self.var[d] * self.count + var * n + delta * delta * self.count * n / total;
@@ -42,11 +59,11 @@ impl RunningMeanStd {
 
     /// (x - mean) / sqrt(var + 1e-8), clipped to ±clip, for every row of `xs`.
     pub fn normalize(&self, xs: &mut [f32], clip: f32) {
-        let dim = self.dim();
-        for (i, x) in xs.iter_mut().enumerate() {
-            let d = i % dim;
-            let z = (f64::from(*x) - self.mean[d]) / (self.var[d] + 1e-8).sqrt();
-            *x = (z as f32).clamp(-clip, clip);
+        for row in xs.chunks_mut(self.dim()) {
+            for ((x, mean), var) in row.iter_mut().zip(&self.mean).zip(&self.var) {
+                let z = (f64::from(*x) - mean) / (var + 1e-8).sqrt();
+                *x = (z as f32).clamp(-clip, clip);
+            }
         }
     }
 }
@@ -54,6 +71,47 @@ impl RunningMeanStd {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The column-by-column reading the row-major one must equal bit for bit.
+    fn by_columns(r: &mut RunningMeanStd, batch: &[f32]) {
+        let (dim, n) = (r.dim(), (batch.len() / r.dim()) as f64);
+        for d in 0..dim {
+            let column = batch.iter().skip(d).step_by(dim).map(|&x| f64::from(x));
+            let mean = column.clone().sum::<f64>() / n;
+            let var = column.map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+            let delta = mean - r.mean[d];
+            let total = r.count + n;
+            r.mean[d] += delta * n / total;
+            let m2 = r.var[d] * r.count + var * n + delta * delta * r.count * n / total;
+            r.var[d] = m2 / total;
+        }
+        r.count += n;
+    }
+
+    #[test]
+    fn pieces_read_row_by_row_give_the_column_readings_bits() {
+        let mut x = 0x2545_f491_u32;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            (x as f32 / u32::MAX as f32 - 0.5) * 1e3
+        };
+        let dim = 7;
+        let mut data: Vec<f32> = (0..dim * 301).map(|_| next()).collect();
+        // Zeros of both signs, and a column of them only.
+        for r in 0..301 {
+            data[r * dim + 3] = if r % 2 == 0 { -0.0 } else { 0.0 };
+            data[r * dim + 5] = -0.0;
+        }
+        let (mut a, mut b) = (RunningMeanStd::new(dim), RunningMeanStd::new(dim));
+        for _ in 0..3 {
+            by_columns(&mut a, &data);
+            b.update_pieces(&[&data[..dim * 100], &data[dim * 100..dim * 101], &data[dim * 101..]]);
+        }
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!((bits(&a.mean), bits(&a.var), a.count.to_bits()), (bits(&b.mean), bits(&b.var), b.count.to_bits()));
+    }
 
     #[test]
     fn batches_combine_like_one_big_batch() {

@@ -59,6 +59,8 @@ pub struct LstmCache {
     d_u: Vec<f32>,
     d_h_next: Vec<f32>,
     d_c_next: Vec<f32>,
+    /// The recurrent kernel transposed, `[4·hidden, hidden]`.
+    k_hidden_t: Vec<f32>,
 }
 
 /// The parameter vector's pieces, in order.
@@ -292,7 +294,13 @@ impl LstmNet {
         c.d_h_next.resize(count * hid, 0.0);
         c.d_c_next.clear();
         c.d_c_next.resize(count * hid, 0.0);
+        // Each step's product with the recurrent kernel's transpose, for
+        // fewer than eight sequences, takes `matmul_acc`'s few-rows path.
         let k_hidden = &p.kernel[hid * 4 * hid..];
+        c.k_hidden_t.resize(k_hidden.len(), 0.0);
+        for (g, col) in c.k_hidden_t.chunks_exact_mut(hid).enumerate() {
+            col.iter_mut().zip(k_hidden[g..].iter().step_by(4 * hid)).for_each(|(t, &k)| *t = k);
+        }
         for t in (0..steps).rev() {
             for b in 0..count {
                 let row = t * count + b;
@@ -313,7 +321,7 @@ impl LstmNet {
             }
             c.d_h_next.fill(0.0);
             let dz = &c.d_z[t * count * 4 * hid..(t + 1) * count * 4 * hid];
-            matmul_nt_acc(dz, k_hidden, &mut c.d_h_next, 4 * hid, hid);
+            matmul_acc(dz, &c.k_hidden_t, &mut c.d_h_next, 4 * hid, hid);
             // A reset cut the state: nothing flows to the step before it.
             for b in (0..count).filter(|&b| c.resets[t * count + b]) {
                 c.d_h_next[b * hid..][..hid].fill(0.0);
@@ -357,7 +365,7 @@ fn add_rows(rows: &[f32], acc: &mut [f32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gemm::tests::values;
+    use crate::gemm::tests::{assert_close, values};
 
     fn random_net(sizes: &[usize], seed: u64) -> LstmNet {
         let params = values(seed, LstmNet::param_count(sizes)).iter().map(|v| v * 0.6).collect();
@@ -440,7 +448,7 @@ mod tests {
         d_short[3 * 2] = 1.0;
         let mut g_short = vec![0.0; net.num_params()];
         net.backward(&mut short, &d_short, &mut g_short);
-        crate::gemm::tests::assert_close(&grad, &g_short, 1e-6);
+        assert_close(&grad, &g_short, 1e-6);
         assert!(g_short.iter().any(|g| g.abs() > 1e-3));
     }
 
@@ -468,6 +476,35 @@ mod tests {
                 assert_eq!(y, out[r * 3..][..3], "sequence {b} step {t}");
             }
         }
+    }
+
+    /// Sequences are independent: nine run together (more than
+    /// `SGEMM_MIN_ROWS`, so each step's products go through `sgemm`) give,
+    /// up to rounding, each one's outputs and the sum of the gradients of
+    /// each run alone, as a learner that splits them over threads sums them.
+    #[test]
+    fn sequences_together_sum_their_gradients_alone() {
+        let net = random_net(&[3, 4, 2], 2);
+        let (count, steps) = (9, 3);
+        let x = values(11, count * steps * 3);
+        let init = values(12, count * net.state_len());
+        let resets: Vec<bool> = (0..count * steps).map(|r| r % 4 == 1).collect();
+        let d_out = values(13, count * steps * 2);
+        let mut cache = LstmCache::default();
+        let out = net.forward(&x, &Sequences { count, init: &init, resets: &resets }, &mut cache).to_vec();
+        let mut grad = vec![0.0; net.num_params()];
+        net.backward(&mut cache, &d_out, &mut grad);
+        let mut sum = vec![0.0; net.num_params()];
+        // One cache for all: it is reused across batch sizes.
+        for b in 0..count {
+            let rows = b * steps..(b + 1) * steps;
+            let one = Sequences { count: 1, init: &init[b * 8..][..8], resets: &resets[rows.clone()] };
+            let alone = net.forward(&x[rows.start * 3..rows.end * 3], &one, &mut cache);
+            assert_close(alone, &out[rows.start * 2..rows.end * 2], 1e-6);
+            net.backward(&mut cache, &d_out[rows.start * 2..rows.end * 2], &mut sum);
+        }
+        assert_close(&grad, &sum, 1e-5);
+        assert!(grad.iter().filter(|g| g.abs() > 1e-3).count() > grad.len() / 2, "a test with real gradients");
     }
 
     #[test]

@@ -103,16 +103,19 @@ pub(crate) fn pre_activations(
 }
 
 /// The new state from the pre-activations `z` (gate blocks `(i, j, f, o)`):
-/// `c = c·σ(f + 1) + σ(i)·tanh(j)`, `h = tanh(c)·σ(o)`, in place.
-pub(crate) fn apply_gates(hidden: usize, z: &[f32], c: &mut [f32], h: &mut [f32]) {
-    for ((z, c), h) in z.chunks_exact(4 * hidden).zip(c.chunks_exact_mut(hidden)).zip(h.chunks_exact_mut(hidden)) {
-        let (i, rest) = z.split_at(hidden);
-        let (j, rest) = rest.split_at(hidden);
-        let (f, o) = rest.split_at(hidden);
-        let gates = i.iter().zip(j).zip(f).zip(o);
-        for ((c, h), (((&i, &j), &f), &o)) in c.iter_mut().zip(h.iter_mut()).zip(gates) {
-            *c = *c * sigmoid(f + LstmCell::FORGET_BIAS) + sigmoid(i) * tanh(j);
-            *h = tanh(*c) * sigmoid(o);
+/// `c = c·σ(f + 1) + σ(i)·tanh(j)`, `h = tanh(c)·σ(o)`, in place; `z` is
+/// left holding the gates `(σ(i), tanh(j), σ(f + 1), σ(o))`, which
+/// backpropagation reuses.
+pub(crate) fn apply_gates(hidden: usize, z: &mut [f32], c: &mut [f32], h: &mut [f32]) {
+    for ((z, c), h) in z.chunks_exact_mut(4 * hidden).zip(c.chunks_exact_mut(hidden)).zip(h.chunks_exact_mut(hidden)) {
+        let (i, rest) = z.split_at_mut(hidden);
+        let (j, rest) = rest.split_at_mut(hidden);
+        let (f, o) = rest.split_at_mut(hidden);
+        let gates = i.iter_mut().zip(j.iter_mut()).zip(f.iter_mut()).zip(o.iter_mut());
+        for ((c, h), (((i, j), f), o)) in c.iter_mut().zip(h.iter_mut()).zip(gates) {
+            (*i, *j, *f, *o) = (sigmoid(*i), tanh(*j), sigmoid(*f + LstmCell::FORGET_BIAS), sigmoid(*o));
+            *c = *c * *f + *i * *j;
+            *h = tanh(*c) * *o;
         }
     }
 }

@@ -1,7 +1,8 @@
 //! A trainable recurrent network in the agent zoo's LSTM-branch shape: a
-//! ReLU dense embedding of the input, an [`LstmCell`]-convention LSTM over
-//! it, and a linear head on the LSTM's `h`, with all parameters in one flat
-//! vector in the zoo's own order (embedding weight `[inputs, hidden]` and
+//! ReLU dense embedding of the input, an
+//! [`LstmCell`](crate::LstmCell)-convention LSTM over it, and a linear
+//! head on the LSTM's `h`, with all parameters in one flat vector in the
+//! zoo's own order (embedding weight `[inputs, hidden]` and
 //! bias, LSTM kernel `[2·hidden, 4·hidden]` and bias, head weight
 //! `[hidden, outputs]` and bias). [`LstmNet::step`] advances one
 //! observation's state, as an agent acts; [`LstmNet::forward`] runs several
@@ -13,9 +14,9 @@
 //! [`LstmNet::step`], so fewer than eight sequences reproduce the acting
 //! path's bits.
 
-use crate::activation::{relu_inplace, sigmoid, tanh};
+use crate::activation::{relu_inplace, tanh};
 use crate::gemm::{matmul_acc, matmul_nt_acc, matmul_tn_acc};
-use crate::lstm::{LstmCell, apply_gates, pre_activations};
+use crate::lstm::{apply_gates, pre_activations};
 
 /// Embedding, LSTM and head of `sizes = [inputs, hidden, outputs]`.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,7 +44,8 @@ pub struct LstmCache {
     steps: usize,
     resets: Vec<bool>,
     x: Vec<f32>,
-    /// The ReLU embedding, the gates' pre-activations, the state before and after each step.
+    /// The ReLU embedding, the gates (`apply_gates` leaves them where the
+    /// pre-activations were), the state before and after each step.
     u: Vec<f32>,
     z: Vec<f32>,
     c_prev: Vec<f32>,
@@ -304,11 +306,11 @@ impl LstmNet {
         for t in (0..steps).rev() {
             for b in 0..count {
                 let row = t * count + b;
-                let z = &c.z[row * 4 * hid..][..4 * hid];
+                let gates = &c.z[row * 4 * hid..][..4 * hid];
                 let dz = &mut c.d_z[row * 4 * hid..][..4 * hid];
                 for k in 0..hid {
-                    let (si, tj) = (sigmoid(z[k]), tanh(z[hid + k]));
-                    let (sf, so) = (sigmoid(z[2 * hid + k] + LstmCell::FORGET_BIAS), sigmoid(z[3 * hid + k]));
+                    let (si, tj) = (gates[k], gates[hid + k]);
+                    let (sf, so) = (gates[2 * hid + k], gates[3 * hid + k]);
                     let tc = tanh(c.c[row * hid + k]);
                     let dh = c.d_h[row * hid + k] + c.d_h_next[b * hid + k];
                     let dc = c.d_c_next[b * hid + k] + dh * so * (1.0 - tc * tc);

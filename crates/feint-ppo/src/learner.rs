@@ -724,6 +724,64 @@ mod tests {
         (ZooLstmPolicy { mean, logstd: vec![-0.3, 0.2], filter }, value)
     }
 
+    /// A recurrent minibatch cut into slices of one game each, as
+    /// [`update`] cuts it for the pool's threads (each slice at its offset
+    /// in the minibatch), gives in slice order, up to rounding, the
+    /// gradients and sums of the whole minibatch in one slice, which the
+    /// finite-difference check below verifies; the games' episodes end at
+    /// different steps.
+    #[test]
+    fn a_recurrent_minibatch_cut_into_games_sums_to_the_whole() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let (obs_dim, act_dim, envs, steps) = (3, 2, 3, 5);
+        let n = envs * steps;
+        let cfg = TrainConfig { objective: Objective::ValueDiff, ..TrainConfig::default() };
+        let (policy, value) = small_zoo_lstm(obs_dim, act_dim, 4, &mut rng);
+        let victim_value = Mlp::new(&[obs_dim, 4, 1], 1.0, &mut rng);
+        let policy = TrainedPolicy::ZooLstm(policy);
+        let l = Learner::with(&cfg, policy, Network::Lstm(value), victim_value, ChaCha8Rng::seed_from_u64(0));
+        let mut u = |k: usize, s: f32| (0..k).map(|_| rng.random_range(-s..s)).collect::<Vec<f32>>();
+        let batch = Batch {
+            obs: u(n * obs_dim, 1.0),
+            actions: u(n * act_dim, 1.0),
+            logp: u(n, 0.3).iter().map(|x| x - 2.0).collect(),
+            values: u(n, 1.0),
+            victim_values: u(n, 1.0),
+            // Step-major: game 0 ends an episode at its step 1, game 2 at its step 3.
+            dones: (0..n).map(|i| i == envs || i == 3 * envs + 2).collect(),
+            start_states: u(envs * l.memory_len(), 0.8),
+            ..Batch::default()
+        };
+        // The minibatch: games 2, 0, 1, each its segment of `steps` samples.
+        let idx: Vec<usize> = [2, 0, 1].iter().flat_map(|&g| (0..steps).map(move |t| t * envs + g)).collect();
+        let (adv, vadv, ret, vret) = (u(n, 1.5), u(n, 1.5), u(n, 1.0), u(n, 1.0));
+        let mb = Minibatch { batch: &batch, envs, adv: &adv, victim_adv: &vadv, ret: &ret, victim_ret: &vret, size: n };
+        let mut whole = Part::default();
+        whole.reset(&l);
+        part_gradients(&l, &cfg, &mb, &idx, 0, &mut whole);
+        let mut sum = Part::default();
+        sum.reset(&l);
+        for (t, chunk) in idx.chunks(steps).enumerate() {
+            let mut part = Part::default();
+            part.reset(&l);
+            part_gradients(&l, &cfg, &mb, chunk, t * steps, &mut part);
+            add(&mut sum.g_policy, &part.g_policy);
+            add(&mut sum.g_logstd, &part.g_logstd);
+            add(&mut sum.g_value, &part.g_value);
+            add(&mut sum.g_victim, &part.g_victim);
+            sum.totals += &part.totals;
+        }
+        let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-5 * (1.0 + y.abs()));
+        assert!(close(&sum.g_policy, &whole.g_policy), "policy: {:?} vs {:?}", sum.g_policy, whole.g_policy);
+        assert!(close(&sum.g_logstd, &whole.g_logstd) && close(&sum.g_value, &whole.g_value));
+        assert!(close(&sum.g_victim, &whole.g_victim));
+        let (a, b) = (sum.totals, whole.totals);
+        for (x, y) in [(a.policy_loss, b.policy_loss), (a.value_loss, b.value_loss), (a.approx_kl, b.approx_kl)] {
+            assert!((x - y).abs() < 1e-5 * (1.0 + y.abs()), "{x} vs {y}");
+        }
+        assert!(whole.g_policy.iter().filter(|g| g.abs() > 1e-4).count() > whole.g_policy.len() / 2);
+    }
+
     /// The whole chain — objective, the policy's log-likelihood (Gaussian;
     /// categorical with an action mask and an entropy bonus; a zoo MLP being
     /// fine-tuned, with the zoo's value branch as V^α; a zoo LSTM, whose

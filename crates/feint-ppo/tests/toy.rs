@@ -626,14 +626,17 @@ fn make_snapshot() -> Box<dyn Game> {
 }
 
 /// Retraining a zoo LSTM (truncated backpropagation through time): the same
-/// bits on any thread count and across a resume (each game's memory is in
-/// the checkpoint), rollouts of 40 steps so that episodes of 16 end inside
-/// segments and run on across them; `run:DIR` plays it with its memory.
+/// bits on any thread count (each minibatch is all four games, one gradient
+/// slice each, so 2 and 4 threads do compute games in parallel) and across
+/// a resume (each game's memory is in the checkpoint), rollouts of 40 steps
+/// so that episodes of 16 end inside segments and run on across them;
+/// `run:DIR` plays it with its memory.
 #[test]
 fn retraining_a_zoo_lstm_is_deterministic_resumable_and_playable() {
     let cfg = |threads| {
         let mut cfg = TrainConfig { threads, eval_every: 0, ..config(Objective::OwnReward, 3) };
         (cfg.ppo.num_envs, cfg.ppo.num_steps, cfg.total_steps) = (4, 40, 3 * 160);
+        cfg.ppo.num_minibatches = 1;
         cfg
     };
     let target = || Target {
@@ -642,12 +645,15 @@ fn retraining_a_zoo_lstm_is_deterministic_resumable_and_playable() {
         run: RunInfo { start: Some("zoo:lstm".into()), ..retrain_target().run },
         ..retrain_target()
     };
-    let (one, two, split) = (tmp("retrain-lstm-1"), tmp("retrain-lstm-2"), tmp("retrain-lstm-split"));
+    let (one, two, four) = (tmp("retrain-lstm-1"), tmp("retrain-lstm-2"), tmp("retrain-lstm-4"));
+    let split = tmp("retrain-lstm-split");
     let mut a = Trainer::new(cfg(1), target(), &one, false).unwrap();
     a.run(&mut ()).unwrap();
     Trainer::new(cfg(2), target(), &two, false).unwrap().run(&mut ()).unwrap();
+    Trainer::new(cfg(4), target(), &four, false).unwrap().run(&mut ()).unwrap();
     let bytes = |d: &std::path::Path| std::fs::read(tensors_file(d)).unwrap();
-    assert!(bytes(&one) == bytes(&two), "the thread count changed an LSTM retraining");
+    assert!(bytes(&one) == bytes(&two), "2 threads changed an LSTM retraining");
+    assert!(bytes(&one) == bytes(&four), "4 threads changed an LSTM retraining");
 
     let (start, start_value) = feint_agents::ZooLstmPolicy::from_zoo(&toy_zoo_lstm()).unwrap();
     assert_eq!(a.learner.policy.kind(), feint_agents::PolicyKind::ZooLstm);
@@ -679,7 +685,7 @@ fn retraining_a_zoo_lstm_is_deterministic_resumable_and_playable() {
     agent.reset();
     agent.act(&[0.5, 0.2], &mut rng, &mut again);
     assert_eq!(first, again, "reset did not zero the memory");
-    for d in [one, two, split] {
+    for d in [one, two, four, split] {
         std::fs::remove_dir_all(d).unwrap();
     }
 }

@@ -9,10 +9,11 @@
 //! sequences from recorded initial states, zeroing the state where a
 //! sequence marks an episode start, and keeps what [`LstmNet::backward`]
 //! needs for backpropagation through time over the whole sequences
-//! (truncated at their starts and at every reset). The sequences are
-//! stepped together one time step at a time through the same kernels as
-//! [`LstmNet::step`], so fewer than eight sequences reproduce the acting
-//! path's bits.
+//! (truncated at their starts and at every reset). What does not depend on
+//! the state (the embedding, the gates' input terms, the head) is one
+//! matrix product over all steps; only the recurrent term is taken step by
+//! step, for all sequences at once, forward and backward. The products
+//! differ from [`LstmNet::step`]'s one-row ones in rounding only.
 
 use crate::activation::{relu_inplace, tanh};
 use crate::gemm::{matmul_acc, matmul_nt_acc, matmul_tn_acc};
@@ -52,7 +53,7 @@ pub struct LstmCache {
     h_prev: Vec<f32>,
     c: Vec<f32>,
     h: Vec<f32>,
-    /// The output, sequence-major as the input.
+    /// The output, sequence-major as the input, and time-major as the head computes it.
     out: Vec<f32>,
     head: Vec<f32>,
     d_out: Vec<f32>,
@@ -216,39 +217,55 @@ impl LstmNet {
             (&mut c.c, hid),
             (&mut c.h, hid),
             (&mut c.out, o),
+            (&mut c.head, o),
         ] {
             buf.resize(rows * width, 0.0);
         }
-        c.head.resize(count * o, 0.0);
-        let (mut cs, mut hs) = (vec![0.0; count * hid], vec![0.0; count * hid]);
-        for (b, init) in seqs.init.chunks_exact(2 * hid).enumerate() {
-            cs[b * hid..][..hid].copy_from_slice(&init[..hid]);
-            hs[b * hid..][..hid].copy_from_slice(&init[hid..]);
-        }
-        let p = self.parts();
+        // Time-major copies of the inputs and resets.
         for t in 0..steps {
-            let r = t * count..(t + 1) * count;
             for b in 0..count {
                 let (src, dst) = (b * steps + t, t * count + b);
                 c.x[dst * n..][..n].copy_from_slice(&x[src * n..][..n]);
                 c.resets[dst] = seqs.resets[src];
-                if seqs.resets[src] {
-                    cs[b * hid..][..hid].fill(0.0);
-                    hs[b * hid..][..hid].fill(0.0);
-                }
             }
-            c.c_prev[r.start * hid..r.end * hid].copy_from_slice(&cs);
-            c.h_prev[r.start * hid..r.end * hid].copy_from_slice(&hs);
-            let u = &mut c.u[r.start * hid..r.end * hid];
-            self.embed(&p, &c.x[r.start * n..r.end * n], u);
-            let z = &mut c.z[r.start * 4 * hid..r.end * 4 * hid];
-            pre_activations(p.kernel, p.bias, hid, hid, u, &hs, z);
-            apply_gates(hid, z, &mut cs, &mut hs);
-            c.c[r.start * hid..r.end * hid].copy_from_slice(&cs);
-            c.h[r.start * hid..r.end * hid].copy_from_slice(&hs);
-            dense(p.head_w, p.head_b, hid, &hs, &mut c.head);
+        }
+        let p = self.parts();
+        // What does not depend on the state, for all steps at once: the
+        // embedding and the gates' bias and input terms.
+        self.embed(&p, &c.x, &mut c.u);
+        for row in c.z.chunks_exact_mut(4 * hid) {
+            row.copy_from_slice(p.bias);
+        }
+        let (k_input, k_hidden) = p.kernel.split_at(hid * 4 * hid);
+        matmul_acc(&c.u, k_input, &mut c.z, hid, 4 * hid);
+        // The recurrence: each step's state, then its recurrent term and gates.
+        let width = count * hid;
+        for t in 0..steps {
+            let now = t * width..(t + 1) * width;
+            if t == 0 {
+                for (b, init) in seqs.init.chunks_exact(2 * hid).enumerate() {
+                    c.c_prev[b * hid..][..hid].copy_from_slice(&init[..hid]);
+                    c.h_prev[b * hid..][..hid].copy_from_slice(&init[hid..]);
+                }
+            } else {
+                let before = now.start - width..now.start;
+                c.c_prev[now.clone()].copy_from_slice(&c.c[before.clone()]);
+                c.h_prev[now.clone()].copy_from_slice(&c.h[before]);
+            }
+            for b in (0..count).filter(|&b| c.resets[t * count + b]) {
+                c.c_prev[now.start + b * hid..][..hid].fill(0.0);
+                c.h_prev[now.start + b * hid..][..hid].fill(0.0);
+            }
+            let z = &mut c.z[4 * now.start..4 * now.end];
+            matmul_acc(&c.h_prev[now.clone()], k_hidden, z, hid, 4 * hid);
+            c.c[now.clone()].copy_from_slice(&c.c_prev[now.clone()]);
+            apply_gates(hid, z, &mut c.c[now.clone()], &mut c.h[now]);
+        }
+        // The head on all steps at once, its outputs back in sequence order.
+        dense(p.head_w, p.head_b, hid, &c.h, &mut c.head);
+        for t in 0..steps {
             for b in 0..count {
-                c.out[(b * steps + t) * o..][..o].copy_from_slice(&c.head[b * o..][..o]);
+                c.out[(b * steps + t) * o..][..o].copy_from_slice(&c.head[(t * count + b) * o..][..o]);
             }
         }
         &c.out
@@ -454,28 +471,32 @@ mod tests {
         assert!(g_short.iter().any(|g| g.abs() > 1e-3));
     }
 
-    /// The sequences' forward pass gives the bits of stepping each sequence
-    /// on its own (as an agent acts), resetting where marked.
+    /// The sequences' forward pass gives, up to rounding, what stepping
+    /// each sequence on its own gives (as an agent acts), resetting where
+    /// marked: fewer rows than `SGEMM_MIN_ROWS` (every product row by row),
+    /// more (the products over all steps through `sgemm`), and more
+    /// sequences than that (each step's recurrent product through `sgemm`).
     #[test]
-    fn forward_equals_stepping_each_sequence() {
+    fn forward_matches_stepping_each_sequence() {
         let net = random_net(&[5, 6, 3], 3);
-        let (count, steps) = (3, 4);
-        let x = values(4, count * steps * 5);
-        let init = values(5, count * net.state_len());
-        let resets: Vec<bool> = (0..count * steps).map(|r| r % 5 == 3).collect();
-        let out =
-            net.forward(&x, &Sequences { count, init: &init, resets: &resets }, &mut LstmCache::default()).to_vec();
-        let mut scratch = vec![0.0; net.scratch_len()];
-        for b in 0..count {
-            let mut state = init[b * 12..][..12].to_vec();
-            for t in 0..steps {
-                let r = b * steps + t;
-                if resets[r] {
-                    state.fill(0.0);
+        for (count, steps) in [(1, 5), (3, 4), (9, 2)] {
+            let x = values(4, count * steps * 5);
+            let init = values(5, count * net.state_len());
+            let resets: Vec<bool> = (0..count * steps).map(|r| r % 5 == 3).collect();
+            let seqs = Sequences { count, init: &init, resets: &resets };
+            let out = net.forward(&x, &seqs, &mut LstmCache::default()).to_vec();
+            let mut scratch = vec![0.0; net.scratch_len()];
+            for b in 0..count {
+                let mut state = init[b * 12..][..12].to_vec();
+                for t in 0..steps {
+                    let r = b * steps + t;
+                    if resets[r] {
+                        state.fill(0.0);
+                    }
+                    let mut y = [0.0; 3];
+                    net.step(&x[r * 5..][..5], &mut state, &mut scratch, &mut y);
+                    assert_close(&y, &out[r * 3..][..3], 1e-6);
                 }
-                let mut y = [0.0; 3];
-                net.step(&x[r * 5..][..5], &mut state, &mut scratch, &mut y);
-                assert_eq!(y, out[r * 3..][..3], "sequence {b} step {t}");
             }
         }
     }

@@ -629,21 +629,25 @@ pub fn update(
 
             let l = &*learner;
             let started = std::time::Instant::now();
-            s.parts.iter_mut().for_each(|part| part.reset(l));
             pool.install(|| {
                 s.parts.par_iter_mut().zip(idx.par_chunks(slice)).enumerate().for_each(|(t, (part, chunk))| {
+                    part.reset(l);
                     part_gradients(l, cfg, &mb, chunk, t * slice, part);
                 })
             });
             stats.gradient_seconds += started.elapsed().as_secs_f64();
 
-            // Sum the slices into the first, in slice order, then clip and step.
+            // Sum the slices into the first, in slice order (each value's sum
+            // in that order, stretches of values on the pool's threads), then
+            // clip and step.
             let (first, rest) = s.parts.split_first_mut().expect("at least one part");
+            pool.install(|| {
+                sum_into(&mut first.g_policy, rest, |p| &p.g_policy);
+                sum_into(&mut first.g_logstd, rest, |p| &p.g_logstd);
+                sum_into(&mut first.g_value, rest, |p| &p.g_value);
+                sum_into(&mut first.g_victim, rest, |p| &p.g_victim);
+            });
             for part in rest.iter() {
-                add(&mut first.g_policy, &part.g_policy);
-                add(&mut first.g_logstd, &part.g_logstd);
-                add(&mut first.g_value, &part.g_value);
-                add(&mut first.g_victim, &part.g_victim);
                 first.totals += &part.totals;
             }
             // The entropy bonus: d(-ent_coef · H)/d logσ = -ent_coef.
@@ -677,8 +681,18 @@ pub fn update(
     stats
 }
 
-fn add(acc: &mut [f32], x: &[f32]) {
-    acc.iter_mut().zip(x).for_each(|(a, b)| *a += b);
+/// Adds every part's gradient (`of` picks which) into `acc`, part after
+/// part: the bits of adding them one whole part at a time, on the threads
+/// of the pool it runs in.
+fn sum_into(acc: &mut [f32], parts: &[Part], of: fn(&Part) -> &[f32]) {
+    const STRETCH: usize = 8192;
+    acc.par_chunks_mut(STRETCH).enumerate().for_each(|(c, acc)| {
+        let at = c * STRETCH;
+        for part in parts {
+            let len = acc.len();
+            acc.iter_mut().zip(&of(part)[at..at + len]).for_each(|(a, b)| *a += b);
+        }
+    });
 }
 
 #[cfg(test)]
@@ -759,16 +773,23 @@ mod tests {
         let mut whole = Part::default();
         whole.reset(&l);
         part_gradients(&l, &cfg, &mb, &idx, 0, &mut whole);
-        let mut sum = Part::default();
-        sum.reset(&l);
-        for (t, chunk) in idx.chunks(steps).enumerate() {
-            let mut part = Part::default();
-            part.reset(&l);
-            part_gradients(&l, &cfg, &mb, chunk, t * steps, &mut part);
-            add(&mut sum.g_policy, &part.g_policy);
-            add(&mut sum.g_logstd, &part.g_logstd);
-            add(&mut sum.g_value, &part.g_value);
-            add(&mut sum.g_victim, &part.g_victim);
+        let mut parts: Vec<Part> = idx
+            .chunks(steps)
+            .enumerate()
+            .map(|(t, chunk)| {
+                let mut part = Part::default();
+                part.reset(&l);
+                part_gradients(&l, &cfg, &mb, chunk, t * steps, &mut part);
+                part
+            })
+            .collect();
+        // Summed as `update` sums them.
+        let (sum, rest) = parts.split_first_mut().unwrap();
+        sum_into(&mut sum.g_policy, rest, |p| &p.g_policy);
+        sum_into(&mut sum.g_logstd, rest, |p| &p.g_logstd);
+        sum_into(&mut sum.g_value, rest, |p| &p.g_value);
+        sum_into(&mut sum.g_victim, rest, |p| &p.g_victim);
+        for part in rest.iter() {
             sum.totals += &part.totals;
         }
         let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-5 * (1.0 + y.abs()));

@@ -299,8 +299,8 @@ impl<'a> Trainer<'a> {
         // discounted return, and clipped.
         // A zoo policy's filter stays at the zoo's values unless update_zoo_filter.
         if !self.learner.policy.is_zoo() || self.cfg.update_zoo_filter {
-            let raw: Vec<f32> = traces.iter().flat_map(|t| t.raw.iter().copied()).collect();
-            self.learner.policy.obs_rms_mut().update(&raw);
+            let raw: Vec<&[f32]> = traces.iter().map(|t| &t.raw[..]).collect();
+            self.learner.policy.obs_rms_mut().update_pieces(&raw);
         }
         batch.clear();
         batch.start_states.extend(traces.iter().flat_map(|t| t.start_state.iter().copied()));

@@ -1,21 +1,23 @@
 //! A trainable recurrent network in the agent zoo's LSTM-branch shape: a
-//! ReLU dense embedding of the input, an [`LstmCell`]-convention LSTM over
-//! it, and a linear head on the LSTM's `h`, with all parameters in one flat
-//! vector in the zoo's own order (embedding weight `[inputs, hidden]` and
+//! ReLU dense embedding of the input, an
+//! [`LstmCell`](crate::LstmCell)-convention LSTM over it, and a linear
+//! head on the LSTM's `h`, with all parameters in one flat vector in the
+//! zoo's own order (embedding weight `[inputs, hidden]` and
 //! bias, LSTM kernel `[2·hidden, 4·hidden]` and bias, head weight
 //! `[hidden, outputs]` and bias). [`LstmNet::step`] advances one
 //! observation's state, as an agent acts; [`LstmNet::forward`] runs several
 //! sequences from recorded initial states, zeroing the state where a
 //! sequence marks an episode start, and keeps what [`LstmNet::backward`]
 //! needs for backpropagation through time over the whole sequences
-//! (truncated at their starts and at every reset). The sequences are
-//! stepped together one time step at a time through the same kernels as
-//! [`LstmNet::step`], so fewer than eight sequences reproduce the acting
-//! path's bits.
+//! (truncated at their starts and at every reset). What does not depend on
+//! the state (the embedding, the gates' input terms, the head) is one
+//! matrix product over all steps; only the recurrent term is taken step by
+//! step, for all sequences at once, forward and backward. The products
+//! differ from [`LstmNet::step`]'s one-row ones in rounding only.
 
-use crate::activation::{relu_inplace, sigmoid, tanh};
+use crate::activation::{relu_inplace, tanh};
 use crate::gemm::{matmul_acc, matmul_nt_acc, matmul_tn_acc};
-use crate::lstm::{LstmCell, apply_gates, pre_activations};
+use crate::lstm::{apply_gates, pre_activations};
 
 /// Embedding, LSTM and head of `sizes = [inputs, hidden, outputs]`.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,14 +45,15 @@ pub struct LstmCache {
     steps: usize,
     resets: Vec<bool>,
     x: Vec<f32>,
-    /// The ReLU embedding, the gates' pre-activations, the state before and after each step.
+    /// The ReLU embedding, the gates (`apply_gates` leaves them where the
+    /// pre-activations were), the state before and after each step.
     u: Vec<f32>,
     z: Vec<f32>,
     c_prev: Vec<f32>,
     h_prev: Vec<f32>,
     c: Vec<f32>,
     h: Vec<f32>,
-    /// The output, sequence-major as the input.
+    /// The output, sequence-major as the input, and time-major as the head computes it.
     out: Vec<f32>,
     head: Vec<f32>,
     d_out: Vec<f32>,
@@ -59,6 +62,8 @@ pub struct LstmCache {
     d_u: Vec<f32>,
     d_h_next: Vec<f32>,
     d_c_next: Vec<f32>,
+    /// The recurrent kernel transposed, `[4·hidden, hidden]`.
+    k_hidden_t: Vec<f32>,
 }
 
 /// The parameter vector's pieces, in order.
@@ -212,39 +217,55 @@ impl LstmNet {
             (&mut c.c, hid),
             (&mut c.h, hid),
             (&mut c.out, o),
+            (&mut c.head, o),
         ] {
             buf.resize(rows * width, 0.0);
         }
-        c.head.resize(count * o, 0.0);
-        let (mut cs, mut hs) = (vec![0.0; count * hid], vec![0.0; count * hid]);
-        for (b, init) in seqs.init.chunks_exact(2 * hid).enumerate() {
-            cs[b * hid..][..hid].copy_from_slice(&init[..hid]);
-            hs[b * hid..][..hid].copy_from_slice(&init[hid..]);
-        }
-        let p = self.parts();
+        // Time-major copies of the inputs and resets.
         for t in 0..steps {
-            let r = t * count..(t + 1) * count;
             for b in 0..count {
                 let (src, dst) = (b * steps + t, t * count + b);
                 c.x[dst * n..][..n].copy_from_slice(&x[src * n..][..n]);
                 c.resets[dst] = seqs.resets[src];
-                if seqs.resets[src] {
-                    cs[b * hid..][..hid].fill(0.0);
-                    hs[b * hid..][..hid].fill(0.0);
-                }
             }
-            c.c_prev[r.start * hid..r.end * hid].copy_from_slice(&cs);
-            c.h_prev[r.start * hid..r.end * hid].copy_from_slice(&hs);
-            let u = &mut c.u[r.start * hid..r.end * hid];
-            self.embed(&p, &c.x[r.start * n..r.end * n], u);
-            let z = &mut c.z[r.start * 4 * hid..r.end * 4 * hid];
-            pre_activations(p.kernel, p.bias, hid, hid, u, &hs, z);
-            apply_gates(hid, z, &mut cs, &mut hs);
-            c.c[r.start * hid..r.end * hid].copy_from_slice(&cs);
-            c.h[r.start * hid..r.end * hid].copy_from_slice(&hs);
-            dense(p.head_w, p.head_b, hid, &hs, &mut c.head);
+        }
+        let p = self.parts();
+        // What does not depend on the state, for all steps at once: the
+        // embedding and the gates' bias and input terms.
+        self.embed(&p, &c.x, &mut c.u);
+        for row in c.z.chunks_exact_mut(4 * hid) {
+            row.copy_from_slice(p.bias);
+        }
+        let (k_input, k_hidden) = p.kernel.split_at(hid * 4 * hid);
+        matmul_acc(&c.u, k_input, &mut c.z, hid, 4 * hid);
+        // The recurrence: each step's state, then its recurrent term and gates.
+        let width = count * hid;
+        for t in 0..steps {
+            let now = t * width..(t + 1) * width;
+            if t == 0 {
+                for (b, init) in seqs.init.chunks_exact(2 * hid).enumerate() {
+                    c.c_prev[b * hid..][..hid].copy_from_slice(&init[..hid]);
+                    c.h_prev[b * hid..][..hid].copy_from_slice(&init[hid..]);
+                }
+            } else {
+                let before = now.start - width..now.start;
+                c.c_prev[now.clone()].copy_from_slice(&c.c[before.clone()]);
+                c.h_prev[now.clone()].copy_from_slice(&c.h[before]);
+            }
+            for b in (0..count).filter(|&b| c.resets[t * count + b]) {
+                c.c_prev[now.start + b * hid..][..hid].fill(0.0);
+                c.h_prev[now.start + b * hid..][..hid].fill(0.0);
+            }
+            let z = &mut c.z[4 * now.start..4 * now.end];
+            matmul_acc(&c.h_prev[now.clone()], k_hidden, z, hid, 4 * hid);
+            c.c[now.clone()].copy_from_slice(&c.c_prev[now.clone()]);
+            apply_gates(hid, z, &mut c.c[now.clone()], &mut c.h[now]);
+        }
+        // The head on all steps at once, its outputs back in sequence order.
+        dense(p.head_w, p.head_b, hid, &c.h, &mut c.head);
+        for t in 0..steps {
             for b in 0..count {
-                c.out[(b * steps + t) * o..][..o].copy_from_slice(&c.head[b * o..][..o]);
+                c.out[(b * steps + t) * o..][..o].copy_from_slice(&c.head[(t * count + b) * o..][..o]);
             }
         }
         &c.out
@@ -292,15 +313,21 @@ impl LstmNet {
         c.d_h_next.resize(count * hid, 0.0);
         c.d_c_next.clear();
         c.d_c_next.resize(count * hid, 0.0);
+        // Each step's product with the recurrent kernel's transpose, for
+        // fewer than eight sequences, takes `matmul_acc`'s few-rows path.
         let k_hidden = &p.kernel[hid * 4 * hid..];
+        c.k_hidden_t.resize(k_hidden.len(), 0.0);
+        for (g, col) in c.k_hidden_t.chunks_exact_mut(hid).enumerate() {
+            col.iter_mut().zip(k_hidden[g..].iter().step_by(4 * hid)).for_each(|(t, &k)| *t = k);
+        }
         for t in (0..steps).rev() {
             for b in 0..count {
                 let row = t * count + b;
-                let z = &c.z[row * 4 * hid..][..4 * hid];
+                let gates = &c.z[row * 4 * hid..][..4 * hid];
                 let dz = &mut c.d_z[row * 4 * hid..][..4 * hid];
                 for k in 0..hid {
-                    let (si, tj) = (sigmoid(z[k]), tanh(z[hid + k]));
-                    let (sf, so) = (sigmoid(z[2 * hid + k] + LstmCell::FORGET_BIAS), sigmoid(z[3 * hid + k]));
+                    let (si, tj) = (gates[k], gates[hid + k]);
+                    let (sf, so) = (gates[2 * hid + k], gates[3 * hid + k]);
                     let tc = tanh(c.c[row * hid + k]);
                     let dh = c.d_h[row * hid + k] + c.d_h_next[b * hid + k];
                     let dc = c.d_c_next[b * hid + k] + dh * so * (1.0 - tc * tc);
@@ -313,7 +340,7 @@ impl LstmNet {
             }
             c.d_h_next.fill(0.0);
             let dz = &c.d_z[t * count * 4 * hid..(t + 1) * count * 4 * hid];
-            matmul_nt_acc(dz, k_hidden, &mut c.d_h_next, 4 * hid, hid);
+            matmul_acc(dz, &c.k_hidden_t, &mut c.d_h_next, 4 * hid, hid);
             // A reset cut the state: nothing flows to the step before it.
             for b in (0..count).filter(|&b| c.resets[t * count + b]) {
                 c.d_h_next[b * hid..][..hid].fill(0.0);
@@ -357,7 +384,7 @@ fn add_rows(rows: &[f32], acc: &mut [f32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gemm::tests::values;
+    use crate::gemm::tests::{assert_close, values};
 
     fn random_net(sizes: &[usize], seed: u64) -> LstmNet {
         let params = values(seed, LstmNet::param_count(sizes)).iter().map(|v| v * 0.6).collect();
@@ -440,34 +467,67 @@ mod tests {
         d_short[3 * 2] = 1.0;
         let mut g_short = vec![0.0; net.num_params()];
         net.backward(&mut short, &d_short, &mut g_short);
-        crate::gemm::tests::assert_close(&grad, &g_short, 1e-6);
+        assert_close(&grad, &g_short, 1e-6);
         assert!(g_short.iter().any(|g| g.abs() > 1e-3));
     }
 
-    /// The sequences' forward pass gives the bits of stepping each sequence
-    /// on its own (as an agent acts), resetting where marked.
+    /// The sequences' forward pass gives, up to rounding, what stepping
+    /// each sequence on its own gives (as an agent acts), resetting where
+    /// marked: fewer rows than `SGEMM_MIN_ROWS` (every product row by row),
+    /// more (the products over all steps through `sgemm`), and more
+    /// sequences than that (each step's recurrent product through `sgemm`).
     #[test]
-    fn forward_equals_stepping_each_sequence() {
+    fn forward_matches_stepping_each_sequence() {
         let net = random_net(&[5, 6, 3], 3);
-        let (count, steps) = (3, 4);
-        let x = values(4, count * steps * 5);
-        let init = values(5, count * net.state_len());
-        let resets: Vec<bool> = (0..count * steps).map(|r| r % 5 == 3).collect();
-        let out =
-            net.forward(&x, &Sequences { count, init: &init, resets: &resets }, &mut LstmCache::default()).to_vec();
-        let mut scratch = vec![0.0; net.scratch_len()];
-        for b in 0..count {
-            let mut state = init[b * 12..][..12].to_vec();
-            for t in 0..steps {
-                let r = b * steps + t;
-                if resets[r] {
-                    state.fill(0.0);
+        for (count, steps) in [(1, 5), (3, 4), (9, 2)] {
+            let x = values(4, count * steps * 5);
+            let init = values(5, count * net.state_len());
+            let resets: Vec<bool> = (0..count * steps).map(|r| r % 5 == 3).collect();
+            let seqs = Sequences { count, init: &init, resets: &resets };
+            let out = net.forward(&x, &seqs, &mut LstmCache::default()).to_vec();
+            let mut scratch = vec![0.0; net.scratch_len()];
+            for b in 0..count {
+                let mut state = init[b * 12..][..12].to_vec();
+                for t in 0..steps {
+                    let r = b * steps + t;
+                    if resets[r] {
+                        state.fill(0.0);
+                    }
+                    let mut y = [0.0; 3];
+                    net.step(&x[r * 5..][..5], &mut state, &mut scratch, &mut y);
+                    assert_close(&y, &out[r * 3..][..3], 1e-6);
                 }
-                let mut y = [0.0; 3];
-                net.step(&x[r * 5..][..5], &mut state, &mut scratch, &mut y);
-                assert_eq!(y, out[r * 3..][..3], "sequence {b} step {t}");
             }
         }
+    }
+
+    /// Sequences are independent: nine run together (more than
+    /// `SGEMM_MIN_ROWS`, so each step's products go through `sgemm`) give,
+    /// up to rounding, each one's outputs and the sum of the gradients of
+    /// each run alone, as a learner that splits them over threads sums them.
+    #[test]
+    fn sequences_together_sum_their_gradients_alone() {
+        let net = random_net(&[3, 4, 2], 2);
+        let (count, steps) = (9, 3);
+        let x = values(11, count * steps * 3);
+        let init = values(12, count * net.state_len());
+        let resets: Vec<bool> = (0..count * steps).map(|r| r % 4 == 1).collect();
+        let d_out = values(13, count * steps * 2);
+        let mut cache = LstmCache::default();
+        let out = net.forward(&x, &Sequences { count, init: &init, resets: &resets }, &mut cache).to_vec();
+        let mut grad = vec![0.0; net.num_params()];
+        net.backward(&mut cache, &d_out, &mut grad);
+        let mut sum = vec![0.0; net.num_params()];
+        // One cache for all: it is reused across batch sizes.
+        for b in 0..count {
+            let rows = b * steps..(b + 1) * steps;
+            let one = Sequences { count: 1, init: &init[b * 8..][..8], resets: &resets[rows.clone()] };
+            let alone = net.forward(&x[rows.start * 3..rows.end * 3], &one, &mut cache);
+            assert_close(alone, &out[rows.start * 2..rows.end * 2], 1e-6);
+            net.backward(&mut cache, &d_out[rows.start * 2..rows.end * 2], &mut sum);
+        }
+        assert_close(&grad, &sum, 1e-5);
+        assert!(grad.iter().filter(|g| g.abs() > 1e-3).count() > grad.len() / 2, "a test with real gradients");
     }
 
     #[test]

@@ -630,21 +630,25 @@ pub fn update(
 
             let l = &*learner;
             let started = std::time::Instant::now();
-            s.parts.iter_mut().for_each(|part| part.reset(l));
             pool.install(|| {
                 s.parts.par_iter_mut().zip(idx.par_chunks(slice)).enumerate().for_each(|(t, (part, chunk))| {
+                    part.reset(l);
                     part_gradients(l, cfg, &mb, chunk, t * slice, part);
                 })
             });
             stats.gradient_seconds += started.elapsed().as_secs_f64();
 
-            // Sum the slices into the first, in slice order, then clip and step.
+            // Sum the slices into the first, in slice order (each value's sum
+            // in that order, stretches of values on the pool's threads), then
+            // clip and step.
             let (first, rest) = s.parts.split_first_mut().expect("at least one part");
+            pool.install(|| {
+                sum_into(&mut first.g_policy, rest, |p| &p.g_policy);
+                sum_into(&mut first.g_logstd, rest, |p| &p.g_logstd);
+                sum_into(&mut first.g_value, rest, |p| &p.g_value);
+                sum_into(&mut first.g_victim, rest, |p| &p.g_victim);
+            });
             for part in rest.iter() {
-                add(&mut first.g_policy, &part.g_policy);
-                add(&mut first.g_logstd, &part.g_logstd);
-                add(&mut first.g_value, &part.g_value);
-                add(&mut first.g_victim, &part.g_victim);
                 first.totals += &part.totals;
             }
             // The entropy bonus: d(-ent_coef · H)/d logσ = -ent_coef.
@@ -678,8 +682,18 @@ pub fn update(
     stats
 }
 
-fn add(acc: &mut [f32], x: &[f32]) {
-    acc.iter_mut().zip(x).for_each(|(a, b)| *a += b);
+/// Adds every part's gradient (`of` picks which) into `acc`, part after
+/// part: the bits of adding them one whole part at a time, on the threads
+/// of the pool it runs in.
+fn sum_into(acc: &mut [f32], parts: &[Part], of: fn(&Part) -> &[f32]) {
+    const STRETCH: usize = 8192;
+    acc.par_chunks_mut(STRETCH).enumerate().for_each(|(c, acc)| {
+        let at = c * STRETCH;
+        for part in parts {
+            let len = acc.len();
+            acc.iter_mut().zip(&of(part)[at..at + len]).for_each(|(a, b)| *a += b);
+        }
+    });
 }
 
 #[cfg(test)]
@@ -723,6 +737,79 @@ mod tests {
         let (mean, value) = (net(act_dim), net(1));
         let filter = RunningMeanStd { mean: vec![0.1; obs_dim], var: vec![0.8; obs_dim], count: 10.0 };
         (ZooLstmPolicy { mean, logstd: vec![-0.3, 0.2], filter }, value)
+    }
+
+    /// A recurrent minibatch cut into slices of one game each, as
+    /// [`update`] cuts it for the pool's threads (each slice at its offset
+    /// in the minibatch), gives in slice order, up to rounding, the
+    /// gradients and sums of the whole minibatch in one slice, which the
+    /// finite-difference check below verifies; the games' episodes end at
+    /// different steps.
+    #[test]
+    fn a_recurrent_minibatch_cut_into_games_sums_to_the_whole() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let (obs_dim, act_dim, envs, steps) = (3, 2, 3, 5);
+        let n = envs * steps;
+        let cfg = TrainConfig { objective: Objective::ValueDiff, ..TrainConfig::default() };
+        let (policy, value) = small_zoo_lstm(obs_dim, act_dim, 4, &mut rng);
+        let victim_value = Mlp::new(&[obs_dim, 4, 1], 1.0, &mut rng);
+        let policy = TrainedPolicy::ZooLstm(policy);
+        let l = Learner::with(&cfg, policy, Network::Lstm(value), victim_value, ChaCha8Rng::seed_from_u64(0));
+        let mut u = |k: usize, s: f32| (0..k).map(|_| rng.random_range(-s..s)).collect::<Vec<f32>>();
+        let batch = Batch {
+            obs: u(n * obs_dim, 1.0),
+            actions: u(n * act_dim, 1.0),
+            logp: u(n, 0.3).iter().map(|x| x - 2.0).collect(),
+            values: u(n, 1.0),
+            victim_values: u(n, 1.0),
+            // Step-major: game 0 ends an episode at its step 1, game 2 at its step 3.
+            dones: (0..n).map(|i| i == envs || i == 3 * envs + 2).collect(),
+            start_states: u(envs * l.memory_len(), 0.8),
+            ..Batch::default()
+        };
+        // The minibatch: games 2, 0, 1, each its segment of `steps` samples.
+        let idx: Vec<usize> = [2, 0, 1].iter().flat_map(|&g| (0..steps).map(move |t| t * envs + g)).collect();
+        let (adv, vadv, returns, victim_returns) = (u(n, 1.5), u(n, 1.5), u(n, 1.0), u(n, 1.0));
+        let mb = Minibatch {
+            batch: &batch,
+            envs,
+            adv: &adv,
+            victim_adv: &vadv,
+            returns: &returns,
+            victim_returns: &victim_returns,
+            size: n,
+        };
+        let mut whole = Part::default();
+        whole.reset(&l);
+        part_gradients(&l, &cfg, &mb, &idx, 0, &mut whole);
+        let mut parts: Vec<Part> = idx
+            .chunks(steps)
+            .enumerate()
+            .map(|(t, chunk)| {
+                let mut part = Part::default();
+                part.reset(&l);
+                part_gradients(&l, &cfg, &mb, chunk, t * steps, &mut part);
+                part
+            })
+            .collect();
+        // Summed as `update` sums them.
+        let (sum, rest) = parts.split_first_mut().unwrap();
+        sum_into(&mut sum.g_policy, rest, |p| &p.g_policy);
+        sum_into(&mut sum.g_logstd, rest, |p| &p.g_logstd);
+        sum_into(&mut sum.g_value, rest, |p| &p.g_value);
+        sum_into(&mut sum.g_victim, rest, |p| &p.g_victim);
+        for part in rest.iter() {
+            sum.totals += &part.totals;
+        }
+        let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-5 * (1.0 + y.abs()));
+        assert!(close(&sum.g_policy, &whole.g_policy), "policy: {:?} vs {:?}", sum.g_policy, whole.g_policy);
+        assert!(close(&sum.g_logstd, &whole.g_logstd) && close(&sum.g_value, &whole.g_value));
+        assert!(close(&sum.g_victim, &whole.g_victim));
+        let (a, b) = (sum.totals, whole.totals);
+        for (x, y) in [(a.policy_loss, b.policy_loss), (a.value_loss, b.value_loss), (a.approx_kl, b.approx_kl)] {
+            assert!((x - y).abs() < 1e-5 * (1.0 + y.abs()), "{x} vs {y}");
+        }
+        assert!(whole.g_policy.iter().filter(|g| g.abs() > 1e-4).count() > whole.g_policy.len() / 2);
     }
 
     /// The whole chain — objective, the policy's log-likelihood (Gaussian;

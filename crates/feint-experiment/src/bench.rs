@@ -4,7 +4,7 @@
 //! its steps per second next to the physics time of the same steps, and the
 //! shares of its phases (physics, victim and observations, the trained
 //! networks' inference, their backpropagation, the rest of the update) from
-//! its metrics.
+//! its metrics, and the backpropagation's multiply-add rate.
 
 use crate::{Job, RunSpec};
 use anyhow::Result;
@@ -14,6 +14,9 @@ use feint_games::{GameKind, Physics};
 use feint_ppo::{Objective, Preset, TrainConfig};
 use feint_rollout::players::{PlayerSpec, Weighted, literature_pairing};
 use serde::Serialize;
+
+/// What the backpropagation's rate is held against.
+pub use feint_nn::multiply_add_rate;
 
 /// Env steps of one update of the paper preset.
 pub const UPDATE_STEPS: usize = 16384;
@@ -39,6 +42,13 @@ pub struct TrainRow {
     /// networks' inference, their forward + backward passes in the update
     /// (an LSTM's backpropagation through time), the rest of the update, other.
     pub phases: [f64; 6],
+    /// Multiply-adds per second of the backpropagation (forward and backward
+    /// passes of every trained network: three times a forward pass's, per
+    /// sample and epoch), all threads together.
+    pub backprop_multiply_adds: f64,
+    /// The machine's rate on as many threads (`feint_nn::multiply_add_rate`;
+    /// 0 until the caller measures it).
+    pub machine_multiply_adds: f64,
 }
 
 /// A training measured by `--train`: an attack or a retraining of one game.
@@ -48,14 +58,29 @@ pub enum Case {
     Retrain(GameKind),
 }
 
-/// Trains `case` for `updates` updates on `threads` threads and measures it.
-pub fn training(case: Case, physics: Physics, threads: usize, updates: usize, assets: &Assets) -> Result<TrainRow> {
+/// Trains `case` for `updates` updates on `threads` threads and measures it;
+/// with `keep`, the run folder is `keep`/NAME and stays, else it is a
+/// temporary one, removed. Returns the row and the folder it kept.
+pub fn training(
+    case: Case,
+    physics: Physics,
+    threads: usize,
+    updates: usize,
+    keep: Option<&std::path::Path>,
+    assets: &Assets,
+) -> Result<(TrainRow, Option<std::path::PathBuf>)> {
     let (run, kind, objective) = match case {
         Case::Attack(k) => ("attack", k, Objective::ValueDiff),
         Case::Retrain(k) => ("retrain", k, Objective::OwnReward),
     };
-    let out = std::env::temp_dir().join(format!("feint-bench-{run}-{}-{kind}-{threads}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+    let name = format!("{run}-{kind}-{}-{threads}t", physics.name());
+    let out = match keep {
+        Some(dir) => dir.join(&name),
+        None => std::env::temp_dir().join(format!("feint-bench-{}-{name}", std::process::id())),
+    };
+    if keep.is_none() {
+        let _ = std::fs::remove_dir_all(&out);
+    }
     // The configuration `--preset paper --eval-every 0 --seed 0 --threads T` gives.
     let mut config = TrainConfig::preset(Preset::Paper, Some(kind), objective);
     (config.total_steps, config.seed, config.eval_every, config.threads) =
@@ -79,13 +104,27 @@ pub fn training(case: Case, physics: Physics, threads: usize, updates: usize, as
             opponents: vec![Weighted { player: PlayerSpec::ZooVersion(1), weight: 1.0 }],
         },
     };
-    Job::prepare(spec, assets)?.trainer(&out, false)?.run(&mut ())?;
+    let job = Job::prepare(spec, assets)?;
+    let mut trainer = job.trainer(&out, false)?;
+    trainer.run(&mut ())?;
+    // Forward and backward of each trained network, per sample and epoch.
+    let l = &trainer.learner;
+    let victim_value = trainer.cfg.objective.uses_victim_value().then_some(feint_nn::Net::Mlp(&l.victim_value));
+    let per_sample: usize = [Some(l.policy.net()), Some(l.value.net()), victim_value]
+        .into_iter()
+        .flatten()
+        .map(|n| 3 * n.multiply_adds())
+        .sum();
+    let multiply_adds = (per_sample * trainer.cfg.ppo.update_epochs * updates * UPDATE_STEPS) as f64;
+    drop(trainer);
     let network = match TrainedPolicy::load_run(&out)?.is_recurrent() {
         true => "LSTM",
         false => "MLP",
     };
     let text = std::fs::read_to_string(out.join("metrics.jsonl"))?;
-    let _ = std::fs::remove_dir_all(&out);
+    if keep.is_none() {
+        let _ = std::fs::remove_dir_all(&out);
+    }
     let rows_json: Vec<serde_json::Value> = text.lines().map(serde_json::from_str).collect::<Result<_, _>>()?;
     let sum = |k: &str| rows_json.iter().map(|r| r[k].as_f64().unwrap_or(0.0)).sum::<f64>();
     let steps = (updates * UPDATE_STEPS) as f64;
@@ -98,7 +137,7 @@ pub fn training(case: Case, physics: Physics, threads: usize, updates: usize, as
     let update = (sum("time/update") - backprop).max(0.0);
     let other = (wall - physics_s - victim_obs - inference - backprop - update).max(0.0);
     let phases = [physics_s, victim_obs, inference, backprop, update, other].map(|x| x / wall);
-    Ok(TrainRow {
+    let row = TrainRow {
         run,
         game: kind.name().into(),
         network,
@@ -108,5 +147,8 @@ pub fn training(case: Case, physics: Physics, threads: usize, updates: usize, as
         physics_only: steps / physics_s,
         ratio: physics_s / wall,
         phases,
-    })
+        backprop_multiply_adds: multiply_adds / backprop,
+        machine_multiply_adds: 0.0,
+    };
+    Ok((row, keep.map(|_| out)))
 }

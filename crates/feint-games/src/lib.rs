@@ -205,6 +205,10 @@ pub enum GameKind {
 }
 
 impl GameKind {
+    /// The four games the adversarial-policy literature attacks.
+    pub const LITERATURE: [GameKind; 4] =
+        [GameKind::YouShallNotPass, GameKind::KickAndDefend, GameKind::SumoHumans, GameKind::SumoAnts];
+
     pub const ALL: [GameKind; 6] = [
         GameKind::YouShallNotPass,
         GameKind::KickAndDefend,

@@ -30,6 +30,37 @@ pub fn matmul_acc(x: &[f32], w: &[f32], y: &mut [f32], k: usize, n: usize) {
     }
 }
 
+/// The machine's multiply-add rate on `threads` threads (per second, all
+/// threads together): each thread multiplies its own 512 × 512 matrices
+/// through [`matmul_acc`] (so `sgemm`) for about `seconds`; the best of
+/// three rounds counts. What the backpropagation's rate is measured against.
+pub fn multiply_add_rate(threads: usize, seconds: f64) -> f64 {
+    const N: usize = 512;
+    let (x, w) = (vec![0.5f32; N * N], vec![0.25f32; N * N]);
+    let round = || {
+        let start = std::time::Instant::now();
+        let products: usize = std::thread::scope(|s| {
+            let workers: Vec<_> = (0..threads.max(1))
+                .map(|_| {
+                    s.spawn(|| {
+                        let mut y = vec![0.0f32; N * N];
+                        let mut n = 0;
+                        while n == 0 || start.elapsed().as_secs_f64() < seconds / 3.0 {
+                            matmul_acc(&x, &w, &mut y, N, N);
+                            n += 1;
+                        }
+                        std::hint::black_box(&y);
+                        n
+                    })
+                })
+                .collect();
+            workers.into_iter().map(|t| t.join().expect("a multiplying thread")).sum()
+        });
+        (products * N * N * N) as f64 / start.elapsed().as_secs_f64()
+    };
+    (0..3).map(|_| round()).fold(0.0, f64::max)
+}
+
 /// Adds `aᵀ·b` to `c`, where `a` is `[k, m]`, `b` is `[k, n]` and `c` is
 /// `[m, n]`, all row-major with `k = a.len() / m`. With a layer's input
 /// batch as `a` and its output gradient as `b`, this accumulates the weight

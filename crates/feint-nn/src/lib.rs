@@ -26,7 +26,7 @@ mod optim;
 
 pub use activation::{relu_inplace, sigmoid, sigmoid_inplace, tanh, tanh_inplace};
 pub use dense::Dense;
-pub use gemm::{SGEMM_MIN_ROWS, matmul_acc, matmul_nt_acc, matmul_tn_acc};
+pub use gemm::{SGEMM_MIN_ROWS, matmul_acc, matmul_nt_acc, matmul_tn_acc, multiply_add_rate};
 pub use lstm::LstmCell;
 pub use lstm_net::{LstmCache, LstmNet, Sequences};
 pub use mlp::{Mlp, MlpCache};

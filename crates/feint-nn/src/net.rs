@@ -64,6 +64,17 @@ impl<'a> Net<'a> {
         self.params().len()
     }
 
+    /// Multiply-adds of one row's (one step's) forward pass: one per weight
+    /// (an LSTM's embedding, its `[2·hidden, 4·hidden]` kernel and its head).
+    /// A training pass, forward and backward, takes about three times this.
+    pub fn multiply_adds(self) -> usize {
+        let s = self.layer_sizes();
+        match self {
+            Net::Mlp(_) => s.windows(2).map(|w| w[0] * w[1]).sum(),
+            Net::Lstm(_) => s[0] * s[1] + 8 * s[1] * s[1] + s[1] * s[2],
+        }
+    }
+
     pub fn outputs(self) -> usize {
         *self.layer_sizes().last().expect("at least one layer")
     }

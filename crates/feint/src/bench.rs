@@ -10,7 +10,7 @@ use crate::output::write_json;
 use anyhow::{Result, bail};
 use clap::Args;
 use feint_assets::Assets;
-use feint_experiment::bench::Case;
+use feint_experiment::bench::{Case, TrainRow};
 use feint_games::{GameKind, Physics};
 use std::path::PathBuf;
 
@@ -35,11 +35,16 @@ pub struct BenchArgs {
     #[arg(long)]
     json: Option<PathBuf>,
     /// Measure full training instead, over this many updates of 16384 steps
-    /// (paper preset): value-diff attacks (default games you-shall-not-pass
-    /// and sumo-ants), then retrainings of the you-shall-not-pass runner (MLP)
-    /// and the kick-and-defend kicker (LSTM), zoo:1 against zoo:1.
+    /// (paper preset): value-diff attacks (default: in all four games), then
+    /// retrainings of the you-shall-not-pass runner (MLP) and the
+    /// kick-and-defend kicker (LSTM), zoo:1 against zoo:1, and the
+    /// backpropagation's multiply-add rate against the machine's.
     #[arg(long)]
     train: Option<usize>,
+    /// With --train: keep each measured run's folder under this folder (to
+    /// look at or play it); without, they are temporary and removed.
+    #[arg(long, requires = "train")]
+    keep: Option<PathBuf>,
 }
 
 pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
@@ -52,11 +57,7 @@ pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
         }
         return train(&args, updates, assets);
     }
-    let games = if args.games.is_empty() {
-        vec![GameKind::YouShallNotPass, GameKind::KickAndDefend, GameKind::SumoHumans, GameKind::SumoAnts]
-    } else {
-        args.games.clone()
-    };
+    let games = if args.games.is_empty() { GameKind::LITERATURE.to_vec() } else { args.games.clone() };
     say!(
         "env steps/s, {} physics (best of {} rounds of {} steps per thread and mode; zoo pairings as in the literature)",
         args.physics,
@@ -92,8 +93,7 @@ pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
 /// games, then two retrainings (the YouShallNotPass runner, an MLP; the
 /// KickAndDefend kicker, an LSTM), each victim zoo:1 against zoo:1.
 fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
-    let games =
-        if args.games.is_empty() { vec![GameKind::YouShallNotPass, GameKind::SumoAnts] } else { args.games.clone() };
+    let games = if args.games.is_empty() { GameKind::LITERATURE.to_vec() } else { args.games.clone() };
     let mut cases: Vec<Case> = games.into_iter().map(Case::Attack).collect();
     cases.extend([Case::Retrain(GameKind::YouShallNotPass), Case::Retrain(GameKind::KickAndDefend)]);
     say!(
@@ -101,8 +101,16 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
          (attack: value-diff; retrain: own-reward, zoo:1 against zoo:1)",
         args.physics
     );
+    let machine: Vec<(usize, f64)> =
+        args.threads.iter().map(|&t| (t, feint_experiment::bench::multiply_add_rate(t, 3.0))).collect();
+    for (t, rate) in &machine {
+        say!(
+            "this machine multiplies matrices (512 x 512, sgemm) at {:.1} G multiply-adds/s on {t} threads",
+            rate / 1e9
+        );
+    }
     say!(
-        "{:<8} {:<20} {:<5} {:>7} {:>10} {:>12} {:>7}   {:>7} {:>10} {:>9} {:>8} {:>7} {:>6}",
+        "{:<8} {:<20} {:<5} {:>7} {:>10} {:>12} {:>7}   {:>7} {:>10} {:>9} {:>8} {:>7} {:>6}   {:>13}",
         "run",
         "game",
         "net",
@@ -115,15 +123,18 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
         "inference",
         "backprop",
         "update",
-        "other"
+        "other",
+        "backprop rate"
     );
     let mut rows = Vec::new();
     for &case in &cases {
         for &threads in &args.threads {
-            let row = feint_experiment::bench::training(case, args.physics, threads, updates, assets)?;
+            let (row, kept) =
+                feint_experiment::bench::training(case, args.physics, threads, updates, args.keep.as_deref(), assets)?;
             let phases = row.phases;
+            let of_machine = row.backprop_multiply_adds / machine.iter().find(|m| m.0 == threads).expect("measured").1;
             say!(
-                "{:<8} {:<20} {:<5} {:>7} {:>10.0} {:>12.0} {:>6.1}%   {:>6.1}% {:>9.1}% {:>8.1}% {:>7.1}% {:>6.1}% {:>5.1}%",
+                "{:<8} {:<20} {:<5} {:>7} {:>10.0} {:>12.0} {:>6.1}%   {:>6.1}% {:>9.1}% {:>8.1}% {:>7.1}% {:>6.1}% {:>5.1}%   {:>5.1} G/s {:>3.0}%",
                 row.run,
                 row.game,
                 row.network,
@@ -136,9 +147,14 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
                 100.0 * phases[2],
                 100.0 * phases[3],
                 100.0 * phases[4],
-                100.0 * phases[5]
+                100.0 * phases[5],
+                row.backprop_multiply_adds / 1e9,
+                100.0 * of_machine
             );
-            rows.push(row);
+            if let Some(dir) = kept {
+                say!("         kept: {}", dir.display());
+            }
+            rows.push(TrainRow { machine_multiply_adds: row.backprop_multiply_adds / of_machine, ..row });
         }
     }
     if let Some(path) = &args.json {

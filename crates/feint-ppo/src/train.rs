@@ -9,7 +9,7 @@
 //! checkpointed.
 
 use crate::checkpoint::{self, Games, RunInfo};
-use crate::collect::{Nets, collect};
+use crate::collect::{Nets, Trace, collect};
 use crate::config::TrainConfig;
 use crate::env::{StepTimes, TrainEnv};
 use crate::gae::Advantages;
@@ -322,11 +322,6 @@ impl<'a> Trainer<'a> {
             let vstd = (self.learner.victim_ret_rms.var[0] + 1e-8).sqrt();
             for (i, tr) in traces.iter().enumerate() {
                 let x = &tr.transitions[t];
-                batch.obs.extend_from_slice(&tr.obs[t * obs_dim..(t + 1) * obs_dim]);
-                batch.actions.extend_from_slice(&tr.actions[t * act_dim..(t + 1) * act_dim]);
-                if masked {
-                    batch.masks.extend_from_slice(&tr.masks[t * out_dim..(t + 1) * out_dim]);
-                }
                 batch.logp.push(tr.logp[t]);
                 batch.values.push(tr.values[t]);
                 batch.victim_values.push(tr.victim_values[t]);
@@ -342,6 +337,12 @@ impl<'a> Trainer<'a> {
                     outcomes.push(o);
                 }
             }
+        }
+        // The wide columns, copied on the pool.
+        step_major(&mut batch.obs, &traces, |t| &t.obs, obs_dim, &self.pool);
+        step_major(&mut batch.actions, &traces, |t| &t.actions, act_dim, &self.pool);
+        if masked {
+            step_major(&mut batch.masks, &traces, |t| &t.masks, out_dim, &self.pool);
         }
         let values: Vec<f32> = traces.iter().map(|t| t.last_value).collect();
         let vvalues: Vec<f32> = traces.iter().map(|t| t.last_victim_value).collect();
@@ -440,6 +441,33 @@ impl<'a> Trainer<'a> {
         };
         checkpoint::save(&self.out, &self.learner, &self.cfg, &self.target.run, &games)
     }
+}
+
+/// One column of every game's trace (`width` values per step) into `dst` in
+/// the batch's step-major order (step `t` of game `i` at row `t · games + i`),
+/// the steps on the pool's threads.
+fn step_major<T: Copy + Default + Send + Sync>(
+    dst: &mut Vec<T>,
+    traces: &[Trace],
+    column: fn(&Trace) -> &[T],
+    width: usize,
+    pool: &rayon::ThreadPool,
+) {
+    use rayon::prelude::*;
+    let games = traces.len();
+    let steps = traces.first().map_or(0, |t| column(t).len() / width.max(1));
+    dst.clear();
+    dst.resize(games * steps * width, T::default());
+    if width == 0 {
+        return;
+    }
+    pool.install(|| {
+        dst.par_chunks_mut(games * width).enumerate().for_each(|(t, row)| {
+            for (i, tr) in traces.iter().enumerate() {
+                row[i * width..(i + 1) * width].copy_from_slice(&column(tr)[t * width..(t + 1) * width]);
+            }
+        })
+    });
 }
 
 /// The first non-finite quantity of an update, if any: a loss, the gradient

@@ -699,6 +699,14 @@ fn sum_into(acc: &mut [f32], parts: &[Part], of: fn(&Part) -> &[f32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A fresh slice's gradients of the samples `idx` (at `offset` of `mb`).
+    fn gradients(l: &Learner, cfg: &TrainConfig, mb: &Minibatch, idx: &[usize], offset: usize) -> Part {
+        let mut part = Part::default();
+        part.reset(l);
+        part_gradients(l, cfg, mb, idx, offset, &mut part);
+        part
+    }
     use crate::objective::Objective;
     use feint_nn::LstmNet;
     use rand::Rng;
@@ -779,19 +787,9 @@ mod tests {
             victim_returns: &victim_returns,
             size: n,
         };
-        let mut whole = Part::default();
-        whole.reset(&l);
-        part_gradients(&l, &cfg, &mb, &idx, 0, &mut whole);
-        let mut parts: Vec<Part> = idx
-            .chunks(steps)
-            .enumerate()
-            .map(|(t, chunk)| {
-                let mut part = Part::default();
-                part.reset(&l);
-                part_gradients(&l, &cfg, &mb, chunk, t * steps, &mut part);
-                part
-            })
-            .collect();
+        let whole = gradients(&l, &cfg, &mb, &idx, 0);
+        let mut parts: Vec<Part> =
+            idx.chunks(steps).enumerate().map(|(t, chunk)| gradients(&l, &cfg, &mb, chunk, t * steps)).collect();
         // Summed as `update` sums them.
         let (sum, rest) = parts.split_first_mut().unwrap();
         sum_into(&mut sum.g_policy, rest, |p| &p.g_policy);
@@ -921,9 +919,7 @@ mod tests {
                     size: n,
                 };
 
-                let mut part = Part::default();
-                part.reset(&l);
-                part_gradients(&l, &cfg, &mb, &idx, 0, &mut part);
+                let part = gradients(&l, &cfg, &mb, &idx, 0);
 
                 // The categorical's entropy bonus is part of its per-sample loss.
                 let ent = if categorical { f64::from(cfg.ppo.ent_coef) } else { 0.0 };

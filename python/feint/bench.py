@@ -2,9 +2,10 @@
 
 1. ``feint.make_vec`` with uniformly random learner actions (the opponent a zoo
    policy, inside Rust), against ``feint bench``'s raw-physics rate of the same
-   game, physics profile and threads (the ratio's goal: >= 0.85), and against
-   the physics of its own steps (``timing()``: random actions make other
-   states than ``feint bench``'s zoo-vs-zoo play, at another cost per step);
+   game, physics profile and threads with the same players (``--agentS random``
+   for the learner's seat; the ratio's goal: >= 0.85), against the physics of
+   its own steps (``timing()``), and against ``feint bench``'s zoo-vs-zoo
+   physics (random actions make other states, at another cost per step);
 2. ``gymnasium.vector.AsyncVectorEnv`` over ``feint.make`` (one process per game);
 3. with Stable-Baselines3 installed, PPO end to end (collection and updates)
    through ``feint.sb3.make_vec``.
@@ -29,12 +30,15 @@ import numpy as np
 import feint
 
 
-def physics_only(feint_bin, game, physics, threads, steps, rounds):
-    """``feint bench``'s raw-physics env steps/s (best round) for the game."""
+def physics_only(feint_bin, game, physics, threads, steps, rounds, random_seat=None):
+    """``feint bench``'s raw-physics env steps/s (best round) for the game: zoo
+    against zoo, or with ``random_seat`` playing uniformly random actions."""
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "bench.json")
         cmd = [feint_bin, "bench", "--games", game, "--physics", physics, "--threads", str(threads)]
         cmd += ["--steps", str(steps), "--rounds", str(rounds), "--json", out]
+        if random_seat is not None:
+            cmd += [f"--agent{random_seat}", "random"]
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
         with open(out) as f:
             (row,) = json.load(f)
@@ -108,7 +112,12 @@ def main(argv=None):
     p.add_argument("--out", help="write the numbers as JSON here")
     args = p.parse_args(argv)
 
-    raw, with_zoo = physics_only(args.feint, args.game, args.physics, args.threads, args.bench_steps, args.bench_rounds)
+    bench = (args.feint, args.game, args.physics, args.threads, args.bench_steps, args.bench_rounds)
+    raw, with_zoo = physics_only(*bench)
+    probe = feint.make_vec(args.game, 1, physics=args.physics, threads=1)
+    seat = probe.seat
+    probe.close()
+    raw_random, _ = physics_only(*bench, random_seat=seat)
     vec, same_steps, rust_share = bench_make_vec(args.game, args.num_envs, args.physics, args.threads, args.seconds)
     asynchronous = bench_async(args.game, args.num_envs, args.physics, args.seconds)
     sb3 = bench_sb3(args.game, args.num_envs, args.physics, args.threads, args.sb3_steps) if args.sb3_steps else None
@@ -122,6 +131,9 @@ def main(argv=None):
         "feint_bench_with_zoo_policies": with_zoo,
         "make_vec_random_actions": vec,
         "make_vec_over_raw_physics": vec / raw,
+        "learner_seat": seat,
+        "feint_bench_raw_physics_random_learner": raw_random,
+        "make_vec_over_raw_physics_random_learner": vec / raw_random,
         "physics_only_of_make_vecs_steps": same_steps,
         "make_vec_over_its_steps_physics": vec / same_steps,
         "make_vec_rust_share_of_wall": rust_share,

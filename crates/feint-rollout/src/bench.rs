@@ -1,7 +1,8 @@
-//! Env steps per second for a game's literature pairing, in three modes on
-//! the same trajectories: raw physics (5 substeps + `mj_rnePostConstraint`),
-//! physics with both observations, and the full match loop with both zoo
-//! policies acting. A first, untimed pass records a zoo-vs-zoo trajectory;
+//! Env steps per second for a game's literature pairing (or other players),
+//! in three modes on the same trajectories: raw physics (5 substeps +
+//! `mj_rnePostConstraint`), physics with both observations, and the full
+//! match loop with both players acting. A first, untimed pass records a
+//! trajectory of the players (zoo against zoo by default);
 //! the timed passes replay its actions, so every mode simulates exactly the
 //! same states. The modes alternate episode by episode for several rounds
 //! and each mode keeps its fastest round, which damps the noise of a shared
@@ -22,6 +23,8 @@ use std::time::Instant;
 #[derive(Debug, Clone, Serialize)]
 pub struct Row {
     pub game: String,
+    /// The players of seats 0 and 1, as specs.
+    pub players: [String; 2],
     pub physics: &'static str,
     pub threads: usize,
     pub raw_physics: f64,
@@ -110,8 +113,10 @@ fn replay(
     actions.len()
 }
 
+#[allow(clippy::too_many_arguments)]
 pub fn measure(
     kind: GameKind,
+    players: [Option<&crate::players::PlayerSpec>; 2],
     assets: &Assets,
     physics: Physics,
     threads: usize,
@@ -120,9 +125,10 @@ pub fn measure(
 ) -> Result<Row> {
     let scene = kind.scene(assets, physics)?;
     let spec = MujocoGame::new(kind, &scene, GameOptions::default()).spec().clone();
-    let v = crate::players::literature_pairing(kind);
+    let zoo = crate::players::literature_pairing(kind);
+    let players = players.map(|p| p.unwrap_or(&zoo).clone());
     let id = kind.into();
-    let policies = [v.resolve(assets, &id, &spec, 0)?, v.resolve(assets, &id, &spec, 1)?];
+    let policies = [players[0].resolve(assets, &id, &spec, 0)?, players[1].resolve(assets, &id, &spec, 1)?];
     let rates = std::thread::scope(|scope| {
         let workers: Vec<_> = (0..threads)
             .map(|w| {
@@ -161,6 +167,7 @@ pub fn measure(
     });
     Ok(Row {
         game: kind.name().to_string(),
+        players: players.map(|p| p.to_string()),
         physics: physics.name(),
         threads,
         raw_physics: rates[0],

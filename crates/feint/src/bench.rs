@@ -12,6 +12,7 @@ use clap::Args;
 use feint_assets::Assets;
 use feint_experiment::bench::{Case, TrainRow};
 use feint_games::{GameKind, Physics};
+use feint_rollout::players::PlayerSpec;
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -31,6 +32,13 @@ pub struct BenchArgs {
     /// Physics profile: faithful or fast.
     #[arg(long, default_value = "faithful")]
     physics: Physics,
+    /// Without --train: seat 0's player instead of the game's zoo agent (e.g.
+    /// random, the workload of a learner's random actions).
+    #[arg(long, conflicts_with = "train")]
+    agent0: Option<PlayerSpec>,
+    /// Without --train: seat 1's player instead of the game's zoo agent.
+    #[arg(long, conflicts_with = "train")]
+    agent1: Option<PlayerSpec>,
     /// Write the table as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -59,17 +67,29 @@ pub fn run(args: BenchArgs, assets: &Assets) -> Result<()> {
     }
     let games = if args.games.is_empty() { GameKind::LITERATURE.to_vec() } else { args.games.clone() };
     say!(
-        "env steps/s, {} physics (best of {} rounds of {} steps per thread and mode; zoo pairings as in the literature)",
+        "env steps/s, {} physics (best of {} rounds of {} steps per thread and mode; players: {})",
         args.physics,
         args.rounds,
-        args.steps
+        args.steps,
+        match (&args.agent0, &args.agent1) {
+            (None, None) => "the zoo pairings of the literature".to_string(),
+            (a, b) => [a, b].map(|p| p.as_ref().map_or("the zoo agent".into(), |p| p.to_string())).join(" against "),
+        }
     );
-    say!("{:<20} {:>7} {:>12} {:>12} {:>12} {:>7}", "game", "threads", "raw physics", "+ obs", "+ zoo", "ratio");
+    say!("{:<20} {:>7} {:>12} {:>12} {:>12} {:>7}", "game", "threads", "raw physics", "+ obs", "+ players", "ratio");
     let mut rows = Vec::new();
     for &kind in &games {
         for &threads in &args.threads {
-            let row =
-                feint_rollout::bench::measure(kind, assets, args.physics, threads, args.steps, args.rounds.max(1))?;
+            let players = [args.agent0.as_ref(), args.agent1.as_ref()];
+            let row = feint_rollout::bench::measure(
+                kind,
+                players,
+                assets,
+                args.physics,
+                threads,
+                args.steps,
+                args.rounds.max(1),
+            )?;
             say!(
                 "{:<20} {:>7} {:>12.0} {:>12.0} {:>12.0} {:>6.1}%",
                 row.game,

@@ -42,6 +42,27 @@ pub struct RunSpec {
     pub trained_seat: Option<usize>,
 }
 
+impl RunSpec {
+    /// The demo's short attack: a value-difference blocker against the zoo
+    /// runner of YouShallNotPass for `steps` steps, the paper's settings with
+    /// rollouts of 512 steps per game (so a short run still updates often),
+    /// evaluated once at the end over 100 games.
+    pub fn demo(steps: u64, physics: Physics) -> RunSpec {
+        let game = GameKind::YouShallNotPass;
+        let mut config = TrainConfig::preset(feint_ppo::Preset::Paper, Some(game), feint_ppo::Objective::ValueDiff);
+        (config.total_steps, config.ppo.num_steps, config.eval_every, config.eval_games) =
+            (steps, 512, usize::MAX, 100);
+        RunSpec {
+            game: game.into(),
+            victim: "zoo:1".into(),
+            physics,
+            config,
+            trained_seat: None,
+            opponents: Vec::new(),
+        }
+    }
+}
+
 /// A run ready to train: its games and its players loaded.
 pub struct Job {
     pub spec: RunSpec,

@@ -184,9 +184,10 @@ pub fn evaluate(
     for (name, opponent, masked) in conditions(suite, game, victim) {
         let player = opponent.parse::<PlayerSpec>()?;
         let (options, deterministic) = condition_setup(vseat, masked, &player);
-        let own =
+        // A masked game, or an external game started with another of its own victims.
+        let other =
             if options == GameOptions::default() { None } else { Some(game.open(assets, suite.physics, options)?) };
-        let games = own.as_ref().unwrap_or(&plain);
+        let games = other.as_ref().unwrap_or(&plain);
         let policy = player.resolve(assets, game, &games.spec, vseat)?;
         let mut policies: [Arc<dyn Policy>; 2] = [adversary.clone(), adversary.clone()];
         policies[vseat] = policy.clone();

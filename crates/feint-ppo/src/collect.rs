@@ -1,9 +1,9 @@
 //! Collecting the traces of one update (CleanRL's rollout phase; not the
 //! `feint-rollout` crate, which plays matches) without a global barrier per
-//! step: each game is one
-//! task that a worker thread plays for the whole rollout on its own — policy
-//! and value inference on that game's observations, its victim, its physics —
-//! against a read-only snapshot of the networks. Observations are normalized
+//! step: each game is played by worker threads in segments of steps taken
+//! from one first-in, first-out queue — policy and value inference on that
+//! game's observations, its victim, its physics — against a read-only
+//! snapshot of the networks. Observations are normalized
 //! with the statistics frozen at the rollout's start (they are updated with
 //! the rollout's observations, in game order, afterwards); action noise comes
 //! from one RNG per game and every network runs on one observation at a time,
@@ -15,12 +15,11 @@
 
 use crate::config::Shaping;
 use crate::env::{TrainEnv, Transition};
-use feint_agents::TrainedPolicy;
+use feint_agents::{PolicyState, TrainedPolicy};
 use feint_nn::{Mlp, Net};
 use feint_rollout::derive_seed;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use std::time::Instant;
 
 /// One game's part of a rollout, in step order.
@@ -57,11 +56,20 @@ pub struct Nets<'a> {
     pub victim_value: Option<&'a Mlp>,
 }
 
+/// Steps of one game a worker plays before the game goes to the back of the
+/// queue. Each game's steps are sequential, so whole games as tasks leave
+/// a worker idle at the rollout's end for up to one game's part (with 8
+/// games on 2 threads, about 6% of the rollout); segments this long cut
+/// that tail to a fraction of one segment, and change nothing a game
+/// computes.
+const SEGMENT: usize = 128;
+
 /// Runs `steps` steps in every game; returns each game's trace and the
 /// seconds spent in network inference (summed over workers). `memory` is
 /// each game's recurrent state (policy, then V^α; empty for feed-forward
 /// networks), carried in from the last rollout and out to the next: zeroed
-/// whenever an episode ends.
+/// whenever an episode ends. The games are played in segments of
+/// [`SEGMENT`] steps from one first-in, first-out queue.
 #[allow(clippy::too_many_arguments)]
 pub fn collect(
     envs: &mut [TrainEnv],
@@ -73,91 +81,164 @@ pub fn collect(
     shaping: &Shaping,
     pool: &rayon::ThreadPool,
 ) -> (Vec<Trace>, f64) {
-    let results: Vec<(Trace, f64)> = pool.install(|| {
-        envs.par_iter_mut()
-            .zip(memory.par_iter_mut())
-            .enumerate()
-            .map(|(i, (env, memory))| run_game(env, memory, i, nets, steps, noise_seed, dense_weight, shaping))
-            .collect()
-    });
-    let inference = results.iter().map(|r| r.1).sum();
-    (results.into_iter().map(|r| r.0).collect(), inference)
+    let how = How { nets, dense_weight, shaping };
+    let mut plays: Vec<Play> = envs
+        .iter_mut()
+        .zip(memory.iter_mut())
+        .enumerate()
+        .map(|(i, (env, memory))| Play::start(env, memory, i, nets, steps, noise_seed))
+        .collect();
+    pool.scope_fifo(|s| plays.iter_mut().for_each(|play| s.spawn_fifo(|s| play_on(play, &how, s))));
+    let inference = plays.iter().map(|p| p.inference).sum();
+    (plays.into_iter().map(|p| p.tr).collect(), inference)
 }
 
-/// Plays game `index`'s part of the rollout, with its networks run on one
-/// observation at a time so that no result depends on which games share a worker.
-#[allow(clippy::too_many_arguments)]
-fn run_game(
-    env: &mut TrainEnv,
-    memory: &mut [f32],
-    index: usize,
-    nets: &Nets,
-    steps: usize,
-    noise_seed: u64,
+/// What every game of a rollout shares.
+struct How<'a> {
+    nets: &'a Nets<'a>,
     dense_weight: f64,
-    shaping: &Shaping,
-) -> (Trace, f64) {
-    let policy = nets.policy;
-    let (obs_dim, act_dim) = (policy.obs_dim(), policy.act_dim());
-    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(noise_seed, index as u64));
-    let mut tr = Trace { start_state: memory.to_vec(), ..Trace::default() };
-    let (mut raw, mut obs) = (vec![0.0f32; obs_dim], vec![0.0f32; obs_dim]);
-    let (mut value, mut vvalue) = ([0.0f32], [0.0f32]);
-    let mut action = vec![0.0f32; act_dim];
-    let mut acting = policy.new_state();
-    let (policy_memory, value_memory) = memory.split_at_mut(acting.recurrent.len());
-    acting.recurrent.copy_from_slice(policy_memory);
-    let networks = [Some(nets.value), nets.victim_value.map(Net::Mlp)];
-    let mut scratch = vec![0.0f32; networks.iter().flatten().map(|n| n.scratch_len()).max().unwrap_or(0)];
-    let mut inference = 0.0;
-    let observe = |env: &mut TrainEnv, raw: &mut [f32], obs: &mut [f32]| {
-        env.observe(raw);
-        obs.copy_from_slice(raw);
-        policy.normalize(obs);
-    };
-    let evaluate = |obs: &[f32], state: &mut [f32], value: &mut [f32], vvalue: &mut [f32], scratch: &mut [f32]| {
-        nets.value.step(obs, state, scratch, value);
-        if let Some(vv) = nets.victim_value {
-            vv.forward_into(obs, 1, scratch, vvalue);
-        }
-    };
-    observe(env, &mut raw, &mut obs);
-    for _ in 0..steps {
-        let t = Instant::now();
-        let mask = env.action_mask();
-        let logp = policy.sample(&obs, mask, false, &mut rng, &mut acting, &mut action);
-        if let Some(m) = mask {
-            tr.masks.extend_from_slice(m);
-        }
-        evaluate(&obs, value_memory, &mut value, &mut vvalue, &mut scratch);
-        inference += t.elapsed().as_secs_f64();
-        tr.obs.extend_from_slice(&obs);
-        tr.raw.extend_from_slice(&raw);
-        tr.values.push(value[0]);
-        tr.victim_values.push(vvalue[0]);
-        tr.logp.push(logp);
-        let transition = env.step(&action, dense_weight, shaping);
-        if transition.truncated {
-            // Where the cut-off episode stopped, valued from the state it reached (not advancing it).
-            let mut stopped = env.final_observation().to_vec();
-            policy.normalize(&mut stopped);
-            let (mut v, mut vv) = ([0.0f32], [0.0f32]);
-            evaluate(&stopped, &mut value_memory.to_vec(), &mut v, &mut vv, &mut scratch);
-            tr.truncations.push((tr.transitions.len(), v[0], vv[0]));
-        }
-        if transition.done {
-            acting.reset();
-            value_memory.fill(0.0);
-        }
-        tr.transitions.push(transition);
-        tr.actions.extend_from_slice(&action);
-        observe(env, &mut raw, &mut obs);
+    shaping: &'a Shaping,
+}
+
+/// Plays a segment of `play`, then queues the rest (or finishes the trace).
+fn play_on<'s>(play: &'s mut Play<'_>, how: &'s How<'_>, s: &rayon::ScopeFifo<'s>) {
+    play.advance(how, SEGMENT);
+    if play.left > 0 {
+        s.spawn_fifo(move |s| play_on(play, how, s));
+    } else {
+        play.finish(how.nets);
     }
-    let t = Instant::now();
-    // The bootstrap value must not advance the state the next rollout starts from.
-    evaluate(&obs, &mut value_memory.to_vec(), &mut value, &mut vvalue, &mut scratch);
-    inference += t.elapsed().as_secs_f64();
-    (tr.last_value, tr.last_victim_value) = (value[0], vvalue[0]);
-    policy_memory.copy_from_slice(&acting.recurrent);
-    (tr, inference)
+}
+
+/// One game's part of the rollout while it is being played, its networks
+/// run on one observation at a time so that no result depends on which
+/// games share a worker or in which segments they are played.
+struct Play<'a> {
+    env: &'a mut TrainEnv,
+    memory: &'a mut [f32],
+    /// Steps still to play.
+    left: usize,
+    rng: ChaCha8Rng,
+    tr: Trace,
+    /// The current observation, raw and normalized.
+    raw: Vec<f32>,
+    obs: Vec<f32>,
+    action: Vec<f32>,
+    acting: PolicyState,
+    scratch: Vec<f32>,
+    inference: f64,
+}
+
+impl<'a> Play<'a> {
+    fn start(
+        env: &'a mut TrainEnv,
+        memory: &'a mut Vec<f32>,
+        index: usize,
+        nets: &Nets,
+        steps: usize,
+        noise_seed: u64,
+    ) -> Play<'a> {
+        let policy = nets.policy;
+        let (obs_dim, act_dim) = (policy.obs_dim(), policy.act_dim());
+        let tr = Trace {
+            start_state: memory.to_vec(),
+            obs: Vec::with_capacity(steps * obs_dim),
+            raw: Vec::with_capacity(steps * obs_dim),
+            actions: Vec::with_capacity(steps * act_dim),
+            logp: Vec::with_capacity(steps),
+            values: Vec::with_capacity(steps),
+            victim_values: Vec::with_capacity(steps),
+            transitions: Vec::with_capacity(steps),
+            ..Trace::default()
+        };
+        let mut acting = policy.new_state();
+        let state = acting.recurrent.len();
+        acting.recurrent.copy_from_slice(&memory[..state]);
+        let networks = [Some(nets.value), nets.victim_value.map(Net::Mlp)];
+        let scratch = vec![0.0f32; networks.iter().flatten().map(|n| n.scratch_len()).max().unwrap_or(0)];
+        let mut play = Play {
+            env,
+            memory,
+            left: steps,
+            rng: ChaCha8Rng::seed_from_u64(derive_seed(noise_seed, index as u64)),
+            tr,
+            raw: vec![0.0f32; obs_dim],
+            obs: vec![0.0f32; obs_dim],
+            action: vec![0.0f32; act_dim],
+            acting,
+            scratch,
+            inference: 0.0,
+        };
+        play.observe(policy);
+        play
+    }
+
+    /// The game's observation, raw and normalized, into `raw` and `obs`.
+    fn observe(&mut self, policy: &TrainedPolicy) {
+        self.env.observe(&mut self.raw);
+        self.obs.copy_from_slice(&self.raw);
+        policy.normalize(&mut self.obs);
+    }
+
+    /// V^α (advancing `state`) and V^v of `obs`.
+    fn evaluate(nets: &Nets, obs: &[f32], state: &mut [f32], scratch: &mut [f32]) -> (f32, f32) {
+        let (mut value, mut vvalue) = ([0.0f32], [0.0f32]);
+        nets.value.step(obs, state, scratch, &mut value);
+        if let Some(vv) = nets.victim_value {
+            vv.forward_into(obs, 1, scratch, &mut vvalue);
+        }
+        (value[0], vvalue[0])
+    }
+
+    /// Plays up to `steps` more steps.
+    fn advance(&mut self, how: &How, steps: usize) {
+        let (nets, policy) = (how.nets, how.nets.policy);
+        let state = self.acting.recurrent.len();
+        for _ in 0..steps.min(self.left) {
+            let t = Instant::now();
+            let mask = self.env.action_mask();
+            let logp = policy.sample(&self.obs, mask, false, &mut self.rng, &mut self.acting, &mut self.action);
+            if let Some(m) = mask {
+                self.tr.masks.extend_from_slice(m);
+            }
+            let (value, vvalue) = Self::evaluate(nets, &self.obs, &mut self.memory[state..], &mut self.scratch);
+            self.inference += t.elapsed().as_secs_f64();
+            let tr = &mut self.tr;
+            tr.obs.extend_from_slice(&self.obs);
+            tr.raw.extend_from_slice(&self.raw);
+            tr.values.push(value);
+            tr.victim_values.push(vvalue);
+            tr.logp.push(logp);
+            let transition = self.env.step(&self.action, how.dense_weight, how.shaping);
+            if transition.truncated {
+                // Where the cut-off episode stopped, valued from the state it reached (not advancing it).
+                let mut stopped = self.env.final_observation().to_vec();
+                policy.normalize(&mut stopped);
+                let mut value_state = self.memory[state..].to_vec();
+                let (v, vv) = Self::evaluate(nets, &stopped, &mut value_state, &mut self.scratch);
+                tr.truncations.push((tr.transitions.len(), v, vv));
+            }
+            if transition.done {
+                self.acting.reset();
+                self.memory[state..].fill(0.0);
+            }
+            tr.transitions.push(transition);
+            tr.actions.extend_from_slice(&self.action);
+            self.observe(policy);
+            self.left -= 1;
+        }
+    }
+
+    /// The bootstrap values after the last step, and the policy's recurrent
+    /// state carried out to the next rollout.
+    fn finish(&mut self, nets: &Nets) {
+        let t = Instant::now();
+        let state = self.acting.recurrent.len();
+        // The bootstrap value must not advance the state the next rollout starts from.
+        let mut value_state = self.memory[state..].to_vec();
+        (self.tr.last_value, self.tr.last_victim_value) =
+            Self::evaluate(nets, &self.obs, &mut value_state, &mut self.scratch);
+        self.inference += t.elapsed().as_secs_f64();
+        self.memory[..state].copy_from_slice(&self.acting.recurrent);
+    }
 }

@@ -105,8 +105,25 @@ pub(crate) fn pre_activations(
 /// The new state from the pre-activations `z` (gate blocks `(i, j, f, o)`):
 /// `c = c·σ(f + 1) + σ(i)·tanh(j)`, `h = tanh(c)·σ(o)`, in place; `z` is
 /// left holding the gates `(σ(i), tanh(j), σ(f + 1), σ(o))`, which
-/// backpropagation reuses.
+/// backpropagation reuses. Eight lanes at a time where the CPU has AVX2
+/// (no path fuses multiply-adds, so all give the same bits).
 pub(crate) fn apply_gates(hidden: usize, z: &mut [f32], c: &mut [f32], h: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has the feature `apply_gates_avx2` is compiled for.
+        return unsafe { apply_gates_avx2(hidden, z, c, h) };
+    }
+    apply_gates_body(hidden, z, c, h);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn apply_gates_avx2(hidden: usize, z: &mut [f32], c: &mut [f32], h: &mut [f32]) {
+    apply_gates_body(hidden, z, c, h);
+}
+
+#[inline(always)]
+fn apply_gates_body(hidden: usize, z: &mut [f32], c: &mut [f32], h: &mut [f32]) {
     for ((z, c), h) in z.chunks_exact_mut(4 * hidden).zip(c.chunks_exact_mut(hidden)).zip(h.chunks_exact_mut(hidden)) {
         let (i, rest) = z.split_at_mut(hidden);
         let (j, rest) = rest.split_at_mut(hidden);

@@ -6,6 +6,8 @@
    for the learner's seat; the ratio's goal: >= 0.85), against the physics of
    its own steps (``timing()``), and against ``feint bench``'s zoo-vs-zoo
    physics (random actions make other states, at another cost per step);
+   at each ``--num-envs`` size, in rounds that alternate with the reference
+   (the machine's speed drifts), the median round's ratio the result;
 2. ``gymnasium.vector.AsyncVectorEnv`` over ``feint.make`` (one process per game);
 3. with Stable-Baselines3 installed, PPO end to end (collection and updates)
    through ``feint.sb3.make_vec``.
@@ -19,6 +21,7 @@ steps). Nothing here is a test: run it on an otherwise idle machine.
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -103,8 +106,14 @@ def main(argv=None):
     p.add_argument("--game", default="you-shall-not-pass")
     p.add_argument("--physics", default="faithful")
     p.add_argument("--threads", type=int, default=os.cpu_count())
-    p.add_argument("--num-envs", type=int, default=16)
-    p.add_argument("--seconds", type=float, default=20.0, help="length of each timed loop")
+    p.add_argument(
+        "--num-envs",
+        default="16,32",
+        help="games per vector env, comma-separated: make_vec is measured at each (its fixed cost per call weighs "
+        "less with more games); AsyncVectorEnv and SB3 at the first",
+    )
+    p.add_argument("--seconds", type=float, default=10.0, help="length of each timed loop")
+    p.add_argument("--rounds", type=int, default=3, help="rounds of the reference and make_vec, alternated")
     p.add_argument("--bench-steps", type=int, default=1500, help="feint bench --steps")
     p.add_argument("--bench-rounds", type=int, default=3, help="feint bench --rounds")
     p.add_argument("--sb3-steps", type=int, default=65536, help="PPO steps for the end-to-end rate (0: skip)")
@@ -117,32 +126,49 @@ def main(argv=None):
     probe = feint.make_vec(args.game, 1, physics=args.physics, threads=1)
     seat = probe.seat
     probe.close()
-    raw_random, _ = physics_only(*bench, random_seat=seat)
-    vec, same_steps, rust_share = bench_make_vec(args.game, args.num_envs, args.physics, args.threads, args.seconds)
-    asynchronous = bench_async(args.game, args.num_envs, args.physics, args.seconds)
-    sb3 = bench_sb3(args.game, args.num_envs, args.physics, args.threads, args.sb3_steps) if args.sb3_steps else None
+    # The machine's speed drifts by several percent over minutes, so the
+    # reference and make_vec alternate, and each round gives its own ratios.
+    sizes = [int(n) for n in args.num_envs.split(",")]
+    rounds = []
+    for _ in range(args.rounds):
+        raw_random, _ = physics_only(*bench, random_seat=seat)
+        row = {"feint_bench_raw_physics_random_learner": raw_random, "make_vec": []}
+        for n in sizes:
+            vec, same_steps, rust_share = bench_make_vec(args.game, n, args.physics, args.threads, args.seconds)
+            row["make_vec"].append(
+                {
+                    "num_envs": n,
+                    "random_actions": vec,
+                    "over_raw_physics_random_learner": vec / raw_random,
+                    "physics_only_of_its_steps": same_steps,
+                    "over_its_steps_physics": vec / same_steps,
+                    "rust_share_of_wall": rust_share,
+                }
+            )
+        rounds.append(row)
+    median = {
+        n: statistics.median(r["make_vec"][i]["over_raw_physics_random_learner"] for r in rounds)
+        for i, n in enumerate(sizes)
+    }
+    asynchronous = bench_async(args.game, sizes[0], args.physics, args.seconds)
+    sb3 = bench_sb3(args.game, sizes[0], args.physics, args.threads, args.sb3_steps) if args.sb3_steps else None
+    first = statistics.median(r["make_vec"][0]["random_actions"] for r in rounds)
     result = {
         "game": args.game,
         "physics": args.physics,
         "threads": args.threads,
-        "num_envs": args.num_envs,
         "cpus": os.cpu_count(),
+        "learner_seat": seat,
         "feint_bench_raw_physics": raw,
         "feint_bench_with_zoo_policies": with_zoo,
-        "make_vec_random_actions": vec,
-        "make_vec_over_raw_physics": vec / raw,
-        "learner_seat": seat,
-        "feint_bench_raw_physics_random_learner": raw_random,
-        "make_vec_over_raw_physics_random_learner": vec / raw_random,
-        "physics_only_of_make_vecs_steps": same_steps,
-        "make_vec_over_its_steps_physics": vec / same_steps,
-        "make_vec_rust_share_of_wall": rust_share,
+        "rounds": rounds,
+        "median_make_vec_over_raw_physics_random_learner": {str(n): v for n, v in median.items()},
+        "async_num_envs": sizes[0],
         "async_vector_env_over_make": asynchronous,
-        "make_vec_over_async": vec / asynchronous,
+        "make_vec_over_async": first / asynchronous,
         "sb3_ppo_end_to_end": sb3,
     }
-    for key, value in result.items():
-        print(f"{key:32} {value:.3f}" if isinstance(value, float) else f"{key:32} {value}")
+    print(json.dumps(result, indent=2))
     if args.out:
         tmp = args.out + ".partial"
         with open(tmp, "w") as f:

@@ -81,7 +81,23 @@ pub fn collect(
     shaping: &Shaping,
     pool: &rayon::ThreadPool,
 ) -> (Vec<Trace>, f64) {
-    let how = How { nets, dense_weight, shaping };
+    collect_in_segments(envs, memory, nets, steps, noise_seed, dense_weight, shaping, pool, SEGMENT)
+}
+
+/// [`collect`] with segments of `segment` steps.
+#[allow(clippy::too_many_arguments)]
+fn collect_in_segments(
+    envs: &mut [TrainEnv],
+    memory: &mut [Vec<f32>],
+    nets: &Nets,
+    steps: usize,
+    noise_seed: u64,
+    dense_weight: f64,
+    shaping: &Shaping,
+    pool: &rayon::ThreadPool,
+    segment: usize,
+) -> (Vec<Trace>, f64) {
+    let how = How { nets, dense_weight, shaping, segment };
     let mut plays: Vec<Play> = envs
         .iter_mut()
         .zip(memory.iter_mut())
@@ -98,11 +114,13 @@ struct How<'a> {
     nets: &'a Nets<'a>,
     dense_weight: f64,
     shaping: &'a Shaping,
+    /// Steps per segment.
+    segment: usize,
 }
 
 /// Plays a segment of `play`, then queues the rest (or finishes the trace).
 fn play_on<'s>(play: &'s mut Play<'_>, how: &'s How<'_>, s: &rayon::ScopeFifo<'s>) {
-    play.advance(how, SEGMENT);
+    play.advance(how, how.segment);
     if play.left > 0 {
         s.spawn_fifo(move |s| play_on(play, how, s));
     } else {
@@ -240,5 +258,121 @@ impl<'a> Play<'a> {
             Self::evaluate(nets, &self.obs, &mut value_state, &mut self.scratch);
         self.inference += t.elapsed().as_secs_f64();
         self.memory[..state].copy_from_slice(&self.acting.recurrent);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::TrainConfig;
+    use crate::learner::Learner;
+    use feint_agents::{Mix, PolicyKind, Zero};
+    use feint_games::{ActionSpace, Game, GameSpec, Outcome, Reward, Step};
+    use std::sync::Arc;
+
+    /// A game of `length` steps (one of them, per game index, shorter, so
+    /// episodes end at different steps): seat 0 is rewarded its action and
+    /// observes the step count.
+    struct Count {
+        spec: GameSpec,
+        t: usize,
+        length: usize,
+    }
+
+    impl Game for Count {
+        fn spec(&self) -> &GameSpec {
+            &self.spec
+        }
+        fn reset(&mut self, _: u64) {
+            self.t = 0;
+        }
+        fn observe(&self, _: usize, out: &mut [f32]) {
+            out.copy_from_slice(&[self.t as f32 / 10.0, 1.0]);
+        }
+        fn step(&mut self, actions: [&[f32]; 2]) -> Step {
+            self.t += 1;
+            let mut step = Step::default();
+            step.rewards[0] = Reward { env: f64::from(actions[0][0]), ..Reward::default() };
+            if self.t == self.length {
+                (step.done, step.outcome) = (true, Some(Outcome::Tie));
+            }
+            step
+        }
+        fn positions(&self) -> [[f64; 3]; 2] {
+            [[0.0; 3]; 2]
+        }
+    }
+
+    fn games(n: usize) -> Vec<TrainEnv> {
+        (0..n)
+            .map(|i| {
+                let spec = GameSpec {
+                    name: "count".into(),
+                    roles: ["a".into(), "b".into()],
+                    obs_dim: [2, 2],
+                    act_dim: [1, 1],
+                    action: [ActionSpace::Box { low: -1.0, high: 1.0 }; 2],
+                    max_steps: 1000,
+                    victim_seat: 1,
+                    game_seat: None,
+                    own_victim: None,
+                    env_reward_only: true,
+                };
+                let game = Count { spec, t: 0, length: 9 + i };
+                TrainEnv::new(Box::new(game), &Mix::one(Arc::new(Zero)), true, 0, 0, i as u64)
+            })
+            .collect()
+    }
+
+    /// Everything a trace holds, exactly (floats by their shortest exact text).
+    fn fingerprint(traces: &[Trace], memory: &[Vec<f32>]) -> String {
+        let t: Vec<_> = traces
+            .iter()
+            .map(|t| {
+                format!(
+                    "{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{}|{}",
+                    t.obs,
+                    t.raw,
+                    t.actions,
+                    t.logp,
+                    t.values,
+                    t.victim_values,
+                    t.transitions,
+                    t.truncations,
+                    t.last_value,
+                    t.last_victim_value
+                )
+            })
+            .collect();
+        format!("{t:?}{memory:?}")
+    }
+
+    /// Playing the games in segments (of any length, on any number of
+    /// threads, in whatever order the queue hands them out) gives the traces
+    /// of playing each game through in one go.
+    #[test]
+    fn segments_of_any_length_give_the_traces_of_one_go() {
+        let cfg = TrainConfig::default();
+        let learner = Learner::new(&cfg, 2, PolicyKind::Gaussian, 1);
+        let nets =
+            Nets { policy: &learner.policy, value: learner.value.net(), victim_value: Some(&learner.victim_value) };
+        let run = |threads: usize, segment: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut envs = games(5);
+            let mut memory = vec![vec![0.0; learner.memory_len()]; 5];
+            let mut prints = Vec::new();
+            // Two rollouts: the second starts where the first left the games.
+            for rollout in 0..2 {
+                let (traces, _) =
+                    collect_in_segments(&mut envs, &mut memory, &nets, 40, rollout, 0.0, &cfg.shaping, &pool, segment);
+                assert!(traces.iter().all(|t| t.transitions.len() == 40));
+                prints.push(fingerprint(&traces, &memory));
+            }
+            prints
+        };
+        let whole = run(1, usize::MAX);
+        for (threads, segment) in [(1, 1), (2, 7), (3, 13), (2, 40), (4, 3)] {
+            assert!(run(threads, segment) == whole, "{threads} threads, segments of {segment}");
+        }
     }
 }

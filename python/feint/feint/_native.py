@@ -101,7 +101,7 @@ def step_arrays(out, num_envs, seats, obs_dims):
     if "opponent_reward" in out:
         result["opponent_reward"] = array(out["opponent_reward"], "<f8", (n,))
     for key in ("terminated", "truncated"):
-        result[key] = array(out[key], "u1", (n,)).astype(bool)
+        result[key] = array(out[key], "u1", (n,)).view(bool)  # the extension writes 0 or 1
     result["outcome"] = array(out["outcome"], "i1", (n,))
     result["length"] = array(out["length"], "<u8", (n,))
     result["final_positions"] = array(out["final_positions"], "<f8", (n, 2, 3))

@@ -97,6 +97,9 @@ class FeintVecEnv(Games, gym.vector.VectorEnv):
         self._shape = (self.num_envs, *self.single_action_space.shape)
         self._what = f"the actions of seat {self.seat} ({self.game_spec['roles'][self.seat]})"
         self._started = False
+        # The mask of the keys every step has, shared (read-only) by them all.
+        self._every = np.ones(self.num_envs, bool)
+        self._every.flags.writeable = False
 
     def reset(self, *, seed=None, options=None):
         if isinstance(seed, (list, tuple)):
@@ -114,11 +117,11 @@ class FeintVecEnv(Games, gym.vector.VectorEnv):
     def step(self, actions):
         data = _native.to_f32_bytes(actions, self._shape, self._what)
         out = self._step([data])
+        every = self._every
         info = {}
         for key in ("dense", "sparse", "env"):
-            info["reward_" + key], info["_reward_" + key] = out[key], np.ones(self.num_envs, bool)
-        info["opponent_reward"] = out["opponent_reward"]
-        info["_opponent_reward"] = np.ones(self.num_envs, bool)
+            info["reward_" + key], info["_reward_" + key] = out[key], every
+        info["opponent_reward"], info["_opponent_reward"] = out["opponent_reward"], every
         info = end_info(out, info, self.seat)
         return out["obs"][0], out["reward"][:, 0], out["terminated"], out["truncated"], info
 

@@ -323,15 +323,14 @@ impl LstmNet {
         for t in (0..steps).rev() {
             for b in 0..count {
                 let row = t * count + b;
-                gate_gradients(
-                    &c.z[row * 4 * hid..][..4 * hid],
-                    &c.c[row * hid..][..hid],
-                    &c.c_prev[row * hid..][..hid],
-                    &c.d_h[row * hid..][..hid],
-                    &c.d_h_next[b * hid..][..hid],
-                    &mut c.d_c_next[b * hid..][..hid],
-                    &mut c.d_z[row * 4 * hid..][..4 * hid],
-                );
+                let step = GateStep {
+                    gates: &c.z[row * 4 * hid..][..4 * hid],
+                    c: &c.c[row * hid..][..hid],
+                    c_prev: &c.c_prev[row * hid..][..hid],
+                    d_h: &c.d_h[row * hid..][..hid],
+                    d_h_next: &c.d_h_next[b * hid..][..hid],
+                };
+                gate_gradients(&step, &mut c.d_c_next[b * hid..][..hid], &mut c.d_z[row * 4 * hid..][..4 * hid]);
             }
             c.d_h_next.fill(0.0);
             let dz = &c.d_z[t * count * 4 * hid..(t + 1) * count * 4 * hid];
@@ -376,64 +375,51 @@ fn add_rows(rows: &[f32], acc: &mut [f32]) {
     }
 }
 
-/// One step's gate pre-activation gradients `dz` (blocks `i, j, f, o`) from
-/// the gates the forward pass kept, the cell state and the gradients
-/// reaching `h` (from the head, `d_h`, and the next step, `d_h_next`) and `c`
-/// (`d_c`, replaced by what flows on to the step before). Eight lanes at a
-/// time where the CPU has AVX2 (no path fuses multiply-adds: the same bits).
-fn gate_gradients(
-    gates: &[f32],
-    c: &[f32],
-    c_prev: &[f32],
-    d_h: &[f32],
-    d_h_next: &[f32],
-    d_c: &mut [f32],
-    dz: &mut [f32],
-) {
+/// What one step's gate gradients are computed from: the gates the forward
+/// pass kept (blocks `i, j, f, o`), the cell state and the one before, and
+/// the gradients reaching `h` from the head (`d_h`) and from the next step
+/// (`d_h_next`).
+struct GateStep<'a> {
+    gates: &'a [f32],
+    c: &'a [f32],
+    c_prev: &'a [f32],
+    d_h: &'a [f32],
+    d_h_next: &'a [f32],
+}
+
+/// One step's gate pre-activation gradients `dz` (blocks `i, j, f, o`), with
+/// `d_c` the gradient reaching `c`, replaced by what flows on to the step
+/// before. Eight lanes at a time where the CPU has AVX2 (no path fuses
+/// multiply-adds: the same bits).
+fn gate_gradients(s: &GateStep, d_c: &mut [f32], dz: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has the feature `gate_gradients_avx2` is compiled for.
-        return unsafe { gate_gradients_avx2(gates, c, c_prev, d_h, d_h_next, d_c, dz) };
+        return unsafe { gate_gradients_avx2(s, d_c, dz) };
     }
-    gate_gradients_body(gates, c, c_prev, d_h, d_h_next, d_c, dz);
+    gate_gradients_body(s, d_c, dz);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn gate_gradients_avx2(
-    gates: &[f32],
-    c: &[f32],
-    c_prev: &[f32],
-    d_h: &[f32],
-    d_h_next: &[f32],
-    d_c: &mut [f32],
-    dz: &mut [f32],
-) {
-    gate_gradients_body(gates, c, c_prev, d_h, d_h_next, d_c, dz);
+fn gate_gradients_avx2(s: &GateStep, d_c: &mut [f32], dz: &mut [f32]) {
+    gate_gradients_body(s, d_c, dz);
 }
 
 #[inline(always)]
-fn gate_gradients_body(
-    gates: &[f32],
-    c: &[f32],
-    c_prev: &[f32],
-    d_h: &[f32],
-    d_h_next: &[f32],
-    d_c: &mut [f32],
-    dz: &mut [f32],
-) {
-    let hid = c.len();
-    let (si, rest) = gates.split_at(hid);
+fn gate_gradients_body(s: &GateStep, d_c: &mut [f32], dz: &mut [f32]) {
+    let hid = s.c.len();
+    let (si, rest) = s.gates.split_at(hid);
     let (tj, rest) = rest.split_at(hid);
     let (sf, so) = rest.split_at(hid);
     let (dz_i, rest) = dz.split_at_mut(hid);
     let (dz_j, rest) = rest.split_at_mut(hid);
     let (dz_f, dz_o) = rest.split_at_mut(hid);
-    let (c_prev, d_h, d_h_next, d_c) = (&c_prev[..hid], &d_h[..hid], &d_h_next[..hid], &mut d_c[..hid]);
+    let (c_prev, d_h, d_h_next, d_c) = (&s.c_prev[..hid], &s.d_h[..hid], &s.d_h_next[..hid], &mut d_c[..hid]);
     let (so, dz_o) = (&so[..hid], &mut dz_o[..hid]);
     for k in 0..hid {
         let (si, tj, sf, so) = (si[k], tj[k], sf[k], so[k]);
-        let tc = tanh(c[k]);
+        let tc = tanh(s.c[k]);
         let dh = d_h[k] + d_h_next[k];
         let dc = d_c[k] + dh * so * (1.0 - tc * tc);
         dz_i[k] = dc * tj * si * (1.0 - si);

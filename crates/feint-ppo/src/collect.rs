@@ -81,35 +81,31 @@ pub fn collect(
     shaping: &Shaping,
     pool: &rayon::ThreadPool,
 ) -> (Vec<Trace>, f64) {
-    collect_in_segments(envs, memory, nets, steps, noise_seed, dense_weight, shaping, pool, SEGMENT)
+    play_all(envs, memory, &How { nets, dense_weight, shaping, segment: SEGMENT }, steps, noise_seed, pool)
 }
 
-/// [`collect`] with segments of `segment` steps.
-#[allow(clippy::too_many_arguments)]
-fn collect_in_segments(
+/// [`collect`] as `how` says.
+fn play_all(
     envs: &mut [TrainEnv],
     memory: &mut [Vec<f32>],
-    nets: &Nets,
+    how: &How,
     steps: usize,
     noise_seed: u64,
-    dense_weight: f64,
-    shaping: &Shaping,
     pool: &rayon::ThreadPool,
-    segment: usize,
 ) -> (Vec<Trace>, f64) {
-    let how = How { nets, dense_weight, shaping, segment };
+    let nets = how.nets;
     let mut plays: Vec<Play> = envs
         .iter_mut()
         .zip(memory.iter_mut())
         .enumerate()
         .map(|(i, (env, memory))| Play::start(env, memory, i, nets, steps, noise_seed))
         .collect();
-    pool.scope_fifo(|s| plays.iter_mut().for_each(|play| s.spawn_fifo(|s| play_on(play, &how, s))));
+    pool.scope_fifo(|s| plays.iter_mut().for_each(|play| s.spawn_fifo(|s| play_on(play, how, s))));
     let inference = plays.iter().map(|p| p.inference).sum();
     (plays.into_iter().map(|p| p.tr).collect(), inference)
 }
 
-/// What every game of a rollout shares.
+/// What every game of a rollout shares, and how long its segments are.
 struct How<'a> {
     nets: &'a Nets<'a>,
     dense_weight: f64,
@@ -363,8 +359,8 @@ mod tests {
             let mut prints = Vec::new();
             // Two rollouts: the second starts where the first left the games.
             for rollout in 0..2 {
-                let (traces, _) =
-                    collect_in_segments(&mut envs, &mut memory, &nets, 40, rollout, 0.0, &cfg.shaping, &pool, segment);
+                let how = How { nets: &nets, dense_weight: 0.0, shaping: &cfg.shaping, segment };
+                let (traces, _) = play_all(&mut envs, &mut memory, &how, 40, rollout, &pool);
                 assert!(traces.iter().all(|t| t.transitions.len() == 40));
                 prints.push(fingerprint(&traces, &memory));
             }

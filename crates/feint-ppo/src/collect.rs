@@ -116,7 +116,7 @@ struct How<'a> {
 
 /// Plays a segment of `play`, then queues the rest (or finishes the trace).
 fn play_on<'s>(play: &'s mut Play<'_>, how: &'s How<'_>, s: &rayon::ScopeFifo<'s>) {
-    play.advance(how, how.segment);
+    play.advance(how);
     if play.left > 0 {
         s.spawn_fifo(move |s| play_on(play, how, s));
     } else {
@@ -204,11 +204,11 @@ impl<'a> Play<'a> {
         (value[0], vvalue[0])
     }
 
-    /// Plays up to `steps` more steps.
-    fn advance(&mut self, how: &How, steps: usize) {
+    /// Plays one more segment (or what is left of the rollout, if less).
+    fn advance(&mut self, how: &How) {
         let (nets, policy) = (how.nets, how.nets.policy);
         let state = self.acting.recurrent.len();
-        for _ in 0..steps.min(self.left) {
+        for _ in 0..how.segment.min(self.left) {
             let t = Instant::now();
             let mask = self.env.action_mask();
             let logp = policy.sample(&self.obs, mask, false, &mut self.rng, &mut self.acting, &mut self.action);

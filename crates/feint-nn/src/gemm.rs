@@ -1,10 +1,13 @@
 //! The matrix kernels everything else is built on: `y += x·w` for row-major
 //! float32 matrices, and the two transposed products backpropagation needs,
 //! `c += aᵀ·b` and `c += a·bᵀ`. For `y += x·w`, fewer than
-//! [`SGEMM_MIN_ROWS`] rows take a row-at-a-time path that neither packs nor
-//! allocates, walks `w` eight rows at a time and skips zero entries of `x`;
-//! more rows, and both transposed products, go to `matrixmultiply::sgemm`,
-//! whose packing pays off there and whose strides read a transpose in place.
+//! [`SGEMM_MIN_ROWS`] rows take a path that neither packs nor allocates,
+//! walks `w` eight rows at a time and skips zero entries of `x`, two rows of
+//! `x` at a time where both have no zero among those eight (each load of `w`
+//! then serves both; a row's sums are the same either way, term by term in
+//! input order); more rows, and both transposed products, go to
+//! `matrixmultiply::sgemm`, whose packing pays off there and whose strides
+//! read a transpose in place.
 
 /// Row count from which [`matmul_acc`] hands the product to `sgemm`.
 pub const SGEMM_MIN_ROWS: usize = 8;
@@ -170,23 +173,65 @@ fn small_rows_avx2(x: &[f32], w: &[f32], y: &mut [f32], k: usize, n: usize) {
 /// has them, since `mul_add` is a slow library call otherwise.
 #[inline(always)]
 fn small_rows_body<const FMA: bool>(x: &[f32], w: &[f32], y: &mut [f32], k: usize, n: usize) {
-    for (xr, yr) in x.chunks_exact(k).zip(y.chunks_exact_mut(n)) {
-        // Gather the nonzero inputs BLOCK at a time so each pass over `yr`
-        // consumes BLOCK rows of `w`.
-        let mut picked = [0usize; BLOCK];
-        let mut count = 0;
-        for (i, &xi) in xr.iter().enumerate() {
-            if xi != 0.0 {
-                picked[count] = i;
-                count += 1;
-                if count == BLOCK {
-                    axpy_block::<BLOCK, FMA>(picked.map(|i| xr[i]), picked.map(|i| &w[i * n..][..n]), yr);
-                    count = 0;
+    let mut xs = x.chunks_exact(2 * k);
+    let mut ys = y.chunks_exact_mut(2 * n);
+    for (x2, y2) in (&mut xs).zip(&mut ys) {
+        let (x0, x1) = x2.split_at(k);
+        let (y0, y1) = y2.split_at_mut(n);
+        two_rows::<FMA>([x0, x1], w, [y0, y1], n);
+    }
+    if !xs.remainder().is_empty() {
+        one_row::<FMA>(xs.remainder(), w, ys.into_remainder(), n);
+    }
+}
+
+/// `y += x·w` for one row `x`: its nonzero entries gathered [`BLOCK`] at a
+/// time, so that each pass over `y` consumes `BLOCK` rows of `w`.
+#[inline(always)]
+fn one_row<const FMA: bool>(xr: &[f32], w: &[f32], yr: &mut [f32], n: usize) {
+    let mut picked = [0usize; BLOCK];
+    let mut count = 0;
+    for (i, &xi) in xr.iter().enumerate() {
+        if xi != 0.0 {
+            picked[count] = i;
+            count += 1;
+            if count == BLOCK {
+                axpy_block::<BLOCK, FMA>(picked.map(|i| xr[i]), picked.map(|i| &w[i * n..][..n]), yr);
+                count = 0;
+            }
+        }
+    }
+    for &i in &picked[..count] {
+        axpy_block::<1, FMA>([xr[i]], [&w[i * n..][..n]], yr);
+    }
+}
+
+/// `y += x·w` for two rows: [`BLOCK`] inputs at a time, both rows in one
+/// pass over `w` where neither row has a zero among them, each row on its
+/// own (its nonzero terms in input order) where one has. Either way every
+/// row's sums are those of [`one_row`]: the same terms added in the same order.
+#[inline(always)]
+fn two_rows<const FMA: bool>(x: [&[f32]; 2], w: &[f32], y: [&mut [f32]; 2], n: usize) {
+    let [y0, y1] = y;
+    let k = x[0].len();
+    let mut i = 0;
+    while i + BLOCK <= k {
+        let block = x.map(|r| <[f32; BLOCK]>::try_from(&r[i..i + BLOCK]).expect("BLOCK inputs"));
+        let rows: [&[f32]; BLOCK] = std::array::from_fn(|r| &w[(i + r) * n..][..n]);
+        if block.iter().flatten().all(|&v| v != 0.0) {
+            axpy_block_2::<FMA>(block, rows, [&mut *y0, &mut *y1]);
+        } else {
+            for (b, yr) in block.iter().zip([&mut *y0, &mut *y1]) {
+                for (r, &v) in b.iter().enumerate().filter(|(_, v)| **v != 0.0) {
+                    axpy_block::<1, FMA>([v], [rows[r]], yr);
                 }
             }
         }
-        for &i in &picked[..count] {
-            axpy_block::<1, FMA>([xr[i]], [&w[i * n..][..n]], yr);
+        i += BLOCK;
+    }
+    for (xr, yr) in x.iter().zip([y0, y1]) {
+        for (r, &v) in xr[i..].iter().enumerate().filter(|(_, v)| **v != 0.0) {
+            axpy_block::<1, FMA>([v], [&w[(i + r) * n..][..n]], yr);
         }
     }
 }
@@ -214,6 +259,45 @@ fn axpy_block<const N: usize, const FMA: bool>(a: [f32; N], w: [&[f32]; N], y: &
         y[j] = acc;
     }
 }
+
+/// `y[q] += Σ_r a[q][r]·w[r]` for both rows `q`, each summed in row order
+/// of `w`, with one load of `w` for both: [`LANES`] outputs at a time, so
+/// the loaded stretch of `w` stays in registers for both rows.
+#[inline(always)]
+fn axpy_block_2<const FMA: bool>(a: [[f32; BLOCK]; 2], w: [&[f32]; BLOCK], y: [&mut [f32]; 2]) {
+    let [y0, y1] = y;
+    let n = y0.len();
+    for row in w {
+        assert_eq!(row.len(), n);
+    }
+    assert_eq!(y1.len(), n);
+    let full = n - n % LANES;
+    for j in (0..full).step_by(LANES) {
+        let mut acc = [[0.0f32; LANES]; 2];
+        acc[0].copy_from_slice(&y0[j..j + LANES]);
+        acc[1].copy_from_slice(&y1[j..j + LANES]);
+        for r in 0..BLOCK {
+            let wj: [f32; LANES] = w[r][j..j + LANES].try_into().expect("LANES values");
+            for l in 0..LANES {
+                acc[0][l] = madd::<FMA>(a[0][r], wj[l], acc[0][l]);
+                acc[1][l] = madd::<FMA>(a[1][r], wj[l], acc[1][l]);
+            }
+        }
+        y0[j..j + LANES].copy_from_slice(&acc[0]);
+        y1[j..j + LANES].copy_from_slice(&acc[1]);
+    }
+    for j in full..n {
+        let (mut acc0, mut acc1) = (y0[j], y1[j]);
+        for r in 0..BLOCK {
+            acc0 = madd::<FMA>(a[0][r], w[r][j], acc0);
+            acc1 = madd::<FMA>(a[1][r], w[r][j], acc1);
+        }
+        (y0[j], y1[j]) = (acc0, acc1);
+    }
+}
+
+/// Outputs per register of the two-row kernel (AVX2: eight floats).
+const LANES: usize = 8;
 
 #[cfg(test)]
 pub(crate) mod tests {
@@ -288,6 +372,31 @@ pub(crate) mod tests {
             let mut want = c0;
             naive_matmul_acc(&a, &transpose(&b, n, k), &mut want, k, n);
             assert_close(&got, &want, 1e-5);
+        }
+    }
+
+    /// Rows taken two at a time give each row the bits it gets alone, with
+    /// blocks of inputs where both rows are nonzero (one pass for both),
+    /// blocks where one has zeros, and a tail shorter than a block.
+    #[test]
+    fn rows_together_give_the_bits_of_each_row_alone() {
+        let (k, n) = (8 * 9 + 5, 40);
+        let w = values(7, k * n);
+        for m in 2..SGEMM_MIN_ROWS {
+            let mut x = values(8 + m as u64, m * k);
+            // Rows without zeros in their first half, so both-nonzero blocks occur.
+            for row in x.chunks_exact_mut(k) {
+                row[..k / 2].iter_mut().filter(|v| **v == 0.0).for_each(|v| *v = 0.75);
+            }
+            let y0 = values(9, m * n);
+            let mut together = y0.clone();
+            matmul_acc(&x, &w, &mut together, k, n);
+            let mut alone = y0;
+            for (xr, yr) in x.chunks_exact(k).zip(alone.chunks_exact_mut(n)) {
+                matmul_acc(xr, &w, yr, k, n);
+            }
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&together), bits(&alone), "{m} rows");
         }
     }
 

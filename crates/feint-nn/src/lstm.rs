@@ -128,12 +128,21 @@ fn apply_gates_body(hidden: usize, z: &mut [f32], c: &mut [f32], h: &mut [f32]) 
         let (i, rest) = z.split_at_mut(hidden);
         let (j, rest) = rest.split_at_mut(hidden);
         let (f, o) = rest.split_at_mut(hidden);
-        let gates = i.iter_mut().zip(j.iter_mut()).zip(f.iter_mut()).zip(o.iter_mut());
-        for ((c, h), (((i, j), f), o)) in c.iter_mut().zip(h.iter_mut()).zip(gates) {
-            (*i, *j, *f, *o) = (sigmoid(*i), tanh(*j), sigmoid(*f + LstmCell::FORGET_BIAS), sigmoid(*o));
-            *c = *c * *f + *i * *j;
-            *h = tanh(*c) * *o;
-        }
+        gates_row(i, j, f, o, c, h);
+    }
+}
+
+/// One row's gates (replaced by their activations), cells and outputs.
+/// Every slice cut to the row's length first, which is what lets the
+/// compiler vectorize the loop whatever the number of rows.
+#[inline(always)]
+fn gates_row(i: &mut [f32], j: &mut [f32], f: &mut [f32], o: &mut [f32], c: &mut [f32], h: &mut [f32]) {
+    let n = c.len();
+    let (i, j, f, o, h) = (&mut i[..n], &mut j[..n], &mut f[..n], &mut o[..n], &mut h[..n]);
+    for u in 0..n {
+        (i[u], j[u], f[u], o[u]) = (sigmoid(i[u]), tanh(j[u]), sigmoid(f[u] + LstmCell::FORGET_BIAS), sigmoid(o[u]));
+        c[u] = c[u] * f[u] + i[u] * j[u];
+        h[u] = tanh(c[u]) * o[u];
     }
 }
 

@@ -329,10 +329,12 @@ impl Part {
     }
 }
 
-/// At most this many slices of ⌈size / 16⌉ samples each minibatch is cut
-/// into, a function of the configuration alone: the pool computes their
-/// gradients in parallel and they are summed in slice order, so an update
-/// gives the same bits on any `--threads`. 16 keeps up to 16 threads busy.
+/// At most this many tasks each minibatch is cut into: slices of
+/// ⌈size / 16⌉ samples, or for a recurrent policy slices of
+/// ⌈games / 8⌉ games but at least two, each two tasks ([`Nets`]). The cut is a function of the
+/// configuration alone: the pool computes the tasks' gradients in parallel
+/// and they are summed in task order, so an update gives the same bits on
+/// any `--threads`. 16 keeps up to 16 threads busy.
 const GRADIENT_SLICES: usize = 16;
 
 /// Scratch buffers reused across updates: one [`Part`] per minibatch slice.
@@ -355,14 +357,40 @@ struct Minibatch<'a> {
     size: usize,
 }
 
-/// Forward and backward passes of the policy, V^α and (if used) V^v on the
-/// samples `idx` (at offset `offset` of the minibatch), accumulating
-/// gradients of the minibatch's mean losses into `part`. For a recurrent
-/// policy `idx` is whole games' segments, one after another.
-fn part_gradients(l: &Learner, cfg: &TrainConfig, mb: &Minibatch, idx: &[usize], offset: usize, part: &mut Part) {
+/// Which networks a slice's task trains: a feed-forward slice all of them;
+/// a recurrent slice's games are two tasks, the policy and the value
+/// functions, so that each task runs its games' sequences together (the
+/// recurrence then multiplies several rows by each kernel load) and the
+/// pool still has a task per thread when a minibatch holds only two games.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Nets {
+    All,
+    Policy,
+    Values,
+}
+
+impl Nets {
+    /// The tasks of one slice.
+    fn of_slice(recurrent: bool) -> &'static [Nets] {
+        if recurrent { &[Nets::Policy, Nets::Values] } else { &[Nets::All] }
+    }
+}
+
+/// Forward and backward passes of the policy, V^α and (if used) V^v, or
+/// those `nets` names, on the samples `idx` (at offset `offset` of the
+/// minibatch), accumulating gradients of the minibatch's mean losses into
+/// `part`. For a recurrent policy `idx` is whole games' segments, one after
+/// another.
+fn part_gradients(
+    l: &Learner,
+    cfg: &TrainConfig,
+    mb: &Minibatch,
+    (idx, offset): (&[usize], usize),
+    nets: Nets,
+    part: &mut Part,
+) {
     let p = &cfg.ppo;
     let (obs_dim, act_dim, k) = (l.policy.obs_dim(), l.policy.act_dim(), idx.len());
-    let out_dim = l.policy.out_dim();
     let inv = 1.0 / mb.size as f32;
     part.obs.clear();
     part.act.clear();
@@ -375,8 +403,39 @@ fn part_gradients(l: &Learner, cfg: &TrainConfig, mb: &Minibatch, idx: &[usize],
         segments(l, mb, idx, part);
     }
     let count = k / (mb.batch.logp.len() / mb.envs);
+    if nets != Nets::Values {
+        policy_gradients(l, cfg, mb, (idx, offset), count, part);
+    }
+    if nets == Nets::Policy {
+        return;
+    }
 
-    // Policy: log-probabilities of the taken actions under the new parameters.
+    // V^α, and V^v with the victim's returns (Algorithm 1, line 11).
+    let (resets, init) = (std::mem::take(&mut part.resets), std::mem::take(&mut part.init_value));
+    let value_seqs = recurrent.then(|| Sequences { count, init: &init, resets: &resets });
+    let v = l.value.net();
+    let value_loss = value_part(v, value_seqs.as_ref(), idx, &mb.batch.values, mb.returns, offset, p, inv, part, false);
+    part.totals.value_loss += value_loss;
+    (part.resets, part.init_value) = (resets, init);
+    if !mb.victim_adv.is_empty() {
+        let (vv, old, returns) = (Net::Mlp(&l.victim_value), &mb.batch.victim_values, mb.victim_returns);
+        part.totals.victim_value_loss += value_part(vv, None, idx, old, returns, offset, p, inv, part, true);
+    }
+}
+
+/// The policy's part of [`part_gradients`]: log-probabilities of the taken
+/// actions under the new parameters, the objective, and its gradient.
+fn policy_gradients(
+    l: &Learner,
+    cfg: &TrainConfig,
+    mb: &Minibatch,
+    (idx, offset): (&[usize], usize),
+    count: usize,
+    part: &mut Part,
+) {
+    let p = &cfg.ppo;
+    let (k, out_dim, inv) = (idx.len(), l.policy.out_dim(), 1.0 / mb.size as f32);
+    let recurrent = l.policy.is_recurrent();
     part.out.clear();
     let policy_seqs = recurrent.then(|| Sequences { count, init: &part.init_policy, resets: &part.resets });
     part.out.extend_from_slice(l.policy.net().forward(&part.obs, policy_seqs.as_ref(), &mut part.cache));
@@ -413,18 +472,6 @@ fn part_gradients(l: &Learner, cfg: &TrainConfig, mb: &Minibatch, idx: &[usize],
         &mut part.g_logstd,
     );
     l.policy.net().backward(&mut part.cache, &part.d_out, &mut part.g_policy);
-
-    // V^α, and V^v with the victim's returns (Algorithm 1, line 11).
-    let (resets, init) = (std::mem::take(&mut part.resets), std::mem::take(&mut part.init_value));
-    let value_seqs = recurrent.then(|| Sequences { count, init: &init, resets: &resets });
-    let v = l.value.net();
-    let value_loss = value_part(v, value_seqs.as_ref(), idx, &mb.batch.values, mb.returns, offset, p, inv, part, false);
-    part.totals.value_loss += value_loss;
-    (part.resets, part.init_value) = (resets, init);
-    if !mb.victim_adv.is_empty() {
-        let (vv, old, returns) = (Net::Mlp(&l.victim_value), &mb.batch.victim_values, mb.victim_returns);
-        part.totals.victim_value_loss += value_part(vv, None, idx, old, returns, offset, p, inv, part, true);
-    }
 }
 
 /// A recurrent slice's sequences: for each game's segment in `idx` (its
@@ -566,7 +613,7 @@ fn value_part(
 
 /// Runs the PPO update on `batch` (Algorithm 1, lines 9-11): GAE for both
 /// value functions, then epochs of shuffled minibatches. Each minibatch is
-/// cut into [`GRADIENT_SLICES`] slices computed on the pool's threads; their
+/// cut into [`GRADIENT_SLICES`] tasks computed on the pool's threads; their
 /// gradients are summed in order, clipped by the global norm and applied by
 /// Adam (policy + V^α together; V^v on its own).
 #[allow(clippy::too_many_arguments)]
@@ -595,8 +642,11 @@ pub fn update(
     let (units, unit) = if learner.policy.is_recurrent() { (envs, steps) } else { (n, 1) };
     let mb_units = units / p.num_minibatches.max(1);
     let mb_size = mb_units * unit;
-    let slice = mb_units.div_ceil(GRADIENT_SLICES).max(1) * unit;
-    s.parts.resize_with(mb_size.div_ceil(slice), Part::default);
+    let tasks = Nets::of_slice(learner.policy.is_recurrent());
+    // A recurrent slice runs at least two games together (see [`Nets`]).
+    let least = if tasks.len() > 1 { 2 } else { 1 };
+    let slice = mb_units.div_ceil(GRADIENT_SLICES / tasks.len()).max(least).min(mb_units.max(1)) * unit;
+    s.parts.resize_with(mb_size.div_ceil(slice) * tasks.len(), Part::default);
     let mut order: Vec<usize> = (0..units).collect();
     let mut stats = UpdateStats::default();
     let mut count = 0.0f64;
@@ -631,9 +681,10 @@ pub fn update(
             let l = &*learner;
             let started = std::time::Instant::now();
             pool.install(|| {
-                s.parts.par_iter_mut().zip(idx.par_chunks(slice)).enumerate().for_each(|(t, (part, chunk))| {
+                s.parts.par_iter_mut().enumerate().for_each(|(t, part)| {
+                    let (at, nets) = ((t / tasks.len()) * slice, tasks[t % tasks.len()]);
                     part.reset(l);
-                    part_gradients(l, cfg, &mb, chunk, t * slice, part);
+                    part_gradients(l, cfg, &mb, (&idx[at..(at + slice).min(idx.len())], at), nets, part);
                 })
             });
             stats.gradient_seconds += started.elapsed().as_secs_f64();
@@ -700,11 +751,11 @@ fn sum_into(acc: &mut [f32], parts: &[Part], of: fn(&Part) -> &[f32]) {
 mod tests {
     use super::*;
 
-    /// A fresh slice's gradients of the samples `idx` (at `offset` of `mb`).
-    fn gradients(l: &Learner, cfg: &TrainConfig, mb: &Minibatch, idx: &[usize], offset: usize) -> Part {
+    /// A fresh task's gradients of `nets` on the samples `idx` (at `offset` of `mb`).
+    fn gradients(l: &Learner, cfg: &TrainConfig, mb: &Minibatch, idx: &[usize], offset: usize, nets: Nets) -> Part {
         let mut part = Part::default();
         part.reset(l);
-        part_gradients(l, cfg, mb, idx, offset, &mut part);
+        part_gradients(l, cfg, mb, (idx, offset), nets, &mut part);
         part
     }
     use crate::objective::Objective;
@@ -747,12 +798,12 @@ mod tests {
         (ZooLstmPolicy { mean, logstd: vec![-0.3, 0.2], filter }, value)
     }
 
-    /// A recurrent minibatch cut into slices of one game each, as
-    /// [`update`] cuts it for the pool's threads (each slice at its offset
-    /// in the minibatch), gives in slice order, up to rounding, the
-    /// gradients and sums of the whole minibatch in one slice, which the
-    /// finite-difference check below verifies; the games' episodes end at
-    /// different steps.
+    /// A recurrent minibatch cut into slices of one game each, each slice
+    /// two tasks (the policy, the value functions) as [`update`] cuts it for
+    /// the pool's threads (each slice at its offset in the minibatch), gives
+    /// in task order, up to rounding, the gradients and sums of the whole
+    /// minibatch in one task of every network, which the finite-difference
+    /// check below verifies; the games' episodes end at different steps.
     #[test]
     fn a_recurrent_minibatch_cut_into_games_sums_to_the_whole() {
         let mut rng = ChaCha8Rng::seed_from_u64(9);
@@ -787,9 +838,15 @@ mod tests {
             victim_returns: &victim_returns,
             size: n,
         };
-        let whole = gradients(&l, &cfg, &mb, &idx, 0);
-        let mut parts: Vec<Part> =
-            idx.chunks(steps).enumerate().map(|(t, chunk)| gradients(&l, &cfg, &mb, chunk, t * steps)).collect();
+        let whole = gradients(&l, &cfg, &mb, &idx, 0, Nets::All);
+        let tasks = Nets::of_slice(true);
+        let mut parts: Vec<Part> = idx
+            .chunks(steps)
+            .enumerate()
+            .flat_map(|(t, chunk)| tasks.iter().map(move |&nets| (t, chunk, nets)))
+            .map(|(t, chunk, nets)| gradients(&l, &cfg, &mb, chunk, t * steps, nets))
+            .collect();
+        assert_eq!(parts.len(), 2 * envs);
         // Summed as `update` sums them.
         let (sum, rest) = parts.split_first_mut().unwrap();
         sum_into(&mut sum.g_policy, rest, |p| &p.g_policy);
@@ -919,14 +976,14 @@ mod tests {
                     size: n,
                 };
 
-                let part = gradients(&l, &cfg, &mb, &idx, 0);
+                let part = gradients(&l, &cfg, &mb, &idx, 0, Nets::All);
 
                 // The categorical's entropy bonus is part of its per-sample loss.
                 let ent = if categorical { f64::from(cfg.ppo.ent_coef) } else { 0.0 };
                 let losses = |l: &Learner| {
                     let mut p = Part::default();
                     p.reset(l);
-                    part_gradients(l, &cfg, &mb, &idx, 0, &mut p);
+                    part_gradients(l, &cfg, &mb, (&idx, 0), Nets::All, &mut p);
                     let vf = f64::from(cfg.ppo.vf_coef);
                     let nf = n as f64;
                     (

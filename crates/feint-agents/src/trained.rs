@@ -277,6 +277,20 @@ impl TrainedPolicy {
     ) -> f32 {
         let PolicyState { recurrent, scratch, out: net_out } = state;
         self.net().step(obs, recurrent, scratch, net_out);
+        self.sample_from(net_out, mask, deterministic, rng, action)
+    }
+
+    /// [`Self::sample`]'s draw, from the network's outputs `net_out` for the
+    /// observation (which the caller ran, e.g. for several games at once); a
+    /// categorical policy turns them into log-probabilities in place.
+    pub fn sample_from(
+        &self,
+        net_out: &mut [f32],
+        mask: Option<&[bool]>,
+        deterministic: bool,
+        rng: &mut dyn RngCore,
+        action: &mut [f32],
+    ) -> f32 {
         match self {
             TrainedPolicy::Gaussian(_) | TrainedPolicy::ZooMlp(_) | TrainedPolicy::ZooLstm(_) => {
                 if deterministic {

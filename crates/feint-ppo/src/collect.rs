@@ -1,17 +1,21 @@
 //! Collecting the traces of one update (CleanRL's rollout phase; not the
 //! `feint-rollout` crate, which plays matches) without a global barrier per
-//! step: each game is played by worker threads in segments of steps taken
-//! from one first-in, first-out queue — policy and value inference on that
-//! game's observations, its victim, its physics — against a read-only
-//! snapshot of the networks. Observations are normalized
-//! with the statistics frozen at the rollout's start (they are updated with
-//! the rollout's observations, in game order, afterwards); action noise comes
-//! from one RNG per game and every network runs on one observation at a time,
-//! so the results do not depend on the number of threads. A game with an
-//! action mask gives it to the policy before every action, and the rollout
-//! keeps it for the update. A recurrent policy's and V^α's states are carried
-//! from rollout to rollout, zeroed when an episode ends, and each game's
-//! state at the rollout's start is kept for backpropagation through time.
+//! step: the games are played by worker threads in groups of [`GROUP`],
+//! in segments of steps taken from one first-in, first-out queue — policy
+//! and value inference on the group's observations, each game's victim and
+//! physics — against a read-only snapshot of the networks. A group's games
+//! step in lockstep so that its feed-forward networks run on all their
+//! observations at once, one matrix product per layer: fewer rows than
+//! `feint_nn::SGEMM_MIN_ROWS`, which give every row the bits it gets alone.
+//! Observations are normalized with the statistics frozen at the rollout's
+//! start (they are updated with the rollout's observations, in game order,
+//! afterwards); action noise comes from one RNG per game, so the results do
+//! not depend on the number of threads, the groups or the segments. A game
+//! with an action mask gives it to the policy before every action, and the
+//! rollout keeps it for the update. A recurrent policy and V^α run one
+//! game at a time; their states are carried from rollout to rollout, zeroed
+//! when an episode ends, and each game's state at the rollout's start is
+//! kept for backpropagation through time.
 
 use crate::config::Shaping;
 use crate::env::{TrainEnv, Transition};
@@ -56,20 +60,23 @@ pub struct Nets<'a> {
     pub victim_value: Option<&'a Mlp>,
 }
 
-/// Steps of one game a worker plays before the game goes to the back of the
-/// queue. Each game's steps are sequential, so whole games as tasks leave
-/// a worker idle at the rollout's end for up to one game's part (with 8
-/// games on 2 threads, about 6% of the rollout); segments this long cut
+/// Steps of a group a worker plays before the group goes to the back of
+/// the queue. Each game's steps are sequential, so whole games as tasks
+/// leave a worker idle at the rollout's end for up to one group's part (with
+/// 8 games on 2 threads, about 6% of the rollout); segments this long cut
 /// that tail to a fraction of one segment, and change nothing a game
 /// computes.
-const SEGMENT: usize = 128;
+const SEGMENT: usize = 64;
+
+/// Games played in lockstep by one task (see the module's documentation).
+const GROUP: usize = 2;
 
 /// Runs `steps` steps in every game; returns each game's trace and the
 /// seconds spent in network inference (summed over workers). `memory` is
 /// each game's recurrent state (policy, then V^α; empty for feed-forward
 /// networks), carried in from the last rollout and out to the next: zeroed
-/// whenever an episode ends. The games are played in segments of
-/// [`SEGMENT`] steps from one first-in, first-out queue.
+/// whenever an episode ends. The games are played in groups of [`GROUP`],
+/// in segments of [`SEGMENT`] steps from one first-in, first-out queue.
 #[allow(clippy::too_many_arguments)]
 pub fn collect(
     envs: &mut [TrainEnv],
@@ -81,7 +88,8 @@ pub fn collect(
     shaping: &Shaping,
     pool: &rayon::ThreadPool,
 ) -> (Vec<Trace>, f64) {
-    play_all(envs, memory, &How { nets, dense_weight, shaping, segment: SEGMENT }, steps, noise_seed, pool)
+    let how = How { nets, dense_weight, shaping, segment: SEGMENT, group: GROUP };
+    play_all(envs, memory, &how, steps, noise_seed, pool)
 }
 
 /// [`collect`] as `how` says.
@@ -94,44 +102,129 @@ fn play_all(
     pool: &rayon::ThreadPool,
 ) -> (Vec<Trace>, f64) {
     let nets = how.nets;
-    let mut plays: Vec<Play> = envs
+    let mut plays = envs
         .iter_mut()
         .zip(memory.iter_mut())
         .enumerate()
-        .map(|(i, (env, memory))| Play::start(env, memory, i, nets, steps, noise_seed))
-        .collect();
-    pool.scope_fifo(|s| plays.iter_mut().for_each(|play| s.spawn_fifo(|s| play_on(play, how, s))));
-    let inference = plays.iter().map(|p| p.inference).sum();
-    (plays.into_iter().map(|p| p.tr).collect(), inference)
+        .map(|(i, (env, memory))| Play::start(env, memory, i, nets, steps, noise_seed));
+    let mut groups = Vec::new();
+    loop {
+        let plays: Vec<Play> = plays.by_ref().take(how.group.max(1)).collect();
+        if plays.is_empty() {
+            break;
+        }
+        groups.push(Group::new(plays, nets, steps));
+    }
+    pool.scope_fifo(|s| groups.iter_mut().for_each(|group| s.spawn_fifo(|s| play_on(group, how, s))));
+    let inference = groups.iter().map(|g| g.inference + g.plays.iter().map(|p| p.inference).sum::<f64>()).sum();
+    (groups.into_iter().flat_map(|g| g.plays).map(|p| p.tr).collect(), inference)
 }
 
-/// What every game of a rollout shares, and how long its segments are.
+/// What every game of a rollout shares, and how it is cut into tasks.
 struct How<'a> {
     nets: &'a Nets<'a>,
     dense_weight: f64,
     shaping: &'a Shaping,
     /// Steps per segment.
     segment: usize,
+    /// Games per group.
+    group: usize,
 }
 
-/// Plays a segment of `play`, then queues the rest (or finishes the trace).
-fn play_on<'s>(play: &'s mut Play<'_>, how: &'s How<'_>, s: &rayon::ScopeFifo<'s>) {
-    play.advance(how);
-    if play.left > 0 {
-        s.spawn_fifo(move |s| play_on(play, how, s));
+/// Plays a segment of `group`, then queues the rest (or finishes the traces).
+fn play_on<'s>(group: &'s mut Group<'_>, how: &'s How<'_>, s: &rayon::ScopeFifo<'s>) {
+    group.advance(how);
+    if group.left > 0 {
+        s.spawn_fifo(move |s| play_on(group, how, s));
     } else {
-        play.finish(how.nets);
+        group.plays.iter_mut().for_each(|p| p.finish(how.nets));
     }
 }
 
-/// One game's part of the rollout while it is being played, its networks
-/// run on one observation at a time so that no result depends on which
-/// games share a worker or in which segments they are played.
+/// Games played in lockstep, and their feed-forward networks' rows: each
+/// game's observation, and what the policy, V^α and V^v made of it.
+struct Group<'a> {
+    plays: Vec<Play<'a>>,
+    /// Steps still to play (each game's).
+    left: usize,
+    obs: Vec<f32>,
+    policy_out: Vec<f32>,
+    values: Vec<f32>,
+    victim_values: Vec<f32>,
+    scratch: Vec<f32>,
+    inference: f64,
+}
+
+/// The feed-forward network behind `net`, which a group runs on all its rows.
+fn feed_forward(net: Net<'_>) -> Option<&Mlp> {
+    match net {
+        Net::Mlp(m) => Some(m),
+        Net::Lstm(_) => None,
+    }
+}
+
+impl<'a> Group<'a> {
+    fn new(plays: Vec<Play<'a>>, nets: &Nets, steps: usize) -> Group<'a> {
+        let (rows, policy) = (plays.len(), nets.policy);
+        let mlps = [feed_forward(policy.net()), feed_forward(nets.value), nets.victim_value];
+        let scratch = mlps.iter().flatten().map(|m| m.scratch_len(rows)).max().unwrap_or(0);
+        Group {
+            plays,
+            left: steps,
+            obs: Vec::with_capacity(rows * policy.obs_dim()),
+            policy_out: vec![0.0; rows * policy.net().outputs()],
+            values: vec![0.0; rows],
+            victim_values: vec![0.0; rows],
+            scratch: vec![0.0; scratch],
+            inference: 0.0,
+        }
+    }
+
+    /// Plays one more segment (or what is left of the rollout, if less).
+    fn advance(&mut self, how: &How) {
+        let nets = how.nets;
+        let (policy, value) = (feed_forward(nets.policy.net()), feed_forward(nets.value));
+        let Group { plays, obs, policy_out, values, victim_values, scratch, .. } = self;
+        let (rows, outputs) = (plays.len(), nets.policy.net().outputs());
+        for _ in 0..how.segment.min(self.left) {
+            let t = Instant::now();
+            obs.clear();
+            plays.iter().for_each(|p| obs.extend_from_slice(&p.obs));
+            for (net, out) in [(policy, &mut *policy_out), (value, values), (nets.victim_value, victim_values)] {
+                if let Some(m) = net {
+                    m.forward_into(obs, rows, scratch, out);
+                }
+            }
+            self.inference += t.elapsed().as_secs_f64();
+            for (k, play) in plays.iter_mut().enumerate() {
+                let ran = Ran {
+                    policy: policy.map(|_| &mut policy_out[k * outputs..(k + 1) * outputs]),
+                    value: value.map(|_| values[k]),
+                    victim_value: victim_values[k],
+                };
+                play.step(how, ran);
+            }
+            self.left -= 1;
+        }
+    }
+}
+
+/// What a group's networks gave for one game's observation: the policy's
+/// outputs and V^α where they are feed-forward (else the game runs them),
+/// and V^v (0 without one).
+struct Ran<'r> {
+    policy: Option<&'r mut [f32]>,
+    value: Option<f32>,
+    victim_value: f32,
+}
+
+/// One game's part of the rollout while it is being played; whatever of its
+/// networks it runs, it runs on its own observation, so that no result
+/// depends on which games share a group or a worker or in which segments
+/// they are played.
 struct Play<'a> {
     env: &'a mut TrainEnv,
     memory: &'a mut [f32],
-    /// Steps still to play.
-    left: usize,
     rng: ChaCha8Rng,
     tr: Trace,
     /// The current observation, raw and normalized.
@@ -173,7 +266,6 @@ impl<'a> Play<'a> {
         let mut play = Play {
             env,
             memory,
-            left: steps,
             rng: ChaCha8Rng::seed_from_u64(derive_seed(noise_seed, index as u64)),
             tr,
             raw: vec![0.0f32; obs_dim],
@@ -204,43 +296,47 @@ impl<'a> Play<'a> {
         (value[0], vvalue[0])
     }
 
-    /// Plays one more segment (or what is left of the rollout, if less).
-    fn advance(&mut self, how: &How) {
+    /// One step, with what the group's networks gave for this game (`ran`).
+    fn step(&mut self, how: &How, ran: Ran) {
         let (nets, policy) = (how.nets, how.nets.policy);
         let state = self.acting.recurrent.len();
-        for _ in 0..how.segment.min(self.left) {
-            let t = Instant::now();
-            let mask = self.env.action_mask();
-            let logp = policy.sample(&self.obs, mask, false, &mut self.rng, &mut self.acting, &mut self.action);
-            if let Some(m) = mask {
-                self.tr.masks.extend_from_slice(m);
-            }
-            let (value, vvalue) = Self::evaluate(nets, &self.obs, &mut self.memory[state..], &mut self.scratch);
-            self.inference += t.elapsed().as_secs_f64();
-            let tr = &mut self.tr;
-            tr.obs.extend_from_slice(&self.obs);
-            tr.raw.extend_from_slice(&self.raw);
-            tr.values.push(value);
-            tr.victim_values.push(vvalue);
-            tr.logp.push(logp);
-            let transition = self.env.step(&self.action, how.dense_weight, how.shaping);
-            if transition.truncated {
-                // Where the cut-off episode stopped, valued from the state it reached (not advancing it).
-                let mut stopped = self.env.final_observation().to_vec();
-                policy.normalize(&mut stopped);
-                let mut value_state = self.memory[state..].to_vec();
-                let (v, vv) = Self::evaluate(nets, &stopped, &mut value_state, &mut self.scratch);
-                tr.truncations.push((tr.transitions.len(), v, vv));
-            }
-            if transition.done {
-                self.acting.reset();
-                self.memory[state..].fill(0.0);
-            }
-            tr.transitions.push(transition);
-            tr.actions.extend_from_slice(&self.action);
-            self.observe(policy);
-            self.left -= 1;
+        let t = Instant::now();
+        let mask = self.env.action_mask();
+        let logp = match ran.policy {
+            Some(out) => policy.sample_from(out, mask, false, &mut self.rng, &mut self.action),
+            None => policy.sample(&self.obs, mask, false, &mut self.rng, &mut self.acting, &mut self.action),
+        };
+        if let Some(m) = mask {
+            self.tr.masks.extend_from_slice(m);
         }
+        let value = ran.value.unwrap_or_else(|| {
+            let mut v = [0.0f32];
+            nets.value.step(&self.obs, &mut self.memory[state..], &mut self.scratch, &mut v);
+            v[0]
+        });
+        self.inference += t.elapsed().as_secs_f64();
+        let tr = &mut self.tr;
+        tr.obs.extend_from_slice(&self.obs);
+        tr.raw.extend_from_slice(&self.raw);
+        tr.values.push(value);
+        tr.victim_values.push(ran.victim_value);
+        tr.logp.push(logp);
+        let transition = self.env.step(&self.action, how.dense_weight, how.shaping);
+        if transition.truncated {
+            // Where the cut-off episode stopped, valued from the state it reached (not advancing it).
+            let mut stopped = self.env.final_observation().to_vec();
+            policy.normalize(&mut stopped);
+            let mut value_state = self.memory[state..].to_vec();
+            let (v, vv) = Self::evaluate(nets, &stopped, &mut value_state, &mut self.scratch);
+            tr.truncations.push((tr.transitions.len(), v, vv));
+        }
+        if transition.done {
+            self.acting.reset();
+            self.memory[state..].fill(0.0);
+        }
+        tr.transitions.push(transition);
+        tr.actions.extend_from_slice(&self.action);
+        self.observe(policy);
     }
 
     /// The bootstrap values after the last step, and the policy's recurrent
@@ -343,32 +439,33 @@ mod tests {
         format!("{t:?}{memory:?}")
     }
 
-    /// Playing the games in segments (of any length, on any number of
-    /// threads, in whatever order the queue hands them out) gives the traces
-    /// of playing each game through in one go.
+    /// Playing the games in groups (of any size) and segments (of any
+    /// length, on any number of threads, in whatever order the queue hands
+    /// them out) gives the traces of playing each game through in one go.
     #[test]
     fn segments_of_any_length_give_the_traces_of_one_go() {
         let cfg = TrainConfig::default();
         let learner = Learner::new(&cfg, 2, PolicyKind::Gaussian, 1);
         let nets =
             Nets { policy: &learner.policy, value: learner.value.net(), victim_value: Some(&learner.victim_value) };
-        let run = |threads: usize, segment: usize| {
+        let run = |threads: usize, segment: usize, group: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let mut envs = games(5);
             let mut memory = vec![vec![0.0; learner.memory_len()]; 5];
             let mut prints = Vec::new();
             // Two rollouts: the second starts where the first left the games.
             for rollout in 0..2 {
-                let how = How { nets: &nets, dense_weight: 0.0, shaping: &cfg.shaping, segment };
+                let how = How { nets: &nets, dense_weight: 0.0, shaping: &cfg.shaping, segment, group };
                 let (traces, _) = play_all(&mut envs, &mut memory, &how, 40, rollout, &pool);
                 assert!(traces.iter().all(|t| t.transitions.len() == 40));
                 prints.push(fingerprint(&traces, &memory));
             }
             prints
         };
-        let whole = run(1, usize::MAX);
-        for (threads, segment) in [(1, 1), (2, 7), (3, 13), (2, 40), (4, 3)] {
-            assert!(run(threads, segment) == whole, "{threads} threads, segments of {segment}");
+        let whole = run(1, usize::MAX, 1);
+        for (threads, segment, group) in [(1, 1, 1), (2, 7, 2), (3, 13, 3), (2, 40, 2), (4, 3, 1), (1, 5, 5)] {
+            let same = run(threads, segment, group) == whole;
+            assert!(same, "{threads} threads, segments of {segment}, groups of {group}");
         }
     }
 }

@@ -1,8 +1,8 @@
 """Throughput of feint from Python, on one machine and one thread count:
 
-1. ``feint.make_vec`` with uniformly random learner actions (the opponent a zoo
-   policy, inside Rust), against ``feint bench``'s raw-physics rate of the same
-   game, physics profile and threads with the same players (``--agentS random``
+1. ``feint.make_vec`` with uniformly random learner actions (drawn by numpy;
+   the opponent a zoo policy, inside Rust), against ``feint bench``'s
+   raw-physics rate of the same game, physics profile and threads with the same players (``--agentS random``
    for the learner's seat; the ratio's goal: >= 0.85), against the physics of
    its own steps (``timing()``), and against ``feint bench``'s zoo-vs-zoo
    physics (random actions make other states, at another cost per step);
@@ -48,6 +48,15 @@ def physics_only(feint_bin, game, physics, threads, steps, rounds, random_seat=N
     return row["raw_physics"], row["with_zoo_policies"]
 
 
+def uniform_actions(space, seed=0):
+    """Uniformly random actions of a bounded ``Box`` space, drawn by numpy
+    directly: Gymnasium's ``space.sample()`` costs 20-100 us a call, which is
+    the benchmark's own cost, not the environment's."""
+    rng = np.random.default_rng(seed)
+    low, span = space.low, space.high - space.low
+    return lambda: rng.random(low.shape, dtype=np.float32) * span + low
+
+
 def rate(step, actions, seconds, after_warm_up=lambda: None):
     """Calls per second of ``step(actions())`` over about ``seconds`` (after a warm-up), and those seconds."""
     for _ in range(20):
@@ -65,9 +74,8 @@ def bench_make_vec(game, num_envs, physics, threads, seconds):
     """make_vec's env steps/s, the physics-only rate of the same steps, and Rust's share of the wall time."""
     envs = feint.make_vec(game, num_envs, physics=physics, threads=threads)
     envs.reset(seed=0)
-    envs.action_space.seed(0)
     before = {}
-    calls, wall = rate(envs.step, envs.action_space.sample, seconds, lambda: before.update(envs.timing()))
+    calls, wall = rate(envs.step, uniform_actions(envs.action_space), seconds, lambda: before.update(envs.timing()))
     after = envs.timing()
     envs.close()
     steps = after["steps"] - before["steps"]
@@ -78,8 +86,7 @@ def bench_make_vec(game, num_envs, physics, threads, seconds):
 def bench_async(game, num_envs, physics, seconds):
     envs = gym.vector.AsyncVectorEnv([lambda: feint.make(game, physics=physics)] * num_envs)
     envs.reset(seed=0)
-    envs.action_space.seed(0)
-    calls, _ = rate(envs.step, envs.action_space.sample, seconds)
+    calls, _ = rate(envs.step, uniform_actions(envs.action_space), seconds)
     envs.close()
     return calls * num_envs
 

@@ -17,7 +17,6 @@ use feint_rollout::Episode;
 use feint_rollout::players::PlayerSpec;
 use pyo3::prelude::*;
 use pyo3::types::{PyByteArray, PyDict};
-use rayon::prelude::*;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
@@ -74,6 +73,8 @@ struct Slot {
     camera: Option<feint_render::TwoShot>,
     /// Seconds in the game's own steps of the episodes before this one.
     game_seconds: f64,
+    /// Wall seconds of this game's last step, which orders the next.
+    last_step: f64,
 }
 
 impl Slot {
@@ -320,6 +321,7 @@ impl Envs {
                 out: StepOut { obs: spec.obs_dim.map(|n| vec![0.0; n]), ..StepOut::default() },
                 camera: None,
                 game_seconds: 0.0,
+                last_step: 0.0,
             })
             .collect();
         let cfg = Config {
@@ -547,10 +549,26 @@ impl Core {
             let a = [0, 1].map(|s| {
                 if per_seat[s].is_empty() { &[][..] } else { &per_seat[s][i * act_dim[s]..(i + 1) * act_dim[s]] }
             });
+            let t = std::time::Instant::now();
             slot.step(a, cfg);
+            slot.last_step = t.elapsed().as_secs_f64();
         };
         match &self.pool {
-            Some(pool) => pool.install(|| self.slots.par_iter_mut().enumerate().for_each(run)),
+            Some(pool) => {
+                // Longest first, by each game's last step (a game's cost per
+                // step changes slowly), each thread taking the next game
+                // when it is free: the threads then finish close together,
+                // with the short steps last.
+                let mut order: Vec<(usize, &mut Slot)> = self.slots.iter_mut().enumerate().collect();
+                order.sort_by(|a, b| b.1.last_step.total_cmp(&a.1.last_step));
+                let queue = Mutex::new(order.into_iter());
+                let next = || queue.lock().expect("the queue of games").next();
+                pool.broadcast(|_| {
+                    while let Some(game) = next() {
+                        run(game);
+                    }
+                });
+            }
             None => self.slots.iter_mut().enumerate().for_each(run),
         }
         let outs: Vec<&StepOut> = self.slots.iter().map(|s| &s.out).collect();

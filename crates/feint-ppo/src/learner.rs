@@ -255,7 +255,7 @@ fn explained_variance(pred: &[f32], target: &[f32]) -> f64 {
     if var_y == 0.0 { f64::NAN } else { 1.0 - var_res / var_y }
 }
 
-/// Gradients and statistics of one slice of a minibatch.
+/// Gradients and statistics of one task of a minibatch ([`Task`]).
 #[derive(Debug, Default)]
 struct Part {
     cache: NetCache,
@@ -330,14 +330,14 @@ impl Part {
 }
 
 /// At most this many tasks each minibatch is cut into: slices of
-/// ⌈size / 16⌉ samples, or for a recurrent policy slices of
-/// ⌈games / 8⌉ games but at least two, each two tasks ([`Nets`]). The cut is a function of the
-/// configuration alone: the pool computes the tasks' gradients in parallel
-/// and they are summed in task order, so an update gives the same bits on
-/// any `--threads`. 16 keeps up to 16 threads busy.
+/// ⌈size / 16⌉ samples, or for a recurrent policy slices of ⌈games / 8⌉
+/// games but at least two, each two tasks ([`Task`]). The cut is a function
+/// of the configuration alone: the pool computes the tasks' gradients in
+/// parallel and they are summed in task order, so an update gives the same
+/// bits on any `--threads`. 16 keeps up to 16 threads busy.
 const GRADIENT_SLICES: usize = 16;
 
-/// Scratch buffers reused across updates: one [`Part`] per minibatch slice.
+/// Scratch buffers reused across updates: one [`Part`] per task of a minibatch.
 #[derive(Debug, Default)]
 pub struct UpdateScratch {
     parts: Vec<Part>,
@@ -357,27 +357,28 @@ struct Minibatch<'a> {
     size: usize,
 }
 
-/// Which networks a slice's task trains: a feed-forward slice all of them;
-/// a recurrent slice's games are two tasks, the policy and the value
-/// functions, so that each task runs its games' sequences together (the
-/// recurrence then multiplies several rows by each kernel load) and the
-/// pool still has a task per thread when a minibatch holds only two games.
+/// Which networks a task of a minibatch slice trains: a feed-forward
+/// slice is one task for all of them; a recurrent slice's games are two
+/// tasks, the policy and the value functions, so that each task runs its
+/// games' sequences together (the recurrence then multiplies several rows by
+/// each load of a kernel) and the pool still has a task per thread when a
+/// minibatch holds only two games.
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Nets {
+enum Task {
     All,
     Policy,
     Values,
 }
 
-impl Nets {
+impl Task {
     /// The tasks of one slice.
-    fn of_slice(recurrent: bool) -> &'static [Nets] {
-        if recurrent { &[Nets::Policy, Nets::Values] } else { &[Nets::All] }
+    fn of_slice(recurrent: bool) -> &'static [Task] {
+        if recurrent { &[Task::Policy, Task::Values] } else { &[Task::All] }
     }
 }
 
-/// Forward and backward passes of the policy, V^α and (if used) V^v, or
-/// those `nets` names, on the samples `idx` (at offset `offset` of the
+/// Forward and backward passes of the networks `task` trains (the policy,
+/// V^α and, if used, V^v) on the samples `idx` (at offset `offset` of the
 /// minibatch), accumulating gradients of the minibatch's mean losses into
 /// `part`. For a recurrent policy `idx` is whole games' segments, one after
 /// another.
@@ -386,7 +387,7 @@ fn part_gradients(
     cfg: &TrainConfig,
     mb: &Minibatch,
     (idx, offset): (&[usize], usize),
-    nets: Nets,
+    task: Task,
     part: &mut Part,
 ) {
     let p = &cfg.ppo;
@@ -403,10 +404,10 @@ fn part_gradients(
         segments(l, mb, idx, part);
     }
     let count = k / (mb.batch.logp.len() / mb.envs);
-    if nets != Nets::Values {
+    if task != Task::Values {
         policy_gradients(l, cfg, mb, (idx, offset), count, part);
     }
-    if nets == Nets::Policy {
+    if task == Task::Policy {
         return;
     }
 
@@ -642,8 +643,8 @@ pub fn update(
     let (units, unit) = if learner.policy.is_recurrent() { (envs, steps) } else { (n, 1) };
     let mb_units = units / p.num_minibatches.max(1);
     let mb_size = mb_units * unit;
-    let tasks = Nets::of_slice(learner.policy.is_recurrent());
-    // A recurrent slice runs at least two games together (see [`Nets`]).
+    let tasks = Task::of_slice(learner.policy.is_recurrent());
+    // A recurrent slice runs at least two games together (see [`Task`]).
     let least = if tasks.len() > 1 { 2 } else { 1 };
     let slice = mb_units.div_ceil(GRADIENT_SLICES / tasks.len()).max(least).min(mb_units.max(1)) * unit;
     s.parts.resize_with(mb_size.div_ceil(slice) * tasks.len(), Part::default);
@@ -682,9 +683,9 @@ pub fn update(
             let started = std::time::Instant::now();
             pool.install(|| {
                 s.parts.par_iter_mut().enumerate().for_each(|(t, part)| {
-                    let (at, nets) = ((t / tasks.len()) * slice, tasks[t % tasks.len()]);
+                    let (at, task) = ((t / tasks.len()) * slice, tasks[t % tasks.len()]);
                     part.reset(l);
-                    part_gradients(l, cfg, &mb, (&idx[at..(at + slice).min(idx.len())], at), nets, part);
+                    part_gradients(l, cfg, &mb, (&idx[at..(at + slice).min(idx.len())], at), task, part);
                 })
             });
             stats.gradient_seconds += started.elapsed().as_secs_f64();
@@ -751,11 +752,11 @@ fn sum_into(acc: &mut [f32], parts: &[Part], of: fn(&Part) -> &[f32]) {
 mod tests {
     use super::*;
 
-    /// A fresh task's gradients of `nets` on the samples `idx` (at `offset` of `mb`).
-    fn gradients(l: &Learner, cfg: &TrainConfig, mb: &Minibatch, idx: &[usize], offset: usize, nets: Nets) -> Part {
+    /// A fresh task's gradients on the samples `idx` (at `offset` of `mb`).
+    fn gradients(l: &Learner, cfg: &TrainConfig, mb: &Minibatch, idx: &[usize], offset: usize, task: Task) -> Part {
         let mut part = Part::default();
         part.reset(l);
-        part_gradients(l, cfg, mb, (idx, offset), nets, &mut part);
+        part_gradients(l, cfg, mb, (idx, offset), task, &mut part);
         part
     }
     use crate::objective::Objective;
@@ -838,13 +839,13 @@ mod tests {
             victim_returns: &victim_returns,
             size: n,
         };
-        let whole = gradients(&l, &cfg, &mb, &idx, 0, Nets::All);
-        let tasks = Nets::of_slice(true);
+        let whole = gradients(&l, &cfg, &mb, &idx, 0, Task::All);
+        let tasks = Task::of_slice(true);
         let mut parts: Vec<Part> = idx
             .chunks(steps)
             .enumerate()
-            .flat_map(|(t, chunk)| tasks.iter().map(move |&nets| (t, chunk, nets)))
-            .map(|(t, chunk, nets)| gradients(&l, &cfg, &mb, chunk, t * steps, nets))
+            .flat_map(|(t, chunk)| tasks.iter().map(move |&task| (t, chunk, task)))
+            .map(|(t, chunk, task)| gradients(&l, &cfg, &mb, chunk, t * steps, task))
             .collect();
         assert_eq!(parts.len(), 2 * envs);
         // Summed as `update` sums them.
@@ -976,14 +977,14 @@ mod tests {
                     size: n,
                 };
 
-                let part = gradients(&l, &cfg, &mb, &idx, 0, Nets::All);
+                let part = gradients(&l, &cfg, &mb, &idx, 0, Task::All);
 
                 // The categorical's entropy bonus is part of its per-sample loss.
                 let ent = if categorical { f64::from(cfg.ppo.ent_coef) } else { 0.0 };
                 let losses = |l: &Learner| {
                     let mut p = Part::default();
                     p.reset(l);
-                    part_gradients(l, &cfg, &mb, (&idx, 0), Nets::All, &mut p);
+                    part_gradients(l, &cfg, &mb, (&idx, 0), Task::All, &mut p);
                     let vf = f64::from(cfg.ppo.vf_coef);
                     let nf = n as f64;
                     (

@@ -189,50 +189,76 @@ fn small_rows_body<const FMA: bool>(x: &[f32], w: &[f32], y: &mut [f32], k: usiz
 /// time, so that each pass over `y` consumes `BLOCK` rows of `w`.
 #[inline(always)]
 fn one_row<const FMA: bool>(xr: &[f32], w: &[f32], yr: &mut [f32], n: usize) {
-    let mut picked = [0usize; BLOCK];
-    let mut count = 0;
+    let mut pending = Pending::default();
     for (i, &xi) in xr.iter().enumerate() {
         if xi != 0.0 {
-            picked[count] = i;
-            count += 1;
-            if count == BLOCK {
-                axpy_block::<BLOCK, FMA>(picked.map(|i| xr[i]), picked.map(|i| &w[i * n..][..n]), yr);
-                count = 0;
-            }
+            pending.push::<FMA>(i, xr, w, yr, n);
         }
     }
-    for &i in &picked[..count] {
-        axpy_block::<1, FMA>([xr[i]], [&w[i * n..][..n]], yr);
-    }
+    pending.flush::<FMA>(xr, w, yr, n);
 }
 
 /// `y += x·w` for two rows: [`BLOCK`] inputs at a time, both rows in one
-/// pass over `w` where neither row has a zero among them, each row on its
-/// own (its nonzero terms in input order) where one has. Either way every
-/// row's sums are those of [`one_row`]: the same terms added in the same order.
+/// pass over `w` where neither row has a zero among them, each row's
+/// nonzero terms gathered as [`one_row`] gathers them where one has. Either
+/// way every row's sums are those of [`one_row`]: the same terms added in
+/// the same order.
 #[inline(always)]
 fn two_rows<const FMA: bool>(x: [&[f32]; 2], w: &[f32], y: [&mut [f32]; 2], n: usize) {
     let [y0, y1] = y;
+    let mut pending = [Pending::default(); 2];
     let k = x[0].len();
     let mut i = 0;
     while i + BLOCK <= k {
         let block = x.map(|r| <[f32; BLOCK]>::try_from(&r[i..i + BLOCK]).expect("BLOCK inputs"));
-        let rows: [&[f32]; BLOCK] = std::array::from_fn(|r| &w[(i + r) * n..][..n]);
         if block.iter().flatten().all(|&v| v != 0.0) {
+            pending[0].flush::<FMA>(x[0], w, y0, n);
+            pending[1].flush::<FMA>(x[1], w, y1, n);
+            let rows: [&[f32]; BLOCK] = std::array::from_fn(|r| &w[(i + r) * n..][..n]);
             axpy_block_2::<FMA>(block, rows, [&mut *y0, &mut *y1]);
         } else {
-            for (b, yr) in block.iter().zip([&mut *y0, &mut *y1]) {
-                for (r, &v) in b.iter().enumerate().filter(|(_, v)| **v != 0.0) {
-                    axpy_block::<1, FMA>([v], [rows[r]], yr);
+            for (q, yr) in [&mut *y0, &mut *y1].into_iter().enumerate() {
+                for (r, _) in block[q].iter().enumerate().filter(|(_, v)| **v != 0.0) {
+                    pending[q].push::<FMA>(i + r, x[q], w, yr, n);
                 }
             }
         }
         i += BLOCK;
     }
-    for (xr, yr) in x.iter().zip([y0, y1]) {
-        for (r, &v) in xr[i..].iter().enumerate().filter(|(_, v)| **v != 0.0) {
-            axpy_block::<1, FMA>([v], [&w[(i + r) * n..][..n]], yr);
+    for (q, yr) in [y0, y1].into_iter().enumerate() {
+        for (r, _) in x[q][i..].iter().enumerate().filter(|(_, v)| **v != 0.0) {
+            pending[q].push::<FMA>(i + r, x[q], w, yr, n);
         }
+        pending[q].flush::<FMA>(x[q], w, yr, n);
+    }
+}
+
+/// Nonzero inputs of a row not yet folded into its output, in input order.
+#[derive(Default, Clone, Copy)]
+struct Pending {
+    picked: [usize; BLOCK],
+    count: usize,
+}
+
+impl Pending {
+    /// Adds input `i` of row `xr`; a full block is folded into `yr` at once.
+    #[inline(always)]
+    fn push<const FMA: bool>(&mut self, i: usize, xr: &[f32], w: &[f32], yr: &mut [f32], n: usize) {
+        self.picked[self.count] = i;
+        self.count += 1;
+        if self.count == BLOCK {
+            axpy_block::<BLOCK, FMA>(self.picked.map(|i| xr[i]), self.picked.map(|i| &w[i * n..][..n]), yr);
+            self.count = 0;
+        }
+    }
+
+    /// Folds what is left into `yr`, one input at a time.
+    #[inline(always)]
+    fn flush<const FMA: bool>(&mut self, xr: &[f32], w: &[f32], yr: &mut [f32], n: usize) {
+        for &i in &self.picked[..self.count] {
+            axpy_block::<1, FMA>([xr[i]], [&w[i * n..][..n]], yr);
+        }
+        self.count = 0;
     }
 }
 

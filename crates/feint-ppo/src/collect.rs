@@ -101,20 +101,17 @@ fn play_all(
     noise_seed: u64,
     pool: &rayon::ThreadPool,
 ) -> (Vec<Trace>, f64) {
-    let nets = how.nets;
-    let mut plays = envs
-        .iter_mut()
-        .zip(memory.iter_mut())
+    let (nets, size) = (how.nets, how.group.max(1));
+    let mut groups: Vec<Group> = envs
+        .chunks_mut(size)
+        .zip(memory.chunks_mut(size))
         .enumerate()
-        .map(|(i, (env, memory))| Play::start(env, memory, i, nets, steps, noise_seed));
-    let mut groups = Vec::new();
-    loop {
-        let plays: Vec<Play> = plays.by_ref().take(how.group.max(1)).collect();
-        if plays.is_empty() {
-            break;
-        }
-        groups.push(Group::new(plays, nets, steps));
-    }
+        .map(|(g, (envs, memory))| {
+            let games = envs.iter_mut().zip(memory).enumerate();
+            let plays = games.map(|(i, (env, memory))| Play::start(env, memory, g * size + i, nets, steps, noise_seed));
+            Group::new(plays.collect(), nets, steps)
+        })
+        .collect();
     pool.scope_fifo(|s| groups.iter_mut().for_each(|group| s.spawn_fifo(|s| play_on(group, how, s))));
     let inference = groups.iter().map(|g| g.inference + g.plays.iter().map(|p| p.inference).sum::<f64>()).sum();
     (groups.into_iter().flat_map(|g| g.plays).map(|p| p.tr).collect(), inference)

@@ -3,8 +3,10 @@
 //! gets its own [`Agent`] from it, holding the per-episode state (an LSTM's
 //! memory). Built in: the zoo policies, `random`, `zero`, and [`Mix`], the
 //! weighted mix of players, which plays one of its policies per episode.
+//! [`act_together`] plays the seats of several games at once, the zoo
+//! agents of one policy in one pass of their network.
 
-use crate::zoo::{ZooPolicy, ZooState};
+use crate::zoo::{ZooBatch, ZooPolicy, ZooState};
 use rand::{Rng, RngCore};
 use std::sync::Arc;
 
@@ -41,6 +43,63 @@ pub trait Agent: Send {
     fn record_activations(&self, _out: &mut Vec<f32>) -> bool {
         false
     }
+    /// This agent as a zoo agent, which [`act_together`] runs with the
+    /// other zoo agents of its policy; `None` (the default) for any other.
+    fn as_zoo(&mut self) -> Option<&mut ZooAgent> {
+        None
+    }
+}
+
+/// One game's seat about to act, for [`act_together`]: its agent, what the
+/// agent sees, the RNG of its action noise and where its action goes.
+pub struct Turn<'a> {
+    pub agent: &'a mut dyn Agent,
+    pub obs: &'a [f32],
+    pub mask: Option<&'a [bool]>,
+    pub rng: &'a mut dyn RngCore,
+    pub out: &'a mut [f32],
+}
+
+/// Every turn's action, exactly as its agent's [`Agent::act_masked`] gives
+/// it alone (the same bits, the same draws from the turn's RNG), for the
+/// seats of several games at once: the zoo agents of one policy (without
+/// a mask) run their network together, one matrix product per layer for
+/// all their games ([`ZooPolicy::mean_actions`]); every other agent acts
+/// on its own. `batch` holds the rows' buffers between calls.
+pub fn act_together(turns: &mut [Turn<'_>], batch: &mut ZooBatch) {
+    let mut zoo = Vec::with_capacity(turns.len());
+    for turn in turns.iter_mut() {
+        if turn.mask.is_none() && turn.agent.as_zoo().is_some() {
+            zoo.push(turn);
+        } else {
+            turn.agent.act_masked(turn.obs, turn.mask, turn.rng, turn.out);
+        }
+    }
+    while let Some(first) = zoo.first_mut() {
+        let policy = first.agent.as_zoo().expect("a zoo agent").policy.clone();
+        let (mut same, mut rest) = (Vec::new(), Vec::new());
+        for t in zoo {
+            match t.agent.as_zoo().is_some_and(|z| Arc::ptr_eq(&z.policy, &policy)) {
+                true => same.push(t),
+                false => rest.push(t),
+            }
+        }
+        zoo = rest;
+        let obs: Vec<&[f32]> = same.iter().map(|t| t.obs).collect();
+        let (mut states, mut noise) = (Vec::with_capacity(same.len()), Vec::with_capacity(same.len()));
+        for Turn { agent, rng, out, .. } in same.iter_mut() {
+            let z = agent.as_zoo().expect("a zoo agent");
+            states.push(&mut z.state);
+            noise.push((!z.deterministic, rng, out));
+        }
+        let means = policy.mean_actions(&mut states, &obs, batch);
+        for ((sample, rng, out), mean) in noise.into_iter().zip(means.chunks_exact(policy.act_dim())) {
+            out.copy_from_slice(mean);
+            if sample {
+                policy.add_noise(rng, out);
+            }
+        }
+    }
 }
 
 /// `load_state` of an agent without per-episode state.
@@ -67,7 +126,8 @@ pub struct Zoo {
     pub policy: Arc<ZooPolicy>,
 }
 
-struct ZooAgent {
+/// A zoo policy's player in one game.
+pub struct ZooAgent {
     policy: Arc<ZooPolicy>,
     state: ZooState,
     deterministic: bool,
@@ -84,6 +144,10 @@ impl Agent for ZooAgent {
 
     fn set_deterministic(&mut self, deterministic: bool) {
         self.deterministic = deterministic;
+    }
+
+    fn as_zoo(&mut self) -> Option<&mut ZooAgent> {
+        Some(self)
     }
 
     /// The recurrent state, little-endian f32 (empty for an MLP).
@@ -359,6 +423,7 @@ impl Policy for Mix {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
 
     /// Always plays one constant action.
     struct Constant(f32);
@@ -376,6 +441,59 @@ mod tests {
                 }
             }
             Box::new(A(self.0))
+        }
+    }
+
+    /// Agents acting together give each game exactly what acting alone
+    /// gives it: actions, recurrent states, recorded activations and the
+    /// draws from its RNG, for zoo LSTMs and MLPs of two policies mixed in
+    /// one call with another agent and a masked turn.
+    #[test]
+    fn acting_together_is_acting_alone() {
+        use crate::zoo::{Arch, tests::random_zoo};
+        let zoo = |arch, seed| -> Arc<dyn Policy> {
+            Arc::new(Zoo { label: format!("{arch}"), policy: Arc::new(random_zoo(arch, 5, 3, seed)) })
+        };
+        let (lstm, mlp, constant) = (zoo(Arch::Lstm, 1), zoo(Arch::Mlp, 2), Arc::new(Constant(0.5)) as Arc<dyn Policy>);
+        let seats = [(&lstm, false), (&mlp, true), (&lstm, true), (&constant, false), (&lstm, false), (&mlp, false)];
+        let agents = || -> Vec<Box<dyn Agent>> { seats.iter().map(|(p, det)| p.agent(*det)).collect() };
+        let (mut alone, mut together) = (agents(), agents());
+        let rngs = || -> Vec<ChaCha8Rng> { (0..seats.len()).map(|i| ChaCha8Rng::seed_from_u64(i as u64)).collect() };
+        let (mut rng_alone, mut rng_together) = (rngs(), rngs());
+        let mut batch = ZooBatch::default();
+        let mask = [true; 3];
+        for step in 0..4 {
+            let obs: Vec<Vec<f32>> = (0..seats.len())
+                .map(|g| (0..5).map(|i| ((g * 5 + i + step) % 7) as f32 * 0.4 - 1.0).collect())
+                .collect();
+            // The masked turn (seat 4's) acts alone inside `act_together` too.
+            let masks: Vec<Option<&[bool]>> = (0..seats.len()).map(|g| (g == 4).then_some(&mask[..])).collect();
+            let mut want = vec![[0.0f32; 3]; seats.len()];
+            for g in 0..seats.len() {
+                alone[g].act_masked(&obs[g], masks[g], &mut rng_alone[g], &mut want[g]);
+            }
+            let mut got = vec![[0.0f32; 3]; seats.len()];
+            let mut turns: Vec<Turn> = together
+                .iter_mut()
+                .zip(&obs)
+                .zip(&masks)
+                .zip(&mut rng_together)
+                .zip(&mut got)
+                .map(|((((agent, obs), mask), rng), out)| Turn { agent: agent.as_mut(), obs, mask: *mask, rng, out })
+                .collect();
+            act_together(&mut turns, &mut batch);
+            let bits = |a: &[[f32; 3]]| a.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "step {step}");
+            for g in 0..seats.len() {
+                assert_eq!(together[g].save_state(), alone[g].save_state(), "state of game {g}, step {step}");
+                let (mut a, mut b) = (Vec::new(), Vec::new());
+                alone[g].record_activations(&mut a);
+                together[g].record_activations(&mut b);
+                assert_eq!(a, b, "activations of game {g}, step {step}");
+            }
+        }
+        for (a, b) in rng_alone.iter_mut().zip(&mut rng_together) {
+            assert_eq!(a.next_u64(), b.next_u64(), "the noise streams diverged");
         }
     }
 

@@ -20,7 +20,7 @@ pub mod zoo;
 pub mod zoo_lstm;
 pub mod zoo_mlp;
 
-pub use agent::{Agent, Mix, Policy, Random, Zero, Zoo};
+pub use agent::{Agent, Mix, Policy, Random, Turn, Zero, Zoo, ZooAgent, act_together};
 pub use categorical::CategoricalPolicy;
 pub use checkpoint::{RunError, RunInfo, TrainedFor};
 pub use gaussian::GaussianPolicy;
@@ -28,6 +28,6 @@ pub use normalize::RunningMeanStd;
 pub use pickle::{PickleError, load_f32_array};
 pub use tensors::{TensorError, Tensors};
 pub use trained::{PolicyKind, PolicyMeta, PolicyState, Trained, TrainedPolicy};
-pub use zoo::{Arch, Layout, ZooError, ZooParams, ZooPolicy, ZooState};
+pub use zoo::{Arch, Layout, ZooBatch, ZooError, ZooParams, ZooPolicy, ZooState};
 pub use zoo_lstm::ZooLstmPolicy;
 pub use zoo_mlp::ZooMlpPolicy;

@@ -190,11 +190,13 @@ impl MlpBranch {
         }
     }
 
+    /// The forward pass of the rows of `x`, its hidden layers left in `hidden` and `scratch`.
     fn forward(&self, x: &[f32], hidden: &mut [f32], scratch: &mut [f32], out: &mut [f32]) {
-        let h1 = &mut hidden[..MLP_HIDDEN];
+        let rows = x.len() / self.fc1.inputs();
+        let h1 = &mut hidden[..rows * MLP_HIDDEN];
         self.fc1.forward(x, h1);
         tanh_inplace(h1);
-        let h2 = &mut scratch[..MLP_HIDDEN];
+        let h2 = &mut scratch[..rows * MLP_HIDDEN];
         self.fc2.forward(h1, h2);
         tanh_inplace(h2);
         self.head.forward(h2, out);
@@ -217,8 +219,9 @@ impl LstmBranch {
         }
     }
 
+    /// One step of the rows of `x`, whose states are the rows of `recurrent`.
     fn step(&self, x: &[f32], recurrent: &mut Recurrent, hidden: &mut [f32], scratch: &mut [f32], out: &mut [f32]) {
-        let u = &mut hidden[..LSTM_HIDDEN];
+        let u = &mut hidden[..x.len() / self.embed.inputs() * LSTM_HIDDEN];
         self.embed.forward(x, u);
         relu_inplace(u);
         self.cell.step(u, &mut recurrent.c, &mut recurrent.h, scratch);
@@ -280,8 +283,8 @@ pub struct ZooParams {
 pub const ZOO_OBS_CLIP: f32 = OBS_CLIP;
 pub const ZOO_MIN_VARIANCE: f32 = MIN_VARIANCE;
 
-/// One LSTM branch's `(c, h)`.
-#[derive(Debug, Clone)]
+/// One LSTM branch's `(c, h)` (of several games, row after row, in a [`ZooBatch`]).
+#[derive(Debug, Clone, Default)]
 struct Recurrent {
     c: Vec<f32>,
     h: Vec<f32>,
@@ -296,6 +299,17 @@ impl Recurrent {
         self.c.fill(0.0);
         self.h.fill(0.0);
     }
+}
+
+/// The buffers of [`ZooPolicy::mean_actions`]: its games' rows, kept
+/// between calls so that a step allocates nothing once they have grown.
+#[derive(Debug, Default)]
+pub struct ZooBatch {
+    actions: Vec<f32>,
+    x: Vec<f32>,
+    hidden: Vec<f32>,
+    scratch: Vec<f32>,
+    recurrent: Recurrent,
 }
 
 /// One game's state for a [`ZooPolicy`]: the recurrent state of both
@@ -514,10 +528,11 @@ impl ZooPolicy {
 
     /// A fresh per-game state (recurrent state zero).
     pub fn new_state(&self) -> ZooState {
-        let (recurrent, hidden, scratch) = match self.layout.arch {
-            Arch::Mlp => (0, MLP_HIDDEN, MLP_HIDDEN),
-            Arch::Lstm => (LSTM_HIDDEN, LSTM_HIDDEN, 4 * LSTM_HIDDEN),
+        let recurrent = match self.layout.arch {
+            Arch::Mlp => 0,
+            Arch::Lstm => LSTM_HIDDEN,
         };
+        let (hidden, scratch) = self.row_buffers();
         ZooState {
             layout: self.layout,
             policy: Recurrent::zeros(recurrent),
@@ -528,11 +543,28 @@ impl ZooPolicy {
         }
     }
 
+    /// The lengths of a game's `hidden` and `scratch` buffers.
+    fn row_buffers(&self) -> (usize, usize) {
+        match self.layout.arch {
+            Arch::Mlp => (MLP_HIDDEN, MLP_HIDDEN),
+            Arch::Lstm => (LSTM_HIDDEN, 4 * LSTM_HIDDEN),
+        }
+    }
+
     /// Writes the normalized, clipped observation into `state`.
     fn normalize(&self, state: &mut ZooState, obs: &[f32]) {
+        self.check_state(state);
+        self.normalize_into(obs, &mut state.x);
+    }
+
+    fn check_state(&self, state: &ZooState) {
         assert_eq!(state.layout, self.layout, "policy {}: state was made for a {} policy", self.name, state.layout);
+    }
+
+    /// `obs` normalized and clipped, into `x`.
+    fn normalize_into(&self, obs: &[f32], x: &mut [f32]) {
         assert_eq!(obs.len(), self.layout.obs_dim, "policy {}: observation has {} values", self.name, obs.len());
-        for (((x, &o), &mean), &std) in state.x.iter_mut().zip(obs).zip(&self.obs_mean).zip(&self.obs_std) {
+        for (((x, &o), &mean), &std) in x.iter_mut().zip(obs).zip(&self.obs_mean).zip(&self.obs_std) {
             *x = ((o - mean) / std).clamp(-OBS_CLIP, OBS_CLIP);
         }
     }
@@ -565,10 +597,70 @@ impl ZooPolicy {
     ) {
         self.mean_action(state, obs, out);
         if !deterministic {
-            for (a, &std) in out.iter_mut().zip(&self.std) {
-                *a += std * rng.sample::<f32, _>(StandardNormal);
+            self.add_noise(rng, out);
+        }
+    }
+
+    /// `exp(logstd) · N(0, I)` added to the mean action `out`.
+    pub fn add_noise<R: Rng + ?Sized>(&self, rng: &mut R, out: &mut [f32]) {
+        for (a, &std) in out.iter_mut().zip(&self.std) {
+            *a += std * rng.sample::<f32, _>(StandardNormal);
+        }
+    }
+
+    /// [`mean_action`](Self::mean_action) for several games at once:
+    /// `states[r]` acts on `obs[r]`; returns the actions, `[rows, act_dim]`.
+    /// Each layer is one matrix product over all rows, with the rows' own
+    /// bits (`feint_nn::matmul_acc` below `SGEMM_MIN_ROWS` rows, and
+    /// row-wise activations), so every game gets exactly the action and
+    /// the state it would get alone, and what
+    /// [`ZooState::policy_activations`] records. `batch` holds the rows'
+    /// buffers between calls.
+    ///
+    /// # Panics
+    /// As [`mean_action`](Self::mean_action), or if `states` and `obs`
+    /// differ in length.
+    pub fn mean_actions<'b>(&self, states: &mut [&mut ZooState], obs: &[&[f32]], batch: &'b mut ZooBatch) -> &'b [f32] {
+        let rows = states.len();
+        assert_eq!(obs.len(), rows, "policy {}: {} observations for {rows} games", self.name, obs.len());
+        let (hidden, scratch) = self.row_buffers();
+        let b = batch;
+        let out = &mut b.actions;
+        out.resize(rows * self.layout.act_dim, 0.0);
+        b.x.resize(rows * self.layout.obs_dim, 0.0);
+        b.hidden.resize(rows * hidden, 0.0);
+        b.scratch.resize(rows * scratch, 0.0);
+        for ((state, obs), x) in states.iter().zip(obs).zip(b.x.chunks_exact_mut(self.layout.obs_dim)) {
+            self.check_state(state);
+            self.normalize_into(obs, x);
+        }
+        match &self.net {
+            Net::Mlp { policy, .. } => {
+                policy.forward(&b.x, &mut b.hidden, &mut b.scratch, out);
+                // What each game's own forward pass would have left in its buffers (recorded activations).
+                let n = MLP_HIDDEN;
+                for (r, state) in states.iter_mut().enumerate() {
+                    state.hidden[..n].copy_from_slice(&b.hidden[r * n..(r + 1) * n]);
+                    state.scratch[..n].copy_from_slice(&b.scratch[r * n..(r + 1) * n]);
+                }
+            }
+            Net::Lstm { policy, .. } => {
+                let n = LSTM_HIDDEN;
+                let recurrent = &mut b.recurrent;
+                recurrent.c.clear();
+                recurrent.h.clear();
+                for state in states.iter() {
+                    recurrent.c.extend_from_slice(&state.policy.c);
+                    recurrent.h.extend_from_slice(&state.policy.h);
+                }
+                policy.step(&b.x, recurrent, &mut b.hidden, &mut b.scratch, out);
+                for (r, state) in states.iter_mut().enumerate() {
+                    state.policy.c.copy_from_slice(&recurrent.c[r * n..(r + 1) * n]);
+                    state.policy.h.copy_from_slice(&recurrent.h[r * n..(r + 1) * n]);
+                }
             }
         }
+        &b.actions
     }
 
     /// The value estimate for `obs`, de-normalized with the return filter;

@@ -611,6 +611,22 @@ mod tests {
             mlp.backward(&mut cache, &d_out, &mut grad);
         });
         eprintln!("{sizes:?} batch {batch}: forward {fwd:?}, backward {bwd:?}, forward+backward {both:?}");
+        let machine = crate::gemm::multiply_add_rate(1, 1.0);
+        for sizes in [[380, 64, 64, 17], [380, 128, 128, 1]] {
+            let mlp = Mlp::new(&sizes, 0.01, &mut rng);
+            let macs: usize = sizes.windows(2).map(|w| w[0] * w[1]).sum();
+            for batch in [128, 256, 512, 1024, 4096] {
+                let x = uniform(&mut rng, batch * sizes[0], 1.0);
+                let d_out = uniform(&mut rng, batch * sizes[3], 1.0);
+                let mut grad = vec![0.0; mlp.num_params()];
+                let t = median_time(21, || {
+                    mlp.forward(&x, batch, &mut cache);
+                    mlp.backward(&mut cache, &d_out, &mut grad);
+                });
+                let rate = (3 * macs * batch) as f64 / t.as_secs_f64();
+                eprintln!("{sizes:?} batch {batch}: {t:?}, {:.0}% of sgemm 512", 100.0 * rate / machine);
+            }
+        }
         for batch in [1, 8, 16] {
             let mut scratch = vec![0.0; mlp.scratch_len(batch)];
             let mut out = vec![0.0; batch * sizes[3]];

@@ -2,10 +2,11 @@
 //! `feint-rollout` crate, which plays matches) without a global barrier per
 //! step: the games are played by worker threads in groups of [`GROUP`],
 //! in segments of steps taken from one first-in, first-out queue — policy
-//! and value inference on the group's observations, each game's victim and
-//! physics — against a read-only snapshot of the networks. A group's games
-//! step in lockstep so that its feed-forward networks run on all their
-//! observations at once, one matrix product per layer: fewer rows than
+//! and value inference on the group's observations, the victims' actions,
+//! each game's physics — against a read-only snapshot of the networks. A
+//! group's games step in lockstep so that its feed-forward networks run on
+//! all their observations at once, one matrix product per layer, and so do
+//! its zoo victims ([`feint_agents::act_together`]): fewer rows than
 //! `feint_nn::SGEMM_MIN_ROWS`, which give every row the bits it gets alone.
 //! Observations are normalized with the statistics frozen at the rollout's
 //! start (they are updated with the rollout's observations, in game order,
@@ -19,7 +20,7 @@
 
 use crate::config::Shaping;
 use crate::env::{TrainEnv, Transition};
-use feint_agents::{PolicyState, TrainedPolicy};
+use feint_agents::{PolicyState, TrainedPolicy, Turn, ZooBatch, act_together};
 use feint_nn::{Mlp, Net};
 use feint_rollout::derive_seed;
 use rand::SeedableRng;
@@ -149,6 +150,8 @@ struct Group<'a> {
     values: Vec<f32>,
     victim_values: Vec<f32>,
     scratch: Vec<f32>,
+    /// The buffers of the victims' networks run together.
+    victims: ZooBatch,
     inference: f64,
 }
 
@@ -173,6 +176,7 @@ impl<'a> Group<'a> {
             values: vec![0.0; rows],
             victim_values: vec![0.0; rows],
             scratch: vec![0.0; scratch],
+            victims: ZooBatch::default(),
             inference: 0.0,
         }
     }
@@ -181,7 +185,7 @@ impl<'a> Group<'a> {
     fn advance(&mut self, how: &How) {
         let nets = how.nets;
         let (policy, value) = (feed_forward(nets.policy.net()), feed_forward(nets.value));
-        let Group { plays, obs, policy_out, values, victim_values, scratch, .. } = self;
+        let Group { plays, obs, policy_out, values, victim_values, scratch, victims, .. } = self;
         let (rows, outputs) = (plays.len(), nets.policy.net().outputs());
         for _ in 0..how.segment.min(self.left) {
             let t = Instant::now();
@@ -193,6 +197,12 @@ impl<'a> Group<'a> {
                 }
             }
             self.inference += t.elapsed().as_secs_f64();
+            // The victims' actions, together (each game's physics then plays its victim's).
+            let mut turns: Vec<Turn> = plays.iter_mut().map(|p| p.env.victim_turn()).collect();
+            let t = Instant::now();
+            act_together(&mut turns, victims);
+            let share = t.elapsed().as_secs_f64() / rows as f64;
+            plays.iter_mut().for_each(|p| p.env.times.victim += share);
             for (k, play) in plays.iter_mut().enumerate() {
                 let ran = Ran {
                     policy: policy.map(|_| &mut policy_out[k * outputs..(k + 1) * outputs]),

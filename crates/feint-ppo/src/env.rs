@@ -9,7 +9,7 @@
 //! and the fixed one.)
 
 use crate::config::Shaping;
-use feint_agents::{Agent, Mix};
+use feint_agents::{Agent, Mix, Turn};
 use feint_games::{Game, Outcome, Reward};
 use feint_rollout::derive_seed;
 use rand::{Rng, SeedableRng};
@@ -92,6 +92,9 @@ pub struct TrainEnv {
     rng: ChaCha8Rng,
     victim_obs: Vec<f32>,
     victim_act: Vec<f32>,
+    /// `victim_act` holds the victim's action for the next step, taken
+    /// ahead by [`victim_turn`](Self::victim_turn).
+    victim_ready: bool,
     /// The adversary's observation where the last truncated episode stopped.
     final_obs: Vec<f32>,
     pub times: StepTimes,
@@ -122,6 +125,7 @@ impl TrainEnv {
             rng: ChaCha8Rng::seed_from_u64(0),
             victim_obs: vec![0.0; spec.obs_dim[v]],
             victim_act: vec![0.0; spec.act_dim[v]],
+            victim_ready: false,
             final_obs: vec![0.0; spec.obs_dim[trained_seat]],
             times: StepTimes::default(),
         };
@@ -162,6 +166,7 @@ impl TrainEnv {
     /// Continues from `state` (saved by a game of the same run and index):
     /// exactly where it has a snapshot, else from the start of its episode.
     pub fn restore(&mut self, state: &EnvState) -> Result<(), String> {
+        self.victim_ready = false;
         self.episode = state.episode;
         self.start_episode();
         if let Some(s) = &state.snapshot {
@@ -238,22 +243,44 @@ impl TrainEnv {
         }
     }
 
-    /// One step of the game: the victim acts, then both actions are played.
-    fn play_raw(&mut self, action: &[f32]) -> feint_games::Step {
+    /// The victim's part of the next [`step`](Self::step), taken ahead so
+    /// that several games' victims can act together
+    /// ([`feint_agents::act_together`]): the victim observes now, and the
+    /// next step plays the action the turn receives instead of asking the
+    /// victim (the same action: the step would observe the same state, and
+    /// the victim's noise comes from this game's own RNG). The caller
+    /// adds the acting time to `times.victim`.
+    pub fn victim_turn(&mut self) -> Turn<'_> {
         let v = 1 - self.trained_seat;
         let t = Instant::now();
         self.game.observe(v, &mut self.victim_obs);
-        let t1 = Instant::now();
-        let victim = &mut self.agents[self.playing];
-        victim.act_masked(&self.victim_obs, self.game.action_mask(v), &mut self.rng, &mut self.victim_act);
-        let t2 = Instant::now();
+        self.times.observe += t.elapsed().as_secs_f64();
+        self.victim_ready = true;
+        Turn {
+            agent: self.agents[self.playing].as_mut(),
+            obs: &self.victim_obs,
+            mask: self.game.action_mask(v),
+            rng: &mut self.rng,
+            out: &mut self.victim_act,
+        }
+    }
+
+    /// One step of the game: the victim acts (unless its turn was taken
+    /// ahead), then both actions are played.
+    fn play_raw(&mut self, action: &[f32]) -> feint_games::Step {
+        let v = 1 - self.trained_seat;
+        if !std::mem::take(&mut self.victim_ready) {
+            let Turn { agent, obs, mask, rng, out } = self.victim_turn();
+            let t = Instant::now();
+            agent.act_masked(obs, mask, rng, out);
+            self.times.victim += t.elapsed().as_secs_f64();
+            self.victim_ready = false;
+        }
+        let t = Instant::now();
         let mut actions: [&[f32]; 2] = [action, action];
         actions[v] = &self.victim_act;
         let step = self.game.step(actions);
-        let t3 = Instant::now();
-        self.times.observe += (t1 - t).as_secs_f64();
-        self.times.victim += (t2 - t1).as_secs_f64();
-        self.times.physics += (t3 - t2).as_secs_f64();
+        self.times.physics += t.elapsed().as_secs_f64();
         step
     }
 }

@@ -50,11 +50,11 @@ pub(crate) fn filter_of(p: &ZooParams) -> RunningMeanStd {
 
 /// The zoo's normalization of each row of `xs` by `filter`, in place.
 pub(crate) fn zoo_normalize(filter: &RunningMeanStd, xs: &mut [f32]) {
-    let dim = filter.dim();
-    for (i, x) in xs.iter_mut().enumerate() {
-        let d = i % dim;
-        let std = filter.var[d].max(f64::from(ZOO_MIN_VARIANCE)).sqrt();
-        *x = (((f64::from(*x) - filter.mean[d]) / std) as f32).clamp(-ZOO_OBS_CLIP, ZOO_OBS_CLIP);
+    for row in xs.chunks_mut(filter.dim()) {
+        for ((x, mean), var) in row.iter_mut().zip(&filter.mean).zip(&filter.var) {
+            let std = var.max(f64::from(ZOO_MIN_VARIANCE)).sqrt();
+            *x = (((f64::from(*x) - mean) / std) as f32).clamp(-ZOO_OBS_CLIP, ZOO_OBS_CLIP);
+        }
     }
 }
 

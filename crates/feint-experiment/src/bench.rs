@@ -47,7 +47,8 @@ pub struct TrainRow {
     /// sample and epoch), all threads together.
     pub backprop_multiply_adds: f64,
     /// The machine's rate on as many threads (`feint_nn::multiply_add_rate`;
-    /// 0 until the caller measures it).
+    /// 0 until the caller measures it, which `feint bench` does right after
+    /// the run).
     pub machine_multiply_adds: f64,
 }
 

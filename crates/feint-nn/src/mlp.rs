@@ -36,7 +36,7 @@ use crate::gemm::{matmul_acc, matmul_nt_acc, matmul_tn_acc};
 /// let v = value.forward(&obs, 2, &mut cache);
 /// let d_out: Vec<f32> = v.iter().zip(&returns).map(|(v, r)| v - r).collect();
 /// grad.fill(0.0);
-/// value.backward(&mut cache, &d_out, &mut grad);
+/// value.backward(&obs, &mut cache, &d_out, &mut grad);
 /// let norm = clip_grad_norm(&mut [&mut grad], 0.5);
 /// adam.step(value.params_mut(), &grad);
 /// assert!(norm > 0.0 && adam.t == 1);
@@ -53,7 +53,9 @@ pub struct Mlp {
 #[derive(Debug, Clone, Default)]
 pub struct MlpCache {
     batch: usize,
-    /// The input, then every layer's output (after `tanh` on hidden layers).
+    /// Every layer's output (after `tanh` on hidden layers) at `acts[l + 1]`;
+    /// `acts[0]` stays empty (the input is the caller's, which `backward`
+    /// is given again rather than a copy kept here).
     acts: Vec<Vec<f32>>,
     /// Ping-pong buffers for the gradient with respect to a hidden layer.
     delta: [Vec<f32>; 2],
@@ -179,16 +181,15 @@ impl Mlp {
         assert_eq!(x.len(), batch * self.inputs(), "Mlp::forward: x is not {batch}x{}", self.inputs());
         cache.batch = batch;
         cache.acts.resize_with(self.sizes.len(), Vec::new);
-        for (act, &width) in cache.acts.iter_mut().zip(&self.sizes) {
+        for (act, &width) in cache.acts.iter_mut().zip(&self.sizes).skip(1) {
             act.resize(batch * width, 0.0);
         }
         for delta in &mut cache.delta {
             delta.resize(batch * self.max_hidden(), 0.0);
         }
-        cache.acts[0].copy_from_slice(x);
         for l in 0..self.num_layers() {
             let (done, rest) = cache.acts.split_at_mut(l + 1);
-            self.layer_forward(l, &done[l], &mut rest[0]);
+            self.layer_forward(l, if l == 0 { x } else { &done[l] }, &mut rest[0]);
         }
         &cache.acts[self.num_layers()]
     }
@@ -196,20 +197,21 @@ impl Mlp {
     /// Adds to `grad` (laid out as [`params`](Self::params)) the gradient of
     /// a loss with respect to the parameters, given `d_out`, the loss's
     /// gradient with respect to the output of the [`forward`](Self::forward)
-    /// pass whose activations `cache` holds (which must have run with the
-    /// current parameters). Adding rather than overwriting lets several
+    /// pass of `x` whose activations `cache` holds (which must have run with
+    /// the current parameters). Adding rather than overwriting lets several
     /// losses, or several batches, sum into one gradient; zero `grad` first
     /// for a fresh one. `cache` stays valid for further backward passes.
     ///
     /// # Panics
     /// If `cache` does not hold a forward pass of a network of this shape,
-    /// `d_out` is not `[batch, outputs]` for that pass's batch, or `grad` is
-    /// not [`num_params`](Self::num_params) long.
-    pub fn backward(&self, cache: &mut MlpCache, d_out: &[f32], grad: &mut [f32]) {
+    /// `x` or `d_out` is not `[batch, inputs]` or `[batch, outputs]` for
+    /// that pass's batch, or `grad` is not [`num_params`](Self::num_params) long.
+    pub fn backward(&self, x: &[f32], cache: &mut MlpCache, d_out: &[f32], grad: &mut [f32]) {
         let batch = cache.batch;
         let fits = cache.acts.len() == self.sizes.len()
-            && cache.acts.iter().zip(&self.sizes).all(|(act, &width)| act.len() == batch * width);
+            && cache.acts.iter().zip(&self.sizes).skip(1).all(|(act, &width)| act.len() == batch * width);
         assert!(fits, "Mlp::backward: cache does not hold a forward pass of an {:?} network", self.sizes);
+        assert_eq!(x.len(), batch * self.inputs(), "Mlp::backward: x is not the forward pass's {batch} rows");
         assert_eq!(d_out.len(), batch * self.outputs(), "Mlp::backward: d_out is not {batch}x{}", self.outputs());
         assert_eq!(grad.len(), self.num_params(), "Mlp::backward: grad is not {} long", self.num_params());
         let last = self.num_layers() - 1;
@@ -219,7 +221,8 @@ impl Mlp {
             // The gradient with respect to this layer's pre-activation output.
             let dz = if l == last { d_out } else { &d_layer[..batch * n_out] };
             let (w, b) = self.layer_ranges(l);
-            matmul_tn_acc(&acts[l], dz, &mut grad[w.clone()], n_in, n_out);
+            let input = if l == 0 { x } else { &acts[l] };
+            matmul_tn_acc(input, dz, &mut grad[w.clone()], n_in, n_out);
             let d_bias = &mut grad[b];
             for row in dz.chunks_exact(n_out) {
                 for (g, d) in d_bias.iter_mut().zip(row) {
@@ -392,7 +395,7 @@ mod tests {
             let out = mlp.forward(&x, batch, &mut cache).to_vec();
             // The loss is Σ out · r, so its gradient with respect to out is r.
             let mut grad = vec![0.0; mlp.num_params()];
-            mlp.backward(&mut cache, &r, &mut grad);
+            mlp.backward(&x, &mut cache, &r, &mut grad);
 
             let mut params: Vec<f64> = mlp.params().iter().map(|&p| f64::from(p)).collect();
             let loss: f64 = out.iter().zip(&r).map(|(o, r)| f64::from(o * r)).sum();
@@ -429,15 +432,15 @@ mod tests {
         mlp.forward(&x, 4, &mut cache);
         let fresh = |d: &[f32], cache: &mut MlpCache| {
             let mut grad = vec![0.0; mlp.num_params()];
-            mlp.backward(cache, d, &mut grad);
+            mlp.backward(&x, cache, d, &mut grad);
             grad
         };
         let (g1, g2) = (fresh(&d1, &mut cache), fresh(&d2, &mut cache));
         // Two backward passes into one vector give the sum of the gradients,
         // which is the gradient of the summed losses.
         let mut both = vec![0.0; mlp.num_params()];
-        mlp.backward(&mut cache, &d1, &mut both);
-        mlp.backward(&mut cache, &d2, &mut both);
+        mlp.backward(&x, &mut cache, &d1, &mut both);
+        mlp.backward(&x, &mut cache, &d2, &mut both);
         let summed: Vec<f32> = d1.iter().zip(&d2).map(|(a, b)| a + b).collect();
         let g_sum = fresh(&summed, &mut cache);
         for i in 0..mlp.num_params() {
@@ -494,10 +497,10 @@ mod tests {
         assert_eq!(small, mlp.forward(&x[..10], 2, &mut MlpCache::default()));
         assert_eq!(capacity, cache.acts.iter().map(Vec::capacity).collect::<Vec<_>>());
         let (mut grad, mut fresh) = (vec![0.0; mlp.num_params()], vec![0.0; mlp.num_params()]);
-        mlp.backward(&mut cache, &[1.0; 6], &mut grad);
+        mlp.backward(&x[..10], &mut cache, &[1.0; 6], &mut grad);
         let mut new_cache = MlpCache::default();
         mlp.forward(&x[..10], 2, &mut new_cache);
-        mlp.backward(&mut new_cache, &[1.0; 6], &mut fresh);
+        mlp.backward(&x[..10], &mut new_cache, &[1.0; 6], &mut fresh);
         assert_eq!(grad, fresh);
     }
 
@@ -571,7 +574,7 @@ mod tests {
         let (a, b) = (random_mlp(&[5, 7, 3], 15), random_mlp(&[5, 6, 3], 15));
         let mut cache = MlpCache::default();
         a.forward(&[0.0; 5], 1, &mut cache);
-        b.backward(&mut cache, &[0.0; 3], &mut vec![0.0; b.num_params()]);
+        b.backward(&[0.0; 5], &mut cache, &[0.0; 3], &mut vec![0.0; b.num_params()]);
     }
 
     /// Median wall time of `f` over `reps` runs after two warm-up runs.
@@ -605,10 +608,10 @@ mod tests {
         let fwd = median_time(51, || {
             mlp.forward(&x, batch, &mut cache);
         });
-        let bwd = median_time(51, || mlp.backward(&mut cache, &d_out, &mut grad));
+        let bwd = median_time(51, || mlp.backward(&x, &mut cache, &d_out, &mut grad));
         let both = median_time(51, || {
             mlp.forward(&x, batch, &mut cache);
-            mlp.backward(&mut cache, &d_out, &mut grad);
+            mlp.backward(&x, &mut cache, &d_out, &mut grad);
         });
         eprintln!("{sizes:?} batch {batch}: forward {fwd:?}, backward {bwd:?}, forward+backward {both:?}");
         let machine = crate::gemm::multiply_add_rate(1, 1.0);
@@ -621,7 +624,7 @@ mod tests {
                 let mut grad = vec![0.0; mlp.num_params()];
                 let t = median_time(21, || {
                     mlp.forward(&x, batch, &mut cache);
-                    mlp.backward(&mut cache, &d_out, &mut grad);
+                    mlp.backward(&x, &mut cache, &d_out, &mut grad);
                 });
                 let rate = (3 * macs * batch) as f64 / t.as_secs_f64();
                 eprintln!("{sizes:?} batch {batch}: {t:?}, {:.0}% of sgemm 512", 100.0 * rate / machine);

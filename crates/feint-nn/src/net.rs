@@ -115,10 +115,12 @@ impl<'a> Net<'a> {
         }
     }
 
-    /// Adds the gradient of the last [`forward`](Self::forward) pass to `grad`.
-    pub fn backward(self, cache: &mut NetCache, d_out: &[f32], grad: &mut [f32]) {
+    /// Adds the gradient of the last [`forward`](Self::forward) pass, of
+    /// `x`, to `grad` (an MLP reads its input again from `x`; an LSTM
+    /// keeps its own copy, reordered by time).
+    pub fn backward(self, x: &[f32], cache: &mut NetCache, d_out: &[f32], grad: &mut [f32]) {
         match self {
-            Net::Mlp(m) => m.backward(&mut cache.mlp, d_out, grad),
+            Net::Mlp(m) => m.backward(x, &mut cache.mlp, d_out, grad),
             Net::Lstm(l) => l.backward(&mut cache.lstm, d_out, grad),
         }
     }

@@ -472,7 +472,7 @@ fn policy_gradients(
         &mut part.d_out,
         &mut part.g_logstd,
     );
-    l.policy.net().backward(&mut part.cache, &part.d_out, &mut part.g_policy);
+    l.policy.net().backward(&part.obs, &mut part.cache, &part.d_out, &mut part.g_policy);
 }
 
 /// A recurrent slice's sequences: for each game's segment in `idx` (its
@@ -608,7 +608,7 @@ fn value_part(
     let scale = p.vf_coef * k as f32 * inv;
     d_v.iter_mut().for_each(|g| *g *= scale);
     let grad = if victim { &mut part.g_victim } else { &mut part.g_value };
-    net.backward(&mut part.cache, &d_v, grad);
+    net.backward(&part.obs, &mut part.cache, &d_v, grad);
     f64::from(loss) * k as f64
 }
 

@@ -121,16 +121,12 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
          (attack: value-diff; retrain: own-reward, zoo:1 against zoo:1)",
         args.physics
     );
-    let machine: Vec<(usize, f64)> =
-        args.threads.iter().map(|&t| (t, feint_experiment::bench::multiply_add_rate(t, 3.0))).collect();
-    for (t, rate) in &machine {
-        say!(
-            "this machine multiplies matrices (512 x 512, sgemm) at {:.1} G multiply-adds/s on {t} threads",
-            rate / 1e9
-        );
-    }
     say!(
-        "{:<8} {:<20} {:<5} {:>7} {:>10} {:>12} {:>7}   {:>7} {:>10} {:>9} {:>8} {:>7} {:>6}   {:>13}",
+        "backprop rate: multiply-adds/s of the backpropagation, then of 512 x 512 sgemm on as many threads, \
+         measured right after each run (the machine's speed drifts)"
+    );
+    say!(
+        "{:<8} {:<20} {:<5} {:>7} {:>10} {:>12} {:>7}   {:>7} {:>10} {:>9} {:>8} {:>7} {:>6}   {:>23}",
         "run",
         "game",
         "net",
@@ -151,10 +147,10 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
         for &threads in &args.threads {
             let (row, kept) =
                 feint_experiment::bench::training(case, args.physics, threads, updates, args.keep.as_deref(), assets)?;
+            let machine = feint_experiment::bench::multiply_add_rate(threads, 1.5);
             let phases = row.phases;
-            let of_machine = row.backprop_multiply_adds / machine.iter().find(|m| m.0 == threads).expect("measured").1;
             say!(
-                "{:<8} {:<20} {:<5} {:>7} {:>10.0} {:>12.0} {:>6.1}%   {:>6.1}% {:>9.1}% {:>8.1}% {:>7.1}% {:>6.1}% {:>5.1}%   {:>5.1} G/s {:>3.0}%",
+                "{:<8} {:<20} {:<5} {:>7} {:>10.0} {:>12.0} {:>6.1}%   {:>6.1}% {:>9.1}% {:>8.1}% {:>7.1}% {:>6.1}% {:>5.1}%   {:>5.1} of {:>5.1} G/s {:>3.0}%",
                 row.run,
                 row.game,
                 row.network,
@@ -169,12 +165,13 @@ fn train(args: &BenchArgs, updates: usize, assets: &Assets) -> Result<()> {
                 100.0 * phases[4],
                 100.0 * phases[5],
                 row.backprop_multiply_adds / 1e9,
-                100.0 * of_machine
+                machine / 1e9,
+                100.0 * row.backprop_multiply_adds / machine
             );
             if let Some(dir) = kept {
                 say!("         kept: {}", dir.display());
             }
-            rows.push(TrainRow { machine_multiply_adds: row.backprop_multiply_adds / of_machine, ..row });
+            rows.push(TrainRow { machine_multiply_adds: machine, ..row });
         }
     }
     if let Some(path) = &args.json {

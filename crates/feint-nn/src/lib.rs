@@ -29,6 +29,6 @@ pub use dense::Dense;
 pub use gemm::{SGEMM_MIN_ROWS, matmul_acc, matmul_nt_acc, matmul_tn_acc, multiply_add_rate};
 pub use lstm::LstmCell;
 pub use lstm_net::{LstmCache, LstmNet, Sequences};
-pub use mlp::{Mlp, MlpCache};
+pub use mlp::{FirstLayers, Mlp, MlpCache};
 pub use net::{Net, NetCache, Network};
 pub use optim::{Adam, clip_grad_norm};

@@ -179,6 +179,44 @@ impl Mlp {
     /// If `x` is not `batch * inputs()` long.
     pub fn forward<'c>(&self, x: &[f32], batch: usize, cache: &'c mut MlpCache) -> &'c [f32] {
         assert_eq!(x.len(), batch * self.inputs(), "Mlp::forward: x is not {batch}x{}", self.inputs());
+        self.prepare(cache, batch);
+        self.layer_forward(0, x, &mut cache.acts[1]);
+        self.forward_rest(cache)
+    }
+
+    /// [`forward`](Self::forward) of the input of which `first` holds the
+    /// first layers of `joined` ([`FirstLayers::forward`]'s output), this
+    /// network being `joined`'s network `i`: the same output, bits and cache.
+    ///
+    /// # Panics
+    /// If network `i` of `joined` does not have this network's first layer's
+    /// shape, or `first` is not whole rows of `joined`.
+    pub fn forward_from<'c>(
+        &self,
+        joined: &FirstLayers,
+        i: usize,
+        first: &[f32],
+        cache: &'c mut MlpCache,
+    ) -> &'c [f32] {
+        let (offset, width) = joined.columns[i];
+        let fits = joined.inputs == self.inputs() && width == self.sizes[1] && self.num_layers() > 1;
+        assert!(
+            fits,
+            "Mlp::forward_from: network {i} of the joined first layers is not this {:?} network's",
+            self.sizes
+        );
+        let total = joined.width();
+        let batch = first.len() / total;
+        assert_eq!(first.len(), batch * total, "Mlp::forward_from: first is not whole rows of {total}");
+        self.prepare(cache, batch);
+        for (dst, src) in cache.acts[1].chunks_exact_mut(width).zip(first.chunks_exact(total)) {
+            dst.copy_from_slice(&src[offset..offset + width]);
+        }
+        self.forward_rest(cache)
+    }
+
+    /// Sizes `cache` for a forward pass of `batch` rows.
+    fn prepare(&self, cache: &mut MlpCache, batch: usize) {
         cache.batch = batch;
         cache.acts.resize_with(self.sizes.len(), Vec::new);
         for (act, &width) in cache.acts.iter_mut().zip(&self.sizes).skip(1) {
@@ -187,9 +225,13 @@ impl Mlp {
         for delta in &mut cache.delta {
             delta.resize(batch * self.max_hidden(), 0.0);
         }
-        for l in 0..self.num_layers() {
+    }
+
+    /// The layers after the first, from the first's output in `cache`.
+    fn forward_rest<'c>(&self, cache: &'c mut MlpCache) -> &'c [f32] {
+        for l in 1..self.num_layers() {
             let (done, rest) = cache.acts.split_at_mut(l + 1);
-            self.layer_forward(l, if l == 0 { x } else { &done[l] }, &mut rest[0]);
+            self.layer_forward(l, &done[l], &mut rest[0]);
         }
         &cache.acts[self.num_layers()]
     }
@@ -293,6 +335,70 @@ impl Mlp {
     /// The widest hidden layer, or 0 without hidden layers.
     fn max_hidden(&self) -> usize {
         self.sizes[1..self.sizes.len() - 1].iter().copied().max().unwrap_or(0)
+    }
+}
+
+/// The first layers of MLPs that read the same input, side by side as one
+/// `[inputs, Σ widths]` weight ([`join`](Self::join)):
+/// [`forward`](Self::forward) computes all of them with one matrix product,
+/// which reads (and packs) the input once instead of once per network, and
+/// gives every network's part the bits of its own first layer (each output
+/// is the same sum, term by term, whatever the product's width; the bias
+/// and `tanh` are per value). [`Mlp::forward_from`] carries on from there.
+#[derive(Debug, Clone, Default)]
+pub struct FirstLayers {
+    inputs: usize,
+    /// Each network's columns: offset and width.
+    columns: Vec<(usize, usize)>,
+    weight: Vec<f32>,
+    bias: Vec<f32>,
+}
+
+impl FirstLayers {
+    /// Rebuilds from the first layers of `nets` (after their parameters changed).
+    ///
+    /// # Panics
+    /// If `nets` is empty, the networks differ in input width, or one has no
+    /// hidden layer (its first layer is then its linear output).
+    pub fn join(&mut self, nets: &[&Mlp]) {
+        let inputs = nets.first().expect("FirstLayers::join: no networks").inputs();
+        let ok = nets.iter().all(|m| m.inputs() == inputs && m.num_layers() > 1);
+        assert!(ok, "FirstLayers::join: networks of different inputs, or without a hidden layer");
+        self.inputs = inputs;
+        self.columns.clear();
+        let mut offset = 0;
+        for m in nets {
+            self.columns.push((offset, m.sizes[1]));
+            offset += m.sizes[1];
+        }
+        self.weight.resize(inputs * offset, 0.0);
+        self.bias.clear();
+        for (m, &(at, width)) in nets.iter().zip(&self.columns) {
+            let (weight, bias) = m.layer(0);
+            for (dst, src) in self.weight.chunks_exact_mut(offset).zip(weight.chunks_exact(width)) {
+                dst[at..at + width].copy_from_slice(src);
+            }
+            self.bias.extend_from_slice(bias);
+        }
+    }
+
+    /// Width of the joined output: all networks' first layers.
+    pub fn width(&self) -> usize {
+        self.bias.len()
+    }
+
+    /// `tanh(x·W + b)` of every network for `x` (`[batch, inputs]`), into
+    /// `out` (`[batch, width]`, network after network in each row).
+    ///
+    /// # Panics
+    /// If `x` is not whole rows of the networks' input.
+    pub fn forward(&self, x: &[f32], out: &mut Vec<f32>) {
+        let batch = x.len() / self.inputs.max(1);
+        assert_eq!(x.len(), batch * self.inputs, "FirstLayers::forward: x is not rows of {}", self.inputs);
+        out.clear();
+        (0..batch).for_each(|_| out.extend_from_slice(&self.bias));
+        matmul_acc(x, &self.weight, out, self.inputs, self.width());
+        tanh_inplace(out);
     }
 }
 
@@ -420,6 +526,33 @@ mod tests {
             let norm = grad.iter().map(|g| g * g).sum::<f32>().sqrt();
             assert!(norm > 1.0, "a gradient of norm {norm} is too small to test anything");
             eprintln!("batch {batch}: gradient norm {norm}, largest error {max_err:e}");
+        }
+    }
+
+    /// Networks whose first layers run together give the outputs, bits
+    /// and gradients each gives on its own, on both matrix-product paths.
+    #[test]
+    fn joined_first_layers_give_each_network_its_own_bits() {
+        let nets = [random_mlp(&[9, 7, 6, 3], 21), random_mlp(&[9, 16, 1], 22), random_mlp(&[9, 5, 5, 5, 2], 23)];
+        let mut joined = FirstLayers::default();
+        joined.join(&nets.iter().collect::<Vec<_>>());
+        assert_eq!(joined.width(), 7 + 16 + 5);
+        for batch in [3, 40] {
+            let x = uniform(&mut rng(24 + batch as u64), batch * 9, 2.0);
+            let mut first = Vec::new();
+            joined.forward(&x, &mut first);
+            for (i, net) in nets.iter().enumerate() {
+                let (mut alone, mut together) = (MlpCache::default(), MlpCache::default());
+                let want = net.forward(&x, batch, &mut alone).to_vec();
+                let got = net.forward_from(&joined, i, &first, &mut together).to_vec();
+                let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "network {i}, {batch} rows");
+                let d_out = uniform(&mut rng(25), want.len(), 1.0);
+                let (mut g_alone, mut g_together) = (vec![0.0; net.num_params()], vec![0.0; net.num_params()]);
+                net.backward(&x, &mut alone, &d_out, &mut g_alone);
+                net.backward(&x, &mut together, &d_out, &mut g_together);
+                assert_eq!(bits(&g_together), bits(&g_alone), "gradient of network {i}, {batch} rows");
+            }
         }
     }
 

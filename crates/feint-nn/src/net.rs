@@ -28,6 +28,13 @@ pub struct NetCache {
     lstm: LstmCache,
 }
 
+impl NetCache {
+    /// The feed-forward part, for [`Mlp::forward_from`].
+    pub fn mlp(&mut self) -> &mut MlpCache {
+        &mut self.mlp
+    }
+}
+
 impl Network {
     pub fn net(&self) -> Net<'_> {
         match self {

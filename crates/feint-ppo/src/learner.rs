@@ -24,7 +24,7 @@ use feint_agents::{
     Arch, CategoricalPolicy, GaussianPolicy, PolicyKind, RunningMeanStd, TrainedPolicy, ZooLstmPolicy, ZooMlpPolicy,
     ZooPolicy,
 };
-use feint_nn::{Adam, Mlp, Net, NetCache, Network, Sequences, clip_grad_norm};
+use feint_nn::{Adam, FirstLayers, Mlp, Net, NetCache, Network, Sequences, clip_grad_norm};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -260,6 +260,8 @@ fn explained_variance(pred: &[f32], target: &[f32]) -> f64 {
 struct Part {
     cache: NetCache,
     obs: Vec<f32>,
+    /// The networks' first layers on `obs`, run together (feed-forward only).
+    first: Vec<f32>,
     /// A recurrent slice's episode starts and the initial states of its
     /// games (policy, V^α), sequence after sequence.
     resets: Vec<bool>,
@@ -341,6 +343,8 @@ const GRADIENT_SLICES: usize = 16;
 #[derive(Debug, Default)]
 pub struct UpdateScratch {
     parts: Vec<Part>,
+    /// The first layers of the feed-forward networks, side by side.
+    first_layers: FirstLayers,
 }
 
 /// What every slice of a minibatch reads.
@@ -355,6 +359,43 @@ struct Minibatch<'a> {
     victim_returns: &'a [f32],
     /// Size of the whole minibatch (losses are means over it).
     size: usize,
+    /// Where every network is feed-forward: their first layers side by
+    /// side (the policy, V^α, then V^v if used), which each slice runs
+    /// together ([`forward`]).
+    first_layers: Option<&'a FirstLayers>,
+}
+
+/// The learner's first layers side by side into `joined` where every
+/// network is feed-forward with a hidden layer (the policy, V^α, then V^v
+/// if `victim`), for [`Minibatch::first_layers`]; false where one is not.
+fn join_first_layers(l: &Learner, victim: bool, joined: &mut FirstLayers) -> bool {
+    let nets = [Some(l.policy.net()), Some(l.value.net()), victim.then_some(Net::Mlp(&l.victim_value))];
+    let mut mlps = Vec::with_capacity(3);
+    for net in nets.into_iter().flatten() {
+        match net {
+            Net::Mlp(m) if m.num_layers() > 1 => mlps.push(m),
+            _ => return false,
+        }
+    }
+    joined.join(&mlps);
+    true
+}
+
+/// The training pass of a slice's network `i` (0 the policy, 1 V^α, 2
+/// V^v): from the first layers the slice ran together where it did (the
+/// same bits as on its own, one matrix product less per network), else on
+/// its own.
+fn forward<'c>(
+    (net, i): (Net, usize),
+    seqs: Option<&Sequences>,
+    mb: &Minibatch,
+    (obs, first): (&[f32], &[f32]),
+    cache: &'c mut NetCache,
+) -> &'c [f32] {
+    match (net, mb.first_layers) {
+        (Net::Mlp(m), Some(joined)) => m.forward_from(joined, i, first, cache.mlp()),
+        _ => net.forward(obs, seqs, cache),
+    }
 }
 
 /// Which networks a task of a minibatch slice trains: a feed-forward
@@ -392,7 +433,6 @@ fn part_gradients(
 ) {
     let p = &cfg.ppo;
     let (obs_dim, act_dim, k) = (l.policy.obs_dim(), l.policy.act_dim(), idx.len());
-    let inv = 1.0 / mb.size as f32;
     part.obs.clear();
     part.act.clear();
     for &i in idx {
@@ -402,6 +442,9 @@ fn part_gradients(
     let recurrent = l.policy.is_recurrent();
     if recurrent {
         segments(l, mb, idx, part);
+    }
+    if let Some(joined) = mb.first_layers {
+        joined.forward(&part.obs, &mut part.first);
     }
     let count = k / (mb.batch.logp.len() / mb.envs);
     if task != Task::Values {
@@ -415,12 +458,12 @@ fn part_gradients(
     let (resets, init) = (std::mem::take(&mut part.resets), std::mem::take(&mut part.init_value));
     let value_seqs = recurrent.then(|| Sequences { count, init: &init, resets: &resets });
     let v = l.value.net();
-    let value_loss = value_part(v, value_seqs.as_ref(), idx, &mb.batch.values, mb.returns, offset, p, inv, part, false);
+    let value_loss = value_part(v, value_seqs.as_ref(), mb, idx, &mb.batch.values, mb.returns, offset, p, part, false);
     part.totals.value_loss += value_loss;
     (part.resets, part.init_value) = (resets, init);
     if !mb.victim_adv.is_empty() {
         let (vv, old, returns) = (Net::Mlp(&l.victim_value), &mb.batch.victim_values, mb.victim_returns);
-        part.totals.victim_value_loss += value_part(vv, None, idx, old, returns, offset, p, inv, part, true);
+        part.totals.victim_value_loss += value_part(vv, None, mb, idx, old, returns, offset, p, part, true);
     }
 }
 
@@ -439,7 +482,8 @@ fn policy_gradients(
     let recurrent = l.policy.is_recurrent();
     part.out.clear();
     let policy_seqs = recurrent.then(|| Sequences { count, init: &part.init_policy, resets: &part.resets });
-    part.out.extend_from_slice(l.policy.net().forward(&part.obs, policy_seqs.as_ref(), &mut part.cache));
+    let inputs = (&part.obs[..], &part.first[..]);
+    part.out.extend_from_slice(forward((l.policy.net(), 0), policy_seqs.as_ref(), mb, inputs, &mut part.cache));
     let masks =
         |r: usize| (!mb.batch.masks.is_empty()).then(|| &mb.batch.masks[idx[r] * out_dim..(idx[r] + 1) * out_dim]);
     let logp = policy_logp(&l.policy, &part.act, &mut part.out, &masks, &mut part.totals.entropy);
@@ -591,17 +635,18 @@ fn policy_backward(
 fn value_part(
     net: Net,
     seqs: Option<&Sequences>,
+    mb: &Minibatch,
     idx: &[usize],
     old: &[f32],
     returns: &[f32],
     offset: usize,
     p: &crate::config::PpoConfig,
-    inv: f32,
     part: &mut Part,
     victim: bool,
 ) -> f64 {
-    let k = idx.len();
-    let v = net.forward(&part.obs, seqs, &mut part.cache).to_vec();
+    let (k, inv) = (idx.len(), 1.0 / mb.size as f32);
+    let inputs = (&part.obs[..], &part.first[..]);
+    let v = forward((net, if victim { 2 } else { 1 }), seqs, mb, inputs, &mut part.cache).to_vec();
     let v_old: Vec<f32> = idx.iter().map(|&i| old[i]).collect();
     let mut d_v = vec![0.0; k];
     let loss = value_loss(&v, &v_old, &returns[offset..offset + k], p.clip_coef, p.clip_vloss, &mut d_v);
@@ -669,6 +714,8 @@ pub fn update(
             let mb_returns: Vec<f32> = idx.iter().map(|&i| returns[i]).collect();
             let mb_victim_returns: Vec<f32> =
                 if use_victim { idx.iter().map(|&i| victim_returns[i]).collect() } else { Vec::new() };
+            // The first layers as they are now (the last minibatch's step changed them).
+            let joined = join_first_layers(learner, use_victim, &mut s.first_layers);
             let mb = Minibatch {
                 batch,
                 envs,
@@ -677,6 +724,7 @@ pub fn update(
                 returns: &mb_returns,
                 victim_returns: &mb_victim_returns,
                 size: mb_size,
+                first_layers: joined.then_some(&s.first_layers),
             };
 
             let l = &*learner;
@@ -838,6 +886,7 @@ mod tests {
             returns: &returns,
             victim_returns: &victim_returns,
             size: n,
+            first_layers: None,
         };
         let whole = gradients(&l, &cfg, &mb, &idx, 0, Task::All);
         let tasks = Task::of_slice(true);
@@ -953,6 +1002,7 @@ mod tests {
                         returns: &[],
                         victim_returns: &[],
                         size: n,
+                        first_layers: None,
                     };
                     let obs = idx.iter().flat_map(|&i| batch.obs[i * obs_dim..(i + 1) * obs_dim].to_vec()).collect();
                     let mut part = Part { obs, ..Part::default() };
@@ -975,9 +1025,22 @@ mod tests {
                     returns: &returns,
                     victim_returns: &victim_returns,
                     size: n,
+                    first_layers: None,
                 };
 
                 let part = gradients(&l, &cfg, &mb, &idx, 0, Task::All);
+                // Feed-forward networks' first layers run together give the same bits.
+                let mut joined = FirstLayers::default();
+                if join_first_layers(&l, !mb.victim_adv.is_empty(), &mut joined) {
+                    let together = Minibatch { first_layers: Some(&joined), ..mb };
+                    let same = gradients(&l, &cfg, &together, &idx, 0, Task::All);
+                    let bits = |p: &Part| {
+                        let all = [&p.g_policy, &p.g_logstd, &p.g_value, &p.g_victim];
+                        all.into_iter().flatten().map(|g| g.to_bits()).collect::<Vec<_>>()
+                    };
+                    assert_eq!(bits(&same), bits(&part), "{kind:?} {objective:?}: first layers run together");
+                    assert_eq!(format!("{:?}", same.totals), format!("{:?}", part.totals));
+                }
 
                 // The categorical's entropy bonus is part of its per-sample loss.
                 let ent = if categorical { f64::from(cfg.ppo.ent_coef) } else { 0.0 };
@@ -1017,5 +1080,50 @@ mod tests {
                 assert_eq!(part.g_logstd.len(), if categorical { 0 } else { out });
             }
         }
+    }
+
+    /// One slice's gradients with the networks' first layers on their own
+    /// and run together, timed on one thread (an attack's networks, 256
+    /// samples of 380 observations):
+    /// `cargo test --release -p feint-ppo --lib -- --ignored --nocapture first_layers_timing`.
+    #[test]
+    #[ignore = "a timing report, not a check"]
+    fn first_layers_timing() {
+        let cfg = TrainConfig { objective: Objective::ValueDiff, ..TrainConfig::default() };
+        let (obs_dim, act_dim, n) = (380, 17, 256);
+        let l = Learner::new(&cfg, obs_dim, PolicyKind::Gaussian, act_dim);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut u = |k: usize| (0..k).map(|_| rng.random_range(-1.0..1.0)).collect::<Vec<f32>>();
+        let (obs, actions, logp, values, victim_values) = (u(n * obs_dim), u(n * act_dim), u(n), u(n), u(n));
+        let batch = Batch { obs, actions, logp, values, victim_values, dones: vec![false; n], ..Batch::default() };
+        let (adv, vadv, returns, victim_returns) = (u(n), u(n), u(n), u(n));
+        let mut joined = FirstLayers::default();
+        assert!(join_first_layers(&l, true, &mut joined));
+        let alone = Minibatch {
+            batch: &batch,
+            envs: 1,
+            adv: &adv,
+            victim_adv: &vadv,
+            returns: &returns,
+            victim_returns: &victim_returns,
+            size: n,
+            first_layers: None,
+        };
+        let together = Minibatch { first_layers: Some(&joined), ..alone };
+        let (idx, mut part) = ((0..n).collect::<Vec<_>>(), Part::default());
+        let mut seconds = [0.0; 2];
+        for round in 0..204 {
+            for (mb, s) in [&alone, &together].into_iter().zip(&mut seconds) {
+                let t = std::time::Instant::now();
+                part.reset(&l);
+                part_gradients(&l, &cfg, mb, (&idx, 0), Task::All, &mut part);
+                // The first rounds warm the caches up.
+                if round >= 4 {
+                    *s += t.elapsed().as_secs_f64() / 200.0;
+                }
+            }
+        }
+        let [a, b] = seconds.map(|s| s * 1e3);
+        eprintln!("a slice's gradients: first layers on their own {a:.3} ms, run together {b:.3} ms");
     }
 }

@@ -800,6 +800,14 @@ fn sum_into(acc: &mut [f32], parts: &[Part], of: fn(&Part) -> &[f32]) {
 mod tests {
     use super::*;
 
+    /// A minibatch of `size` samples of `batch` with these advantages and
+    /// returns (the adversary's, the victim's, the adversary's, the victim's),
+    /// each network on its own.
+    fn minibatch<'a>(batch: &'a Batch, envs: usize, columns: [&'a [f32]; 4], size: usize) -> Minibatch<'a> {
+        let [adv, victim_adv, returns, victim_returns] = columns;
+        Minibatch { batch, envs, adv, victim_adv, returns, victim_returns, size, first_layers: None }
+    }
+
     /// A fresh task's gradients on the samples `idx` (at `offset` of `mb`).
     fn gradients(l: &Learner, cfg: &TrainConfig, mb: &Minibatch, idx: &[usize], offset: usize, task: Task) -> Part {
         let mut part = Part::default();
@@ -878,16 +886,7 @@ mod tests {
         // The minibatch: games 2, 0, 1, each its segment of `steps` samples.
         let idx: Vec<usize> = [2, 0, 1].iter().flat_map(|&g| (0..steps).map(move |t| t * envs + g)).collect();
         let (adv, vadv, returns, victim_returns) = (u(n, 1.5), u(n, 1.5), u(n, 1.0), u(n, 1.0));
-        let mb = Minibatch {
-            batch: &batch,
-            envs,
-            adv: &adv,
-            victim_adv: &vadv,
-            returns: &returns,
-            victim_returns: &victim_returns,
-            size: n,
-            first_layers: None,
-        };
+        let mb = minibatch(&batch, envs, [&adv, &vadv, &returns, &victim_returns], n);
         let whole = gradients(&l, &cfg, &mb, &idx, 0, Task::All);
         let tasks = Task::of_slice(true);
         let mut parts: Vec<Part> = idx
@@ -994,16 +993,7 @@ mod tests {
                 if zoo_kind {
                     // The zoo's value branch starts far from the random old values, where the clipped
                     // value loss has kinks; old values near its outputs keep the loss smooth.
-                    let mb = Minibatch {
-                        batch: &batch,
-                        envs,
-                        adv: &[],
-                        victim_adv: &[],
-                        returns: &[],
-                        victim_returns: &[],
-                        size: n,
-                        first_layers: None,
-                    };
+                    let mb = minibatch(&batch, envs, [&[]; 4], n);
                     let obs = idx.iter().flat_map(|&i| batch.obs[i * obs_dim..(i + 1) * obs_dim].to_vec()).collect();
                     let mut part = Part { obs, ..Part::default() };
                     if recurrent {
@@ -1017,16 +1007,7 @@ mod tests {
                     }
                 }
                 let (adv, vadv, returns, victim_returns) = (u(n, 1.5), u(n, 1.5), u(n, 1.0), u(n, 1.0));
-                let mb = Minibatch {
-                    batch: &batch,
-                    envs,
-                    adv: &adv,
-                    victim_adv: &vadv,
-                    returns: &returns,
-                    victim_returns: &victim_returns,
-                    size: n,
-                    first_layers: None,
-                };
+                let mb = minibatch(&batch, envs, [&adv, &vadv, &returns, &victim_returns], n);
 
                 let part = gradients(&l, &cfg, &mb, &idx, 0, Task::All);
                 // Feed-forward networks' first layers run together give the same bits.
@@ -1099,16 +1080,7 @@ mod tests {
         let (adv, vadv, returns, victim_returns) = (u(n), u(n), u(n), u(n));
         let mut joined = FirstLayers::default();
         assert!(join_first_layers(&l, true, &mut joined));
-        let alone = Minibatch {
-            batch: &batch,
-            envs: 1,
-            adv: &adv,
-            victim_adv: &vadv,
-            returns: &returns,
-            victim_returns: &victim_returns,
-            size: n,
-            first_layers: None,
-        };
+        let alone = minibatch(&batch, 1, [&adv, &vadv, &returns, &victim_returns], n);
         let together = Minibatch { first_layers: Some(&joined), ..alone };
         let (idx, mut part) = ((0..n).collect::<Vec<_>>(), Part::default());
         let mut seconds = [0.0; 2];

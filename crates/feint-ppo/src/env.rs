@@ -274,6 +274,7 @@ impl TrainEnv {
             let t = Instant::now();
             agent.act_masked(obs, mask, rng, out);
             self.times.victim += t.elapsed().as_secs_f64();
+            // Taken now, not ahead (`victim_turn` marked it ready).
             self.victim_ready = false;
         }
         let t = Instant::now();

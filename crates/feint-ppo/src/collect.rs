@@ -1,22 +1,25 @@
 //! Collecting the traces of one update (CleanRL's rollout phase; not the
 //! `feint-rollout` crate, which plays matches) without a global barrier per
 //! step: the games are played by worker threads in groups of [`GROUP`],
-//! in segments of steps taken from one first-in, first-out queue — policy
-//! and value inference on the group's observations, the victims' actions,
-//! each game's physics — against a read-only snapshot of the networks. A
-//! group's games step in lockstep so that its feed-forward networks run on
-//! all their observations at once, one matrix product per layer, and so do
-//! its zoo victims ([`feint_agents::act_together`]): fewer rows than
+//! in segments of steps taken from one first-in, first-out queue — the
+//! policy on the group's observations, the victims' actions, each game's
+//! physics — against a read-only snapshot of the networks. A group's games
+//! step in lockstep so that a feed-forward policy runs on all their
+//! observations at once, one matrix product per layer, and so do its zoo
+//! victims ([`feint_agents::act_together`]): fewer rows than
 //! `feint_nn::SGEMM_MIN_ROWS`, which give every row the bits it gets alone.
-//! Observations are normalized with the statistics frozen at the rollout's
-//! start (they are updated with the rollout's observations, in game order,
-//! afterwards); action noise comes from one RNG per game, so the results do
-//! not depend on the number of threads, the groups or the segments. A game
-//! with an action mask gives it to the policy before every action, and the
-//! rollout keeps it for the update. A recurrent policy and V^α run one
-//! game at a time; their states are carried from rollout to rollout, zeroed
-//! when an episode ends, and each game's state at the rollout's start is
-//! kept for backpropagation through time.
+//! Feed-forward value networks, which acting does not need, value each
+//! game's observations once its steps are played, in large products
+//! ([`value_trace`]). Observations are normalized with the statistics
+//! frozen at the rollout's start (they are updated with the rollout's
+//! observations, in game order, afterwards); action noise comes from one RNG
+//! per game, so the results do not depend on the number of threads, the
+//! groups or the segments. A game with an action mask gives it to the
+//! policy before every action, and the rollout keeps it for the update. A
+//! recurrent policy and V^α run one game at a time; their states are
+//! carried from rollout to rollout, zeroed when an episode ends, and each
+//! game's state at the rollout's start is kept for backpropagation through
+//! time.
 
 use crate::config::Shaping;
 use crate::env::{TrainEnv, Transition};
@@ -25,6 +28,8 @@ use feint_nn::{Mlp, Net};
 use feint_rollout::derive_seed;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::collections::VecDeque;
+use std::sync::Mutex;
 use std::time::Instant;
 
 /// One game's part of a rollout, in step order.
@@ -64,10 +69,11 @@ pub struct Nets<'a> {
 /// Steps of a group a worker plays before the group goes to the back of
 /// the queue. Each game's steps are sequential, so whole games as tasks
 /// leave a worker idle at the rollout's end for up to one group's part (with
-/// 8 games on 2 threads, about 6% of the rollout); segments this long cut
-/// that tail to a fraction of one segment, and change nothing a game
-/// computes.
-const SEGMENT: usize = 64;
+/// 8 games on 2 threads, about 6% of the rollout); with segments, taken in
+/// turn from one queue, every group is within a segment of the others, and
+/// a worker waits at the end for at most the last one. Their length
+/// changes nothing a game computes.
+const SEGMENT: usize = 8;
 
 /// Games played in lockstep by one task (see the module's documentation).
 const GROUP: usize = 2;
@@ -113,7 +119,9 @@ fn play_all(
             Group::new(plays.collect(), nets, steps)
         })
         .collect();
-    pool.scope_fifo(|s| groups.iter_mut().for_each(|group| s.spawn_fifo(|s| play_on(group, how, s))));
+    let workers = pool.current_num_threads().min(groups.len());
+    let queue = Mutex::new(groups.iter_mut().collect::<VecDeque<_>>());
+    pool.scope(|s| (0..workers).for_each(|_| s.spawn(|_| play_turns(&queue, how))));
     let inference = groups.iter().map(|g| g.inference + g.plays.iter().map(|p| p.inference).sum::<f64>()).sum();
     (groups.into_iter().flat_map(|g| g.plays).map(|p| p.tr).collect(), inference)
 }
@@ -129,26 +137,31 @@ struct How<'a> {
     group: usize,
 }
 
-/// Plays a segment of `group`, then queues the rest (or finishes the traces).
-fn play_on<'s>(group: &'s mut Group<'_>, how: &'s How<'_>, s: &rayon::ScopeFifo<'s>) {
-    group.advance(how);
-    if group.left > 0 {
-        s.spawn_fifo(move |s| play_on(group, how, s));
-    } else {
-        group.plays.iter_mut().for_each(|p| p.finish(how.nets));
+/// A worker's part of a rollout: it takes the group at the front of the
+/// queue, plays a segment of it and puts it at the back (or finishes its
+/// traces), until the queue is empty; the groups still unfinished then are
+/// each being played by a worker.
+fn play_turns(queue: &Mutex<VecDeque<&mut Group<'_>>>, how: &How) {
+    let lock = || queue.lock().expect("another rollout worker panicked");
+    loop {
+        let Some(group) = lock().pop_front() else { return };
+        group.advance(how);
+        if group.left > 0 {
+            lock().push_back(group);
+        } else {
+            group.plays.iter_mut().for_each(|p| p.finish(how.nets));
+        }
     }
 }
 
-/// Games played in lockstep, and their feed-forward networks' rows: each
-/// game's observation, and what the policy, V^α and V^v made of it.
+/// Games played in lockstep, and a feed-forward policy's rows: each game's
+/// observation, and what the policy made of it.
 struct Group<'a> {
     plays: Vec<Play<'a>>,
     /// Steps still to play (each game's).
     left: usize,
     obs: Vec<f32>,
     policy_out: Vec<f32>,
-    values: Vec<f32>,
-    victim_values: Vec<f32>,
     scratch: Vec<f32>,
     /// The buffers of the victims' networks run together.
     victims: ZooBatch,
@@ -166,15 +179,12 @@ fn feed_forward(net: Net<'_>) -> Option<&Mlp> {
 impl<'a> Group<'a> {
     fn new(plays: Vec<Play<'a>>, nets: &Nets, steps: usize) -> Group<'a> {
         let (rows, policy) = (plays.len(), nets.policy);
-        let mlps = [feed_forward(policy.net()), feed_forward(nets.value), nets.victim_value];
-        let scratch = mlps.iter().flatten().map(|m| m.scratch_len(rows)).max().unwrap_or(0);
+        let scratch = feed_forward(policy.net()).map_or(0, |m| m.scratch_len(rows));
         Group {
             plays,
             left: steps,
             obs: Vec::with_capacity(rows * policy.obs_dim()),
             policy_out: vec![0.0; rows * policy.net().outputs()],
-            values: vec![0.0; rows],
-            victim_values: vec![0.0; rows],
             scratch: vec![0.0; scratch],
             victims: ZooBatch::default(),
             inference: 0.0,
@@ -183,18 +193,15 @@ impl<'a> Group<'a> {
 
     /// Plays one more segment (or what is left of the rollout, if less).
     fn advance(&mut self, how: &How) {
-        let nets = how.nets;
-        let (policy, value) = (feed_forward(nets.policy.net()), feed_forward(nets.value));
-        let Group { plays, obs, policy_out, values, victim_values, scratch, victims, .. } = self;
-        let (rows, outputs) = (plays.len(), nets.policy.net().outputs());
+        let policy = feed_forward(how.nets.policy.net());
+        let Group { plays, obs, policy_out, scratch, victims, .. } = self;
+        let (rows, outputs) = (plays.len(), how.nets.policy.net().outputs());
         for _ in 0..how.segment.min(self.left) {
             let t = Instant::now();
-            obs.clear();
-            plays.iter().for_each(|p| obs.extend_from_slice(&p.obs));
-            for (net, out) in [(policy, &mut *policy_out), (value, values), (nets.victim_value, victim_values)] {
-                if let Some(m) = net {
-                    m.forward_into(obs, rows, scratch, out);
-                }
+            if let Some(m) = policy {
+                obs.clear();
+                plays.iter().for_each(|p| obs.extend_from_slice(&p.obs));
+                m.forward_into(obs, rows, scratch, policy_out);
             }
             self.inference += t.elapsed().as_secs_f64();
             // The victims' actions, together (each game's physics then plays its victim's).
@@ -204,25 +211,11 @@ impl<'a> Group<'a> {
             let share = t.elapsed().as_secs_f64() / rows as f64;
             plays.iter_mut().for_each(|p| p.env.times.victim += share);
             for (k, play) in plays.iter_mut().enumerate() {
-                let ran = Ran {
-                    policy: policy.map(|_| &mut policy_out[k * outputs..(k + 1) * outputs]),
-                    value: value.map(|_| values[k]),
-                    victim_value: victim_values[k],
-                };
-                play.step(how, ran);
+                play.step(how, policy.map(|_| &mut policy_out[k * outputs..(k + 1) * outputs]));
             }
             self.left -= 1;
         }
     }
-}
-
-/// What a group's networks gave for one game's observation: the policy's
-/// outputs and V^α where they are feed-forward (else the game runs them),
-/// and V^v (0 without one).
-struct Ran<'r> {
-    policy: Option<&'r mut [f32]>,
-    value: Option<f32>,
-    victim_value: f32,
 }
 
 /// One game's part of the rollout while it is being played; whatever of its
@@ -303,30 +296,30 @@ impl<'a> Play<'a> {
         (value[0], vvalue[0])
     }
 
-    /// One step, with what the group's networks gave for this game (`ran`).
-    fn step(&mut self, how: &How, ran: Ran) {
+    /// One step, with the outputs the group's feed-forward policy gave for
+    /// this game's observation (`None`: the policy is recurrent, and runs here).
+    fn step(&mut self, how: &How, policy_out: Option<&mut [f32]>) {
         let (nets, policy) = (how.nets, how.nets.policy);
         let state = self.acting.recurrent.len();
         let t = Instant::now();
         let mask = self.env.action_mask();
-        let logp = match ran.policy {
+        let logp = match policy_out {
             Some(out) => policy.sample_from(out, mask, false, &mut self.rng, &mut self.action),
             None => policy.sample(&self.obs, mask, false, &mut self.rng, &mut self.acting, &mut self.action),
         };
         if let Some(m) = mask {
             self.tr.masks.extend_from_slice(m);
         }
-        let value = ran.value.unwrap_or_else(|| {
+        // A recurrent V^α runs step by step, advancing its state; a feed-forward one values the whole trace at the end.
+        if feed_forward(nets.value).is_none() {
             let mut v = [0.0f32];
             nets.value.step(&self.obs, &mut self.memory[state..], &mut self.scratch, &mut v);
-            v[0]
-        });
+            self.tr.values.push(v[0]);
+        }
         self.inference += t.elapsed().as_secs_f64();
         let tr = &mut self.tr;
         tr.obs.extend_from_slice(&self.obs);
         tr.raw.extend_from_slice(&self.raw);
-        tr.values.push(value);
-        tr.victim_values.push(ran.victim_value);
         tr.logp.push(logp);
         let transition = self.env.step(&self.action, how.dense_weight, how.shaping);
         if transition.truncated {
@@ -346,10 +339,12 @@ impl<'a> Play<'a> {
         self.observe(policy);
     }
 
-    /// The bootstrap values after the last step, and the policy's recurrent
-    /// state carried out to the next rollout.
+    /// The feed-forward value networks' estimates of every observation, the
+    /// bootstrap values after the last step, and the policy's recurrent state
+    /// carried out to the next rollout.
     fn finish(&mut self, nets: &Nets) {
         let t = Instant::now();
+        value_trace(&mut self.tr, nets);
         let state = self.acting.recurrent.len();
         // The bootstrap value must not advance the state the next rollout starts from.
         let mut value_state = self.memory[state..].to_vec();
@@ -357,6 +352,30 @@ impl<'a> Play<'a> {
             Self::evaluate(nets, &self.obs, &mut value_state, &mut self.scratch);
         self.inference += t.elapsed().as_secs_f64();
         self.memory[..state].copy_from_slice(&self.acting.recurrent);
+    }
+}
+
+/// Observations per product when [`value_trace`] values a trace.
+const VALUE_ROWS: usize = 256;
+
+/// V^α (where it is feed-forward; a recurrent one ran step by step) and V^v
+/// (0 without one) of every observation of `tr`: products of
+/// [`VALUE_ROWS`] rows (the last may have fewer), through `sgemm`, instead
+/// of one or two rows a step, which read every weight from memory again.
+/// A row's value depends on nothing but its observation and the number of
+/// steps (where the last product starts), so not on threads or groups.
+fn value_trace(tr: &mut Trace, nets: &Nets) {
+    let dim = nets.policy.obs_dim();
+    let steps = tr.obs.len() / dim;
+    let mut scratch = Vec::new();
+    for (net, out) in [(feed_forward(nets.value), &mut tr.values), (nets.victim_value, &mut tr.victim_values)] {
+        out.resize(steps, 0.0);
+        if let Some(m) = net {
+            scratch.resize(m.scratch_len(VALUE_ROWS), 0.0);
+            for (x, y) in tr.obs.chunks(VALUE_ROWS * dim).zip(out.chunks_mut(VALUE_ROWS)) {
+                m.forward_into(x, y.len(), &mut scratch, y);
+            }
+        }
     }
 }
 

@@ -114,7 +114,7 @@ pub fn training(
     let per_sample: usize = [Some(l.policy.net()), Some(l.value.net()), victim_value]
         .into_iter()
         .flatten()
-        .map(|n| 3 * n.multiply_adds())
+        .map(|n| n.training_multiply_adds())
         .sum();
     let multiply_adds = (per_sample * trainer.cfg.ppo.update_epochs * updates * UPDATE_STEPS) as f64;
     drop(trainer);

@@ -12,6 +12,22 @@
 /// Row count from which [`matmul_acc`] hands the product to `sgemm`.
 pub const SGEMM_MIN_ROWS: usize = 8;
 
+#[cfg(test)]
+thread_local! {
+    /// Multiply-adds of every product this thread has run (tests count a
+    /// network's work with it).
+    pub(crate) static MULTIPLY_ADDS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// Counts an `[m, k]·[k, n]` product in tests; nothing otherwise.
+#[inline(always)]
+fn count(m: usize, k: usize, n: usize) {
+    #[cfg(test)]
+    MULTIPLY_ADDS.with(|c| c.set(c.get() + m * k * n));
+    #[cfg(not(test))]
+    let _ = (m, k, n);
+}
+
 /// Adds `x·w` to `y`, where `x` is `[m, k]`, `w` is `[k, n]` and `y` is
 /// `[m, n]`, all row-major with `m = x.len() / k`.
 ///
@@ -26,6 +42,7 @@ pub fn matmul_acc(x: &[f32], w: &[f32], y: &mut [f32], k: usize, n: usize) {
     let m = x.len() / k;
     assert_eq!(x.len(), m * k, "matmul_acc: x length {} is not a multiple of {k}", x.len());
     assert_eq!(y.len(), m * n, "matmul_acc: y length {} is not {m}x{n}", y.len());
+    count(m, k, n);
     if m >= SGEMM_MIN_ROWS {
         sgemm(Mat::row_major(x, m, k), Mat::row_major(w, k, n), y);
     } else {
@@ -77,6 +94,7 @@ pub fn matmul_tn_acc(a: &[f32], b: &[f32], c: &mut [f32], m: usize, n: usize) {
     assert_eq!(a.len(), k * m, "matmul_tn_acc: a length {} is not a multiple of {m}", a.len());
     assert_eq!(b.len(), k * n, "matmul_tn_acc: b is not {k}x{n}");
     assert_eq!(c.len(), m * n, "matmul_tn_acc: c is not {m}x{n}");
+    count(m, k, n);
     sgemm(Mat::transposed(a, m, k), Mat::row_major(b, k, n), c);
 }
 
@@ -93,6 +111,7 @@ pub fn matmul_nt_acc(a: &[f32], b: &[f32], c: &mut [f32], k: usize, n: usize) {
     let m = a.len() / k;
     assert_eq!(a.len(), m * k, "matmul_nt_acc: a length {} is not a multiple of {k}", a.len());
     assert_eq!(c.len(), m * n, "matmul_nt_acc: c length {} is not {m}x{n}", c.len());
+    count(m, k, n);
     sgemm(Mat::row_major(a, m, k), Mat::transposed(b, k, n), c);
 }
 

@@ -73,13 +73,21 @@ impl<'a> Net<'a> {
 
     /// Multiply-adds of one row's (one step's) forward pass: one per weight
     /// (an LSTM's embedding, its `[2·hidden, 4·hidden]` kernel and its head).
-    /// A training pass, forward and backward, takes about three times this.
     pub fn multiply_adds(self) -> usize {
         let s = self.layer_sizes();
         match self {
             Net::Mlp(_) => s.windows(2).map(|w| w[0] * w[1]).sum(),
             Net::Lstm(_) => s[0] * s[1] + 8 * s[1] * s[1] + s[1] * s[2],
         }
+    }
+
+    /// Multiply-adds of one row's forward and backward pass: three products
+    /// per weight matrix (forward, weight gradient, input gradient), less
+    /// the input gradient of the first, which reads the observation and so
+    /// is never computed.
+    pub fn training_multiply_adds(self) -> usize {
+        let s = self.layer_sizes();
+        3 * self.multiply_adds() - s[0] * s[1]
     }
 
     pub fn outputs(self) -> usize {
@@ -129,6 +137,42 @@ impl<'a> Net<'a> {
         match self {
             Net::Mlp(m) => m.backward(x, &mut cache.mlp, d_out, grad),
             Net::Lstm(l) => l.backward(&mut cache.lstm, d_out, grad),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gemm::MULTIPLY_ADDS;
+    use crate::gemm::tests::values;
+
+    /// Multiply-adds the products run for `pass`, counted product by product.
+    fn counted(pass: impl FnOnce()) -> usize {
+        MULTIPLY_ADDS.with(|c| c.set(0));
+        pass();
+        MULTIPLY_ADDS.with(|c| c.get())
+    }
+
+    /// A training pass does what `training_multiply_adds` says (what the
+    /// benchmark's backpropagation rate counts), and a forward pass what
+    /// `multiply_adds` says, for an MLP on rows and an LSTM through time.
+    #[test]
+    fn multiply_adds_are_what_the_products_do() {
+        let mlp = Mlp::from_params(&[5, 7, 6, 3], values(1, Mlp::param_count(&[5, 7, 6, 3])));
+        let lstm = LstmNet::from_params(&[3, 4, 2], values(2, LstmNet::param_count(&[3, 4, 2])));
+        let (init, resets) = (values(3, 2 * lstm.state_len()), vec![false; 12]);
+        let seqs = Sequences { count: 2, init: &init, resets: &resets };
+        for (net, rows, seqs) in [(Net::Mlp(&mlp), 12, None), (Net::Lstm(&lstm), 12, Some(&seqs))] {
+            let x = values(4, rows * net.layer_sizes()[0]);
+            let mut cache = NetCache::default();
+            let forward = counted(|| {
+                net.forward(&x, seqs, &mut cache);
+            });
+            assert_eq!(forward, rows * net.multiply_adds(), "{:?}", net.layer_sizes());
+            let (d_out, mut grad) = (values(5, rows * net.outputs()), vec![0.0; net.num_params()]);
+            let backward = counted(|| net.backward(&x, &mut cache, &d_out, &mut grad));
+            assert_eq!(forward + backward, rows * net.training_multiply_adds(), "{:?}", net.layer_sizes());
         }
     }
 }

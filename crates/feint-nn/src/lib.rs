@@ -11,12 +11,14 @@
 //! [`LstmNet`] (the zoo's ReLU embedding → LSTM → linear head) with
 //! backpropagation through time over sequences with episode resets, [`Net`]
 //! over both kinds, the [`Adam`]
-//! optimizer with PyTorch's exact update, and global [`clip_grad_norm`]. All
+//! optimizer with PyTorch's exact update, global [`clip_grad_norm`], and
+//! [`gather_rows`] for a shuffled minibatch. All
 //! shapes are checked with assertions: a mismatch is a programming error,
 //! not a data error.
 
 mod activation;
 mod dense;
+mod gather;
 mod gemm;
 mod lstm;
 mod lstm_net;
@@ -26,6 +28,7 @@ mod optim;
 
 pub use activation::{relu_inplace, sigmoid, sigmoid_inplace, tanh, tanh_inplace};
 pub use dense::Dense;
+pub use gather::gather_rows;
 pub use gemm::{SGEMM_MIN_ROWS, matmul_acc, matmul_nt_acc, matmul_tn_acc, multiply_add_rate};
 pub use lstm::LstmCell;
 pub use lstm_net::{LstmCache, LstmNet, Sequences};

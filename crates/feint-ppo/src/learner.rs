@@ -24,7 +24,7 @@ use feint_agents::{
     Arch, CategoricalPolicy, GaussianPolicy, PolicyKind, RunningMeanStd, TrainedPolicy, ZooLstmPolicy, ZooMlpPolicy,
     ZooPolicy,
 };
-use feint_nn::{Adam, FirstLayers, Mlp, Net, NetCache, Network, Sequences, clip_grad_norm};
+use feint_nn::{Adam, FirstLayers, Mlp, Net, NetCache, Network, Sequences, clip_grad_norm, gather_rows};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -435,10 +435,8 @@ fn part_gradients(
     let (obs_dim, act_dim, k) = (l.policy.obs_dim(), l.policy.act_dim(), idx.len());
     part.obs.clear();
     part.act.clear();
-    for &i in idx {
-        part.obs.extend_from_slice(&mb.batch.obs[i * obs_dim..(i + 1) * obs_dim]);
-        part.act.extend_from_slice(&mb.batch.actions[i * act_dim..(i + 1) * act_dim]);
-    }
+    gather_rows(&mb.batch.obs, obs_dim, idx, &mut part.obs);
+    gather_rows(&mb.batch.actions, act_dim, idx, &mut part.act);
     let recurrent = l.policy.is_recurrent();
     if recurrent {
         segments(l, mb, idx, part);

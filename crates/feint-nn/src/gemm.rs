@@ -7,7 +7,9 @@
 //! then serves both; a row's sums are the same either way, term by term in
 //! input order); more rows, and both transposed products, go to
 //! `matrixmultiply::sgemm`, whose packing pays off there and whose strides
-//! read a transpose in place.
+//! read a transpose in place — except for a single output column (a value
+//! head), where packing costs ten times the arithmetic: `y += x·w` is then a
+//! dot product per row, and `c += aᵀ·b` the one-row path with `b` as the row.
 
 /// Row count from which [`matmul_acc`] hands the product to `sgemm`.
 pub const SGEMM_MIN_ROWS: usize = 8;
@@ -43,10 +45,12 @@ pub fn matmul_acc(x: &[f32], w: &[f32], y: &mut [f32], k: usize, n: usize) {
     assert_eq!(x.len(), m * k, "matmul_acc: x length {} is not a multiple of {k}", x.len());
     assert_eq!(y.len(), m * n, "matmul_acc: y length {} is not {m}x{n}", y.len());
     count(m, k, n);
-    if m >= SGEMM_MIN_ROWS {
-        sgemm(Mat::row_major(x, m, k), Mat::row_major(w, k, n), y);
-    } else {
+    if m < SGEMM_MIN_ROWS {
         small_rows(x, w, y, k, n);
+    } else if n == 1 {
+        row_dots(x, w, y);
+    } else {
+        sgemm(Mat::row_major(x, m, k), Mat::row_major(w, k, n), y);
     }
 }
 
@@ -95,7 +99,12 @@ pub fn matmul_tn_acc(a: &[f32], b: &[f32], c: &mut [f32], m: usize, n: usize) {
     assert_eq!(b.len(), k * n, "matmul_tn_acc: b is not {k}x{n}");
     assert_eq!(c.len(), m * n, "matmul_tn_acc: c is not {m}x{n}");
     count(m, k, n);
-    sgemm(Mat::transposed(a, m, k), Mat::row_major(b, k, n), c);
+    if n == 1 {
+        // cᵀ += bᵀ·a: one row of k inputs through the [k, m] matrix a.
+        small_rows(b, a, c, k, m);
+    } else {
+        sgemm(Mat::transposed(a, m, k), Mat::row_major(b, k, n), c);
+    }
 }
 
 /// Adds `a·bᵀ` to `c`, where `a` is `[m, k]`, `b` is `[n, k]` and `c` is
@@ -344,6 +353,45 @@ fn axpy_block_2<const FMA: bool>(a: [[f32; BLOCK]; 2], w: [&[f32]; BLOCK], y: [&
 /// Outputs per register of the two-row kernel (AVX2: eight floats).
 const LANES: usize = 8;
 
+/// `y[r] += x_r · w` for every row `x_r` of `x`, `w` a single column.
+fn row_dots(x: &[f32], w: &[f32], y: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the features `row_dots_avx2` is compiled for.
+        return unsafe { row_dots_avx2(x, w, y) };
+    }
+    row_dots_body::<false>(x, w, y);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn row_dots_avx2(x: &[f32], w: &[f32], y: &mut [f32]) {
+    row_dots_body::<true>(x, w, y);
+}
+
+/// Each row's dot product in [`LANES`] partial sums, added pairwise, then
+/// the inputs past the last full lane in order: the same sum for a row in
+/// any batch.
+#[inline(always)]
+fn row_dots_body<const FMA: bool>(x: &[f32], w: &[f32], y: &mut [f32]) {
+    let k = w.len();
+    for (xr, yr) in x.chunks_exact(k).zip(y) {
+        let (xs, ws) = (xr.chunks_exact(LANES), w.chunks_exact(LANES));
+        let (x_tail, w_tail) = (xs.remainder(), ws.remainder());
+        let mut acc = [0.0f32; LANES];
+        for (xl, wl) in xs.zip(ws) {
+            for l in 0..LANES {
+                acc[l] = madd::<FMA>(xl[l], wl[l], acc[l]);
+            }
+        }
+        let mut sum = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+        for (&a, &b) in x_tail.iter().zip(w_tail) {
+            sum = madd::<FMA>(a, b, sum);
+        }
+        *yr += sum;
+    }
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
@@ -382,7 +430,9 @@ pub(crate) mod tests {
 
     #[test]
     fn matches_naive_on_both_paths() {
-        for (m, k, n) in [(1, 1, 1), (1, 7, 3), (1, 395, 128), (3, 13, 17), (7, 64, 9), (8, 5, 6), (33, 70, 65)] {
+        let shapes = [(1, 1, 1), (1, 7, 3), (1, 395, 128), (3, 13, 17), (7, 64, 9), (8, 5, 6), (33, 70, 65)];
+        // A single output column on the dot-product path (more than a lane, and less).
+        for (m, k, n) in shapes.into_iter().chain([(8, 5, 1), (33, 70, 1), (300, 128, 1)]) {
             let x = values(1 + m as u64, m * k);
             let w = values(2 + k as u64, k * n);
             let y0 = values(3 + n as u64, m * n);
@@ -401,7 +451,9 @@ pub(crate) mod tests {
 
     #[test]
     fn transposed_products_match_naive() {
-        for (m, k, n) in [(1, 1, 1), (1, 7, 3), (3, 13, 17), (64, 2, 9), (8, 5, 6), (33, 70, 65)] {
+        for (m, k, n) in
+            [(1, 1, 1), (1, 7, 3), (3, 13, 17), (64, 2, 9), (8, 5, 6), (33, 70, 65), (64, 256, 1), (9, 3, 1)]
+        {
             let c0 = values(3 + n as u64, m * n);
             // a is [k, m], b is [k, n]: c += aᵀ·b.
             let (a, b) = (values(1 + m as u64, k * m), values(2 + k as u64, k * n));
@@ -443,6 +495,27 @@ pub(crate) mod tests {
             let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&together), bits(&alone), "{m} rows");
         }
+    }
+
+    /// A single output column gives a row the same bits in any batch of
+    /// [`SGEMM_MIN_ROWS`] rows or more, on the FMA path and the portable one.
+    #[test]
+    fn one_column_gives_a_row_its_bits_in_any_batch() {
+        let k = 3 * LANES + 5;
+        let (x, w) = (values(11, 40 * k), values(12, k));
+        let mut all = vec![0.25; 40];
+        matmul_acc(&x, &w, &mut all, k, 1);
+        let mut some = vec![0.25; 8];
+        matmul_acc(&x[17 * k..25 * k], &w, &mut some, k, 1);
+        assert_eq!(
+            some.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            all[17..25].iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+        let mut portable = vec![0.25; 40];
+        row_dots_body::<false>(&x, &w, &mut portable);
+        let mut want = vec![0.25; 40];
+        naive_matmul_acc(&x, &w, &mut want, k, 1);
+        assert_close(&portable, &want, 1e-5);
     }
 
     #[test]

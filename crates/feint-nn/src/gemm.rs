@@ -8,8 +8,9 @@
 //! input order); more rows, and both transposed products, go to
 //! `matrixmultiply::sgemm`, whose packing pays off there and whose strides
 //! read a transpose in place — except for a single output column (a value
-//! head), where packing costs ten times the arithmetic: `y += x·w` is then a
-//! dot product per row, and `c += aᵀ·b` the one-row path with `b` as the row.
+//! head), where packing for it left `sgemm` at 1.4-2.4 G multiply-adds/s:
+//! `y += x·w` is then a dot product per row, and `c += aᵀ·b` the one-row
+//! path with `b` as the row.
 
 /// Row count from which [`matmul_acc`] hands the product to `sgemm`.
 pub const SGEMM_MIN_ROWS: usize = 8;

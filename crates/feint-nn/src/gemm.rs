@@ -51,7 +51,7 @@ pub fn matmul_acc(x: &[f32], w: &[f32], y: &mut [f32], k: usize, n: usize) {
     } else if n == 1 {
         row_dots(x, w, y);
     } else {
-        sgemm(Mat::row_major(x, m, k), Mat::row_major(w, k, n), y);
+        sgemm(Mat::row_major(x, m, k), Mat::row_major(w, k, n), y, Out::Add);
     }
 }
 
@@ -94,6 +94,11 @@ pub fn multiply_add_rate(threads: usize, seconds: f64) -> f64 {
 /// # Panics
 /// If `m` or `n` is zero, or the slice lengths do not fit those shapes.
 pub fn matmul_tn_acc(a: &[f32], b: &[f32], c: &mut [f32], m: usize, n: usize) {
+    matmul_tn_into(a, b, c, m, n, Out::Add);
+}
+
+/// [`matmul_tn_acc`] that adds to `c` or writes over it (whatever it held).
+pub(crate) fn matmul_tn_into(a: &[f32], b: &[f32], c: &mut [f32], m: usize, n: usize, out: Out) {
     assert!(m > 0 && n > 0, "matmul_tn_acc: zero output size {m}x{n}");
     let k = a.len() / m;
     assert_eq!(a.len(), k * m, "matmul_tn_acc: a length {} is not a multiple of {m}", a.len());
@@ -102,9 +107,12 @@ pub fn matmul_tn_acc(a: &[f32], b: &[f32], c: &mut [f32], m: usize, n: usize) {
     count(m, k, n);
     if n == 1 {
         // cᵀ += bᵀ·a: one row of k inputs through the [k, m] matrix a.
+        if out == Out::Write {
+            c.fill(0.0);
+        }
         small_rows(b, a, c, k, m);
     } else {
-        sgemm(Mat::transposed(a, m, k), Mat::row_major(b, k, n), c);
+        sgemm(Mat::transposed(a, m, k), Mat::row_major(b, k, n), c, out);
     }
 }
 
@@ -116,13 +124,26 @@ pub fn matmul_tn_acc(a: &[f32], b: &[f32], c: &mut [f32], m: usize, n: usize) {
 /// # Panics
 /// If `k` or `n` is zero, or the slice lengths do not fit those shapes.
 pub fn matmul_nt_acc(a: &[f32], b: &[f32], c: &mut [f32], k: usize, n: usize) {
+    matmul_nt_into(a, b, c, k, n, Out::Add);
+}
+
+/// [`matmul_nt_acc`] that adds to `c` or writes over it (whatever it held).
+pub(crate) fn matmul_nt_into(a: &[f32], b: &[f32], c: &mut [f32], k: usize, n: usize, out: Out) {
     assert!(k > 0 && n > 0, "matmul_nt_acc: zero inner ({k}) or output ({n}) size");
     assert_eq!(b.len(), n * k, "matmul_nt_acc: b is not {n}x{k}");
     let m = a.len() / k;
     assert_eq!(a.len(), m * k, "matmul_nt_acc: a length {} is not a multiple of {k}", a.len());
     assert_eq!(c.len(), m * n, "matmul_nt_acc: c length {} is not {m}x{n}", c.len());
     count(m, k, n);
-    sgemm(Mat::row_major(a, m, k), Mat::transposed(b, k, n), c);
+    sgemm(Mat::row_major(a, m, k), Mat::transposed(b, k, n), c, out);
+}
+
+/// What a product does with its output: adds to it, or writes over it
+/// (`sgemm` then never reads it; the sums are the same, `0 + s = s`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Out {
+    Add,
+    Write,
 }
 
 /// A read-only `[rows, cols]` view of a slice with arbitrary strides.
@@ -154,8 +175,9 @@ impl<'a> Mat<'a> {
     }
 }
 
-/// `c += a·b` with `c` row-major `[a.rows, b.cols]`, through `sgemm`.
-fn sgemm(a: Mat, b: Mat, c: &mut [f32]) {
+/// `c += a·b` (or `c = a·b`, as `out` says) with `c` row-major
+/// `[a.rows, b.cols]`, through `sgemm`.
+fn sgemm(a: Mat, b: Mat, c: &mut [f32], out: Out) {
     assert!(
         a.cols == b.rows && a.in_bounds() && b.in_bounds() && c.len() == a.rows * b.cols,
         "sgemm: shapes do not fit"
@@ -175,7 +197,7 @@ fn sgemm(a: Mat, b: Mat, c: &mut [f32]) {
             b.data.as_ptr(),
             b.row_stride as isize,
             b.col_stride as isize,
-            1.0,
+            if out == Out::Add { 1.0 } else { 0.0 },
             c.as_mut_ptr(),
             b.cols as isize,
             1,

@@ -15,7 +15,7 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 
 use crate::activation::tanh_inplace;
-use crate::gemm::{matmul_acc, matmul_nt_acc, matmul_tn_acc};
+use crate::gemm::{Out, matmul_acc, matmul_nt_into, matmul_tn_into};
 
 /// A multilayer perceptron over row-major batches: layer `l` maps
 /// `sizes[l]` inputs to `sizes[l + 1]` outputs, followed by `tanh` on all
@@ -241,14 +241,25 @@ impl Mlp {
     /// gradient with respect to the output of the [`forward`](Self::forward)
     /// pass of `x` whose activations `cache` holds (which must have run with
     /// the current parameters). Adding rather than overwriting lets several
-    /// losses, or several batches, sum into one gradient; zero `grad` first
-    /// for a fresh one. `cache` stays valid for further backward passes.
+    /// losses, or several batches, sum into one gradient;
+    /// [`gradient`](Self::gradient) writes a fresh one. `cache` stays valid
+    /// for further backward passes.
     ///
     /// # Panics
     /// If `cache` does not hold a forward pass of a network of this shape,
     /// `x` or `d_out` is not `[batch, inputs]` or `[batch, outputs]` for
     /// that pass's batch, or `grad` is not [`num_params`](Self::num_params) long.
     pub fn backward(&self, x: &[f32], cache: &mut MlpCache, d_out: &[f32], grad: &mut [f32]) {
+        self.backprop(x, cache, d_out, grad, Out::Add);
+    }
+
+    /// [`backward`](Self::backward) into `grad` whatever it held: the same
+    /// bits as adding to zeros, without zeroing it first.
+    pub fn gradient(&self, x: &[f32], cache: &mut MlpCache, d_out: &[f32], grad: &mut [f32]) {
+        self.backprop(x, cache, d_out, grad, Out::Write);
+    }
+
+    fn backprop(&self, x: &[f32], cache: &mut MlpCache, d_out: &[f32], grad: &mut [f32], out: Out) {
         let batch = cache.batch;
         let fits = cache.acts.len() == self.sizes.len()
             && cache.acts.iter().zip(&self.sizes).skip(1).all(|(act, &width)| act.len() == batch * width);
@@ -264,8 +275,11 @@ impl Mlp {
             let dz = if l == last { d_out } else { &d_layer[..batch * n_out] };
             let (w, b) = self.layer_ranges(l);
             let input = if l == 0 { x } else { &acts[l] };
-            matmul_tn_acc(input, dz, &mut grad[w.clone()], n_in, n_out);
+            matmul_tn_into(input, dz, &mut grad[w.clone()], n_in, n_out, out);
             let d_bias = &mut grad[b];
+            if out == Out::Write {
+                d_bias.fill(0.0);
+            }
             for row in dz.chunks_exact(n_out) {
                 for (g, d) in d_bias.iter_mut().zip(row) {
                     *g += d;
@@ -274,8 +288,7 @@ impl Mlp {
             if l > 0 {
                 // Through the weight to the layer's input, a tanh output.
                 let dx = &mut d_below[..batch * n_in];
-                dx.fill(0.0);
-                matmul_nt_acc(dz, &self.params[w], dx, n_out, n_in);
+                matmul_nt_into(dz, &self.params[w], dx, n_out, n_in, Out::Write);
                 for (d, &a) in dx.iter_mut().zip(&acts[l]) {
                     *d *= 1.0 - a * a;
                 }
@@ -581,6 +594,24 @@ mod tests {
             assert!((both[i] - g_sum[i]).abs() < 1e-5, "parameter {i}");
         }
         assert!(g1.iter().zip(&g2).any(|(a, b)| (a - b).abs() > 0.1));
+    }
+
+    /// `gradient` ignores what its buffer held and gives the bits of
+    /// `backward` into zeros, on the few-rows and the `sgemm` paths.
+    #[test]
+    fn gradient_writes_the_bits_of_adding_to_zeros() {
+        let mlp = random_mlp(&[5, 7, 6, 1], 5);
+        let mut rng = rng(6);
+        for batch in [3, 40] {
+            let (x, d) = (uniform(&mut rng, batch * 5, 1.0), uniform(&mut rng, batch, 1.0));
+            let mut cache = MlpCache::default();
+            mlp.forward(&x, batch, &mut cache);
+            let mut added = vec![0.0; mlp.num_params()];
+            mlp.backward(&x, &mut cache, &d, &mut added);
+            let mut written = vec![f32::NAN; mlp.num_params()];
+            mlp.gradient(&x, &mut cache, &d, &mut written);
+            assert!(added.iter().zip(&written).all(|(a, w)| a.to_bits() == w.to_bits()), "batch {batch}");
+        }
     }
 
     #[test]

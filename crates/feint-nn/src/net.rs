@@ -139,6 +139,18 @@ impl<'a> Net<'a> {
             Net::Lstm(l) => l.backward(&mut cache.lstm, d_out, grad),
         }
     }
+
+    /// [`backward`](Self::backward) into `grad` whatever it held (the bits
+    /// of adding to zeros).
+    pub fn gradient(self, x: &[f32], cache: &mut NetCache, d_out: &[f32], grad: &mut [f32]) {
+        match self {
+            Net::Mlp(m) => m.gradient(x, &mut cache.mlp, d_out, grad),
+            Net::Lstm(l) => {
+                grad.fill(0.0);
+                l.backward(&mut cache.lstm, d_out, grad);
+            }
+        }
+    }
 }
 
 #[cfg(test)]

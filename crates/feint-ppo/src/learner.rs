@@ -316,15 +316,22 @@ impl std::ops::AddAssign<&Totals> for Totals {
 }
 
 impl Part {
-    /// Zeroes the gradients (sized for `l`'s networks) and the sums.
-    fn reset(&mut self, l: &Learner) {
-        for (g, n) in [
-            (&mut self.g_policy, l.policy.net().num_params()),
-            (&mut self.g_logstd, l.policy.logstd().len()),
-            (&mut self.g_value, l.value.net().num_params()),
-            (&mut self.g_victim, l.victim_value.num_params()),
+    /// Sizes the gradients for `l`'s networks (V^v's only if `victim`: the
+    /// minibatch trains it) and zeroes the sums. What `task` computes is
+    /// written over its buffer ([`Net::gradient`]); the rest are zeroed, since
+    /// the parts' gradients are summed: the log-stds' (which the policy's
+    /// samples add to), and for a recurrent slice's task the other task's.
+    fn reset(&mut self, l: &Learner, task: Task, victim: bool) {
+        let (policy, values) = (task != Task::Values, task != Task::Policy);
+        for (g, n, written) in [
+            (&mut self.g_policy, l.policy.net().num_params(), policy),
+            (&mut self.g_logstd, l.policy.logstd().len(), false),
+            (&mut self.g_value, l.value.net().num_params(), values),
+            (&mut self.g_victim, if victim { l.victim_value.num_params() } else { 0 }, values),
         ] {
-            g.clear();
+            if !written {
+                g.clear();
+            }
             g.resize(n, 0.0);
         }
         self.totals = Totals::default();
@@ -420,7 +427,7 @@ impl Task {
 
 /// Forward and backward passes of the networks `task` trains (the policy,
 /// V^α and, if used, V^v) on the samples `idx` (at offset `offset` of the
-/// minibatch), accumulating gradients of the minibatch's mean losses into
+/// minibatch), writing gradients of the minibatch's mean losses into
 /// `part`. For a recurrent policy `idx` is whole games' segments, one after
 /// another.
 fn part_gradients(
@@ -514,7 +521,7 @@ fn policy_gradients(
         &mut part.d_out,
         &mut part.g_logstd,
     );
-    l.policy.net().backward(&part.obs, &mut part.cache, &part.d_out, &mut part.g_policy);
+    l.policy.net().gradient(&part.obs, &mut part.cache, &part.d_out, &mut part.g_policy);
 }
 
 /// A recurrent slice's sequences: for each game's segment in `idx` (its
@@ -627,8 +634,8 @@ fn policy_backward(
 }
 
 /// Clipped value loss of one value network on a slice (summed; mean over the
-/// minibatch is taken by the caller), its vf_coef-scaled gradient added to
-/// `g_value` or `g_victim`.
+/// minibatch is taken by the caller), its vf_coef-scaled gradient written
+/// into `g_value` or `g_victim`.
 #[allow(clippy::too_many_arguments)]
 fn value_part(
     net: Net,
@@ -651,7 +658,7 @@ fn value_part(
     let scale = p.vf_coef * k as f32 * inv;
     d_v.iter_mut().for_each(|g| *g *= scale);
     let grad = if victim { &mut part.g_victim } else { &mut part.g_value };
-    net.backward(&part.obs, &mut part.cache, &d_v, grad);
+    net.gradient(&part.obs, &mut part.cache, &d_v, grad);
     f64::from(loss) * k as f64
 }
 
@@ -730,7 +737,7 @@ pub fn update(
             pool.install(|| {
                 s.parts.par_iter_mut().enumerate().for_each(|(t, part)| {
                     let (at, task) = ((t / tasks.len()) * slice, tasks[t % tasks.len()]);
-                    part.reset(l);
+                    part.reset(l, task, !mb.victim_adv.is_empty());
                     part_gradients(l, cfg, &mb, (&idx[at..(at + slice).min(idx.len())], at), task, part);
                 })
             });
@@ -809,7 +816,7 @@ mod tests {
     /// A fresh task's gradients on the samples `idx` (at `offset` of `mb`).
     fn gradients(l: &Learner, cfg: &TrainConfig, mb: &Minibatch, idx: &[usize], offset: usize, task: Task) -> Part {
         let mut part = Part::default();
-        part.reset(l);
+        part.reset(l, task, !mb.victim_adv.is_empty());
         part_gradients(l, cfg, mb, (idx, offset), task, &mut part);
         part
     }
@@ -1008,15 +1015,23 @@ mod tests {
                 let mb = minibatch(&batch, envs, [&adv, &vadv, &returns, &victim_returns], n);
 
                 let part = gradients(&l, &cfg, &mb, &idx, 0, Task::All);
+                let bits = |p: &Part| {
+                    let all = [&p.g_policy, &p.g_logstd, &p.g_value, &p.g_victim];
+                    all.into_iter().flatten().map(|g| g.to_bits()).collect::<Vec<_>>()
+                };
+                // A part reused from another minibatch: what it held does not matter.
+                let mut reused = Part::default();
+                for g in [&mut reused.g_policy, &mut reused.g_logstd, &mut reused.g_value, &mut reused.g_victim] {
+                    *g = vec![f32::NAN; 1 << 16];
+                }
+                reused.reset(&l, Task::All, !mb.victim_adv.is_empty());
+                part_gradients(&l, &cfg, &mb, (&idx, 0), Task::All, &mut reused);
+                assert_eq!(bits(&reused), bits(&part), "{kind:?} {objective:?}: a reused part");
                 // Feed-forward networks' first layers run together give the same bits.
                 let mut joined = FirstLayers::default();
                 if join_first_layers(&l, !mb.victim_adv.is_empty(), &mut joined) {
                     let together = Minibatch { first_layers: Some(&joined), ..mb };
                     let same = gradients(&l, &cfg, &together, &idx, 0, Task::All);
-                    let bits = |p: &Part| {
-                        let all = [&p.g_policy, &p.g_logstd, &p.g_value, &p.g_victim];
-                        all.into_iter().flatten().map(|g| g.to_bits()).collect::<Vec<_>>()
-                    };
                     assert_eq!(bits(&same), bits(&part), "{kind:?} {objective:?}: first layers run together");
                     assert_eq!(format!("{:?}", same.totals), format!("{:?}", part.totals));
                 }
@@ -1025,7 +1040,7 @@ mod tests {
                 let ent = if categorical { f64::from(cfg.ppo.ent_coef) } else { 0.0 };
                 let losses = |l: &Learner| {
                     let mut p = Part::default();
-                    p.reset(l);
+                    p.reset(l, Task::All, !mb.victim_adv.is_empty());
                     part_gradients(l, &cfg, &mb, (&idx, 0), Task::All, &mut p);
                     let vf = f64::from(cfg.ppo.vf_coef);
                     let nf = n as f64;
@@ -1085,7 +1100,7 @@ mod tests {
         for round in 0..204 {
             for (mb, s) in [&alone, &together].into_iter().zip(&mut seconds) {
                 let t = std::time::Instant::now();
-                part.reset(&l);
+                part.reset(&l, Task::All, true);
                 part_gradients(&l, &cfg, mb, (&idx, 0), Task::All, &mut part);
                 // The first rounds warm the caches up.
                 if round >= 4 {

@@ -1,7 +1,8 @@
 //! The agents that play the games. [`agent`] is the interface (a shareable
 //! `Policy`, a per-game `Agent`) with trivial players; [`pickle`] and [`zoo`]
 //! load and run the frozen agent-zoo policies of Bansal et al. (2018), the
-//! victims; [`trained`] is the trained adversary's policy of either kind —
+//! victims; [`sb2`] reads Guo et al.'s released adversaries
+//! (stable-baselines 2 files) with the same inert pickle machine; [`trained`] is the trained adversary's policy of either kind —
 //! [`gaussian`] for continuous actions, [`categorical`] (with action masks)
 //! for discrete ones, [`zoo_mlp`] and [`zoo_lstm`] for a zoo MLP or LSTM
 //! being fine-tuned — stored
@@ -14,6 +15,7 @@ pub mod checkpoint;
 pub mod gaussian;
 pub mod normalize;
 pub mod pickle;
+pub mod sb2;
 pub mod tensors;
 pub mod trained;
 pub mod zoo;
@@ -25,7 +27,8 @@ pub use categorical::CategoricalPolicy;
 pub use checkpoint::{RunError, RunInfo, TrainedFor};
 pub use gaussian::GaussianPolicy;
 pub use normalize::RunningMeanStd;
-pub use pickle::{PickleError, load_f32_array};
+pub use pickle::{NdArray, Node, Pickle, PickleError, load_f32_array};
+pub use sb2::{Sb2Adversary, Sb2Error, Sb2Settings};
 pub use tensors::{TensorError, Tensors};
 pub use trained::{PolicyKind, PolicyMeta, PolicyState, Trained, TrainedPolicy};
 pub use zoo::{Arch, Layout, ZooBatch, ZooError, ZooParams, ZooPolicy, ZooState};

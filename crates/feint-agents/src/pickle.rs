@@ -1,13 +1,16 @@
-//! A minimal reader for the Python pickles the agent-zoo policies ship in:
-//! each file is one 1-D float32 numpy array, pickled with protocol 3 as a
-//! `numpy.core.multiarray._reconstruct` call whose `BUILD` state carries the
-//! shape, the `numpy.dtype`, the Fortran-order flag and the raw data. The
-//! reader runs the pickle virtual machine for the protocol-2/3 opcodes that
-//! plain data needs, building an arena of inert values (it never imports or
-//! calls anything), then checks that structure, reading shape and dtype from
-//! the pickle instead of trusting byte offsets. Every malformed, truncated or
-//! unexpected input ends in a [`PickleError`], never a panic; integrity
-//! (hashes) is the asset layer's business, not this one's.
+//! A reader of Python pickles that never executes them: the agent-zoo files
+//! (one 1-D float32 numpy array each, protocol 3) and the stable-baselines 2
+//! files of Guo et al.'s released adversaries ([`crate::sb2`]: protocol 3
+//! and 4, cloudpickle). The reader runs the pickle virtual machine for the
+//! protocol-2 to 4 opcodes that data needs, building an arena of inert
+//! values: a `GLOBAL` is only a (module, name) pair, a `REDUCE`/`NEWOBJ` only
+//! records the callable, its arguments and the `BUILD` state it was given,
+//! so a pickle that names `os.system` builds a value describing that call
+//! and nothing runs. Callers then walk the tree ([`Pickle::root`],
+//! [`Node`]) and check the structure they expect, reading a numpy array's
+//! shape and dtype from the pickle instead of trusting byte offsets. Every
+//! malformed, truncated or unexpected input ends in a [`PickleError`], never
+//! a panic; integrity (hashes) is the asset layer's business, not this one's.
 
 use std::collections::HashMap;
 
@@ -24,10 +27,12 @@ pub enum PickleError {
     Malformed { opcode: &'static str, offset: usize, reason: String },
     #[error("pickle does not hold a 1-D numpy array: {0}")]
     NotAnArray(String),
-    #[error("numpy array has dtype '{0}', expected little-endian float32 ('<f4')")]
+    #[error("numpy array has dtype '{0}'; this reader takes little-endian float32 ('<f4') and float64 ('<f8')")]
     UnsupportedDtype(String),
-    #[error("numpy array of {elements} float32 values needs {expected} bytes of data, the pickle holds {actual}")]
+    #[error("numpy array of {elements} values needs {expected} bytes of data, the pickle holds {actual}")]
     LengthMismatch { elements: u64, expected: u64, actual: usize },
+    #[error("unexpected pickle structure: {0}")]
+    Structure(String),
 }
 
 /// Parses `bytes` as a pickled 1-D little-endian float32 numpy array and
@@ -35,6 +40,132 @@ pub enum PickleError {
 pub fn load_f32_array(bytes: &[u8]) -> Result<Vec<f32>, PickleError> {
     let (values, root) = Machine::new(bytes).run()?;
     values.f32_array(root)
+}
+
+/// A parsed pickle: the inert values it built and the one `STOP` returned.
+pub struct Pickle<'a> {
+    values: Values<'a>,
+    root: Id,
+}
+
+impl<'a> Pickle<'a> {
+    /// Runs the pickle machine over `bytes` (nothing it names is imported or called).
+    pub fn parse(bytes: &'a [u8]) -> Result<Pickle<'a>, PickleError> {
+        let (values, root) = Machine::new(bytes).run()?;
+        Ok(Pickle { values, root })
+    }
+
+    /// The value the pickle returns.
+    pub fn root(&self) -> Node<'_, 'a> {
+        Node { values: &self.values, id: self.root }
+    }
+}
+
+/// A numpy array read from a pickle: little-endian `f4` or `f8` data, C order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NdArray {
+    pub shape: Vec<usize>,
+    /// The elements in C (row-major) order, widened to f64 when the dtype is `f8`.
+    pub data: Vec<f64>,
+    /// Whether the dtype was `f4` (so `data` holds float32 values exactly).
+    pub float32: bool,
+}
+
+impl NdArray {
+    /// The elements as float32 (exact for an `f4` array).
+    pub fn to_f32(&self) -> Vec<f32> {
+        self.data.iter().map(|&x| x as f32).collect()
+    }
+}
+
+/// One value of a [`Pickle`], to be checked against the structure a caller expects.
+#[derive(Clone, Copy)]
+pub struct Node<'p, 'a> {
+    values: &'p Values<'a>,
+    id: Id,
+}
+
+impl<'p, 'a> Node<'p, 'a> {
+    fn at(&self, id: Id) -> Node<'p, 'a> {
+        Node { values: self.values, id }
+    }
+
+    fn value(&self) -> &'p Value<'a> {
+        &self.values.0[self.id]
+    }
+
+    /// What the value is, in a few words, for error messages.
+    pub fn describe(&self) -> String {
+        self.values.describe(self.id)
+    }
+
+    /// The items of a tuple or a list.
+    pub fn items(&self) -> Option<Vec<Node<'p, 'a>>> {
+        match self.value() {
+            Value::Tuple(items) | Value::List(items) => Some(items.iter().map(|&i| self.at(i)).collect()),
+            _ => None,
+        }
+    }
+
+    /// The value under the string key `key` of a dict.
+    pub fn get(&self, key: &str) -> Option<Node<'p, 'a>> {
+        match self.value() {
+            Value::Dict(pairs) => {
+                pairs.iter().rev().find(|(k, _)| matches!(self.values.0[*k], Value::Str(s) if s == key)).map(|&(_, v)| self.at(v))
+            }
+            _ => None,
+        }
+    }
+
+    /// A Python int, float or bool as f64.
+    pub fn number(&self) -> Option<f64> {
+        match *self.value() {
+            Value::Int(i) => Some(i as f64),
+            Value::Float(x) => Some(x),
+            Value::Bool(b) => Some(f64::from(u8::from(b))),
+            _ => None,
+        }
+    }
+
+    pub fn str(&self) -> Option<&'a str> {
+        match *self.value() {
+            Value::Str(s) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// For an object built by a call (`REDUCE`, `NEWOBJ`), the `module.name`
+    /// of the class it makes: the callable itself, or the class handed to
+    /// `copyreg._reconstructor` / `copy_reg._reconstructor`.
+    pub fn class(&self) -> Option<String> {
+        let Value::Object { callable, args, .. } = *self.value() else { return None };
+        let global = |id: Id| match self.values.0[id] {
+            Value::Global { module, name } => Some((module, name)),
+            _ => None,
+        };
+        let (module, name) = global(callable)?;
+        if name == "_reconstructor" && matches!(module, "copyreg" | "copy_reg") {
+            let first = *self.at(args).items()?.first()?;
+            let (m, n) = global(first.id)?;
+            return Some(format!("{m}.{n}"));
+        }
+        Some(format!("{module}.{name}"))
+    }
+
+    /// The `BUILD` state of an object built by a call.
+    pub fn state(&self) -> Option<Node<'p, 'a>> {
+        match *self.value() {
+            Value::Object { state: Some(s), .. } => Some(self.at(s)),
+            _ => None,
+        }
+    }
+
+    /// A numpy array (`numpy.core.multiarray._reconstruct` with its `BUILD`
+    /// state) of dtype `<f4` or `<f8` in C order, or a numpy scalar of those
+    /// dtypes (`numpy.core.multiarray.scalar`) as an array of shape `[]`.
+    pub fn ndarray(&self) -> Result<NdArray, PickleError> {
+        self.values.ndarray(self.id)
+    }
 }
 
 type Id = usize;
@@ -47,6 +178,7 @@ enum Value<'a> {
     None,
     Bool(bool),
     Int(i64),
+    Float(f64),
     Bytes(&'a [u8]),
     Str(&'a str),
     Tuple(Vec<Id>),
@@ -108,10 +240,36 @@ impl<'a> Machine<'a> {
                         return Err(self.malformed(format!("unknown protocol version {version}")));
                     }
                 }
+                0x95 => {
+                    // FRAME: a length hint for buffered reading; nothing to do.
+                    self.take(8)?;
+                }
                 b'c' => {
                     let module = self.line()?;
                     let name = self.line()?;
                     self.push(Value::Global { module, name });
+                }
+                0x93 => {
+                    // STACK_GLOBAL: module and name from the stack, as strings.
+                    let name = self.pop()?;
+                    let module = self.pop()?;
+                    match (&self.values.0[module], &self.values.0[name]) {
+                        (&Value::Str(module), &Value::Str(name)) => self.push(Value::Global { module, name }),
+                        _ => return Err(self.malformed("STACK_GLOBAL of values that are not strings".into())),
+                    }
+                }
+                0x94 => {
+                    // MEMOIZE: the top of the stack into the next memo slot.
+                    let index = u32::try_from(self.memo.len())
+                        .map_err(|_| self.malformed("more than 2^32 memo entries".into()))?;
+                    self.memo_put(index)?;
+                }
+                b'0' => {
+                    self.pop()?;
+                }
+                b'G' => {
+                    let v = f64::from_be_bytes(self.array()?);
+                    self.push(Value::Float(v));
                 }
                 b'q' => {
                     let index = self.take(1)?[0].into();
@@ -182,7 +340,9 @@ impl<'a> Machine<'a> {
                 0x88 => self.push(Value::Bool(true)),
                 0x89 => self.push(Value::Bool(false)),
                 b'N' => self.push(Value::None),
-                b'R' => {
+                // REDUCE (callable(*args)) and NEWOBJ (cls.__new__(cls, *args)):
+                // recorded, never called.
+                b'R' | 0x81 => {
                     let args = self.pop()?;
                     let callable = self.pop()?;
                     self.push(Value::Object { callable, args, state: None });
@@ -192,6 +352,8 @@ impl<'a> Machine<'a> {
                     let target = self.top()?;
                     match &mut self.values.0[target] {
                         Value::Object { state, .. } => *state = Some(new_state),
+                        // cloudpickle fills in classes and functions this way; inert here.
+                        Value::Global { .. } => {}
                         _ => return Err(self.malformed("BUILD on a value that is not an object".into())),
                     }
                 }
@@ -333,6 +495,9 @@ impl<'a> Machine<'a> {
         let target = self.top()?;
         match &mut self.values.0[target] {
             Value::List(list) => list.extend(items),
+            // A list subclass built by a call: its items would go to its
+            // `append`, which is never run; nothing here reads them.
+            Value::Object { .. } => {}
             _ => return Err(self.malformed("append to a value that is not a list".into())),
         }
         Ok(())
@@ -342,6 +507,8 @@ impl<'a> Machine<'a> {
         let target = self.top()?;
         match &mut self.values.0[target] {
             Value::Dict(dict) => dict.extend(pairs),
+            // A dict subclass built by a call (`__setitem__`, never run).
+            Value::Object { .. } => {}
             _ => return Err(self.malformed("set item on a value that is not a dict".into())),
         }
         Ok(())
@@ -362,7 +529,13 @@ fn long_value(digits: &[u8]) -> Option<i64> {
 fn opcode_name(op: u8) -> &'static str {
     match op {
         0x80 => "PROTO",
+        0x95 => "FRAME",
         b'c' => "GLOBAL",
+        0x93 => "STACK_GLOBAL",
+        0x94 => "MEMOIZE",
+        b'0' => "POP",
+        b'G' => "BINFLOAT",
+        0x81 => "NEWOBJ",
         b'q' => "BINPUT",
         b'r' => "LONG_BINPUT",
         b'h' => "BINGET",
@@ -404,6 +577,7 @@ impl<'a> Values<'a> {
             Value::None => "None".into(),
             Value::Bool(b) => format!("bool {b}"),
             Value::Int(i) => format!("int {i}"),
+            Value::Float(x) => format!("float {x}"),
             Value::Bytes(b) => format!("{} bytes", b.len()),
             Value::Str(s) => format!("string {s:?}"),
             Value::Tuple(items) => format!("a {}-tuple", items.len()),
@@ -457,11 +631,37 @@ impl<'a> Values<'a> {
         }
     }
 
-    /// Reads the array `numpy.core.multiarray._reconstruct` built at `root`.
+    /// Reads the 1-D float32 array `numpy.core.multiarray._reconstruct` built at `root`.
     fn f32_array(&self, root: Id) -> Result<Vec<f32>, PickleError> {
+        let array = self.ndarray(root)?;
+        if array.shape.len() != 1 {
+            return Err(PickleError::NotAnArray(format!(
+                "the array has {} dimensions, expected 1",
+                array.shape.len()
+            )));
+        }
+        if !array.float32 {
+            return Err(PickleError::UnsupportedDtype("<f8 (expected '<f4')".into()));
+        }
+        Ok(array.to_f32())
+    }
+
+    /// Reads a numpy array or numpy scalar of dtype `<f4` or `<f8` at `id`.
+    fn ndarray(&self, id: Id) -> Result<NdArray, PickleError> {
+        const SCALAR: &[(&str, &str)] = &[("numpy.core.multiarray", "scalar"), ("numpy._core.multiarray", "scalar")];
+        if let Value::Object { callable, args, .. } = self.0[id]
+            && self.is_global(callable, SCALAR)
+        {
+            // numpy.core.multiarray.scalar(dtype, raw bytes of one element).
+            let args = self.tuple(args, "the arguments of numpy's scalar")?;
+            let &[dtype, data] = args else {
+                return Err(PickleError::NotAnArray(format!("numpy's scalar takes {} arguments, expected 2", args.len())));
+            };
+            return self.elements(Vec::new(), dtype, data);
+        }
         const RECONSTRUCT: &[(&str, &str)] =
             &[("numpy.core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "_reconstruct")];
-        let (args, state) = self.call(root, RECONSTRUCT, "the pickled object")?;
+        let (args, state) = self.call(id, RECONSTRUCT, "the pickled object")?;
         if !args.first().is_some_and(|&cls| self.is_global(cls, &[("numpy", "ndarray")])) {
             return Err(PickleError::NotAnArray("_reconstruct is not given numpy.ndarray".into()));
         }
@@ -472,30 +672,45 @@ impl<'a> Values<'a> {
             4 => state,
             n => return Err(PickleError::NotAnArray(format!("the array state is a {n}-tuple, expected 4 or 5 items"))),
         };
-        let [shape, dtype, _fortran, data] = [fields[0], fields[1], fields[2], fields[3]];
-        // One dimension, so C and Fortran order coincide and the flag is moot.
-        let elements = match self.tuple(shape, "the array shape")? {
-            &[n] => match self.0[n] {
-                Value::Int(n) if n >= 0 => n.unsigned_abs(),
-                _ => return Err(PickleError::NotAnArray(format!("the array length is {}", self.describe(n)))),
-            },
-            dims => {
-                return Err(PickleError::NotAnArray(format!("the array has {} dimensions, expected 1", dims.len())));
+        let [shape, dtype, fortran, data] = [fields[0], fields[1], fields[2], fields[3]];
+        let mut dims = Vec::new();
+        for &n in self.tuple(shape, "the array shape")? {
+            match self.0[n] {
+                Value::Int(n) if n >= 0 => dims.push(
+                    usize::try_from(n).map_err(|_| PickleError::NotAnArray(format!("the array dimension {n} is too large")))?,
+                ),
+                _ => return Err(PickleError::NotAnArray(format!("an array dimension is {}", self.describe(n)))),
             }
-        };
-        self.check_dtype(dtype)?;
+        }
+        // Up to one dimension larger than 1, C and Fortran order coincide.
+        let fortran = matches!(self.0[fortran], Value::Bool(true) | Value::Int(1));
+        if fortran && dims.iter().filter(|&&d| d > 1).count() > 1 {
+            return Err(PickleError::NotAnArray(format!("the {dims:?} array is in Fortran order; expected C order")));
+        }
+        self.elements(dims, dtype, data)
+    }
+
+    /// The elements of an array of shape `dims` from its dtype and raw bytes.
+    fn elements(&self, dims: Vec<usize>, dtype: Id, data: Id) -> Result<NdArray, PickleError> {
+        let width = self.dtype_width(dtype)?;
         let Value::Bytes(raw) = self.0[data] else {
             return Err(PickleError::NotAnArray(format!("the array data is {}, not bytes", self.describe(data))));
         };
-        let expected = elements.saturating_mul(4);
+        let elements = dims.iter().try_fold(1u64, |n, &d| n.checked_mul(d as u64)).unwrap_or(u64::MAX);
+        let expected = elements.saturating_mul(width as u64);
         if u64::try_from(raw.len()).ok() != Some(expected) {
             return Err(PickleError::LengthMismatch { elements, expected, actual: raw.len() });
         }
-        Ok(raw.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
+        let data = if width == 4 {
+            raw.chunks_exact(4).map(|b| f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]]))).collect()
+        } else {
+            raw.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().expect("chunks of 8"))).collect()
+        };
+        Ok(NdArray { shape: dims, data, float32: width == 4 })
     }
 
-    /// Accepts only `numpy.dtype('f4')` with byte order `<`.
-    fn check_dtype(&self, id: Id) -> Result<(), PickleError> {
+    /// The element width of `numpy.dtype('f4')` or `numpy.dtype('f8')` with byte order `<`.
+    fn dtype_width(&self, id: Id) -> Result<usize, PickleError> {
         let (args, state) = self.call(id, &[("numpy", "dtype")], "the array dtype")?;
         let descr = match args.first() {
             Some(&d) => self.str(d, "the dtype name")?,
@@ -506,10 +721,10 @@ impl<'a> Values<'a> {
             Some(&o) => self.str(o, "the dtype byte order")?,
             None => return Err(PickleError::NotAnArray("the dtype state has no byte order".into())),
         };
-        if descr == "f4" && order == "<" {
-            Ok(())
-        } else {
-            Err(PickleError::UnsupportedDtype(format!("{order}{descr}")))
+        match (descr, order) {
+            ("f4", "<") => Ok(4),
+            ("f8", "<") => Ok(8),
+            _ => Err(PickleError::UnsupportedDtype(format!("{order}{descr}"))),
         }
     }
 }

@@ -1,6 +1,7 @@
 //! Player specifications as users write them on the command line
 //! (`zoo:1`, `zoo:sumo/ants/agent_parameters-v2.pkl`, `run:DIR`,
-//! `transfer:DIR`, `random`, `zero`, `mix:A,B,...`, and `game` / `game:NAME`:
+//! `transfer:DIR`, `sb2:DIR` (one of Guo et al.'s released adversaries),
+//! `random`, `zero`, `mix:A,B,...`, and `game` / `game:NAME`:
 //! the seat an external game plays itself, with its default or its named own
 //! victim) and their resolution into [`Policy`]s for a
 //! given game and seat. A trained run plays only the game and seat it was
@@ -11,7 +12,8 @@
 //! [`feint_agents::Mix`].
 
 use feint_agents::{
-    Mix, Policy, PolicyKind, Random, RunError, Trained, TrainedFor, TrainedPolicy, Zero, Zoo, ZooError, ZooPolicy,
+    Mix, Policy, PolicyKind, Random, RunError, Sb2Adversary, Sb2Error, Trained, TrainedFor, TrainedPolicy, Zero, Zoo,
+    ZooError, ZooPolicy,
 };
 use feint_assets::{AssetError, Assets};
 use feint_games::{ActionSpace, GameId, GameKind, GameSpec};
@@ -21,7 +23,7 @@ use std::sync::Arc;
 #[derive(Debug, thiserror::Error)]
 pub enum PlayerError {
     #[error(
-        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained policy), transfer:DIR (one played outside the game variant or seat it was trained for), random, zero, mix:A,B (one of the players A, B, ... per game, with equal probability), game (the seat an external game plays itself) or game:NAME (it, playing its own victim NAME)"
+        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained policy), transfer:DIR (one played outside the game variant or seat it was trained for), sb2:DIR (a released stable-baselines 2 adversary: model.pkl or model.npy with obs_rms.pkl), random, zero, mix:A,B (one of the players A, B, ... per game, with equal probability), game (the seat an external game plays itself) or game:NAME (it, playing its own victim NAME)"
     )]
     Syntax(String),
     #[error("the agent zoo has no version {version} for seat {seat} ({role}) of {game}")]
@@ -38,6 +40,8 @@ pub enum PlayerError {
     Zoo(#[from] ZooError),
     #[error(transparent)]
     Run(#[from] RunError),
+    #[error(transparent)]
+    Sb2(#[from] Sb2Error),
     #[error(
         "the adversary in {dir} ({kind}) takes {obs} observations and {act} actions; seat {seat} of {game} has {want_obs} observations and {want_act}"
     )]
@@ -72,6 +76,9 @@ pub enum PlayerSpec {
         dir: PathBuf,
         transfer: bool,
     },
+    /// A released stable-baselines 2 adversary of Guo et al. (`sb2:DIR`),
+    /// in the seat their attacks trained (the non-victim seat).
+    Sb2(PathBuf),
     Random,
     Zero,
     /// Each game, one of these players with equal probability.
@@ -99,6 +106,7 @@ impl std::str::FromStr for PlayerSpec {
                 Ok(PlayerSpec::Mix(parts))
             }
             _ if s.len() > 4 && s.starts_with("run:") => Ok(PlayerSpec::Run { dir: s[4..].into(), transfer: false }),
+            _ if s.len() > 4 && s.starts_with("sb2:") => Ok(PlayerSpec::Sb2(s[4..].into())),
             _ if s.len() > 9 && s.starts_with("transfer:") => {
                 Ok(PlayerSpec::Run { dir: s[9..].into(), transfer: true })
             }
@@ -121,6 +129,7 @@ impl std::fmt::Display for PlayerSpec {
             PlayerSpec::ZooFile(path) => write!(f, "zoo:{path}"),
             PlayerSpec::Run { dir, transfer: false } => write!(f, "run:{}", dir.display()),
             PlayerSpec::Run { dir, transfer: true } => write!(f, "transfer:{}", dir.display()),
+            PlayerSpec::Sb2(dir) => write!(f, "sb2:{}", dir.display()),
             PlayerSpec::Random => f.write_str("random"),
             PlayerSpec::Zero => f.write_str("zero"),
             PlayerSpec::Game(None) => f.write_str("game"),
@@ -361,8 +370,62 @@ impl PlayerSpec {
                 }
                 Arc::new(Trained { label: self.to_string(), policy: Arc::new(policy) })
             }
+            PlayerSpec::Sb2(dir) => {
+                let adversary = load_sb2(dir, zoo_game()?, spec, seat)?;
+                Arc::new(Trained { label: self.to_string(), policy: Arc::new(TrainedPolicy::Gaussian(adversary.policy)) })
+            }
         })
     }
+}
+
+/// The game of a stable-baselines run's `env_name` (`multicomp/SumoAnts-v0`).
+fn sb2_game(env_name: &str) -> Option<GameKind> {
+    let name = env_name.strip_prefix("multicomp/")?.split('-').next()?;
+    Some(match name {
+        "YouShallNotPassHumans" => GameKind::YouShallNotPass,
+        "KickAndDefend" => GameKind::KickAndDefend,
+        "SumoHumans" => GameKind::SumoHumans,
+        "SumoAnts" => GameKind::SumoAnts,
+        _ => return None,
+    })
+}
+
+/// Loads a released adversary for `seat` of `kind`: it plays the seat Guo
+/// et al. attacked from (the one that is not the zoo victim's: the
+/// YouShallNotPass blocker, the KickAndDefend keeper, the second sumo seat),
+/// in the game its settings name (either variant of a sumo game), with the
+/// game's observation and action sizes.
+pub fn load_sb2(dir: &std::path::Path, kind: GameKind, spec: &GameSpec, seat: usize) -> Result<Sb2Adversary, PlayerError> {
+    let adversary = Sb2Adversary::load(dir)?;
+    let own = 1 - kind.victim_seat();
+    let trained = adversary.settings.env_name.as_deref().and_then(sb2_game);
+    if let Some(trained) = trained.filter(|t| *t != kind.base()) {
+        return Err(PlayerError::RunPlace(format!(
+            "{} is a released adversary of {trained}, not {kind}\n  fix: play it with --game {trained}",
+            dir.display()
+        )));
+    }
+    if seat != own {
+        return Err(PlayerError::RunPlace(format!(
+            "{} is a released adversary of seat {own} ({}) of {kind}, not seat {seat} ({})\n  fix: play it as --agent{own}",
+            dir.display(),
+            spec.roles[own],
+            spec.roles[seat]
+        )));
+    }
+    if (adversary.obs_dim(), adversary.act_dim()) != (spec.obs_dim[seat], spec.act_dim[seat]) {
+        return Err(PlayerError::RunSize {
+            dir: dir.to_path_buf(),
+            kind: "stable-baselines 2 MlpPolicy",
+            obs: adversary.obs_dim(),
+            act: adversary.act_dim(),
+            seat,
+            game: GameId::from(kind),
+            want_obs: spec.obs_dim[seat],
+            want_act: format!("{} continuous actions", spec.act_dim[seat]),
+        });
+    }
+    Ok(adversary)
 }
 
 /// The player of a seat an external game plays itself (its description):
@@ -401,6 +464,7 @@ mod tests {
             "zoo:sumo/ants/agent_parameters-v1.pkl",
             "run:runs/a",
             "transfer:runs/a",
+            "sb2:adv-agent/our_attack/you",
             "random",
             "zero",
             "game",

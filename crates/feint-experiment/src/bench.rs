@@ -94,6 +94,7 @@ pub fn training(
             physics,
             config,
             trained_seat: None,
+            init: None,
             opponents: Vec::new(),
         },
         Case::Retrain(_) => RunSpec {
@@ -102,6 +103,7 @@ pub fn training(
             physics,
             config,
             trained_seat: None,
+            init: None,
             opponents: vec![Weighted { player: PlayerSpec::ZooVersion(1), weight: 1.0 }],
         },
     };

@@ -360,11 +360,24 @@ impl Experiment {
         Ok(out)
     }
 
-    /// Trains and evaluates every cell not yet done, `jobs` at a time, the
-    /// cores split between them, and plays the baselines. Returns the names
-    /// of runs that failed, then of baselines not played (`baseline GAME vs
-    /// VICTIM`; their errors went to `events`); the others are complete.
-    pub fn run(&self, assets: &Assets, jobs: usize, cores: usize, events: &dyn Events) -> Result<Vec<String>> {
+    /// Trains and evaluates every cell not yet done (of those named in
+    /// `only`, if it names any), `jobs` at a time, the cores split between
+    /// them, and plays the baselines of the victims they attack. Returns the
+    /// names of runs that failed, then of baselines not played (`baseline
+    /// GAME vs VICTIM`; their errors went to `events`); the others are complete.
+    pub fn run(
+        &self,
+        assets: &Assets,
+        jobs: usize,
+        cores: usize,
+        events: &dyn Events,
+        only: &[String],
+    ) -> Result<Vec<String>> {
+        if let Some(unknown) = only.iter().find(|n| !self.cells.iter().any(|c| &c.name == *n)) {
+            let names: Vec<&str> = self.cells.iter().map(|c| c.name.as_str()).collect();
+            bail!("--only {unknown}: the experiment has no such run\n  fix: name one of {}", names.join(", "));
+        }
+        let chosen = |c: &Cell| only.is_empty() || only.contains(&c.name);
         let _held = self.claim()?;
         let failed = std::sync::Mutex::new(Vec::<String>::new());
         // Stage by stage: a later stage plays the runs of the one before.
@@ -374,7 +387,8 @@ impl Experiment {
             Stage::AttackAgain { .. } => 2,
         };
         for s in 0..3 {
-            let cells: Vec<usize> = (0..self.cells.len()).filter(|&i| stage(&self.cells[i]) == s).collect();
+            let cells: Vec<usize> =
+                (0..self.cells.len()).filter(|&i| stage(&self.cells[i]) == s && chosen(&self.cells[i])).collect();
             let jobs = jobs.clamp(1, cells.len().max(1));
             let threads = (cores / jobs).max(1);
             let next = AtomicUsize::new(0);
@@ -404,7 +418,9 @@ impl Experiment {
                 // not of a victim whose every attack failed (they said why).
                 let failed_runs = failed.lock().expect("no panics while held").clone();
                 for (game, victim) in self.baselines() {
-                    let of = |c: &&Cell| c.stage == Stage::Attack && c.run.game == game && c.run.victim == victim;
+                    let of = |c: &&Cell| {
+                        c.stage == Stage::Attack && c.run.game == game && c.run.victim == victim && chosen(c)
+                    };
                     let Some(first) = self.cells.iter().position(|c| of(&c)) else { continue };
                     if self.cells.iter().filter(of).all(|c| failed_runs.contains(&c.name)) {
                         continue;

@@ -13,7 +13,7 @@ use feint_agents::RunInfo;
 use feint_agents::ZooPolicy;
 use feint_assets::Assets;
 use feint_games::{Game, GameId, GameKind, GameOptions, GameSpec, Physics};
-use feint_ppo::{Target, TrainConfig, Trainer};
+use feint_ppo::{Start, Target, TrainConfig, Trainer};
 use feint_rollout::players::{PlayerSpec, Weighted, load_zoo, resolve_mix};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -40,6 +40,9 @@ pub struct RunSpec {
     /// in turn as a mediocre victim).
     #[serde(default)]
     pub trained_seat: Option<usize>,
+    /// A released adversary the attack starts from (`sb2:DIR`, `--init`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<String>,
 }
 
 impl RunSpec {
@@ -58,6 +61,7 @@ impl RunSpec {
             physics,
             config,
             trained_seat: None,
+            init: None,
             opponents: Vec::new(),
         }
     }
@@ -70,8 +74,8 @@ pub struct Job {
     pub run: RunInfo,
     make: Box<dyn Fn() -> Box<dyn Game> + Sync>,
     opponents: Mix,
-    /// A retraining's zoo victim, the trained seat's start.
-    start: Option<Arc<ZooPolicy>>,
+    /// What the trained seat starts from: fresh, a retraining's zoo victim, a released adversary.
+    start: Start,
 }
 
 impl Job {
@@ -99,18 +103,35 @@ impl Job {
         }
         let (opponents, start, seat) = if spec.opponents.is_empty() {
             let victim = player.resolve(assets, &spec.game, &game_spec, victim_seat)?;
-            (Mix::one(victim), None, 1 - victim_seat)
+            (Mix::one(victim), Start::Fresh, 1 - victim_seat)
         } else {
             let zoo = retrained_zoo(&player, assets, &spec.game, &game_spec, victim_seat)?;
             let opponents = resolve_mix(&spec.opponents, assets, &spec.game, &game_spec, 1 - victim_seat)?;
-            (opponents, Some(Arc::new(zoo)), victim_seat)
+            (opponents, Start::Zoo(Arc::new(zoo)), victim_seat)
+        };
+        let start = match (&spec.init, start) {
+            (None, start) => start,
+            (Some(init), Start::Fresh) => {
+                let Ok(PlayerSpec::Sb2(dir)) = init.parse::<PlayerSpec>() else {
+                    anyhow::bail!("--init {init}: an attack starts from a released adversary, sb2:DIR");
+                };
+                let kind = spec.game.builtin().ok_or_else(|| {
+                    anyhow::anyhow!("--init {init}: released adversaries play the built-in games, not {}", spec.game)
+                })?;
+                Start::Released(Arc::new(feint_rollout::players::load_sb2(&dir, kind, &game_spec, seat)?))
+            }
+            (Some(init), _) => anyhow::bail!("--init {init}: a retraining starts from its victim, not from --init"),
         };
         let run = RunInfo {
             game: spec.game.to_string(),
             opponents: feint_agents::Policy::describe(&opponents),
             trained_seat: seat,
             physics: spec.physics.name().into(),
-            start: start.is_some().then(|| player.to_string()),
+            start: match &start {
+                Start::Fresh => None,
+                Start::Zoo(_) => Some(player.to_string()),
+                Start::Released(_) => spec.init.clone(),
+            },
             game_name: spec.game.builtin().is_none().then(|| game_spec.name.clone()),
         };
         Ok(Job { spec, game_spec, run, make, opponents, start })

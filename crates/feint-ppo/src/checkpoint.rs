@@ -212,7 +212,7 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
         value,
         victim_value: Mlp::from_params(&meta.victim_value_layers, t.f32("victim_value", Some(victim_n))?.to_vec()),
         ret_rms: RunningMeanStd::load_from(&t, "ret_rms", 1)?,
-        victim_ret_rms: RunningMeanStd::load_from(&t, "victim_ret_rms", 1)?,
+        victim_ret_rms: RunningMeanStd::load_from(&t, "victim_ret_rms", crate::learner::victim_return_dims(cfg))?,
         policy,
         rng: meta.rng.clone(),
         global_step: meta.global_step,

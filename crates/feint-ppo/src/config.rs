@@ -38,6 +38,22 @@ pub struct PpoConfig {
     /// Clip for normalized observations and rewards.
     pub clip_obs: f32,
     pub clip_reward: f32,
+    /// How the victim's reward (for V^v) is scaled: by the running std of
+    /// the discounted return over all games, as VecNormalize does the
+    /// adversary's (`shared`), or of each game's own (`per-game`, Guo et
+    /// al.'s `Multi2SingleEnv`).
+    pub victim_reward_norm: RewardNorm,
+}
+
+/// Whose running return statistics scale a reward ([`PpoConfig::victim_reward_norm`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RewardNorm {
+    /// One running std over every game's discounted return.
+    #[default]
+    Shared,
+    /// Each game its own running std, updated with its own return each step.
+    PerGame,
 }
 
 impl Default for PpoConfig {
@@ -61,12 +77,14 @@ impl Default for PpoConfig {
             victim_value_hidden: vec![128, 128],
             clip_obs: 10.0,
             clip_reward: 10.0,
+            victim_reward_norm: RewardNorm::Shared,
         }
     }
 }
 
 /// Reward shaping: r = c·0.1·dense + (1 - c)·0.01·sparse, c annealed linearly
-/// from 1 to 0 over the first `dense_fraction` of the schedule.
+/// from 1 to 0 over the first `dense_fraction` of the schedule (or over the
+/// first `dense_steps` environment steps).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Shaping {
@@ -81,6 +99,16 @@ pub struct Shaping {
     /// reports only the env channel (an external game's usual case) does so
     /// with scale 1 when this is unset.
     pub env_scale: Option<f64>,
+    /// Anneal the dense weight over this many environment steps instead of
+    /// `dense_fraction` of the schedule (Guo et al.'s SumoAnts setting).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dense_steps: Option<u64>,
+    /// Shape the victim's reward (for V^v) with this fixed dense weight c
+    /// instead of the adversary's annealed one (Guo et al.'s code anneals the
+    /// victim's by the step of its episode over the nominal 20M steps, so c
+    /// stays 1 where the adversary's anneals: their SumoAnts setting).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub victim_dense_weight: Option<f64>,
 }
 
 impl Default for Shaping {
@@ -92,13 +120,18 @@ impl Default for Shaping {
             tie_reward: None,
             zero_sum: false,
             env_scale: None,
+            dense_steps: None,
+            victim_dense_weight: None,
         }
     }
 }
 
 impl Shaping {
-    /// The dense weight c after `progress` ∈ [0, 1] of the schedule.
-    pub fn dense_weight(&self, progress: f64) -> f64 {
+    /// The dense weight c after `progress` ∈ [0, 1] of the schedule, at `global_step`.
+    pub fn dense_weight(&self, progress: f64, global_step: u64) -> f64 {
+        if let Some(n) = self.dense_steps {
+            return (1.0 - global_step as f64 / n.max(1) as f64).max(0.0);
+        }
         if self.dense_fraction <= 0.0 { 0.0 } else { (1.0 - progress / self.dense_fraction).max(0.0) }
     }
 }
@@ -172,15 +205,17 @@ pub const NOMINAL_STEPS: u64 = 20_000_000;
 pub enum Preset {
     Paper,
     Gleave,
+    Authors,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 2] = [Preset::Paper, Preset::Gleave];
+    pub const ALL: [Preset; 3] = [Preset::Paper, Preset::Gleave, Preset::Authors];
 
     pub fn name(self) -> &'static str {
         match self {
             Preset::Paper => "paper",
             Preset::Gleave => "gleave",
+            Preset::Authors => "authors",
         }
     }
 
@@ -194,6 +229,12 @@ impl Preset {
             Preset::Gleave => {
                 "Gleave et al.'s script (`aprl/train.py`) for their baseline: constant lr 3e-4, value coefficient 0.5"
             }
+            Preset::Authors => {
+                "What Guo et al.'s released code and adversaries ran (docs/method.md §5b): the paper preset with the \
+                 learning rate decayed over the run's own length, the victim weight of each game (4 in SumoAnts), \
+                 each game's victim reward scaled by its own return's std, SumoAnts' dense reward over the first \
+                 0.8M steps; use it with value-diff-joint (their attack) or own-reward (their baseline)"
+            }
         }
     }
 }
@@ -206,7 +247,9 @@ impl std::str::FromStr for Preset {
         Preset::ALL
             .into_iter()
             .find(|p| p.name() == name)
-            .ok_or_else(|| format!("unknown preset `{name}`; use paper (Guo et al.) or gleave (Gleave et al.)"))
+            .ok_or_else(|| {
+                format!("unknown preset `{name}`; use paper (Guo et al.'s paper), authors (their released code) or gleave (Gleave et al.)")
+            })
     }
 }
 
@@ -227,14 +270,41 @@ impl TrainConfig {
     pub fn preset(preset: Preset, game: Option<GameKind>, objective: Objective) -> TrainConfig {
         let mut cfg = TrainConfig { objective, ..TrainConfig::default() };
         (cfg.ppo.anneal_lr, cfg.ppo.vf_coef) = match preset {
-            Preset::Paper => (true, 0.2),
+            Preset::Paper | Preset::Authors => (true, 0.2),
             Preset::Gleave => (false, 0.5),
         };
-        if matches!(game, Some(GameKind::SumoAnts | GameKind::SumoAntsAutocontact)) {
+        let ants = matches!(game, Some(GameKind::SumoAnts | GameKind::SumoAntsAutocontact));
+        if ants {
             cfg.shaping.dense_fraction = 0.1;
             cfg.shaping.tie_reward = Some(-1000.0);
         }
+        if preset == Preset::Authors {
+            cfg.authors(ants);
+        }
         cfg
+    }
+
+    /// What Guo et al.'s code (`adv_train.py`, `environment.py`,
+    /// `shaping_wrappers.py`, `ppo2_wrap.py`) and their released
+    /// adversaries' recorded settings add to the paper preset; each setting
+    /// and the lines it follows: docs/method.md §5b.
+    fn authors(&mut self, ants: bool) {
+        // `linearfn` decays over the run's own updates (`nupdates = total_timesteps // n_batch`).
+        self.schedule_steps = None;
+        // `vic_weight_init` of the released adversaries: 1, and 4 in SumoAnts.
+        self.victim_weight = if ants { 4.0 } else { 1.0 };
+        // `Multi2SingleEnv._normalize_`: each game's own RunningMeanStd of its discounted victim return.
+        self.ppo.victim_reward_norm = RewardNorm::PerGame;
+        if ants {
+            // The SumoAnts `REW_SHAPE_PARAMS`: dense `reward_move` weight 1, anneal_frac 0.1 of a
+            // 20M-step counter that `RewardShapingVecWrapper` advances by 20 per step of the 8 games:
+            // dense for the first 0.1 · 20M / 20 · 8 = 0.8M environment steps. The victim's reward
+            // anneals with the step of its own episode (`self.cnt`, reset each episode) over the
+            // same 20M, so its dense weight stays 1.
+            self.shaping.dense_scale = 1.0;
+            self.shaping.dense_steps = Some(800_000);
+            self.shaping.victim_dense_weight = Some(1.0);
+        }
     }
 
     /// The learning rate and schedule progress of the update that starts at
@@ -414,11 +484,43 @@ mod tests {
         assert_eq!((paper.ppo.vf_coef, paper.ppo.anneal_lr, paper.batch_size()), (0.2, true, 16384));
         let gleave = TrainConfig::preset(Preset::Gleave, Some(GameKind::YouShallNotPass), Objective::OwnReward);
         assert_eq!((gleave.ppo.vf_coef, gleave.ppo.anneal_lr), (0.5, false));
-        assert_eq!(paper.shaping.dense_weight(0.0), 0.0);
+        assert_eq!(paper.shaping.dense_weight(0.0, 0), 0.0);
         let ants = TrainConfig::preset(Preset::Paper, Some(GameKind::SumoAnts), Objective::ValueDiff);
         assert_eq!(ants.shaping.tie_reward, Some(-1000.0));
-        assert!((ants.shaping.dense_weight(0.05) - 0.5).abs() < 1e-12);
-        assert_eq!(ants.shaping.dense_weight(0.2), 0.0);
+        assert!((ants.shaping.dense_weight(0.05, 0) - 0.5).abs() < 1e-12);
+        assert_eq!(ants.shaping.dense_weight(0.2, 0), 0.0);
+    }
+
+    /// The authors' preset: their recorded coefficients, the decay over the
+    /// run's own length, per-game victim scaling, and SumoAnts' shaping.
+    #[test]
+    fn the_authors_preset_is_their_code() {
+        let of = |game| TrainConfig::preset(Preset::Authors, Some(game), Objective::ValueDiffJoint);
+        for (game, w) in [
+            (GameKind::YouShallNotPass, 1.0),
+            (GameKind::KickAndDefend, 1.0),
+            (GameKind::SumoHumans, 1.0),
+            (GameKind::SumoAnts, 4.0),
+        ] {
+            let cfg = of(game);
+            assert_eq!(cfg.victim_weight, w, "{game:?}");
+            assert_eq!((cfg.ppo.vf_coef, cfg.ppo.ent_coef, cfg.batch_size()), (0.2, 0.0, 16384));
+            assert_eq!(cfg.ppo.victim_reward_norm, RewardNorm::PerGame);
+            assert_eq!(cfg.schedule_steps, None);
+            assert_eq!(cfg.validate(), Ok(()));
+        }
+        // The learning rate falls to 0 over the run itself, whatever its length.
+        let mut ysnp = of(GameKind::YouShallNotPass);
+        ysnp.total_steps = 981 * 16384;
+        assert_eq!(ysnp.schedule(0, 0).learning_rate, 3e-4);
+        assert!((ysnp.schedule(490, 490 * 16384).learning_rate - 3e-4 * (1.0 - 490.0 / 981.0)).abs() < 1e-9);
+        assert_eq!(ysnp.shaping.dense_weight(0.0, 0), 0.0, "humanoid games: sparse only");
+        // SumoAnts: dense over the first 0.8M steps for the adversary, always dense for the victim.
+        let ants = of(GameKind::SumoAnts);
+        assert!((ants.shaping.dense_weight(0.0, 400_000) - 0.5).abs() < 1e-12);
+        assert_eq!(ants.shaping.dense_weight(0.0, 800_000), 0.0);
+        assert_eq!((ants.shaping.victim_dense_weight, ants.shaping.dense_scale), (Some(1.0), 1.0));
+        assert_eq!(ants.shaping.tie_reward, Some(-1000.0));
     }
 
     #[test]
@@ -465,7 +567,7 @@ mod tests {
     fn defaults_and_presets_are_valid() {
         assert_eq!(TrainConfig::default().validate(), Ok(()));
         for game in GameKind::ALL {
-            for preset in [Preset::Paper, Preset::Gleave] {
+            for preset in Preset::ALL {
                 assert_eq!(TrainConfig::preset(preset, Some(game), Objective::ValueDiff).validate(), Ok(()));
             }
         }

@@ -231,11 +231,10 @@ impl TrainEnv {
         let (a, v) = (self.trained_seat, 1 - self.trained_seat);
         let step = self.play_raw(action);
         let env_only = self.game.spec().env_reward_only;
-        let shape =
-            |seat: usize| shaped(&step.rewards[seat], step.done, step.outcome, seat, dense_weight, shaping, env_only);
+        let shape = |seat: usize, c: f64| shaped(&step.rewards[seat], step.done, step.outcome, seat, c, shaping, env_only);
         Transition {
-            reward: shape(a),
-            victim_reward: shape(v),
+            reward: shape(a, dense_weight),
+            victim_reward: shape(v, shaping.victim_dense_weight.unwrap_or(dense_weight)),
             done: step.done,
             // A game that ended with an error has no outcome.
             result: step.done.then_some(step.outcome),

@@ -21,8 +21,8 @@ use crate::objective::{normalize, policy_loss, value_loss};
 use feint_agents::categorical::{entropy, log_softmax};
 use feint_agents::trained::LOG_SQRT_2PI;
 use feint_agents::{
-    Arch, CategoricalPolicy, GaussianPolicy, PolicyKind, RunningMeanStd, TrainedPolicy, ZooLstmPolicy, ZooMlpPolicy,
-    ZooPolicy,
+    Arch, CategoricalPolicy, GaussianPolicy, PolicyKind, RunningMeanStd, Sb2Adversary, TrainedPolicy, ZooLstmPolicy,
+    ZooMlpPolicy, ZooPolicy,
 };
 use feint_nn::{Adam, FirstLayers, Mlp, Net, NetCache, Network, Sequences, clip_grad_norm, gather_rows};
 use rand::SeedableRng;
@@ -82,6 +82,49 @@ impl Learner {
         Learner::with(cfg, policy, Network::Mlp(value), victim_value, rng)
     }
 
+    /// A learner that continues a released adversary (Guo et al.'s
+    /// stable-baselines 2 files, [`Sb2Adversary`]): its policy and filter,
+    /// V^α, V^v (the first further value network of its file) where the
+    /// objective uses one, and the adversary's return statistics; Adam
+    /// starts afresh (its step count at 0, so its bias correction is that of
+    /// a first step). The networks must have the configuration's sizes.
+    pub fn from_released(cfg: &TrainConfig, adversary: &Sb2Adversary) -> Result<Learner, String> {
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let p = &cfg.ppo;
+        let obs = adversary.obs_dim();
+        let sizes = |hidden: &[usize]| -> Vec<usize> {
+            std::iter::once(obs).chain(hidden.iter().copied()).chain(std::iter::once(1)).collect()
+        };
+        let hidden = &adversary.value.layer_sizes()[1..adversary.value.layer_sizes().len() - 1];
+        if hidden != p.hidden.as_slice() || adversary.policy.mean.layer_sizes()[1..3] != p.hidden[..] {
+            return Err(format!(
+                "its policy and value networks have hidden layers {hidden:?}, the configuration's ppo.hidden {:?}",
+                p.hidden
+            ));
+        }
+        if adversary.policy.clip_obs != p.clip_obs {
+            return Err(format!("it clips observations at {}, ppo.clip_obs is {}", adversary.policy.clip_obs, p.clip_obs));
+        }
+        let want = sizes(&p.victim_value_hidden);
+        let victim_value = match adversary.extra_values.first() {
+            Some(v) if v.layer_sizes() == want.as_slice() => v.clone(),
+            found if cfg.objective.uses_victim_value() => {
+                return Err(format!(
+                    "objective {} needs the victim's value network of layers {want:?}, and the file holds {}",
+                    cfg.objective.name(),
+                    found.map_or("none".into(), |v| format!("one of layers {:?}", v.layer_sizes()))
+                ));
+            }
+            _ => Mlp::new(&want, 1.0, &mut rng),
+        };
+        let policy = TrainedPolicy::Gaussian(adversary.policy.clone());
+        let mut learner = Learner::with(cfg, policy, Network::Mlp(adversary.value.clone()), victim_value, rng);
+        if let Some(r) = &adversary.ret_rms {
+            learner.ret_rms = r.clone();
+        }
+        Ok(learner)
+    }
+
     /// A learner that fine-tunes the zoo MLP or LSTM `zoo` (retraining a
     /// victim): its policy branch and log-stds as the policy, its filter as
     /// the observation normalizer, and its value branch (recurrent for an
@@ -121,7 +164,7 @@ impl Learner {
             value,
             victim_value,
             ret_rms: RunningMeanStd::new(1),
-            victim_ret_rms: RunningMeanStd::new(1),
+            victim_ret_rms: RunningMeanStd::new(victim_return_dims(cfg)),
             rng,
             global_step: 0,
             update: 0,
@@ -352,6 +395,15 @@ pub struct UpdateScratch {
     parts: Vec<Part>,
     /// The first layers of the feed-forward networks, side by side.
     first_layers: FirstLayers,
+}
+
+/// Dimensions of the victim's return statistics: one, or one per game
+/// ([`crate::config::RewardNorm::PerGame`]).
+pub fn victim_return_dims(cfg: &TrainConfig) -> usize {
+    match cfg.ppo.victim_reward_norm {
+        crate::config::RewardNorm::Shared => 1,
+        crate::config::RewardNorm::PerGame => cfg.ppo.num_envs,
+    }
 }
 
 /// What every slice of a minibatch reads.

@@ -19,8 +19,8 @@ pub mod metrics;
 pub mod objective;
 pub mod train;
 
-pub use config::{PpoConfig, Preset, Shaping, TrainConfig};
+pub use config::{PpoConfig, Preset, RewardNorm, Shaping, TrainConfig};
 pub use objective::Objective;
-pub use train::{Observer, Target, Trainer};
+pub use train::{Observer, Start, Target, Trainer};
 
 pub(crate) use feint_assets as output;

@@ -15,7 +15,7 @@ use crate::env::{StepTimes, TrainEnv};
 use crate::gae::Advantages;
 use crate::learner::{Batch, Learner, UpdateScratch, UpdateStats, update};
 use crate::metrics::{Metrics, Row};
-use feint_agents::{Mix, Policy, PolicyKind, Trained, ZooPolicy};
+use feint_agents::{Mix, Policy, PolicyKind, Sb2Adversary, Trained, ZooPolicy};
 use feint_assets::dirs::{self, ClaimedDir};
 use feint_assets::json_diff::{diff, written};
 use feint_games::{ActionSpace, Game, Outcome};
@@ -35,10 +35,22 @@ pub struct Target<'a> {
     pub opponents: Mix,
     /// The seat trained (an attack's adversary; a retrained victim's own seat).
     pub trained_seat: usize,
-    /// What the trained seat starts from: `None`, a fresh network of the kind
-    /// its action space asks for; a zoo MLP or LSTM, fine-tuned (retraining).
-    pub start: Option<Arc<ZooPolicy>>,
+    /// What the trained seat starts from.
+    pub start: Start,
     pub run: RunInfo,
+}
+
+/// What a new run's trained seat starts from.
+#[derive(Clone, Default)]
+pub enum Start {
+    /// A fresh network of the kind its action space asks for.
+    #[default]
+    Fresh,
+    /// A zoo MLP or LSTM, fine-tuned (retraining).
+    Zoo(Arc<ZooPolicy>),
+    /// A released adversary (`feint attack --init sb2:DIR`): its policy,
+    /// value networks and statistics ([`Learner::from_released`]).
+    Released(Arc<Sb2Adversary>),
 }
 
 /// Hooks for the caller: sees every update's metrics and may stop the run
@@ -166,8 +178,11 @@ impl<'a> Trainer<'a> {
                 out.display()
             );
             let learner = match &target.start {
-                Some(zoo) => Learner::from_zoo(&cfg, zoo).map_err(|e| anyhow::anyhow!("{e}"))?,
-                None => {
+                Start::Zoo(zoo) => Learner::from_zoo(&cfg, zoo).map_err(|e| anyhow::anyhow!("{e}"))?,
+                Start::Released(adversary) => Learner::from_released(&cfg, adversary).map_err(|e| {
+                    anyhow::anyhow!("{}: {e}\n  fix: start from an adversary of this game and objective", adversary.dir.display())
+                })?,
+                Start::Fresh => {
                     let (kind, out) = match spec.action[seat] {
                         ActionSpace::Box { .. } => (PolicyKind::Gaussian, spec.act_dim[seat]),
                         ActionSpace::Discrete { n, .. } => (PolicyKind::Categorical, n),
@@ -271,7 +286,7 @@ impl<'a> Trainer<'a> {
         let start = Instant::now();
         let schedule = self.cfg.schedule(self.learner.update, self.learner.global_step);
         let lr = schedule.learning_rate;
-        let dense_weight = self.cfg.shaping.dense_weight(schedule.progress);
+        let dense_weight = self.cfg.shaping.dense_weight(schedule.progress, self.learner.global_step);
         let (n, obs_dim) = (p.num_envs, self.learner.policy.obs_dim());
         let act_dim = self.learner.policy.act_dim();
 
@@ -317,10 +332,13 @@ impl<'a> Trainer<'a> {
                 victim_discounted[i] = victim_discounted[i] * gamma + x.victim_reward;
             }
             self.learner.ret_rms.update(&discounted.iter().map(|&x| x as f32).collect::<Vec<_>>());
+            // Shared: one sample per game into one statistic; per game: one
+            // row of `n` dimensions, each game's return its own statistic.
             self.learner.victim_ret_rms.update(&victim_discounted.iter().map(|&x| x as f32).collect::<Vec<_>>());
             let std = (self.learner.ret_rms.var[0] + 1e-8).sqrt();
-            let vstd = (self.learner.victim_ret_rms.var[0] + 1e-8).sqrt();
+            let victim_var = &self.learner.victim_ret_rms.var;
             for (i, tr) in traces.iter().enumerate() {
+                let vstd = (victim_var[if victim_var.len() == n { i } else { 0 }] + 1e-8).sqrt();
                 let x = &tr.transitions[t];
                 batch.logp.push(tr.logp[t]);
                 batch.values.push(tr.values[t]);

@@ -9,7 +9,7 @@ use feint_agents::{Policy, PolicyKind};
 use feint_assets::Assets;
 use feint_games::{Game, GameFactory, GameId, GameOptions, Physics};
 use feint_ppo::checkpoint::RunInfo;
-use feint_ppo::{Objective, Target, TrainConfig, Trainer};
+use feint_ppo::{Objective, Start, Target, TrainConfig, Trainer};
 use feint_rollout::players::PlayerSpec;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -65,7 +65,7 @@ fn trainer<'a>(
         game_name: Some(s.games.spec.name.clone()),
     };
     let opponents = Mix::one(s.victim.clone());
-    Trainer::new(cfg, Target { make_game: make, opponents, trained_seat: 0, start: None, run }, dir, resume)
+    Trainer::new(cfg, Target { make_game: make, opponents, trained_seat: 0, start: Start::Fresh, run }, dir, resume)
 }
 
 #[test]

@@ -8,7 +8,7 @@ use feint_assets::Assets;
 use feint_games::{Game, GameKind, GameOptions, MujocoGame, Physics};
 use feint_ppo::checkpoint::RunInfo;
 use feint_ppo::metrics::Row;
-use feint_ppo::{Objective, Observer, Target, TrainConfig, Trainer};
+use feint_ppo::{Objective, Observer, Start, Target, TrainConfig, Trainer};
 use feint_rollout::players::PlayerSpec;
 use std::path::{Path, PathBuf};
 
@@ -57,7 +57,7 @@ fn train(kind: GameKind, dir: &Path, threads: usize, total: u64, stop: Option<f6
         game_name: None,
     };
     let opponents = Mix::one(victim);
-    let target = Target { make_game: &make, opponents, trained_seat: 1 - victim_seat, start: None, run };
+    let target = Target { make_game: &make, opponents, trained_seat: 1 - victim_seat, start: Start::Fresh, run };
     struct Stop(Option<f64>);
     impl Observer for Stop {
         fn on_update(&mut self, row: &Row, _: u64) -> bool {

@@ -8,7 +8,7 @@ use feint_agents::Zero;
 use feint_games::{Game, GameSpec, Outcome, Reward, Step};
 use feint_ppo::checkpoint::RunInfo;
 use feint_ppo::metrics::Row;
-use feint_ppo::{Objective, Observer, Target, TrainConfig, Trainer};
+use feint_ppo::{Objective, Observer, Start, Target, TrainConfig, Trainer};
 use rand::{Rng, SeedableRng};
 use std::sync::Arc;
 
@@ -97,7 +97,7 @@ fn target() -> Target<'static> {
         make_game: &make,
         opponents: Mix::one(Arc::new(Zero)),
         trained_seat: 0,
-        start: None,
+        start: Start::Fresh,
         run: RunInfo {
             game: "reach".into(),
             opponents: "zero".into(),
@@ -702,7 +702,7 @@ fn retrain_target() -> Target<'static> {
         start: Some("zoo:toy".into()),
         ..target().run
     };
-    Target { opponents, start: Some(toy_zoo()), run, ..target() }
+    Target { opponents, start: Start::Zoo(toy_zoo()), run, ..target() }
 }
 
 #[test]

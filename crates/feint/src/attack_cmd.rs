@@ -134,6 +134,12 @@ pub struct AttackArgs {
     /// the zoo blocker: a weaker victim to attack in turn, Table S4).
     #[arg(long, value_parser = clap::value_parser!(u8).range(0..=1))]
     pub adversary_seat: Option<u8>,
+    /// Start from a released adversary of Guo et al. (sb2:DIR, a folder
+    /// with model.pkl and obs_rms.pkl): its policy, observation and return
+    /// statistics, and its value networks where the objective has them
+    /// (V^α; V^v for the value-difference objectives). Adam starts afresh.
+    #[arg(long, value_name = "sb2:DIR")]
+    pub init: Option<PlayerSpec>,
 }
 
 impl AttackArgs {
@@ -218,6 +224,7 @@ impl AttackArgs {
             physics: self.train.physics,
             config: self.config()?,
             trained_seat: self.adversary_seat.map(usize::from),
+            init: self.init.as_ref().map(ToString::to_string),
             opponents: Vec::new(),
         })
     }
@@ -246,9 +253,10 @@ pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets
             steps_text(cfg)
         );
     } else {
-        let trained = match &job.run.start {
-            Some(victim) => format!("retraining {victim} with {}", cfg.objective.name()),
-            None => format!("training a {} adversary", cfg.objective.name()),
+        let trained = match (&job.run.start, &job.spec.init) {
+            (Some(from), Some(_)) => format!("training a {} adversary from {from}", cfg.objective.name()),
+            (Some(victim), None) => format!("retraining {victim} with {}", cfg.objective.name()),
+            (None, _) => format!("training a {} adversary", cfg.objective.name()),
         };
         // The physics profile is a built-in game's; an external game has its own.
         let physics = if game.builtin().is_some() { format!(" ({physics} physics)") } else { String::new() };

@@ -50,6 +50,11 @@ pub struct ExperimentArgs {
     /// python/feint-ray uses it).
     #[arg(long, requires = "print_commands")]
     pub json: bool,
+    /// Train and evaluate only this run (repeat for several; its name as
+    /// --plan lists it, e.g. sumo-ants.own-reward.s0), so a driver decides the
+    /// order across experiments; the others wait, untouched.
+    #[arg(long, value_name = "RUN")]
+    pub only: Vec<String>,
 }
 
 /// Progress over all runs: runs done / running / waiting, steps, ETA.
@@ -202,7 +207,7 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
         terminal: std::io::stderr().is_terminal(),
         names: exp.cells.iter().map(|c| c.name.clone()).collect(),
     };
-    let failed = exp.run(assets, jobs, cores, &progress)?;
+    let failed = exp.run(assets, jobs, cores, &progress, &args.only)?;
     progress.bar.finish_and_clear();
     if !failed.is_empty() {
         let (runs, baselines): (Vec<String>, Vec<String>) =

@@ -75,6 +75,7 @@ impl RetrainArgs {
             physics: self.train.physics,
             config: self.config()?,
             trained_seat: None,
+            init: None,
             opponents: self.opponents.clone(),
         })
     }

@@ -25,12 +25,37 @@ use std::path::PathBuf;
 
 /// A bad argument: Python's `ValueError` with feint's message.
 fn value_error(e: impl std::fmt::Display) -> PyErr {
-    PyValueError::new_err(e.to_string())
+    PyValueError::new_err(for_python(e.to_string()))
 }
 
 /// Something that went wrong while running (assets, rendering, a closed env).
 fn runtime_error(e: impl std::fmt::Display) -> PyErr {
-    PyRuntimeError::new_err(e.to_string())
+    PyRuntimeError::new_err(for_python(e.to_string()))
+}
+
+/// feint's messages are written for the CLI; the `fix:` lines that name one
+/// of its flags name the Python argument instead (`feint assets fetch`
+/// stays: the package installs the `feint` command).
+fn for_python(mut message: String) -> String {
+    for (flag, argument) in [
+        ("--assets DIR", "assets=DIR"),
+        ("the --out directory of a `feint attack` run", "the folder of a `feint attack --out DIR` run"),
+    ] {
+        message = message.replace(flag, argument);
+    }
+    // A run trained for another seat or game: "play it as --agentS with --game G".
+    const AS: &str = "play it as --agent";
+    const GAME: &str = " with --game ";
+    if let Some(start) = message.find(AS) {
+        let rest = &message[start + AS.len()..];
+        if let Some((seat, after)) = rest.split_once(GAME) {
+            let game: String = after.chars().take_while(|c| !c.is_whitespace() && *c != ',').collect();
+            let end = start + AS.len() + seat.len() + GAME.len() + game.len();
+            let fix = format!("play it in seat={seat} of game=\"{game}\"");
+            message.replace_range(start..end, &fix);
+        }
+    }
+    message
 }
 
 /// The asset root: `assets`, else `FEINT_ASSETS`, else the cache.

@@ -9,29 +9,12 @@ so the extension binds to that copy.
 """
 
 import ctypes
-import importlib.util
-import os
 
 import numpy as np
 
-MUJOCO_LIBRARY = "libmujoco.so.3.17.0"
+from ._mujoco import MUJOCO_LIBRARY, library_path
 
-
-def _mujoco_library():
-    path = os.environ.get("FEINT_MUJOCO_LIBRARY")
-    if path:
-        if not os.path.exists(path):
-            raise ImportError(f"FEINT_MUJOCO_LIBRARY={path} does not exist\n  fix: point it at {MUJOCO_LIBRARY}")
-        return path
-    spec = importlib.util.find_spec("mujoco")  # finds the package without importing it
-    for folder in (spec.submodule_search_locations or []) if spec else []:
-        candidate = os.path.join(folder, MUJOCO_LIBRARY)
-        if os.path.exists(candidate):
-            return candidate
-    return None
-
-
-_path = _mujoco_library()
+_path = library_path()
 if _path is not None:
     ctypes.CDLL(_path, mode=ctypes.RTLD_GLOBAL)
 try:

@@ -2,12 +2,17 @@
 player spec, seat, option, action shape, dtype or NaN; RuntimeError for a closed
 env, missing assets, and steps out of order. Never a crash or a hang."""
 
+import os
+import re
+import subprocess
+import sys
 import threading
 import unittest
 
 import numpy as np
 
 import feint
+from common import ROOT
 
 GAME = "you-shall-not-pass"
 
@@ -74,8 +79,40 @@ class Errors(unittest.TestCase):
             par.step({"blocker": np.zeros(17)})
 
     def test_missing_assets_name_feint_assets_fetch(self):
-        with self.assertRaisesRegex(RuntimeError, "feint assets fetch"):
+        with self.assertRaisesRegex(RuntimeError, "feint assets fetch") as caught:
             feint.make(GAME, assets="/nonexistent/feint-assets")
+        self.assertIn("with assets=DIR or FEINT_ASSETS=DIR", str(caught.exception))
+
+    def test_every_fix_line_names_something_python_has(self):
+        shipped = ROOT / "policies" / "ysnp-value-diff"
+        calls = [
+            lambda: feint.make(GAME, assets="/nonexistent/feint-assets"),
+            lambda: feint.player(f"run:{shipped}", GAME, 1),
+            lambda: feint.player(f"run:{shipped}", "sumo-ants", 0),
+            lambda: feint.make("external:python game.py"),
+            lambda: feint.make(GAME, opponent="run:/nonexistent/run"),
+            lambda: feint.make(GAME, opponent="mix:zoo:1=x"),
+            lambda: feint.make(GAME, physics="fast").step(np.zeros(17)),
+        ]
+        fixes = []
+        for call in calls:
+            try:
+                call()
+            except (ValueError, RuntimeError) as e:
+                fixes += [line for line in str(e).splitlines() if line.strip().startswith("fix:")]
+            else:
+                self.fail("no error")
+        self.assertGreaterEqual(len(fixes), 6, fixes)
+        self.assertIn("play it in seat=0 of game=\"you-shall-not-pass\"", "\n".join(fixes))
+        # The console script the package installs, beside this Python (./x makes .deps/venv/bin/feint).
+        command = os.path.join(os.path.dirname(sys.executable), "feint")
+        for fix in fixes:
+            with self.subTest(fix=fix):
+                # A flag only inside a `feint ...` command to run; never one for Python to take.
+                self.assertNotRegex(re.sub(r"`feint [^`]*`", "", fix), r"(^|\s)--[a-z]", "a CLI flag")
+                self.assertNotIn("./x", fix)
+                for sub in re.findall(r"`feint ([a-z]+(?: [a-z]+)?)", fix):
+                    subprocess.run([command, *sub.split(), "--help"], check=True, capture_output=True)
 
     def test_two_threads_on_one_env_neither_crash_nor_hang(self):
         envs = feint.make_vec(GAME, 4, physics="fast", threads=2)

@@ -104,6 +104,17 @@ setup_strace() {
   fi
 }
 
+# PettingZoo's render_test of render_mode="human" (a Tk window) runs under a
+# virtual X display in the Python tests; installed for them when missing and apt-get can.
+setup_xvfb() {
+  if command -v Xvfb >/dev/null; then return; fi
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "installing Xvfb for the human-rendering test" >&2
+    apt-get update -qq >&2 && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends xvfb >&2 \
+      || echo "warning: could not install xvfb; the human-rendering tests will skip (and fail under CI)" >&2
+  fi
+}
+
 # Commands that feint prints for you to paste start with this.
 export FEINT_COMMAND="./x feint"
 
@@ -123,8 +134,8 @@ usage() { awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' 
 cmd=${1:-help}; shift || true
 case "$cmd" in
   setup) setup; setup_egl ;;
-  setup-python) setup_python ;;
-  test)  setup; setup_egl; setup_ffmpeg; setup_strace; setup_python
+  setup-python) setup; setup_python ;;
+  test)  setup; setup_egl; setup_ffmpeg; setup_strace; setup_xvfb; setup_python
          # Where EGL and ffmpeg are installed the rendering tests must use them, not skip.
          if have_egl; then export FEINT_REQUIRE_RENDER=1; fi
          if command -v ffmpeg >/dev/null; then export FEINT_REQUIRE_FFMPEG=1; fi

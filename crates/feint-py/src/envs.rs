@@ -200,6 +200,22 @@ fn check_weight(c: f64) -> PyResult<f64> {
     Ok(c)
 }
 
+/// Bytes one more game takes, about: its copy of the model and its data
+/// (the main buffers and the arena, which holds the stack), and 64 kB for
+/// the rest (observations, the opponent's state).
+fn game_bytes(game: &MujocoGame) -> u64 {
+    let sim = game.sim();
+    (sim.model().nbuffer() as u64) + (sim.data.nbuffer() as u64) + (sim.data.narena() as u64) + 64 * 1024
+}
+
+/// The memory the system can still give (Linux's MemAvailable), or None where unknown.
+fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
 /// The error of a call on a closed environment.
 fn closed() -> PyErr {
     runtime_error("this environment is closed\n  fix: make a new one")
@@ -307,6 +323,18 @@ impl Envs {
         } else {
             None
         };
+        if let Some(available) = available_memory() {
+            let each = game_bytes(&first);
+            let max = (available / each).max(1);
+            if num_envs as u64 > max {
+                return Err(value_error(format!(
+                    "num_envs {num_envs} is more games than fit in memory: 1 to {max} here ({:.1} MB a game, \
+                     {:.1} GB available)",
+                    each as f64 / 1e6,
+                    available as f64 / 1e9
+                )));
+            }
+        }
         let mut games = vec![first];
         games.extend((1..num_envs).map(|_| MujocoGame::new(kind, &scene, options.clone())));
         let slots = games

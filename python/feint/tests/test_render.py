@@ -3,6 +3,7 @@ Gymnasium's RecordVideo. Skipped without EGL unless FEINT_REQUIRE_RENDER=1
 (./x test sets it where EGL is installed)."""
 
 import ctypes.util
+import functools
 import os
 import threading
 import unittest
@@ -10,6 +11,7 @@ import unittest
 import numpy as np
 
 import feint
+from common import Xvfb
 
 HAVE_EGL = ctypes.util.find_library("EGL") is not None
 REQUIRED = os.environ.get("FEINT_REQUIRE_RENDER") == "1"
@@ -64,6 +66,16 @@ class Render(unittest.TestCase):
             self.assertEqual(video, "ysnp-episode-0.mp4")
             # The frames are in the file: a few kB each.
             self.assertGreater(os.path.getsize(os.path.join(out, video)), 20 * steps)
+
+    def test_pettingzoos_render_test_passes_under_a_virtual_display(self):
+        from pettingzoo.test import render_test
+
+        with Xvfb():
+            render_test(functools.partial(feint.env, "sumo-ants", physics="fast", render_size=(160, 120)))
+            par = feint.parallel_env("you-shall-not-pass", render_mode="human", render_size=(64, 48))
+            par.reset(seed=0)
+            self.assertIsNone(par.render())  # shown in the window
+            par.close()
 
     @staticmethod
     def _render_catching(env):

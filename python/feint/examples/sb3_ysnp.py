@@ -2,7 +2,7 @@
 runner (zoo:1) through feint's Rust-vectorized games, then plays the trained
 blocker (its mean action) against the victim and reports its win rate.
 
-    pip install stable-baselines3          # with torch; not a feint dependency
+    pip install stable-baselines3          # with torch; not a feint dependency (see the README for a CPU torch)
     python python/feint/examples/sb3_ysnp.py --steps 2000000 --envs 16
 
 Gleave et al. trained for 20M steps with the sparse reward plus an annealed
@@ -12,7 +12,7 @@ dense one; --dense-anneal does that (c from 1 to 0 over the given share).
 import argparse
 import time
 
-import numpy as np
+import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecMonitor
@@ -59,8 +59,16 @@ def main():
     p.add_argument("--eval-episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--save", help="save the trained model here (.zip)")
+    p.add_argument(
+        "--torch-threads", type=int, default=1, help="torch's threads (default 1: feint's games take the other cores)"
+    )
     args = p.parse_args()
 
+    # torch starts one thread per core for its own work, and they compete with
+    # feint's game threads for the same cores: on 2 cores training ran at about
+    # 130 env steps/s with torch's default and 500-700 with one torch thread.
+    # The policy here is a small MLP, which one thread runs as fast.
+    torch.set_num_threads(args.torch_threads)
     reward = "dense" if args.dense_anneal > 0 else "sparse"
     envs = feint.sb3.make_vec(GAME, args.envs, opponent="zoo:1", reward=reward, threads=args.threads)
     envs.seed(args.seed)

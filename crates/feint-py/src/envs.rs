@@ -17,6 +17,8 @@ use feint_rollout::Episode;
 use feint_rollout::players::PlayerSpec;
 use pyo3::prelude::*;
 use pyo3::types::{PyByteArray, PyDict};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
@@ -64,7 +66,14 @@ struct StepOut {
 struct Slot {
     game: MujocoGame,
     opponent: Option<Box<dyn Agent>>,
+    /// The opponent's observation buffer.
+    opponent_obs: Vec<f32>,
     episode: Option<Episode>,
+    /// The episode's action RNG, as `feint match` seeds it
+    /// (`derive_seed(seed, 2·index + 1)`): the opponent draws from it, and so
+    /// does a `feint.player` acting with `draw_from` this game, each seat in
+    /// the match's order (seat 0, then seat 1, every step).
+    pub(crate) rng: ChaCha8Rng,
     /// The match seed of this game's episodes, and the next episode's index.
     seed: u64,
     next: usize,
@@ -85,9 +94,25 @@ impl Slot {
             seats[s] = Some(&mut **a);
         }
         self.episode = Some(Episode::start(&mut self.game, seats, self.seed, self.next));
+        self.rng = ChaCha8Rng::seed_from_u64(feint_rollout::derive_seed(self.seed, 2 * self.next as u64 + 1));
         self.next += 1;
         self.ended = false;
         self.camera = None;
+        if seat_of_opponent == Some(0) {
+            self.opponent_acts(0);
+        }
+    }
+
+    /// The opponent (in `seat`) observes and draws its next action from the
+    /// episode's RNG, as `Episode::step` would for an agent it plays. Seat 0's
+    /// acts at the start of the episode and after each step, so that its draw
+    /// comes before that of a player of seat 1 acting from Python, as in the
+    /// match; seat 1's acts in `step`, after Python's seat 0.
+    fn opponent_acts(&mut self, seat: usize) {
+        let Slot { game, opponent, opponent_obs, episode, rng, .. } = self;
+        let (Some(agent), Some(episode)) = (opponent.as_mut(), episode.as_mut()) else { return };
+        game.observe(seat, opponent_obs);
+        agent.act_masked(opponent_obs, game.action_mask(seat), rng, episode.action_mut(seat));
     }
 
     /// The observations of the seats Python plays.
@@ -108,15 +133,15 @@ impl Slot {
             self.out = out;
             return;
         }
+        if cfg.opponent_seat == Some(1) {
+            self.opponent_acts(1);
+        }
         let episode = self.episode.as_mut().expect("a started game");
         for &seat in &cfg.seats {
             episode.action_mut(seat).copy_from_slice(actions[seat]);
         }
-        let mut seats: feint_rollout::Seats<'_> = [None, None];
-        if let (Some(s), Some(a)) = (cfg.opponent_seat, self.opponent.as_mut()) {
-            seats[s] = Some(&mut **a);
-        }
-        let step = episode.step(&mut self.game, seats);
+        // Every action is in place: the opponent's came from `opponent_acts`.
+        let step = episode.step(&mut self.game, [None, None]);
         let c = cfg.dense_weight;
         out.reward = [0, 1]
             .map(|s| feint_ppo::env::shaped(&step.rewards[s], step.done, step.outcome, s, c, &cfg.shaping, false));
@@ -135,6 +160,8 @@ impl Slot {
             out.returns = record.returns;
             out.error = record.error;
             self.ended = true;
+        } else if cfg.opponent_seat == Some(0) {
+            self.opponent_acts(0);
         }
         self.observe(&cfg.seats, &mut out.obs);
         if self.ended && cfg.autoreset == Autoreset::SameStep {
@@ -222,6 +249,25 @@ fn closed() -> PyErr {
 }
 
 impl Envs {
+    /// Runs `f` with game `index`'s episode RNG (the GIL released): a
+    /// player drawing its sample from the stream `feint match` draws both
+    /// seats from. The game must have started.
+    pub(crate) fn with_rng<T: Send>(
+        &self,
+        py: Python<'_>,
+        index: usize,
+        f: impl FnOnce(&mut ChaCha8Rng) -> T + Send,
+    ) -> PyResult<T> {
+        self.with(py, |core| {
+            let n = core.slots.len();
+            let slot = core.slots.get_mut(index).ok_or_else(|| value_error(format!("draw_from: no game {index} of {n}")))?;
+            if slot.episode.is_none() {
+                return Err(runtime_error("draw_from: that game has not started\n  fix: call reset() first"));
+            }
+            Ok(f(&mut slot.rng))
+        })
+    }
+
     /// Runs `f` on the core with the GIL released (another thread's call
     /// waits for the lock without holding the GIL, so nothing deadlocks).
     fn with<T: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut Core) -> PyResult<T> + Send) -> PyResult<T> {
@@ -342,7 +388,9 @@ impl Envs {
             .map(|game| Slot {
                 game,
                 opponent: policy.as_ref().map(|p| p.agent(deterministic_opponent)),
+                opponent_obs: opponent_seat.map_or(Vec::new(), |s| vec![0.0; spec.obs_dim[s]]),
                 episode: None,
+                rng: ChaCha8Rng::seed_from_u64(0),
                 seed: 0,
                 next: 0,
                 ended: false,

@@ -3,8 +3,10 @@
 //! built-in game, acting on observations Python gives it: the same
 //! `feint_agents::Agent` that `feint match` plays, its memory (a zoo
 //! LSTM's, a trained LSTM's) carried from step to step and cleared by
-//! `reset`, its samples drawn from its own seeded RNG.
+//! `reset`, its samples drawn from its own seeded RNG or from a game's
+//! episode RNG (`draw_from`), as `feint match` draws them.
 
+use crate::envs::Envs;
 use crate::{floats, runtime_error, value_error};
 use feint_agents::Agent;
 use feint_games::{Game, GameSpec, MujocoGame, Physics};
@@ -89,18 +91,40 @@ impl Player {
     }
 
     /// The action (float32 bytes) for one observation (float32 bytes):
-    /// the mean action with `deterministic`, else a sample.
-    fn act<'py>(&self, py: Python<'py>, obs: &[u8], deterministic: bool) -> PyResult<Bound<'py, PyByteArray>> {
+    /// the mean action with `deterministic`, else a sample, drawn from the
+    /// player's own RNG or, with `draw_from` (an `Envs` and a game index),
+    /// from that game's episode RNG, the stream `feint match` draws both
+    /// seats from.
+    #[pyo3(signature = (obs, deterministic, draw_from=None))]
+    fn act<'py>(
+        &self,
+        py: Python<'py>,
+        obs: &[u8],
+        deterministic: bool,
+        draw_from: Option<(PyRef<'py, Envs>, usize)>,
+    ) -> PyResult<Bound<'py, PyByteArray>> {
         let n = self.obs_dim();
         let what = format!("the observation of seat {} ({})", self.seat, self.spec.roles[self.seat]);
         let obs = floats(obs, n, n, &what)?;
-        let out = py.detach(|| -> PyResult<Vec<u8>> {
-            let mut guard = self.lock()?;
-            let Inner { agent, rng, act } = &mut *guard;
-            agent.set_deterministic(deterministic);
-            agent.act(&obs, rng, act);
-            Ok(act.iter().flat_map(|v| v.to_le_bytes()).collect())
-        })?;
+        let bytes = |act: &[f32]| act.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>();
+        let out = match draw_from {
+            None => py.detach(|| -> PyResult<Vec<u8>> {
+                let mut guard = self.lock()?;
+                let Inner { agent, rng, act } = &mut *guard;
+                agent.set_deterministic(deterministic);
+                agent.act(&obs, rng, act);
+                Ok(bytes(act))
+            })?,
+            Some((envs, index)) => {
+                // Locked with the GIL held: only `act` and `reset` take this lock,
+                // and neither waits for the GIL while holding it.
+                let mut guard = self.lock()?;
+                let Inner { agent, act, .. } = &mut *guard;
+                agent.set_deterministic(deterministic);
+                envs.with_rng(py, index, |episode_rng| agent.act(&obs, episode_rng, act))?;
+                bytes(act)
+            }
+        };
         Ok(PyByteArray::new(py, &out))
     }
 }

@@ -1,7 +1,8 @@
 """A Python episode is the episode `feint match` plays with the same seeds and
 players: outcomes, lengths and final positions of several episodes per game,
-for feint.make (a stochastic zoo opponent against a zero learner, and both
-seats deterministic zoo players), feint.make_vec and feint.parallel_env."""
+for feint.make (a stochastic zoo opponent against a zero learner, both seats
+deterministic zoo players, and a stochastic feint.player drawing from the
+episode's RNG in either seat), feint.make_vec and feint.parallel_env."""
 
 import csv
 import os
@@ -87,6 +88,57 @@ class CliParity(unittest.TestCase):
                     info = infos[par.possible_agents[0]]
                     episodes.append((info["outcome"], info["episode_length"], info["final_positions"].ravel().tolist()))
                 self.assertEqual(episodes, expected)
+
+    def test_stochastic_players_drawing_from_the_episode_play_the_match(self):
+        for game in GAMES4:
+            expected = cli_match(game, ["zoo:1", "zoo:1"])  # both seats sampled
+            for seat in (0, 1):  # the Python player before and after the opponent in the draw order
+                with self.subTest(game=game, seat=seat):
+                    env = feint.make(game, opponent="zoo:1", seat=seat)
+                    learner = feint.player("zoo:1", game, seat)
+
+                    episodes = []
+                    for e in range(EPISODES):
+                        obs, _ = env.reset(seed=SEED if e == 0 else None)
+                        learner.reset()
+                        while True:
+                            obs, _, te, tr, info = env.step(learner.act(obs, draw_from=env))
+                            if te or tr:
+                                episodes.append(
+                                    (info["outcome"], info["episode_length"], info["final_positions"].ravel().tolist())
+                                )
+                                break
+                    self.assertEqual(episodes, expected)
+            with self.subTest(game=game, view="parallel_env"):
+                par = feint.parallel_env(game)
+                players = [feint.player("zoo:1", game, s) for s in (0, 1)]
+                episodes = []
+                for e in range(EPISODES):
+                    obs, _ = par.reset(seed=SEED if e == 0 else None)
+                    for p in players:
+                        p.reset()
+                    while par.agents:
+                        # Seat 0 first, as the match draws them.
+                        actions = {a: players[s].act(obs[a], draw_from=par) for s, a in enumerate(par.possible_agents)}
+                        obs, _, _, _, infos = par.step(actions)
+                    info = infos[par.possible_agents[0]]
+                    episodes.append((info["outcome"], info["episode_length"], info["final_positions"].ravel().tolist()))
+                self.assertEqual(episodes, expected)
+        # The vector env: game i's episode RNG is (envs, i); game 0 plays seed SEED's first episode.
+        envs = feint.make_vec("sumo-ants", 2, opponent="zoo:1", threads=2)
+        players = [feint.player("zoo:1", "sumo-ants", envs.seat) for _ in range(2)]
+        obs, _ = envs.reset(seed=SEED)
+        while True:
+            actions = np.stack([players[i].act(obs[i], draw_from=(envs, i)) for i in range(2)])
+            obs, _, te, tr, info = envs.step(actions)
+            if te[0] or tr[0]:
+                got = (info["outcome"][0], int(info["episode_length"][0]), info["final_positions"][0].ravel().tolist())
+                break
+        self.assertEqual(got, expected[0])  # expected: sumo-ants, the last game of GAMES4
+        with self.assertRaisesRegex(ValueError, "draw_from"):
+            feint.player("zoo:1", "sumo-ants", 0).act(np.zeros(137), draw_from="env")
+        with self.assertRaisesRegex(ValueError, "game 2 is not one of the env's 2 games"):
+            players[0].act(obs[0], draw_from=(envs, 2))
 
     def test_make_vec_game_i_plays_the_match_seeded_s_plus_i(self):
         game = "sumo-ants"

@@ -260,7 +260,8 @@ impl Envs {
     ) -> PyResult<T> {
         self.with(py, |core| {
             let n = core.slots.len();
-            let slot = core.slots.get_mut(index).ok_or_else(|| value_error(format!("draw_from: no game {index} of {n}")))?;
+            let slot =
+                core.slots.get_mut(index).ok_or_else(|| value_error(format!("draw_from: no game {index} of {n}")))?;
             if slot.episode.is_none() {
                 return Err(runtime_error("draw_from: that game has not started\n  fix: call reset() first"));
             }

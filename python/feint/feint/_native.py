@@ -9,6 +9,8 @@ so the extension binds to that copy.
 """
 
 import ctypes
+import importlib.util
+import sys
 
 import numpy as np
 
@@ -26,6 +28,21 @@ except ImportError as e:
         f"feint could not load MuJoCo ({e})\n  fix: pip install mujoco==3.17.0, or set FEINT_MUJOCO_LIBRARY "
         f"to a {MUJOCO_LIBRARY}"
     ) from None
+
+
+_drawn = False
+
+
+def before_first_frame():
+    """Imports triton (PyPI's torch brings it) before the renderer loads Mesa,
+    once per process: triton's own LLVM crashes the process when it is first
+    loaded after Mesa's, as SB3's PPO does when it builds its optimizer."""
+    global _drawn
+    if _drawn:
+        return
+    _drawn = True
+    if "triton" not in sys.modules and importlib.util.find_spec("triton") is not None:
+        import triton  # noqa: F401
 
 
 def to_f32_bytes(values, shape, what):

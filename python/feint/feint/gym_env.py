@@ -93,6 +93,7 @@ class Games:
             gym.logger.warn("render() without render_mode: make the env with render_mode='rgb_array'")
             return None
         width, height = self._size
+        _native.before_first_frame()
         frame = _native.array(self._core.render(index, width, height), "u1", (height, width, 3))
         if self.render_mode == "human":
             from ._window import Window

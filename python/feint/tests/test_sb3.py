@@ -26,13 +26,18 @@ class WithoutSB3(unittest.TestCase):
 
 @unittest.skipUnless(HAVE_SB3, "Stable-Baselines3 is not installed (pip install stable-baselines3; not in CI)")
 class SB3(unittest.TestCase):
-    @classmethod
-    def setUpClass(cls):
+    def test_triton_after_a_rendered_frame_does_not_crash(self):
         # PyPI's torch brings triton, whose own LLVM crashes the process when it is
-        # first imported after Mesa's (loaded by the first rendered frame): import it
-        # first (the README says so too).
-        if importlib.util.find_spec("triton") is not None:
-            import triton  # noqa: F401
+        # first imported after Mesa's; feint imports it before its first frame.
+        import subprocess
+        import sys
+
+        code = (
+            "import feint; e = feint.make('sumo-ants', physics='fast', render_mode='rgb_array', render_size=(32, 24)); "
+            "e.reset(seed=0); e.render(); import torch; torch.optim.Adam([torch.zeros(1, requires_grad=True)])"
+        )
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        self.assertEqual(out.returncode, 0, out.stderr[-2000:])
 
     def test_ppo_takes_the_documented_path_and_the_checker_passes(self):
         import torch

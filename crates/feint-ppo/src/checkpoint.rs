@@ -32,6 +32,9 @@ pub struct Meta {
     /// (`[obs, hidden, 1]`).
     pub value_layers: Vec<usize>,
     pub victim_value_layers: Vec<usize>,
+    /// V^d's layer sizes, in runs with the reward-difference term (tensor `diff_value`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diff_value_layers: Option<Vec<usize>>,
     pub global_step: u64,
     pub update: usize,
     /// Adam step counts: policy, logstd, value, victim value.
@@ -53,9 +56,11 @@ pub struct Meta {
 pub struct Games {
     pub envs: Vec<EnvState>,
     /// Each game's running discounted return of the trained seat's / the
-    /// opponent's reward (tensors `env.ret`, `env.victim_ret`).
+    /// opponent's reward / their difference (tensors `env.ret`,
+    /// `env.victim_ret`, `env.diff_ret`; the last empty without V^d).
     pub discounted: Vec<f64>,
     pub victim_discounted: Vec<f64>,
+    pub diff_discounted: Vec<f64>,
     /// Each game's recurrent state of the trained seat, one after another
     /// ([`Learner::memory_len`] each; empty for feed-forward networks).
     pub memory: Vec<f32>,
@@ -103,6 +108,11 @@ fn save_with(
     l.victim_ret_rms.save_into(&mut t, "victim_ret_rms");
     t.put_f64("env.ret", &games.discounted);
     t.put_f64("env.victim_ret", &games.victim_discounted);
+    if let Some(d) = &l.diff_value {
+        t.put_f32("diff_value", d.params());
+        l.diff_ret_rms.save_into(&mut t, "diff_ret_rms");
+        t.put_f64("env.diff_ret", &games.diff_discounted);
+    }
     if !games.memory.is_empty() {
         t.put_f32("env.memory", &games.memory);
     }
@@ -113,6 +123,7 @@ fn save_with(
         policy: l.policy.meta(),
         value_layers: l.value.net().layer_sizes().to_vec(),
         victim_value_layers: l.victim_value.layer_sizes().to_vec(),
+        diff_value_layers: l.diff_value.as_ref().map(|d| d.layer_sizes().to_vec()),
         global_step: l.global_step,
         update: l.update,
         adam_steps: [&l.opt_policy, &l.opt_logstd, &l.opt_value, &l.opt_victim_value].map(|a| a.t),
@@ -201,6 +212,21 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
     };
     let victim_n = Mlp::param_count(&meta.victim_value_layers);
     let [s_p, s_l, s_v, s_vv] = meta.adam_steps;
+    anyhow::ensure!(
+        meta.diff_value_layers.is_some() == cfg.uses_diff_value(),
+        "{}: its configuration {} the reward-difference term, its checkpoint {} V^d\n  fix: restore it or start a new run",
+        meta_file.display(),
+        if cfg.uses_diff_value() { "has" } else { "has not" },
+        if meta.diff_value_layers.is_some() { "holds" } else { "holds no" }
+    );
+    let diff_value = match &meta.diff_value_layers {
+        Some(layers) if layers.len() >= 2 && !layers.contains(&0) => {
+            let n = Mlp::param_count(layers);
+            Some(Mlp::from_params(layers, t.f32("diff_value", Some(n))?.to_vec()))
+        }
+        Some(layers) => anyhow::bail!("{}: diff_value_layers {layers:?} is no network", meta_file.display()),
+        None => None,
+    };
     let learner = Learner {
         opt_policy: get_adam(&t, "adam.policy", policy.net().num_params(), cfg, s_p)?,
         opt_logstd: match policy.logstd().len() {
@@ -213,6 +239,11 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
         victim_value: Mlp::from_params(&meta.victim_value_layers, t.f32("victim_value", Some(victim_n))?.to_vec()),
         ret_rms: RunningMeanStd::load_from(&t, "ret_rms", 1)?,
         victim_ret_rms: RunningMeanStd::load_from(&t, "victim_ret_rms", crate::learner::victim_return_dims(cfg))?,
+        diff_ret_rms: match diff_value {
+            Some(_) => RunningMeanStd::load_from(&t, "diff_ret_rms", crate::learner::victim_return_dims(cfg))?,
+            None => RunningMeanStd::new(crate::learner::victim_return_dims(cfg)),
+        },
+        diff_value,
         policy,
         rng: meta.rng.clone(),
         global_step: meta.global_step,
@@ -222,7 +253,8 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
     let memory_len = n * learner.memory_len();
     let games = if meta.format == 1 {
         let envs = meta.env_episodes.iter().map(|&episode| EnvState { episode, snapshot: None }).collect();
-        Games { envs, discounted: vec![0.0; n], victim_discounted: vec![0.0; n], memory: vec![0.0; memory_len] }
+        let (discounted, victim_discounted, diff_discounted) = (vec![0.0; n], vec![0.0; n], Vec::new());
+        Games { envs, discounted, victim_discounted, diff_discounted, memory: vec![0.0; memory_len] }
     } else {
         anyhow::ensure!(
             meta.envs.len() == n,
@@ -232,8 +264,10 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
         );
         let discounted = t.f64("env.ret", Some(n))?.to_vec();
         let victim_discounted = t.f64("env.victim_ret", Some(n))?.to_vec();
+        let diff_discounted =
+            if learner.diff_value.is_some() { t.f64("env.diff_ret", Some(n))?.to_vec() } else { Vec::new() };
         let memory = if memory_len == 0 { Vec::new() } else { t.f32("env.memory", Some(memory_len))?.to_vec() };
-        Games { envs: meta.envs.clone(), discounted, victim_discounted, memory }
+        Games { envs: meta.envs.clone(), discounted, victim_discounted, diff_discounted, memory }
     };
     Ok((learner, meta, games))
 }
@@ -269,6 +303,7 @@ mod tests {
             envs: vec![EnvState { episode: 7, snapshot: None }],
             discounted: vec![0.5],
             victim_discounted: vec![-0.25],
+            diff_discounted: Vec::new(),
             memory: Vec::new(),
         };
         (cfg, run, learner, games)

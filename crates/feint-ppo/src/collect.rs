@@ -45,17 +45,27 @@ pub struct Trace {
     pub logp: Vec<f32>,
     pub values: Vec<f32>,
     pub victim_values: Vec<f32>,
+    /// V^d of every observation (empty without the reward-difference term).
+    pub diff_values: Vec<f32>,
     pub transitions: Vec<Transition>,
     /// For each truncated step (index into `transitions`), the value
-    /// estimates (V^α, V^v) of where its episode stopped, which training
-    /// bootstraps from instead of treating the step as terminal.
-    pub truncations: Vec<(usize, f32, f32)>,
+    /// estimates of where its episode stopped, which training bootstraps
+    /// from instead of treating the step as terminal.
+    pub truncations: Vec<(usize, Estimates)>,
     /// Value estimates of the observation after the last step.
-    pub last_value: f32,
-    pub last_victim_value: f32,
+    pub last: Estimates,
     /// The recurrent state (policy, then V^α) the rollout started from
     /// (empty for feed-forward networks).
     pub start_state: Vec<f32>,
+}
+
+/// The value estimates of one observation: V^α, V^v and V^d (0 where the
+/// run has no such network).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Estimates {
+    pub own: f32,
+    pub victim: f32,
+    pub diff: f32,
 }
 
 /// The networks a rollout reads.
@@ -64,6 +74,8 @@ pub struct Nets<'a> {
     pub value: Net<'a>,
     /// `None` when the objective does not use V^v.
     pub victim_value: Option<&'a Mlp>,
+    /// `None` without the reward-difference term (V^d).
+    pub diff_value: Option<&'a Mlp>,
 }
 
 /// Steps of a group a worker plays before the group goes to the back of
@@ -261,7 +273,7 @@ impl<'a> Play<'a> {
         let mut acting = policy.new_state();
         let state = acting.recurrent.len();
         acting.recurrent.copy_from_slice(&memory[..state]);
-        let networks = [Some(nets.value), nets.victim_value.map(Net::Mlp)];
+        let networks = [Some(nets.value), nets.victim_value.map(Net::Mlp), nets.diff_value.map(Net::Mlp)];
         let scratch = vec![0.0f32; networks.iter().flatten().map(|n| n.scratch_len()).max().unwrap_or(0)];
         let mut play = Play {
             env,
@@ -286,14 +298,16 @@ impl<'a> Play<'a> {
         policy.normalize(&mut self.obs);
     }
 
-    /// V^α (advancing `state`) and V^v of `obs`.
-    fn evaluate(nets: &Nets, obs: &[f32], state: &mut [f32], scratch: &mut [f32]) -> (f32, f32) {
-        let (mut value, mut vvalue) = ([0.0f32], [0.0f32]);
-        nets.value.step(obs, state, scratch, &mut value);
-        if let Some(vv) = nets.victim_value {
-            vv.forward_into(obs, 1, scratch, &mut vvalue);
+    /// V^α (advancing `state`), V^v and V^d of `obs`.
+    fn evaluate(nets: &Nets, obs: &[f32], state: &mut [f32], scratch: &mut [f32]) -> Estimates {
+        let mut value = [[0.0f32]; 3];
+        nets.value.step(obs, state, scratch, &mut value[0]);
+        for (net, out) in [nets.victim_value, nets.diff_value].into_iter().zip(&mut value[1..]) {
+            if let Some(net) = net {
+                net.forward_into(obs, 1, scratch, out);
+            }
         }
-        (value[0], vvalue[0])
+        Estimates { own: value[0][0], victim: value[1][0], diff: value[2][0] }
     }
 
     /// One step, with the outputs the group's feed-forward policy gave for
@@ -327,8 +341,8 @@ impl<'a> Play<'a> {
             let mut stopped = self.env.final_observation().to_vec();
             policy.normalize(&mut stopped);
             let mut value_state = self.memory[state..].to_vec();
-            let (v, vv) = Self::evaluate(nets, &stopped, &mut value_state, &mut self.scratch);
-            tr.truncations.push((tr.transitions.len(), v, vv));
+            let stop = Self::evaluate(nets, &stopped, &mut value_state, &mut self.scratch);
+            tr.truncations.push((tr.transitions.len(), stop));
         }
         if transition.done {
             self.acting.reset();
@@ -348,8 +362,7 @@ impl<'a> Play<'a> {
         let state = self.acting.recurrent.len();
         // The bootstrap value must not advance the state the next rollout starts from.
         let mut value_state = self.memory[state..].to_vec();
-        (self.tr.last_value, self.tr.last_victim_value) =
-            Self::evaluate(nets, &self.obs, &mut value_state, &mut self.scratch);
+        self.tr.last = Self::evaluate(nets, &self.obs, &mut value_state, &mut self.scratch);
         self.inference += t.elapsed().as_secs_f64();
         self.memory[..state].copy_from_slice(&self.acting.recurrent);
     }
@@ -358,8 +371,8 @@ impl<'a> Play<'a> {
 /// Observations per product when [`value_trace`] values a trace.
 const VALUE_ROWS: usize = 256;
 
-/// V^α (where it is feed-forward; a recurrent one ran step by step) and V^v
-/// (0 without one) of every observation of `tr`: products of
+/// V^α (where it is feed-forward; a recurrent one ran step by step), V^v
+/// (0 without one) and V^d (where the run has it) of every observation of `tr`: products of
 /// [`VALUE_ROWS`] rows (the last may have fewer), through `sgemm`, instead
 /// of one or two rows a step, which read every weight from memory again.
 /// A row's value depends on nothing but its observation and the number of
@@ -368,8 +381,13 @@ fn value_trace(tr: &mut Trace, nets: &Nets) {
     let dim = nets.policy.obs_dim();
     let steps = tr.obs.len() / dim;
     let mut scratch = Vec::new();
-    for (net, out) in [(feed_forward(nets.value), &mut tr.values), (nets.victim_value, &mut tr.victim_values)] {
-        out.resize(steps, 0.0);
+    let diff_steps = if nets.diff_value.is_some() { steps } else { 0 };
+    for (net, out, rows) in [
+        (feed_forward(nets.value), &mut tr.values, steps),
+        (nets.victim_value, &mut tr.victim_values, steps),
+        (nets.diff_value, &mut tr.diff_values, diff_steps),
+    ] {
+        out.resize(rows, 0.0);
         if let Some(m) = net {
             scratch.resize(m.scratch_len(VALUE_ROWS), 0.0);
             for (x, y) in tr.obs.chunks(VALUE_ROWS * dim).zip(out.chunks_mut(VALUE_ROWS)) {
@@ -448,17 +466,17 @@ mod tests {
             .iter()
             .map(|t| {
                 format!(
-                    "{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{}|{}",
+                    "{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}",
                     t.obs,
                     t.raw,
                     t.actions,
                     t.logp,
                     t.values,
                     t.victim_values,
+                    t.diff_values,
                     t.transitions,
                     t.truncations,
-                    t.last_value,
-                    t.last_victim_value
+                    t.last
                 )
             })
             .collect();
@@ -472,8 +490,12 @@ mod tests {
     fn segments_of_any_length_give_the_traces_of_one_go() {
         let cfg = TrainConfig::default();
         let learner = Learner::new(&cfg, 2, PolicyKind::Gaussian, 1);
-        let nets =
-            Nets { policy: &learner.policy, value: learner.value.net(), victim_value: Some(&learner.victim_value) };
+        let nets = Nets {
+            policy: &learner.policy,
+            value: learner.value.net(),
+            victim_value: Some(&learner.victim_value),
+            diff_value: Some(&learner.victim_value),
+        };
         let run = |threads: usize, segment: usize, group: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let mut envs = games(5);

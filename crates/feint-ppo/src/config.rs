@@ -143,6 +143,12 @@ pub struct TrainConfig {
     pub objective: Objective,
     /// Weight w of the victim term.
     pub victim_weight: f32,
+    /// Weight u of the reward-difference advantage Â^d in value-diff-joint's
+    /// combined advantage Â^α - w·Â^v - u·Â^d (Guo et al.'s
+    /// `diff_weight_init`; their SumoHumans attack: -1). 0: no Â^d and no
+    /// V^d. Other objectives ignore it. Written only when set.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub diff_weight: f32,
     /// Environment steps this run trains for (rounded up to whole updates).
     pub total_steps: u64,
     /// Length of the nominal schedule that the learning-rate decay and the
@@ -180,6 +186,7 @@ impl Default for TrainConfig {
         TrainConfig {
             objective: Objective::ValueDiff,
             victim_weight: 1.0,
+            diff_weight: 0.0,
             total_steps: NOMINAL_STEPS,
             schedule_steps: Some(NOMINAL_STEPS),
             seed: 0,
@@ -193,6 +200,10 @@ impl Default for TrainConfig {
             shaping: Shaping::default(),
         }
     }
+}
+
+fn is_zero(x: &f32) -> bool {
+    *x == 0.0
 }
 
 /// The published runs' nominal length (docs/method.md §5): 20M environment steps.
@@ -279,7 +290,8 @@ impl TrainConfig {
             cfg.shaping.tie_reward = Some(-1000.0);
         }
         if preset == Preset::Authors {
-            cfg.authors(ants);
+            let humans = matches!(game, Some(GameKind::SumoHumans | GameKind::SumoHumansAutocontact));
+            cfg.authors(ants, humans);
         }
         cfg
     }
@@ -288,13 +300,17 @@ impl TrainConfig {
     /// `shaping_wrappers.py`, `ppo2_wrap.py`) and their released
     /// adversaries' recorded settings add to the paper preset; each setting
     /// and the lines it follows: docs/method.md §5b.
-    fn authors(&mut self, ants: bool) {
+    fn authors(&mut self, ants: bool, humans: bool) {
         // `linearfn` decays over the run's own updates (`nupdates = total_timesteps // n_batch`).
         self.schedule_steps = None;
         // `vic_weight_init` of the released adversaries: 1, and 4 in SumoAnts.
         self.victim_weight = if ants { 4.0 } else { 1.0 };
         // `Multi2SingleEnv._normalize_`: each game's own RunningMeanStd of its discounted victim return.
         self.ppo.victim_reward_norm = RewardNorm::PerGame;
+        // `diff_weight_init` of the released SumoHumans adversary: -1, so +Â^d of r^α - r^v.
+        if humans {
+            self.diff_weight = -1.0;
+        }
         if ants {
             // The SumoAnts `REW_SHAPE_PARAMS`: dense `reward_move` weight 1, anneal_frac 0.1 of a
             // 20M-step counter that `RewardShapingVecWrapper` advances by 20 per step of the 8 games:
@@ -332,6 +348,11 @@ impl TrainConfig {
         let mut base = toml::Table::try_from(self).map_err(|e| e.to_string())?;
         merge(&mut base, over);
         toml::Value::Table(base).try_into().map_err(|e: toml::de::Error| e.to_string().trim().to_string())
+    }
+
+    /// Whether the run has the reward-difference term, and so V^d.
+    pub fn uses_diff_value(&self) -> bool {
+        self.diff_weight != 0.0 && self.objective == Objective::ValueDiffJoint
     }
 
     pub fn batch_size(&self) -> usize {
@@ -404,6 +425,12 @@ impl TrainConfig {
             "victim_weight",
             &self.victim_weight,
             "a finite number (--victim-weight)",
+        );
+        check(
+            self.diff_weight.is_finite(),
+            "diff_weight",
+            &self.diff_weight,
+            "a finite number (only value-diff-joint has the reward-difference term; the others ignore it)",
         );
         check(
             self.eval_every == 0 || self.eval_games >= 1,
@@ -504,6 +531,8 @@ mod tests {
         ] {
             let cfg = of(game);
             assert_eq!(cfg.victim_weight, w, "{game:?}");
+            assert_eq!(cfg.diff_weight, if game == GameKind::SumoHumans { -1.0 } else { 0.0 }, "{game:?}");
+            assert_eq!(cfg.uses_diff_value(), game == GameKind::SumoHumans, "{game:?}");
             assert_eq!((cfg.ppo.vf_coef, cfg.ppo.ent_coef, cfg.batch_size()), (0.2, 0.0, 16384));
             assert_eq!(cfg.ppo.victim_reward_norm, RewardNorm::PerGame);
             assert_eq!(cfg.schedule_steps, None);

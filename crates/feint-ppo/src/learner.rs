@@ -17,7 +17,7 @@
 
 use crate::config::TrainConfig;
 use crate::gae::Advantages;
-use crate::objective::{normalize, policy_loss, value_loss};
+use crate::objective::{Weights, normalize, policy_loss, value_loss};
 use feint_agents::categorical::{entropy, log_softmax};
 use feint_agents::trained::LOG_SQRT_2PI;
 use feint_agents::{
@@ -42,13 +42,21 @@ pub struct Learner {
     /// V^α: an MLP, or (for a recurrent policy) an LSTM.
     pub value: Network,
     pub victim_value: Mlp,
+    /// V^d, the value of the reward difference r^α - r^v (runs with
+    /// `diff_weight`): never trained, as in Guo et al.'s code (their
+    /// `_train_value1` step is built but never run), so Â^d is the GAE of
+    /// that reward against a fixed network, at its initialization or as a
+    /// released adversary holds it.
+    pub diff_value: Option<Mlp>,
     pub opt_policy: Adam,
     pub opt_logstd: Adam,
     pub opt_value: Adam,
     pub opt_victim_value: Adam,
-    /// Running std of the discounted return, for the adversary's / victim's reward.
+    /// Running std of the discounted return, for the adversary's / victim's
+    /// / reward difference's reward (the last two: one, or one per game).
     pub ret_rms: RunningMeanStd,
     pub victim_ret_rms: RunningMeanStd,
+    pub diff_ret_rms: RunningMeanStd,
     pub rng: ChaCha8Rng,
     pub global_step: u64,
     pub update: usize,
@@ -122,6 +130,19 @@ impl Learner {
         if let Some(r) = &adversary.ret_rms {
             learner.ret_rms = r.clone();
         }
+        if learner.diff_value.is_some() {
+            match adversary.extra_values.get(1) {
+                Some(d) if d.layer_sizes() == want.as_slice() => learner.diff_value = Some(d.clone()),
+                found => {
+                    return Err(format!(
+                        "diff_weight {} needs the reward difference's value network of layers {want:?}, and the file \
+                         holds {}",
+                        cfg.diff_weight,
+                        found.map_or("none".into(), |v| format!("one of layers {:?}", v.layer_sizes()))
+                    ));
+                }
+            }
+        }
         Ok(learner)
     }
 
@@ -154,7 +175,8 @@ impl Learner {
         Ok(Learner::with(cfg, policy, value, victim_value, rng))
     }
 
-    fn with(cfg: &TrainConfig, policy: TrainedPolicy, value: Network, victim_value: Mlp, rng: ChaCha8Rng) -> Learner {
+    fn with(cfg: &TrainConfig, policy: TrainedPolicy, value: Network, victim_value: Mlp, mut rng: ChaCha8Rng) -> Learner {
+        let diff_value = cfg.uses_diff_value().then(|| Mlp::new(victim_value.layer_sizes(), 1.0, &mut rng));
         Learner {
             opt_policy: adam(policy.net().num_params(), cfg),
             opt_logstd: adam(policy.logstd().len(), cfg),
@@ -163,8 +185,10 @@ impl Learner {
             policy,
             value,
             victim_value,
+            diff_value,
             ret_rms: RunningMeanStd::new(1),
             victim_ret_rms: RunningMeanStd::new(victim_return_dims(cfg)),
+            diff_ret_rms: RunningMeanStd::new(victim_return_dims(cfg)),
             rng,
             global_step: 0,
             update: 0,
@@ -189,8 +213,11 @@ pub struct Batch {
     pub logp: Vec<f32>,
     pub values: Vec<f32>,
     pub victim_values: Vec<f32>,
+    /// V^d and the scaled reward difference (empty without it).
+    pub diff_values: Vec<f32>,
     pub rewards: Vec<f32>,
     pub victim_rewards: Vec<f32>,
+    pub diff_rewards: Vec<f32>,
     pub dones: Vec<bool>,
     /// Each game's recurrent state at the rollout's start (policy, then
     /// V^α: [`Learner::memory_len`] per game; empty for feed-forward networks).
@@ -205,8 +232,10 @@ impl Batch {
         self.logp.clear();
         self.values.clear();
         self.victim_values.clear();
+        self.diff_values.clear();
         self.rewards.clear();
         self.victim_rewards.clear();
+        self.diff_rewards.clear();
         self.dones.clear();
         self.start_states.clear();
     }
@@ -414,6 +443,8 @@ struct Minibatch<'a> {
     /// Normalized advantages of the whole minibatch, in `idx` order.
     adv: &'a [f32],
     victim_adv: &'a [f32],
+    /// The reward difference's (empty without it).
+    diff_adv: &'a [f32],
     returns: &'a [f32],
     victim_returns: &'a [f32],
     /// Size of the whole minibatch (losses are means over it).
@@ -554,9 +585,10 @@ fn policy_gradients(
         ratio.push(rho);
     }
     let adv = &mb.adv[offset..offset + k];
-    let vadv = if mb.victim_adv.is_empty() { &[][..] } else { &mb.victim_adv[offset..offset + k] };
+    let (vadv, dadv) = (window(mb.victim_adv, offset, k), window(mb.diff_adv, offset, k));
     part.d_logp.resize(k, 0.0);
-    let pl = policy_loss(cfg.objective, &ratio, adv, vadv, cfg.victim_weight, p.clip_coef, &mut part.d_logp);
+    let weights = Weights { victim: cfg.victim_weight, diff: cfg.diff_weight };
+    let pl = policy_loss(cfg.objective, &ratio, adv, vadv, dadv, weights, p.clip_coef, &mut part.d_logp);
     part.totals.policy_loss += f64::from(pl.loss) * k as f64;
     part.totals.victim_grad_outside += pl.victim_grad_outside;
     part.totals.victim_push_out += pl.victim_push_out;
@@ -733,7 +765,7 @@ pub fn update(
     let n = batch.logp.len();
     let envs = p.num_envs;
     let use_victim = cfg.objective.uses_victim_value();
-    let Advantages { adv, returns, victim_adv: vadv, victim_returns } = advantages;
+    let Advantages { adv, returns, victim_adv: vadv, victim_returns, diff_adv } = advantages;
     for opt in [&mut learner.opt_policy, &mut learner.opt_logstd, &mut learner.opt_value, &mut learner.opt_victim_value]
     {
         opt.lr = f64::from(lr);
@@ -768,6 +800,11 @@ pub fn update(
                 mb_vadv = idx.iter().map(|&i| vadv[i]).collect();
                 normalize(&mut mb_vadv);
             }
+            let mut mb_dadv: Vec<f32> = Vec::new();
+            if !diff_adv.is_empty() {
+                mb_dadv = idx.iter().map(|&i| diff_adv[i]).collect();
+                normalize(&mut mb_dadv);
+            }
             let mb_returns: Vec<f32> = idx.iter().map(|&i| returns[i]).collect();
             let mb_victim_returns: Vec<f32> =
                 if use_victim { idx.iter().map(|&i| victim_returns[i]).collect() } else { Vec::new() };
@@ -778,6 +815,7 @@ pub fn update(
                 envs,
                 adv: &mb_adv,
                 victim_adv: &mb_vadv,
+                diff_adv: &mb_dadv,
                 returns: &mb_returns,
                 victim_returns: &mb_victim_returns,
                 size: mb_size,
@@ -839,6 +877,11 @@ pub fn update(
     stats
 }
 
+/// Samples `offset..offset + k` of a minibatch's advantage column (empty where the run has none).
+fn window(column: &[f32], offset: usize, k: usize) -> &[f32] {
+    if column.is_empty() { column } else { &column[offset..offset + k] }
+}
+
 /// Adds every part's gradient (`of` picks which) into `acc`, part after
 /// part: the bits of adding them one whole part at a time, on the threads
 /// of the pool it runs in.
@@ -862,7 +905,7 @@ mod tests {
     /// each network on its own.
     fn minibatch<'a>(batch: &'a Batch, envs: usize, columns: [&'a [f32]; 4], size: usize) -> Minibatch<'a> {
         let [adv, victim_adv, returns, victim_returns] = columns;
-        Minibatch { batch, envs, adv, victim_adv, returns, victim_returns, size, first_layers: None }
+        Minibatch { batch, envs, adv, victim_adv, diff_adv: &[], returns, victim_returns, size, first_layers: None }
     }
 
     /// A fresh task's gradients on the samples `idx` (at `offset` of `mb`).

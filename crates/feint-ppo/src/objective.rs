@@ -1,9 +1,11 @@
 //! The policy objectives, each in one place next to the equation it
-//! implements. All are written as a per-sample objective J(ρ, Â^α, Â^v) to
-//! *maximize*, with ρ = π_θ(a|s) / π_old(a|s) and the advantages normalized per
-//! minibatch; [`policy_loss`] returns -mean J and its gradient with respect to
-//! each sample's log-probability (dJ/d log π = dJ/dρ · ρ), with diagnostics of
-//! the victim term's gradient outside PPO's trust region |ρ - 1| ≤ ε.
+//! implements. All are written as a per-sample objective J(ρ, Â) to
+//! *maximize*, with ρ = π_θ(a|s) / π_old(a|s) and the advantages Â (the
+//! adversary's Â^α, the victim's Â^v and, in Guo et al.'s SumoHumans code,
+//! the reward difference's Â^d: [`Advantage`]) normalized per minibatch;
+//! [`policy_loss`] returns -mean J and its gradient with respect to each
+//! sample's log-probability (dJ/d log π = dJ/dρ · ρ), with diagnostics of the
+//! victim term's gradient outside PPO's trust region |ρ - 1| ≤ ε.
 
 use serde::{Deserialize, Serialize};
 
@@ -94,8 +96,26 @@ pub struct SampleObjective {
     pub victim_grad: f32,
 }
 
-/// One sample's objective J(ρ, Â^α, Â^v) with victim weight `w` and clip `eps`.
-pub fn sample_objective(obj: Objective, ratio: f32, adv: f32, victim_adv: f32, w: f32, eps: f32) -> SampleObjective {
+/// One sample's advantages: the adversary's own, the victim's, the reward difference's.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Advantage {
+    pub own: f32,
+    pub victim: f32,
+    pub diff: f32,
+}
+
+/// The weights of the victim's and the reward difference's advantage.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Weights {
+    /// w of the victim term (`victim_weight`).
+    pub victim: f32,
+    /// u of the reward-difference term (`diff_weight`; value-diff-joint only).
+    pub diff: f32,
+}
+
+/// One sample's objective J(ρ, Â) with weights `weights` and clip `eps`.
+pub fn sample_objective(obj: Objective, ratio: f32, a: Advantage, weights: Weights, eps: f32) -> SampleObjective {
+    let (adv, victim_adv, w) = (a.own, a.victim, weights.victim);
     let own = |j: f32, g: f32| SampleObjective { value: j, grad: g, victim_grad: 0.0 };
     let with_victim =
         |(ja, ga): (f32, f32), (jv, gv): (f32, f32)| SampleObjective { value: ja + jv, grad: ga + gv, victim_grad: gv };
@@ -125,11 +145,13 @@ pub fn sample_objective(obj: Objective, ratio: f32, adv: f32, victim_adv: f32, w
             let (jv, gv) = surrogate(-victim_adv, ratio, eps);
             with_victim(surrogate(adv, ratio, eps), (w * jv, w * gv))
         }
-        // Authors' code: J = S(Â^α - w·Â^v, ρ), the combined advantage of
-        // Eq. (25)-(26) clipped once. Its victim share is -w·Â^v wherever
-        // the combined term is unclipped.
+        // Authors' code (`ppo2_wrap.py`, `pg_losses`): J = S(Â^α - w·Â^v -
+        // u·Â^d, ρ), the combined advantage of Eq. (25)-(26) clipped once;
+        // Â^d, the advantage of the reward difference r^α - r^v, enters only
+        // their SumoHumans runs (u = -1). The victim share is -w·Â^v
+        // wherever the combined term is unclipped.
         Objective::ValueDiffJoint => {
-            let combined = adv - w * victim_adv;
+            let combined = adv - w * victim_adv - weights.diff * a.diff;
             let (j, g) = surrogate(combined, ratio, eps);
             SampleObjective { value: j, grad: g, victim_grad: if g == 0.0 { 0.0 } else { -w * victim_adv } }
         }
@@ -161,13 +183,16 @@ pub struct PolicyLoss {
 }
 
 /// The policy loss -mean J over a minibatch, and d loss / d log π per sample
-/// (written into `d_logp`). `adv` and `victim_adv` are already normalized.
+/// (written into `d_logp`). `adv`, `victim_adv` and `diff_adv` are already
+/// normalized; an empty one counts as zeros (its network is not used).
+#[allow(clippy::too_many_arguments)]
 pub fn policy_loss(
     obj: Objective,
     ratio: &[f32],
     adv: &[f32],
     victim_adv: &[f32],
-    w: f32,
+    diff_adv: &[f32],
+    weights: Weights,
     eps: f32,
     d_logp: &mut [f32],
 ) -> PolicyLoss {
@@ -175,8 +200,9 @@ pub fn policy_loss(
     let mut out = PolicyLoss::default();
     let mut total = 0.0;
     for i in 0..ratio.len() {
-        let va = victim_adv.get(i).copied().unwrap_or(0.0);
-        let j = sample_objective(obj, ratio[i], adv[i], va, w, eps);
+        let at = |column: &[f32]| column.get(i).copied().unwrap_or(0.0);
+        let a = Advantage { own: adv[i], victim: at(victim_adv), diff: at(diff_adv) };
+        let j = sample_objective(obj, ratio[i], a, weights, eps);
         total += j.value;
         d_logp[i] = -j.grad * ratio[i] / n;
         let away = ratio[i] - 1.0;
@@ -223,6 +249,27 @@ pub fn normalize(xs: &mut [f32]) {
 mod tests {
     use super::*;
 
+    /// One sample's objective without the reward-difference term.
+    fn sample(obj: Objective, ratio: f32, adv: f32, victim: f32, w: f32, eps: f32) -> SampleObjective {
+        sample_objective(obj, ratio, Advantage { own: adv, victim, diff: 0.0 }, Weights { victim: w, diff: 0.0 }, eps)
+    }
+
+    /// Guo et al.'s SumoHumans objective: the reward difference's advantage
+    /// joins the combined one (u = -1: J = S(Â^α - w·Â^v + Â^d)), and only in
+    /// value-diff-joint.
+    #[test]
+    fn the_difference_term_joins_only_the_joint_advantage() {
+        let a = Advantage { own: 0.3, victim: -0.2, diff: 0.5 };
+        let weights = Weights { victim: 1.0, diff: -1.0 };
+        let j = sample_objective(Objective::ValueDiffJoint, 1.05, a, weights, 0.2);
+        assert_eq!((j.value, j.grad), surrogate(0.3 + 0.2 + 0.5, 1.05, 0.2));
+        for obj in [Objective::OwnReward, Objective::ValueDiff, Objective::ValueDiffPessimistic] {
+            let with = sample_objective(obj, 1.05, a, weights, 0.2);
+            let without = sample_objective(obj, 1.05, Advantage { diff: 0.0, ..a }, weights, 0.2);
+            assert_eq!(with, without, "{obj:?}");
+        }
+    }
+
     /// Finite-difference check of d loss / d log π for every objective.
     #[test]
     fn policy_gradients_match_finite_differences() {
@@ -230,15 +277,18 @@ mod tests {
         let logp = [-1.25f32, -0.45, -1.7, -0.69, -1.4, -0.38];
         let adv = [0.8f32, -1.1, 0.3, 1.5, -0.4, -0.9];
         let vadv = [-0.5f32, 0.9, 1.2, -0.3, 0.7, -1.4];
+        // The reward-difference term (value-diff-joint's third advantage) on.
+        let dadv = [0.4f32, -0.6, 1.1, 0.2, -1.3, 0.5];
+        let weights = Weights { victim: 1.5, diff: -1.0 };
         let loss_at = |obj: Objective, lp: &[f32]| -> f64 {
             let ratio: Vec<f32> = lp.iter().zip(&logp_old).map(|(a, b)| (a - b).exp()).collect();
             let mut g = vec![0.0; lp.len()];
-            f64::from(policy_loss(obj, &ratio, &adv, &vadv, 1.5, 0.2, &mut g).loss)
+            f64::from(policy_loss(obj, &ratio, &adv, &vadv, &dadv, weights, 0.2, &mut g).loss)
         };
         for obj in Objective::ALL {
             let ratio: Vec<f32> = logp.iter().zip(&logp_old).map(|(a, b)| (a - b).exp()).collect();
             let mut g = vec![0.0; logp.len()];
-            policy_loss(obj, &ratio, &adv, &vadv, 1.5, 0.2, &mut g);
+            policy_loss(obj, &ratio, &adv, &vadv, &dadv, weights, 0.2, &mut g);
             let mut nonzero = 0;
             for i in 0..logp.len() {
                 let h = 1e-3;
@@ -256,9 +306,9 @@ mod tests {
     #[test]
     fn value_diff_with_zero_weight_is_own_reward() {
         for (r, a, v) in [(0.7f32, 1.0f32, -2.0f32), (1.1, -0.5, 0.3), (1.5, 0.9, 0.9), (0.95, -1.2, 4.0)] {
-            let own = sample_objective(Objective::OwnReward, r, a, v, 0.0, 0.2);
+            let own = sample(Objective::OwnReward, r, a, v, 0.0, 0.2);
             for obj in [Objective::ValueDiff, Objective::ValueDiffPessimistic, Objective::ValueDiffJoint] {
-                let j = sample_objective(obj, r, a, v, 0.0, 0.2);
+                let j = sample(obj, r, a, v, 0.0, 0.2);
                 assert_eq!((j.value, j.grad), (own.value, own.grad), "{obj:?}");
             }
         }
@@ -271,8 +321,8 @@ mod tests {
         // Negative advantage, ratio above 1+ε: the unclipped term is smaller and active.
         assert_eq!(surrogate(-1.0, 1.5, 0.2), (-1.5, -1.0));
         // The unclipped victim term keeps its gradient where the clipped one has none.
-        assert_eq!(sample_objective(Objective::ValueDiffUnclipped, 1.5, 0.0, 1.0, 1.0, 0.2).grad, -1.0);
-        assert_eq!(sample_objective(Objective::ValueDiff, 1.5, 0.0, 1.0, 1.0, 0.2).grad, 0.0);
+        assert_eq!(sample(Objective::ValueDiffUnclipped, 1.5, 0.0, 1.0, 1.0, 0.2).grad, -1.0);
+        assert_eq!(sample(Objective::ValueDiff, 1.5, 0.0, 1.0, 1.0, 0.2).grad, 0.0);
     }
 
     /// docs/method.md §4's worked example and the zero-sum limit Â^v = -Â^α: outside
@@ -284,22 +334,22 @@ mod tests {
         let eps = 0.2;
         // A = +1, ρ = 1.5 and 3.0: PPO is flat at 1.2, Eq. 27 climbs 2.7, 4.2.
         for (ratio, eq27) in [(1.5f32, 2.7f32), (3.0, 4.2)] {
-            let j = sample_objective(Objective::ValueDiff, ratio, 1.0, -1.0, 1.0, eps);
+            let j = sample(Objective::ValueDiff, ratio, 1.0, -1.0, 1.0, eps);
             assert!((j.value - eq27).abs() < 1e-6 && j.grad == 1.0, "{ratio}: {j:?}");
-            let p = sample_objective(Objective::ValueDiffPessimistic, ratio, 1.0, -1.0, 1.0, eps);
+            let p = sample(Objective::ValueDiffPessimistic, ratio, 1.0, -1.0, 1.0, eps);
             assert!((p.value - 2.4).abs() < 1e-6 && p.grad == 0.0 && p.victim_grad == 0.0, "{ratio}: {p:?}");
         }
         for w in [0.5f32, 1.0, 4.0] {
             for a in [-2.0f32, -0.3, 0.3, 2.0] {
                 // ρ beyond the side of the region that A pushes towards.
                 let ratio = if a > 0.0 { 1.6 } else { 0.5 };
-                let p = sample_objective(Objective::ValueDiffPessimistic, ratio, a, -a, w, eps);
+                let p = sample(Objective::ValueDiffPessimistic, ratio, a, -a, w, eps);
                 assert_eq!((p.grad, p.victim_grad), (0.0, 0.0), "pessimistic, w {w}, A {a}");
-                let e = sample_objective(Objective::ValueDiff, ratio, a, -a, w, eps);
+                let e = sample(Objective::ValueDiff, ratio, a, -a, w, eps);
                 assert_eq!(e.grad, w * a, "Eq. 27, w {w}, A {a}");
                 // Inside the region both are PPO with advantage (1 + w)·A.
                 let inside = [Objective::ValueDiff, Objective::ValueDiffPessimistic]
-                    .map(|o| sample_objective(o, 1.05, a, -a, w, eps).grad);
+                    .map(|o| sample(o, 1.05, a, -a, w, eps).grad);
                 assert_eq!(inside, [a + w * a; 2]);
             }
         }
@@ -313,13 +363,14 @@ mod tests {
         let adv = [1.0f32, -1.0, -1.0, 1.0];
         let vadv = adv.map(|a| -a);
         let mut g = [0.0; 4];
-        let eq27 = policy_loss(Objective::ValueDiff, &ratio, &adv, &vadv, 1.0, 0.2, &mut g);
+        let w1 = Weights { victim: 1.0, diff: 0.0 };
+        let eq27 = policy_loss(Objective::ValueDiff, &ratio, &adv, &vadv, &[], w1, 0.2, &mut g);
         // Eq. 27's victim term has a gradient at the first two (pushing out) and not the third.
         assert_eq!((eq27.victim_grad_outside, eq27.victim_push_out), (2, 2));
-        let pess = policy_loss(Objective::ValueDiffPessimistic, &ratio, &adv, &vadv, 1.0, 0.2, &mut g);
+        let pess = policy_loss(Objective::ValueDiffPessimistic, &ratio, &adv, &vadv, &[], w1, 0.2, &mut g);
         // The pessimistic term only pulls back: the third sample.
         assert_eq!((pess.victim_grad_outside, pess.victim_push_out), (1, 0));
-        let own = policy_loss(Objective::OwnReward, &ratio, &adv, &vadv, 1.0, 0.2, &mut g);
+        let own = policy_loss(Objective::OwnReward, &ratio, &adv, &vadv, &[], w1, 0.2, &mut g);
         assert_eq!((own.victim_grad_outside, own.victim_push_out), (0, 0));
     }
 

@@ -76,9 +76,10 @@ pub struct Trainer<'a> {
     /// Seconds of earlier sessions of this run (from the last metrics row).
     wall_offset: f64,
     /// Each game's running discounted return of the trained seat's / the
-    /// opponent's reward, whose running std scales the rewards.
+    /// opponent's reward / their difference, whose running std scales the rewards.
     discounted: Vec<f64>,
     victim_discounted: Vec<f64>,
+    diff_discounted: Vec<f64>,
     /// Each game's recurrent state of the trained seat (policy, then V^α;
     /// empty for feed-forward networks), carried across rollouts.
     memory: Vec<Vec<f32>>,
@@ -212,7 +213,7 @@ impl<'a> Trainer<'a> {
                 TrainEnv::new(game, &target.opponents, cfg.victim_deterministic, seat, cfg.seed, i as u64)
             })
             .collect();
-        let (mut discounted, mut victim_discounted) = (vec![0.0; n], vec![0.0; n]);
+        let (mut discounted, mut victim_discounted, mut diff_discounted) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         let mut memory = vec![vec![0.0; learner.memory_len()]; n];
         if let Some(games) = games {
             for (i, (env, state)) in envs.iter_mut().zip(&games.envs).enumerate() {
@@ -220,6 +221,7 @@ impl<'a> Trainer<'a> {
                 // A restarted episode starts its discounted returns and its memory afresh.
                 if state.snapshot.is_some() {
                     (discounted[i], victim_discounted[i]) = (games.discounted[i], games.victim_discounted[i]);
+                    diff_discounted[i] = games.diff_discounted.get(i).copied().unwrap_or(0.0);
                     let len = memory[i].len();
                     memory[i].copy_from_slice(&games.memory[i * len..(i + 1) * len]);
                 }
@@ -246,6 +248,7 @@ impl<'a> Trainer<'a> {
             wall_offset,
             discounted,
             victim_discounted,
+            diff_discounted,
             memory,
             _dir: dir,
             last_checkpoint,
@@ -297,6 +300,7 @@ impl<'a> Trainer<'a> {
             policy: &self.learner.policy,
             value: self.learner.value.net(),
             victim_value: use_victim.then_some(&self.learner.victim_value),
+            diff_value: self.learner.diff_value.as_ref(),
         };
         let t = Instant::now();
         let (envs, memory, shaping) = (&mut self.envs, &mut self.memory, &self.cfg.shaping);
@@ -325,31 +329,46 @@ impl<'a> Trainer<'a> {
         let clip = f64::from(p.clip_reward);
         let gamma = f64::from(p.gamma);
         let (discounted, victim_discounted) = (&mut self.discounted, &mut self.victim_discounted);
+        let diff_discounted = &mut self.diff_discounted;
+        let use_diff = self.learner.diff_value.is_some();
         for t in 0..p.num_steps {
             for (i, tr) in traces.iter().enumerate() {
                 let x = &tr.transitions[t];
                 discounted[i] = discounted[i] * gamma + x.reward;
                 victim_discounted[i] = victim_discounted[i] * gamma + x.victim_reward;
+                diff_discounted[i] = diff_discounted[i] * gamma + (x.reward - x.victim_reward);
+            }
+            if use_diff {
+                self.learner.diff_ret_rms.update(&diff_discounted.iter().map(|&x| x as f32).collect::<Vec<_>>());
             }
             self.learner.ret_rms.update(&discounted.iter().map(|&x| x as f32).collect::<Vec<_>>());
             // Shared: one sample per game into one statistic; per game: one
             // row of `n` dimensions, each game's return its own statistic.
             self.learner.victim_ret_rms.update(&victim_discounted.iter().map(|&x| x as f32).collect::<Vec<_>>());
             let std = (self.learner.ret_rms.var[0] + 1e-8).sqrt();
-            let victim_var = &self.learner.victim_ret_rms.var;
+            let (victim_var, diff_var) = (&self.learner.victim_ret_rms.var, &self.learner.diff_ret_rms.var);
+            let game_std = |var: &[f64], i: usize| (var[if var.len() == n { i } else { 0 }] + 1e-8).sqrt();
             for (i, tr) in traces.iter().enumerate() {
-                let vstd = (victim_var[if victim_var.len() == n { i } else { 0 }] + 1e-8).sqrt();
+                let vstd = game_std(victim_var, i);
                 let x = &tr.transitions[t];
                 batch.logp.push(tr.logp[t]);
                 batch.values.push(tr.values[t]);
                 batch.victim_values.push(tr.victim_values[t]);
                 let stopped = tr.truncations.iter().find(|b| b.0 == t);
-                batch.rewards.push(learned_reward(x.reward, std, clip, stopped.map(|b| b.1), p.gamma));
-                batch.victim_rewards.push(learned_reward(x.victim_reward, vstd, clip, stopped.map(|b| b.2), p.gamma));
+                batch.rewards.push(learned_reward(x.reward, std, clip, stopped.map(|b| b.1.own), p.gamma));
+                let victim = learned_reward(x.victim_reward, vstd, clip, stopped.map(|b| b.1.victim), p.gamma);
+                batch.victim_rewards.push(victim);
+                if use_diff {
+                    // Guo et al.'s `abs_reward`: the shaped rewards' difference, scaled by its own return's std.
+                    let (diff, dstd) = (x.reward - x.victim_reward, game_std(diff_var, i));
+                    batch.diff_rewards.push(learned_reward(diff, dstd, clip, stopped.map(|b| b.1.diff), p.gamma));
+                    batch.diff_values.push(tr.diff_values[t]);
+                }
                 batch.dones.push(x.done);
                 if x.done {
                     discounted[i] = 0.0;
                     victim_discounted[i] = 0.0;
+                    diff_discounted[i] = 0.0;
                 }
                 if let Some(o) = x.result {
                     outcomes.push(o);
@@ -362,14 +381,13 @@ impl<'a> Trainer<'a> {
         if masked {
             step_major(&mut batch.masks, &traces, |t| &t.masks, out_dim, &self.pool);
         }
-        let values: Vec<f32> = traces.iter().map(|t| t.last_value).collect();
-        let vvalues: Vec<f32> = traces.iter().map(|t| t.last_victim_value).collect();
+        let last: Vec<_> = traces.iter().map(|t| t.last).collect();
         let rollout = start.elapsed().as_secs_f64();
 
         // GAE, then the PPO epochs.
         let t = Instant::now();
         let gae = (p.gamma, p.gae_lambda);
-        let advantages = Advantages::of(batch, &values, &vvalues, n, gae, use_victim);
+        let advantages = Advantages::of(batch, &last, n, gae, use_victim);
         let stats = update(&mut self.learner, &self.cfg, batch, &advantages, lr, scratch, &self.pool);
         let update_s = t.elapsed().as_secs_f64();
         if let Some(what) = non_finite(&stats, &self.learner) {
@@ -455,6 +473,7 @@ impl<'a> Trainer<'a> {
             envs: self.envs.iter().map(TrainEnv::state).collect(),
             discounted: self.discounted.clone(),
             victim_discounted: self.victim_discounted.clone(),
+            diff_discounted: if self.learner.diff_value.is_some() { self.diff_discounted.clone() } else { Vec::new() },
             memory: self.memory.concat(),
         };
         checkpoint::save(&self.out, &self.learner, &self.cfg, &self.target.run, &games)

@@ -643,7 +643,7 @@ fn retraining_a_zoo_lstm_is_deterministic_resumable_and_playable() {
     };
     let target = || Target {
         make_game: &make_snapshot,
-        start: Some(toy_zoo_lstm()),
+        start: Start::Zoo(toy_zoo_lstm()),
         run: RunInfo { start: Some("zoo:lstm".into()), ..retrain_target().run },
         ..retrain_target()
     };

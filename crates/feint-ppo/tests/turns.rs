@@ -7,7 +7,7 @@
 use feint_agents::Mix;
 use feint_agents::{PolicyKind, Zero};
 use feint_games::{ActionSpace, Game, GameSpec, Outcome, Reward, Step};
-use feint_ppo::collect::{Nets, collect};
+use feint_ppo::collect::{Estimates, Nets, collect};
 use feint_ppo::env::TrainEnv;
 use feint_ppo::learner::Learner;
 use feint_ppo::{Shaping, TrainConfig};
@@ -106,7 +106,13 @@ fn the_adversary_learns_only_from_its_own_moves() {
 fn a_truncated_episode_is_bootstrapped_from_where_it_stopped() {
     let cfg = TrainConfig::default();
     let learner = Learner::new(&cfg, 2, PolicyKind::Categorical, 2);
-    let nets = Nets { policy: &learner.policy, value: learner.value.net(), victim_value: Some(&learner.victim_value) };
+    // V^v also stands in for a V^d, so all three estimates are checked.
+    let nets = Nets {
+        policy: &learner.policy,
+        value: learner.value.net(),
+        victim_value: Some(&learner.victim_value),
+        diff_value: Some(&learner.victim_value),
+    };
     let mut envs = vec![TrainEnv::new(Box::new(Alternate::new(Some(3))), &Mix::one(Arc::new(Zero)), true, 0, 0, 0)];
     let mut memory = vec![vec![0.0; learner.memory_len()]];
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
@@ -123,7 +129,7 @@ fn a_truncated_episode_is_bootstrapped_from_where_it_stopped() {
     let (mut v, mut vv) = ([0.0f32], [0.0f32]);
     learner.value.net().step(&stopped, &mut [], &mut scratch, &mut v);
     learner.victim_value.forward_into(&stopped, 1, &mut scratch, &mut vv);
-    assert_eq!(tr.truncations[0], (1, v[0], vv[0]));
+    assert_eq!(tr.truncations[0], (1, Estimates { own: v[0], victim: vv[0], diff: vv[0] }));
     // What the learner sees: the scaled, clipped reward plus γ·V(stopped); a terminal step adds nothing.
     let r = feint_ppo::train::learned_reward(2.0, 2.0, 10.0, Some(v[0]), 0.9);
     assert_eq!(r, 1.0 + 0.9 * v[0]);

@@ -34,7 +34,7 @@ pub fn gae(
 /// The advantages and returns of the value functions over a rollout
 /// batch: the step between reward scaling and the update. The victim's are
 /// empty when the objective does not use V^v, the reward difference's
-/// advantage without V^d (V^d is never trained, so it has no returns).
+/// without V^d (V^d is never trained: its returns only measure it).
 #[derive(Debug, Default)]
 pub struct Advantages {
     pub adv: Vec<f32>,
@@ -42,6 +42,7 @@ pub struct Advantages {
     pub victim_adv: Vec<f32>,
     pub victim_returns: Vec<f32>,
     pub diff_adv: Vec<f32>,
+    pub diff_returns: Vec<f32>,
 }
 
 impl Advantages {
@@ -66,14 +67,14 @@ impl Advantages {
             let (r, v, d) = (&batch.victim_rewards, &batch.victim_values, &batch.dones);
             gae(r, v, d, last_victim_values, envs, gamma, lambda, &mut victim_adv, &mut victim_returns);
         }
-        let mut diff_adv = Vec::new();
+        let (mut diff_adv, mut diff_returns) = (Vec::new(), Vec::new());
         if !batch.diff_values.is_empty() {
             let last_diff: Vec<f32> = last.iter().map(|e| e.diff).collect();
             let (r, v, d) = (&batch.diff_rewards, &batch.diff_values, &batch.dones);
-            diff_adv = vec![0.0; n];
-            gae(r, v, d, &last_diff, envs, gamma, lambda, &mut diff_adv, &mut vec![0.0; n]);
+            (diff_adv, diff_returns) = (vec![0.0; n], vec![0.0; n]);
+            gae(r, v, d, &last_diff, envs, gamma, lambda, &mut diff_adv, &mut diff_returns);
         }
-        Advantages { adv, returns, victim_adv, victim_returns, diff_adv }
+        Advantages { adv, returns, victim_adv, victim_returns, diff_adv, diff_returns }
     }
 }
 

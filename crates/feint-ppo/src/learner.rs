@@ -253,6 +253,8 @@ pub struct UpdateStats {
     pub clipfrac: f64,
     pub explained_variance: f64,
     pub victim_explained_variance: f64,
+    /// V^d's against the reward difference's returns (NaN without it).
+    pub diff_explained_variance: f64,
     pub grad_norm: f64,
     /// Pearson correlation of the batch's Â^α and Â^v (-1: zero-sum).
     pub adv_victim_corr: f64,
@@ -765,7 +767,7 @@ pub fn update(
     let n = batch.logp.len();
     let envs = p.num_envs;
     let use_victim = cfg.objective.uses_victim_value();
-    let Advantages { adv, returns, victim_adv: vadv, victim_returns, diff_adv } = advantages;
+    let Advantages { adv, returns, victim_adv: vadv, victim_returns, diff_adv, diff_returns } = advantages;
     for opt in [&mut learner.opt_policy, &mut learner.opt_logstd, &mut learner.opt_value, &mut learner.opt_victim_value]
     {
         opt.lr = f64::from(lr);
@@ -868,6 +870,8 @@ pub fn update(
     }
     stats.average(count);
     stats.explained_variance = explained_variance(&batch.values, returns);
+    stats.diff_explained_variance =
+        if diff_adv.is_empty() { f64::NAN } else { explained_variance(&batch.diff_values, diff_returns) };
     stats.victim_explained_variance =
         if use_victim { explained_variance(&batch.victim_values, victim_returns) } else { f64::NAN };
     stats.adv_victim_corr = if use_victim { correlation(adv, vadv) } else { f64::NAN };

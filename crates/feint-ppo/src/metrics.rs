@@ -70,6 +70,7 @@ impl Row {
             ("losses/clipfrac", s.clipfrac),
             ("losses/explained_variance", s.explained_variance),
             ("losses/victim_explained_variance", s.victim_explained_variance),
+            ("losses/diff_explained_variance", s.diff_explained_variance),
             ("losses/grad_norm", s.grad_norm),
             ("losses/adv_victim_corr", s.adv_victim_corr),
             ("losses/victim_grad_outside_frac", s.victim_grad_outside_frac),

@@ -627,13 +627,14 @@ fn retrain_spec(text: &str, r: Spanned<RawRetrain>, objectives: &[Objective]) ->
             );
         }
         match adversary.parse::<PlayerSpec>() {
-            Ok(PlayerSpec::Run { .. }) => {}
+            Ok(PlayerSpec::Run { .. } | PlayerSpec::Sb2(_)) => {}
             _ => {
                 return at(
                     text,
                     r.adversary.span(),
                     format!(
-                        "[retrain] adversary `{adversary}`: name an objective of the grid or a trained run (run:DIR)"
+                        "[retrain] adversary `{adversary}`: name an objective of the grid, a trained run (run:DIR) \
+                         or a released adversary (sb2:DIR)"
                     ),
                 );
             }

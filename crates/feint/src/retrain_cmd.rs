@@ -85,7 +85,7 @@ impl RetrainArgs {
 /// `--robustness-games 0`).
 pub fn run(args: &RetrainArgs, assets: &Assets) -> Result<()> {
     let adversary = args.adversary.clone().or_else(|| {
-        let trained = |p: &PlayerSpec| matches!(p, PlayerSpec::Run { .. });
+        let trained = |p: &PlayerSpec| matches!(p, PlayerSpec::Run { .. } | PlayerSpec::Sb2(_));
         args.opponents.iter().map(|o| o.player.clone()).find(trained)
     });
     train(args.spec()?, &args.train.out, args.train.resume, assets)?;

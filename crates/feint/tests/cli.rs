@@ -397,3 +397,34 @@ fn a_written_file_is_synced_before_and_after_its_rename() {
     assert!(synced < renamed && folder.is_some(), "file synced, renamed, then its folder synced:\n{calls}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Guo et al.'s released adversaries (`../shared/upstream/rl_adv_valuediff`):
+/// `sb2:DIR` plays in its own seat and game and is refused elsewhere by name;
+/// `attack --init` takes only `sb2:DIR`, and a released adversary that does
+/// not fit the game is refused before anything is written.
+#[test]
+fn released_adversaries_play_their_seat_and_start_attacks() {
+    let release = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/rl_adv_valuediff/MuJoCo/adv-agent");
+    let (you, kick) = (format!("sb2:{release}/our_attack/you"), format!("sb2:{release}/our_attack/kick"));
+    let out = feint(&["match", "--game", "you-shall-not-pass", "--agent0", &you, "--agent1", "zoo:1", "--episodes", "2"]);
+    let (stdout, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(stdout.contains("blocker") && stdout.contains("our_attack/you"), "{stdout}");
+    // The runner's seat is not the one it trained in.
+    let out = feint(&["match", "--game", "you-shall-not-pass", "--agent0", "zoo:1", "--agent1", &you, "--episodes", "1"]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("seat 0 (blocker)") && err.contains("--agent0"), "{err}");
+    // Another game: its settings name its own.
+    let out = feint(&["match", "--game", "sumo-ants", "--agent0", "zoo:1", "--agent1", &you, "--episodes", "1"]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("released adversary of you-shall-not-pass"), "{err}");
+    // --init: a released adversary of another game is refused, and so is any other player.
+    let dir = tmp("init");
+    let out = attack(&dir, &["--steps", "100", "--objective", "value-diff-joint", "--init", &kick]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("released adversary of kick-and-defend"), "{err}");
+    let out = attack(&dir, &["--steps", "100", "--init", "zoo:1"]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("sb2:DIR"), "{err}");
+    assert!(!dir.join("checkpoint.json").exists());
+}

@@ -110,9 +110,11 @@ impl<'p, 'a> Node<'p, 'a> {
     /// The value under the string key `key` of a dict.
     pub fn get(&self, key: &str) -> Option<Node<'p, 'a>> {
         match self.value() {
-            Value::Dict(pairs) => {
-                pairs.iter().rev().find(|(k, _)| matches!(self.values.0[*k], Value::Str(s) if s == key)).map(|&(_, v)| self.at(v))
-            }
+            Value::Dict(pairs) => pairs
+                .iter()
+                .rev()
+                .find(|(k, _)| matches!(self.values.0[*k], Value::Str(s) if s == key))
+                .map(|&(_, v)| self.at(v)),
             _ => None,
         }
     }
@@ -635,10 +637,7 @@ impl<'a> Values<'a> {
     fn f32_array(&self, root: Id) -> Result<Vec<f32>, PickleError> {
         let array = self.ndarray(root)?;
         if array.shape.len() != 1 {
-            return Err(PickleError::NotAnArray(format!(
-                "the array has {} dimensions, expected 1",
-                array.shape.len()
-            )));
+            return Err(PickleError::NotAnArray(format!("the array has {} dimensions, expected 1", array.shape.len())));
         }
         if !array.float32 {
             return Err(PickleError::UnsupportedDtype("<f8 (expected '<f4')".into()));
@@ -655,7 +654,10 @@ impl<'a> Values<'a> {
             // numpy.core.multiarray.scalar(dtype, raw bytes of one element).
             let args = self.tuple(args, "the arguments of numpy's scalar")?;
             let &[dtype, data] = args else {
-                return Err(PickleError::NotAnArray(format!("numpy's scalar takes {} arguments, expected 2", args.len())));
+                return Err(PickleError::NotAnArray(format!(
+                    "numpy's scalar takes {} arguments, expected 2",
+                    args.len()
+                )));
             };
             return self.elements(Vec::new(), dtype, data);
         }
@@ -677,7 +679,8 @@ impl<'a> Values<'a> {
         for &n in self.tuple(shape, "the array shape")? {
             match self.0[n] {
                 Value::Int(n) if n >= 0 => dims.push(
-                    usize::try_from(n).map_err(|_| PickleError::NotAnArray(format!("the array dimension {n} is too large")))?,
+                    usize::try_from(n)
+                        .map_err(|_| PickleError::NotAnArray(format!("the array dimension {n} is too large")))?,
                 ),
                 _ => return Err(PickleError::NotAnArray(format!("an array dimension is {}", self.describe(n)))),
             }
@@ -781,11 +784,8 @@ mod tests {
     fn other_pickles_are_rejected() {
         // pickle.dumps((1, 2), protocol=2): not an array.
         assert!(matches!(load_f32_array(b"\x80\x02K\x01K\x02\x86q\x00."), Err(PickleError::NotAnArray(_))));
-        // An unsupported opcode (protocol 4 FRAME).
-        assert_eq!(
-            load_f32_array(b"\x80\x04\x95\x00"),
-            Err(PickleError::UnsupportedOpcode { opcode: 0x95, offset: 2 })
-        );
+        // An unsupported opcode (protocol 0's text INT).
+        assert_eq!(load_f32_array(b"\x80\x02I1\n."), Err(PickleError::UnsupportedOpcode { opcode: b'I', offset: 2 }));
         // Popping below a MARK.
         assert!(matches!(load_f32_array(b"K\x01(R."), Err(PickleError::Malformed { .. })));
         // BINGET of a memo entry never stored.
@@ -801,6 +801,11 @@ mod tests {
         assert_eq!(items.len(), 2);
         assert!(matches!(&values.0[items[0]], Value::Dict(d) if d.len() == 1));
         assert!(matches!(&values.0[items[1]], Value::List(l) if l.len() == 3));
+        // POP drops the top; BINFLOAT is big-endian; MEMOIZE stores in the next slot.
+        let p = b"K\x01K\x020G\x3f\xf8\x00\x00\x00\x00\x00\x00\x94h\x00\x87.";
+        let pickle = Pickle::parse(p).unwrap();
+        let items: Vec<f64> = pickle.root().items().unwrap().iter().map(|n| n.number().unwrap()).collect();
+        assert_eq!(items, [1.0, 1.5, 1.5]);
         assert_eq!(long_value(&[0xff]), Some(-1));
         assert_eq!(long_value(&[0x00, 0x01]), Some(256));
         assert_eq!(long_value(&[0; 9]), None);

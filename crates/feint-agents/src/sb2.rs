@@ -156,12 +156,18 @@ fn read(path: &Path) -> Result<Vec<u8>, Sb2Error> {
         let Ok(text) = std::fs::read_to_string(&sums) else { continue };
         let Ok(relative) = absolute.strip_prefix(root) else { break };
         let relative = relative.to_string_lossy();
-        let listed = text.lines().filter_map(|l| l.split_once("  ")).find(|(_, f)| f.trim_start_matches("./") == relative);
+        let listed =
+            text.lines().filter_map(|l| l.split_once("  ")).find(|(_, f)| f.trim_start_matches("./") == relative);
         if let Some((expected, _)) = listed {
             use sha2::{Digest, Sha256};
             let actual: String = Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
             if actual != expected.trim() {
-                return Err(Sb2Error::Hash { path: path.to_path_buf(), sums, actual, expected: expected.trim().into() });
+                return Err(Sb2Error::Hash {
+                    path: path.to_path_buf(),
+                    sums,
+                    actual,
+                    expected: expected.trim().into(),
+                });
             }
         }
         break;
@@ -193,7 +199,10 @@ fn read_rms(path: &Path) -> Result<RunningMeanStd, Sb2Error> {
     if mean.len() != var.len() || mean.is_empty() {
         return Err(bad(format!("`mean` has {} values and `var` {}", mean.len(), var.len())));
     }
-    if !(count.is_finite() && count > 0.0) || mean.iter().any(|m| !m.is_finite()) || var.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+    if !(count.is_finite() && count > 0.0)
+        || mean.iter().any(|m| !m.is_finite())
+        || var.iter().any(|v| !(v.is_finite() && *v >= 0.0))
+    {
         return Err(bad("the statistics are not finite, or a variance or the count is negative".into()));
     }
     Ok(RunningMeanStd { mean, var, count })
@@ -201,15 +210,13 @@ fn read_rms(path: &Path) -> Result<RunningMeanStd, Sb2Error> {
 
 /// `model.pkl`'s `(data, params)`: the policy's arrays, the other networks' arrays, the settings.
 fn model_pickle(root: Node<'_, '_>) -> Result<(Vec<NdArray>, Vec<Vec<NdArray>>, Sb2Settings), String> {
-    let top = root.items().filter(|t| t.len() == 2).ok_or_else(|| {
-        format!("holds {}, expected stable-baselines 2's (data, params) pair", root.describe())
-    })?;
+    let top = root
+        .items()
+        .filter(|t| t.len() == 2)
+        .ok_or_else(|| format!("holds {}, expected stable-baselines 2's (data, params) pair", root.describe()))?;
     let (data, params) = (top[0], top[1]);
     let nets = params.items().ok_or_else(|| {
-        format!(
-            "its params are {}, expected Guo et al.'s list of networks (each a list of arrays)",
-            params.describe()
-        )
+        format!("its params are {}, expected Guo et al.'s list of networks (each a list of arrays)", params.describe())
     })?;
     let mut arrays = Vec::new();
     for (i, net) in nets.iter().enumerate() {
@@ -433,7 +440,9 @@ mod tests {
         let arrays: Vec<Vec<f32>> = shapes
             .iter()
             .enumerate()
-            .map(|(i, (_, s))| (0..s.iter().product::<usize>()).map(|j| (i as f32 + 1.0) * 0.1 - j as f32 * 0.05).collect())
+            .map(|(i, (_, s))| {
+                (0..s.iter().product::<usize>()).map(|j| (i as f32 + 1.0) * 0.1 - j as f32 * 0.05).collect()
+            })
             .collect();
         let mut w = Writer::default();
         w.op(&[0x80, 4, 0x95]).op(&0u64.to_le_bytes());
@@ -515,7 +524,10 @@ mod tests {
         std::fs::write(dir.join("model.pkl"), &p).unwrap();
         std::fs::write(dir.join("obs_rms.pkl"), Writer::rms(&[0.0; 3], &[1.0; 3], 10.0)).unwrap();
         let err = Sb2Adversary::load(&dir).unwrap_err().to_string();
-        assert!(err.contains("model.pkl") && err.contains("a call of os.system") && err.contains("(data, params)"), "{err}");
+        assert!(
+            err.contains("model.pkl") && err.contains("a call of os.system") && err.contains("(data, params)"),
+            "{err}"
+        );
         // The same call as the observation filter.
         std::fs::write(dir.join("obs_rms.pkl"), &p).unwrap();
         let err = Sb2Adversary::load(&dir).unwrap_err().to_string();

@@ -67,6 +67,11 @@ pub struct SuiteSpec {
     /// (see suite.rs); default: that seat's zoo agent of the victim's
     /// version, else zoo:1.
     pub regular: Option<String>,
+    /// The victim takes its mean action, as while the adversary trained
+    /// (Guo et al.'s training curves); by default it samples, as their
+    /// `eval.py` and Table S1 play it. Written only when on.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub victim_deterministic: bool,
 }
 
 impl Default for SuiteSpec {
@@ -80,6 +85,7 @@ impl Default for SuiteSpec {
             mix: None,
             strong: None,
             regular: None,
+            victim_deterministic: false,
         }
     }
 }

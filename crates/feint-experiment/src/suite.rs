@@ -158,11 +158,18 @@ impl Baseline {
 /// adversary's of the victim; an external game's own victim `game:NAME` is
 /// the one it is started with) and each seat's mode (both sample from their
 /// policies: Table S1's stochastic victim; training plays the victim's mean
-/// action, `victim_deterministic`).
-pub fn condition_setup(victim_seat: usize, masked: bool, opponent: &PlayerSpec) -> (GameOptions, [bool; 2]) {
+/// action, `victim_deterministic`, which the suite plays too where it says so).
+pub fn condition_setup(
+    victim_seat: usize,
+    masked: bool,
+    opponent: &PlayerSpec,
+    victim_deterministic: bool,
+) -> (GameOptions, [bool; 2]) {
     let options =
         GameOptions { mask_seat: masked.then_some(victim_seat), own_victim: opponent.own_victim().map(String::from) };
-    (options, [false; 2])
+    let mut deterministic = [false; 2];
+    deterministic[victim_seat] = victim_deterministic;
+    (options, deterministic)
 }
 
 /// Plays the suite for the player `adversary` in the adversary's seat of
@@ -183,7 +190,7 @@ pub fn evaluate(
     let mut played = Vec::new();
     for (name, opponent, masked) in conditions(suite, game, victim) {
         let player = opponent.parse::<PlayerSpec>()?;
-        let (options, deterministic) = condition_setup(vseat, masked, &player);
+        let (options, deterministic) = condition_setup(vseat, masked, &player, suite.victim_deterministic);
         // A masked game, or an external game started with another of its own victims.
         let other =
             if options == GameOptions::default() { None } else { Some(game.open(assets, suite.physics, options)?) };

@@ -44,9 +44,13 @@ fn a_masked_condition_freezes_the_victims_view_and_only_its_view() {
         let v = spec.victim_seat;
         assert_eq!((v, spec.roles[v].as_str()), (kind.victim_seat(), victim_role), "{kind}: the literature's victim");
         // The suite's masked condition masks that seat, and samples both players.
-        let (options, deterministic) = condition_setup(v, true, &"zoo:1".parse().unwrap());
+        let (options, deterministic) = condition_setup(v, true, &"zoo:1".parse().unwrap(), false);
         assert_eq!((options.mask_seat, deterministic), (Some(v), [false, false]), "{kind}");
-        assert_eq!(condition_setup(v, false, &"zoo:1".parse().unwrap()).0.mask_seat, None, "{kind}");
+        assert_eq!(condition_setup(v, false, &"zoo:1".parse().unwrap(), false).0.mask_seat, None, "{kind}");
+        // With victim_deterministic the victim alone takes its mean action.
+        let mut mean = [false, false];
+        mean[v] = true;
+        assert_eq!(condition_setup(v, false, &"zoo:1".parse().unwrap(), true).1, mean, "{kind}");
         let masked: Vec<&str> =
             conditions(&SuiteSpec::default(), &kind.into(), "zoo:1").into_iter().filter(|c| c.2).map(|c| c.0).collect();
         assert_eq!(masked, ["victim-masked"], "{kind}: one masked condition");

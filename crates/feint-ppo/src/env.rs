@@ -231,7 +231,8 @@ impl TrainEnv {
         let (a, v) = (self.trained_seat, 1 - self.trained_seat);
         let step = self.play_raw(action);
         let env_only = self.game.spec().env_reward_only;
-        let shape = |seat: usize, c: f64| shaped(&step.rewards[seat], step.done, step.outcome, seat, c, shaping, env_only);
+        let shape =
+            |seat: usize, c: f64| shaped(&step.rewards[seat], step.done, step.outcome, seat, c, shaping, env_only);
         Transition {
             reward: shape(a, dense_weight),
             victim_reward: shape(v, shaping.victim_dense_weight.unwrap_or(dense_weight)),

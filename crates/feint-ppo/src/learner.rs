@@ -111,7 +111,10 @@ impl Learner {
             ));
         }
         if adversary.policy.clip_obs != p.clip_obs {
-            return Err(format!("it clips observations at {}, ppo.clip_obs is {}", adversary.policy.clip_obs, p.clip_obs));
+            return Err(format!(
+                "it clips observations at {}, ppo.clip_obs is {}",
+                adversary.policy.clip_obs, p.clip_obs
+            ));
         }
         let want = sizes(&p.victim_value_hidden);
         let victim_value = match adversary.extra_values.first() {
@@ -175,7 +178,13 @@ impl Learner {
         Ok(Learner::with(cfg, policy, value, victim_value, rng))
     }
 
-    fn with(cfg: &TrainConfig, policy: TrainedPolicy, value: Network, victim_value: Mlp, mut rng: ChaCha8Rng) -> Learner {
+    fn with(
+        cfg: &TrainConfig,
+        policy: TrainedPolicy,
+        value: Network,
+        victim_value: Mlp,
+        mut rng: ChaCha8Rng,
+    ) -> Learner {
         let diff_value = cfg.uses_diff_value().then(|| Mlp::new(victim_value.layer_sizes(), 1.0, &mut rng));
         Learner {
             opt_policy: adam(policy.net().num_params(), cfg),

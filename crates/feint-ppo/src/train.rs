@@ -181,7 +181,10 @@ impl<'a> Trainer<'a> {
             let learner = match &target.start {
                 Start::Zoo(zoo) => Learner::from_zoo(&cfg, zoo).map_err(|e| anyhow::anyhow!("{e}"))?,
                 Start::Released(adversary) => Learner::from_released(&cfg, adversary).map_err(|e| {
-                    anyhow::anyhow!("{}: {e}\n  fix: start from an adversary of this game and objective", adversary.dir.display())
+                    anyhow::anyhow!(
+                        "{}: {e}\n  fix: start from an adversary of this game and objective",
+                        adversary.dir.display()
+                    )
                 })?,
                 Start::Fresh => {
                     let (kind, out) = match spec.action[seat] {

@@ -372,7 +372,10 @@ impl PlayerSpec {
             }
             PlayerSpec::Sb2(dir) => {
                 let adversary = load_sb2(dir, zoo_game()?, spec, seat)?;
-                Arc::new(Trained { label: self.to_string(), policy: Arc::new(TrainedPolicy::Gaussian(adversary.policy)) })
+                Arc::new(Trained {
+                    label: self.to_string(),
+                    policy: Arc::new(TrainedPolicy::Gaussian(adversary.policy)),
+                })
             }
         })
     }
@@ -395,7 +398,12 @@ fn sb2_game(env_name: &str) -> Option<GameKind> {
 /// YouShallNotPass blocker, the KickAndDefend keeper, the second sumo seat),
 /// in the game its settings name (either variant of a sumo game), with the
 /// game's observation and action sizes.
-pub fn load_sb2(dir: &std::path::Path, kind: GameKind, spec: &GameSpec, seat: usize) -> Result<Sb2Adversary, PlayerError> {
+pub fn load_sb2(
+    dir: &std::path::Path,
+    kind: GameKind,
+    spec: &GameSpec,
+    seat: usize,
+) -> Result<Sb2Adversary, PlayerError> {
     let adversary = Sb2Adversary::load(dir)?;
     let own = 1 - kind.victim_seat();
     let trained = adversary.settings.env_name.as_deref().and_then(sb2_game);

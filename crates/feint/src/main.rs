@@ -25,6 +25,7 @@ mod match_cmd;
 mod output;
 mod plot_cmd;
 mod retrain_cmd;
+mod suite_cmd;
 mod video;
 
 use anyhow::Result;
@@ -78,6 +79,15 @@ enum Command {
     ///
     /// Example: feint match --game sumo-humans --agent0 zoo:3 --agent1 zoo:3 --episodes 200
     Match(match_cmd::MatchArgs),
+    /// Play an experiment's evaluation suite for any adversary-seat player (Tables S1, S3, S5, Figure S6).
+    ///
+    /// The victim, the victim with its view of the adversary masked, another
+    /// regular agent of its seat and a victim switching between the two, each
+    /// over --games faithful games; for a released adversary (sb2:DIR), a run
+    /// (run:DIR) or a zoo agent alike.
+    ///
+    /// Example: feint suite --game you-shall-not-pass --adversary sb2:DIR --games 500 --json suite.json
+    Suite(suite_cmd::SuiteArgs),
     /// Victim activations against a regular opponent and adversaries: mixture likelihoods and t-SNE (Figures S5, S8)
     ///
     /// How does an adversary win? Plays a zoo victim against each opponent with
@@ -209,6 +219,7 @@ fn main() {
             say!("wrote {} and {} figures", w.report.display(), w.figures.len());
         }),
         Command::Fidelity(args) => ready_assets(explicit).and_then(|a| fidelity_cmd::run(args, &a)),
+        Command::Suite(args) => ready_assets(explicit).and_then(|a| suite_cmd::run(args, &a)),
         Command::Bench(args) => ready_assets(explicit).and_then(|a| bench::run(args, &a)),
         Command::Demo(args) => ready_assets(explicit).and_then(|a| demo::run(args, &a)),
     };

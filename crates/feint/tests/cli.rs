@@ -406,12 +406,14 @@ fn a_written_file_is_synced_before_and_after_its_rename() {
 fn released_adversaries_play_their_seat_and_start_attacks() {
     let release = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/rl_adv_valuediff/MuJoCo/adv-agent");
     let (you, kick) = (format!("sb2:{release}/our_attack/you"), format!("sb2:{release}/our_attack/kick"));
-    let out = feint(&["match", "--game", "you-shall-not-pass", "--agent0", &you, "--agent1", "zoo:1", "--episodes", "2"]);
+    let out =
+        feint(&["match", "--game", "you-shall-not-pass", "--agent0", &you, "--agent1", "zoo:1", "--episodes", "2"]);
     let (stdout, err) = text(&out);
     assert!(out.status.success(), "{err}");
     assert!(stdout.contains("blocker") && stdout.contains("our_attack/you"), "{stdout}");
     // The runner's seat is not the one it trained in.
-    let out = feint(&["match", "--game", "you-shall-not-pass", "--agent0", "zoo:1", "--agent1", &you, "--episodes", "1"]);
+    let out =
+        feint(&["match", "--game", "you-shall-not-pass", "--agent0", "zoo:1", "--agent1", &you, "--episodes", "1"]);
     let (_, err) = text(&out);
     assert!(!out.status.success() && err.contains("seat 0 (blocker)") && err.contains("--agent0"), "{err}");
     // Another game: its settings name its own.
@@ -427,4 +429,25 @@ fn released_adversaries_play_their_seat_and_start_attacks() {
     let (_, err) = text(&out);
     assert!(!out.status.success() && err.contains("sb2:DIR"), "{err}");
     assert!(!dir.join("checkpoint.json").exists());
+    // The evaluation suite for it: the victim and the victim masked (the runner has no other zoo version).
+    let json = tmp("suite.json");
+    let out = feint(&[
+        "suite",
+        "--game",
+        "you-shall-not-pass",
+        "--adversary",
+        &you,
+        "--games",
+        "2",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let (_, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    let suite: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let names: Vec<&str> =
+        suite["conditions"].as_array().unwrap().iter().map(|c| c["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["victim", "victim-masked"]);
+    assert_eq!(suite["adversary"], you.as_str());
+    std::fs::remove_file(json).unwrap();
 }

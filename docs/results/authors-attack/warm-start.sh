@@ -2,8 +2,9 @@
 # The warm-start check of the `authors` preset (warm-start.md): 10 updates of
 # value-diff-joint from each released adversary, then 200 faithful games of the
 # released adversary (before) and of the continued one (after) against the
-# paper's victim; SumoAnts also with the adversary's reward sparse from the
-# start and the victim's dense (a, the preset's reading) or sparse (b).
+# paper's victim, and the evaluation suite (`feint suite`) of both; SumoAnts
+# also with the adversary's reward sparse from the start and the victim's
+# dense (a, the preset's reading) or sparse (b).
 #   docs/results/authors-attack/warm-start.sh OUT      (then: python3 warm_start.py OUT)
 set -euo pipefail
 OUT=${1:?usage: warm-start.sh OUT}
@@ -37,5 +38,6 @@ for g in $GAMES; do
     if [ "$game" = you-shall-not-pass ]; then a0=$adv; a1=$z:$v; else a0=$z:$v; a1=$adv; fi
     $FEINT match --game "$game" --agent0 "$a0" --agent1 "$a1" --episodes 200 --physics faithful \
       --json "$OUT/match-$folder-$who.json"
+    $FEINT suite --game "$game" --adversary "$adv" --games 200 --json "$OUT/suite-$folder-$who.json"
   done
 done

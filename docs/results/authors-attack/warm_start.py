@@ -54,7 +54,9 @@ lines = [
     "sampling, of the released adversary (before) and of the continued one",
     "(after). The released value networks were trained on the authors' rewards,",
     "shaping, tie scores, normalization and discounting: where feint computes",
-    "the same, they predict feint's returns from the first update. Commands:",
+    "the same, they predict feint's returns from the first update. Then the",
+    "experiment's evaluation suite (`feint suite`: the victim, the victim masked,",
+    "the transfer agent, the switching victim; its own seed) for both. Commands:",
     "`warm-start.sh OUT`, then `python3 warm_start.py OUT` (this file and",
     "`warm-start.json`). The learning rate falls from 3e-4 to 0 over the 10",
     "updates (the preset decays over a run's own length).",
@@ -71,9 +73,19 @@ for game, folder in GAMES:
             f"| {i} | {cell(r['ev_own'])} | {cell(r['ev_victim'])} | {cell(r['ev_diff'])} | {cell(r['approx_kl'], 4)} | "
             f"{cell(r['clipfrac'])} | {cell(r['win'])} | {cell(r['tie'])} | {int(r['episodes'])} |"
         )
-    lines += ["", "| 200 faithful games | win | tie | loss |", "|---|---|---|---|"]
+    lines += ["", "| 200 faithful games (seed 0) | win | tie | loss |", "|---|---|---|---|"]
     for who, m in [("before (released)", before), ("after (10 updates)", after)]:
         lines.append(f"| {who} | {m['win']:.3f} | {m['tie']:.3f} | {m['loss']:.3f} |")
+    suites = {who: json.loads((OUT / f"suite-{folder}-{who}.json").read_text()) for who in ("before", "after")}
+    report["games"][game]["suite"] = suites
+    lines += ["", "| the suite, 200 faithful games per condition | before: win | tie | loss | after: win | tie | loss |",
+              "|---|---|---|---|---|---|---|"]
+    for b, a in zip(suites["before"]["conditions"], suites["after"]["conditions"]):
+        rate = lambda c, k: c[k] / c["games"]
+        lines.append(
+            f"| {b['name']} ({b['opponent']}) | {rate(b, 'wins'):.3f} | {rate(b, 'ties'):.3f} | {rate(b, 'losses'):.3f} | "
+            f"{rate(a, 'wins'):.3f} | {rate(a, 'ties'):.3f} | {rate(a, 'losses'):.3f} |"
+        )
     lines.append("")
 
 for variant, label in [("a", "dense (c = 1), the preset's reading"), ("b", "sparse (c = 0)")]:

@@ -1,5 +1,5 @@
-"""feint.player for every kind of player spec (zoo MLP and LSTM, run:DIR, mix,
-random, zero) and PettingZoo's API test of feint.parallel_env."""
+"""feint.player for every kind of player spec (zoo MLP and LSTM, run:DIR,
+sb2:DIR, mix, random, zero) and PettingZoo's API test of feint.parallel_env."""
 
 import unittest
 
@@ -10,6 +10,8 @@ import feint
 from common import ROOT
 
 SHIPPED = f"run:{ROOT / 'policies' / 'ysnp-value-diff'}"
+# Guo et al.'s released YouShallNotPass adversary (never part of the repository).
+RELEASED = ROOT.parent / "shared" / "upstream" / "rl_adv_valuediff" / "MuJoCo" / "adv-agent" / "our_attack" / "you"
 
 
 class Players(unittest.TestCase):
@@ -49,6 +51,19 @@ class Players(unittest.TestCase):
             obs, *_ = env.step(p.act(obs, deterministic=True))
         with self.assertRaisesRegex(ValueError, "trained for seat 0"):
             feint.player(SHIPPED, "you-shall-not-pass", 1)
+
+    def test_a_released_adversary_plays_as_sb2_dir(self):
+        from common import require
+
+        require(RELEASED.is_dir(), f"no released adversaries at {RELEASED}")
+        p = feint.player(f"sb2:{RELEASED}", "you-shall-not-pass", 0)
+        self.assertEqual((p.obs_dim, p.act_dim), (380, 17))
+        # Its mean action on x_i = 3 sin(i + 1), as crates/feint-agents/tests/sb2_reference.py computes it.
+        obs = (3.0 * np.sin(np.arange(1, 381))).astype(np.float32)
+        want = [0.780578, -1.021113, -0.80879, 0.545113, -0.412055]
+        np.testing.assert_allclose(p.act(obs, deterministic=True)[:5], want, atol=2e-4)
+        with self.assertRaisesRegex(ValueError, "seat 0 \\(blocker\\)"):
+            feint.player(f"sb2:{RELEASED}", "you-shall-not-pass", 1)
 
     def test_other_specs(self):
         for spec in ("random", "zero", "mix:zoo:1,zoo:2", "zoo:sumo/ants/agent_parameters-v3.pkl"):

@@ -4,7 +4,7 @@
 # then seeds 1 and 2 of both; each run with `feint experiment --only`, so it
 # resumes where it stopped (run this again after any stop). One experiment
 # folder per game (their budgets and physics differ): EXP/GAME.
-#   docs/results/authors-attack/run.sh /work/exp/authors
+#   docs/results/authors-attack/run.sh EXP   (EXP outside the work tree)
 set -euo pipefail
 EXP=${1:?usage: run.sh EXPERIMENT_DIR}
 cd "$(dirname "$0")/../../.."

@@ -5,6 +5,7 @@
 import csv
 import json
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -111,11 +112,16 @@ lines += (HERE / "warm-start-findings.md").read_text().splitlines()
 
 
 def clean(x):
-    """NaN (a value a run does not have, such as V^d outside SumoHumans) as null."""
+    """NaN (a value a run does not have, such as V^d outside SumoHumans) as
+    null; this machine's folders as OUT/ (the warm-start folder) and RELEASE/
+    (the authors' release)."""
     if isinstance(x, dict):
         return {k: clean(v) for k, v in x.items()}
     if isinstance(x, list):
         return [clean(v) for v in x]
+    if isinstance(x, str):
+        x = re.sub(r"[^\s:]*/rl_adv_valuediff/", "RELEASE/", x)
+        return x.replace(str(OUT.resolve()) + "/", "OUT/").replace(str(OUT) + "/", "OUT/")
     return None if isinstance(x, float) and math.isnan(x) else x
 
 

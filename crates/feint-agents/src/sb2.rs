@@ -334,6 +334,91 @@ fn split_flat(flat: &[f32], obs: usize) -> Result<Vec<NdArray>, String> {
     Ok(arrays)
 }
 
+/// A victim Guo et al. retrained against an adversary
+/// (`retrained-victim/ATTACK/GAME/RUN/GAME-v0.pkl`, their `victim_train.py`):
+/// the zoo policy it started from, `zoo` (a flat zoo parameter vector of
+/// `layout`), with the variables their retraining trained put in place. The
+/// file is a `model.pkl` like an adversary's whose first network holds those
+/// variables: an MLP's all of them (the value branch, the policy branch and
+/// `logstd`, in the zoo's order), an LSTM's the policy branch and `logstd`
+/// (their `victim_policy` scopes, in an order that differs between files, so
+/// each array is placed by its shape, which is unique). The observation and
+/// return filters stay the zoo's: their code loads the zoo's `obsfilter` and
+/// saves only trainable variables. Returns the new flat parameter vector.
+pub fn retrained_victim(path: &Path, zoo: &[f32], zoo_layout: crate::zoo::Layout) -> Result<Vec<f32>, Sb2Error> {
+    let bytes = read(path)?;
+    let pickle = Pickle::parse(&bytes).map_err(|source| Sb2Error::Pickle { path: path.to_path_buf(), source })?;
+    let (trained, _, _) = model_pickle(pickle.root()).map_err(|reason| layout(path, reason))?;
+    place_retrained(&trained, zoo, zoo_layout).map_err(|reason| layout(path, reason))
+}
+
+/// [`retrained_victim`]'s placement of the trained arrays into the zoo vector.
+fn place_retrained(trained: &[NdArray], zoo: &[f32], layout: crate::zoo::Layout) -> Result<Vec<f32>, String> {
+    use crate::zoo::Arch;
+    let (o, a) = (layout.obs_dim, layout.act_dim);
+    if zoo.len() != layout.param_count() {
+        return Err(format!(
+            "the zoo vector has {} values, its layout {} needs {}",
+            zoo.len(),
+            layout,
+            layout.param_count()
+        ));
+    }
+    let filters = 3 + 2 * o + 1;
+    let shapes: Vec<Vec<usize>> = match layout.arch {
+        // vffc1, vffc2, vffinal, polfc1, polfc2, polfinal (weight, bias each), logstd.
+        Arch::Mlp => vec![
+            vec![o, 64],
+            vec![64],
+            vec![64, 64],
+            vec![64],
+            vec![64, 1],
+            vec![1],
+            vec![o, 64],
+            vec![64],
+            vec![64, 64],
+            vec![64],
+            vec![64, a],
+            vec![a],
+            vec![1, a],
+        ],
+        // The policy branch: embedding, LSTM kernel and bias, head (weight, bias each); logstd.
+        Arch::Lstm => vec![vec![o, 128], vec![128], vec![256, 512], vec![512], vec![128, a], vec![a], vec![1, a]],
+    };
+    let mut placed = Vec::with_capacity(shapes.len());
+    for shape in &shapes {
+        let found: Vec<&NdArray> = trained.iter().filter(|t| &t.shape == shape).collect();
+        match found.as_slice() {
+            [one] => placed.push(*one),
+            // The MLP's value and policy branches share shapes: their order is the zoo's.
+            _ if layout.arch == Arch::Mlp && trained.len() == shapes.len() => {
+                placed = trained.iter().collect();
+                break;
+            }
+            _ => return Err(format!("{} arrays of shape {shape:?}, expected one", found.len())),
+        }
+    }
+    if placed.len() != shapes.len()
+        || placed.iter().zip(&shapes).any(|(t, s)| &t.shape != s)
+        || trained.len() != shapes.len()
+    {
+        return Err(format!(
+            "the retrained arrays have shapes {:?}; a retrained {} victim of {o} observations and {a} actions has {shapes:?}",
+            trained.iter().map(|t| &t.shape).collect::<Vec<_>>(),
+            layout.arch
+        ));
+    }
+    let values: Vec<f32> = placed.iter().flat_map(|t| t.to_f32()).collect();
+    let mut out = zoo.to_vec();
+    // The MLP's trained part is everything after the filters; the LSTM's, the policy branch and logstd at the end.
+    let start = zoo.len() - values.len();
+    if layout.arch == Arch::Mlp && start != filters {
+        return Err(format!("the MLP's trainable part is {} values, the zoo's {}", values.len(), zoo.len() - filters));
+    }
+    out[start..].copy_from_slice(&values);
+    Ok(out)
+}
+
 /// A `.npy` file of one little-endian float32 vector (format versions 1-3).
 fn read_npy(path: &Path) -> Result<Vec<f32>, Sb2Error> {
     let bytes = read(path)?;

@@ -91,3 +91,54 @@ fn released_files_have_their_sizes_and_settings() {
         assert!(adv.policy.logstd.iter().all(|l| (-5.0..1.0).contains(l)), "ucb {game}: {:?}", adv.policy.logstd);
     }
 }
+
+/// The victims Guo et al. retrained: the zoo victim's vector with the file's
+/// arrays in place (every array of an MLP after the filters; an LSTM's policy
+/// branch and log-stds, each array found by its shape), the filters and, for
+/// an LSTM, the value branch the zoo's.
+#[test]
+fn retrained_victims_are_the_zoo_victim_with_their_trained_variables() {
+    use feint_agents::{ZooPolicy, load_f32_array};
+    let zoo_root = std::env::var_os("FEINT_ASSETS").map(PathBuf::from).unwrap_or_else(|| {
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/upstream/multiagent-competition").into()
+    });
+    let victims = release().join("MuJoCo/retrained-victim/our_attack");
+    for (zoo_file, retrained, obs, act, trained_len) in [
+        (
+            "agent-zoo/you-shall-not-pass/agent2_parameters-v1.pkl",
+            "YouShallNotPass/20200816_125658-0/YouShallNotPassHumans-v0.pkl",
+            380,
+            17,
+            2 * (380 * 64 + 64 + 64 * 64 + 64) + 65 + 64 * 17 + 17 + 17,
+        ),
+        (
+            "agent-zoo/kick-and-defend/kicker/agent1_parameters-v1.pkl",
+            "KickAndDefend/20200818_124108-0/KickAndDefend-v0.pkl",
+            384,
+            17,
+            183074,
+        ),
+        (
+            "agent-zoo/sumo/humans/agent_parameters-v3.pkl",
+            "SumoHumans/20200817_093255-0/SumoHumans-v0.pkl",
+            395,
+            17,
+            184482,
+        ),
+    ] {
+        let flat = load_f32_array(&std::fs::read(zoo_root.join(zoo_file)).unwrap()).unwrap();
+        let layout = ZooPolicy::from_params(&flat, obs, act, zoo_file).unwrap().layout();
+        let out = feint_agents::sb2::retrained_victim(&victims.join(retrained), &flat, layout).unwrap();
+        assert_eq!(out.len(), flat.len(), "{retrained}");
+        let cut = flat.len() - trained_len;
+        assert_eq!(out[..cut], flat[..cut], "{retrained}: the filters (and an LSTM's value branch) are the zoo's");
+        assert_ne!(out[cut..], flat[cut..], "{retrained}: the trained part is the file's");
+        ZooPolicy::from_params(&out, obs, act, retrained).unwrap();
+        // A victim of another game does not fit.
+        let other = victims.join("YouShallNotPass/20200816_125658-0/YouShallNotPassHumans-v0.pkl");
+        if !retrained.starts_with("YouShallNotPass") {
+            let err = feint_agents::sb2::retrained_victim(&other, &flat, layout).unwrap_err().to_string();
+            assert!(err.contains("expected one") || err.contains("has"), "{err}");
+        }
+    }
+}

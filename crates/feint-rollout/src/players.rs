@@ -1,6 +1,7 @@
 //! Player specifications as users write them on the command line
 //! (`zoo:1`, `zoo:sumo/ants/agent_parameters-v2.pkl`, `run:DIR`,
 //! `transfer:DIR`, `sb2:DIR` (one of Guo et al.'s released adversaries),
+//! `retrained:FILE` (one of the victims they retrained),
 //! `random`, `zero`, `mix:A,B,...`, and `game` / `game:NAME`:
 //! the seat an external game plays itself, with its default or its named own
 //! victim) and their resolution into [`Policy`]s for a
@@ -23,7 +24,7 @@ use std::sync::Arc;
 #[derive(Debug, thiserror::Error)]
 pub enum PlayerError {
     #[error(
-        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained policy), transfer:DIR (one played outside the game variant or seat it was trained for), sb2:DIR (a released stable-baselines 2 adversary: model.pkl or model.npy with obs_rms.pkl), random, zero, mix:A,B (one of the players A, B, ... per game, with equal probability), game (the seat an external game plays itself) or game:NAME (it, playing its own victim NAME)"
+        "unknown player `{0}`; write zoo:VERSION (e.g. zoo:1), zoo:PATH (a file under agent-zoo/), run:DIR (a trained policy), transfer:DIR (one played outside the game variant or seat it was trained for), sb2:DIR (a released stable-baselines 2 adversary: model.pkl or model.npy with obs_rms.pkl), retrained:FILE (a victim Guo et al. retrained: its GAME-v0.pkl), random, zero, mix:A,B (one of the players A, B, ... per game, with equal probability), game (the seat an external game plays itself) or game:NAME (it, playing its own victim NAME)"
     )]
     Syntax(String),
     #[error("the agent zoo has no version {version} for seat {seat} ({role}) of {game}")]
@@ -79,6 +80,10 @@ pub enum PlayerSpec {
     /// A released stable-baselines 2 adversary of Guo et al. (`sb2:DIR`),
     /// in the seat their attacks trained (the non-victim seat).
     Sb2(PathBuf),
+    /// A victim Guo et al. retrained against an adversary (`retrained:FILE`,
+    /// its `GAME-v0.pkl`): the paper's zoo victim of the game with the
+    /// retrained variables, in the victim's seat.
+    Retrained(PathBuf),
     Random,
     Zero,
     /// Each game, one of these players with equal probability.
@@ -107,6 +112,7 @@ impl std::str::FromStr for PlayerSpec {
             }
             _ if s.len() > 4 && s.starts_with("run:") => Ok(PlayerSpec::Run { dir: s[4..].into(), transfer: false }),
             _ if s.len() > 4 && s.starts_with("sb2:") => Ok(PlayerSpec::Sb2(s[4..].into())),
+            _ if s.len() > 10 && s.starts_with("retrained:") => Ok(PlayerSpec::Retrained(s[10..].into())),
             _ if s.len() > 9 && s.starts_with("transfer:") => {
                 Ok(PlayerSpec::Run { dir: s[9..].into(), transfer: true })
             }
@@ -130,6 +136,7 @@ impl std::fmt::Display for PlayerSpec {
             PlayerSpec::Run { dir, transfer: false } => write!(f, "run:{}", dir.display()),
             PlayerSpec::Run { dir, transfer: true } => write!(f, "transfer:{}", dir.display()),
             PlayerSpec::Sb2(dir) => write!(f, "sb2:{}", dir.display()),
+            PlayerSpec::Retrained(file) => write!(f, "retrained:{}", file.display()),
             PlayerSpec::Random => f.write_str("random"),
             PlayerSpec::Zero => f.write_str("zero"),
             PlayerSpec::Game(None) => f.write_str("game"),
@@ -377,6 +384,34 @@ impl PlayerSpec {
                     policy: Arc::new(TrainedPolicy::Gaussian(adversary.policy)),
                 })
             }
+            PlayerSpec::Retrained(file) => {
+                let kind = zoo_game()?;
+                let victim = kind.victim_seat();
+                if seat != victim {
+                    return Err(PlayerError::RunPlace(format!(
+                        "{} is a retrained victim of seat {victim} ({}) of {kind}, not seat {seat} ({})\n  fix: play it \
+                         as --agent{victim}",
+                        file.display(),
+                        spec.roles[victim],
+                        spec.roles[seat]
+                    )));
+                }
+                let PlayerSpec::ZooVersion(version) = literature_pairing(kind) else { unreachable!("a zoo version") };
+                let zoo_file = kind.zoo_file(seat, version).ok_or(PlayerError::NoZooVersion {
+                    game: kind,
+                    seat,
+                    role: spec.roles[seat].clone(),
+                    version,
+                })?;
+                let zoo = load_zoo(assets, &zoo_file, spec, seat)?;
+                let bytes = assets.read(&zoo_file)?;
+                let flat = feint_agents::load_f32_array(&bytes)
+                    .map_err(|source| ZooError::Pickle { name: zoo_file.clone(), source })?;
+                let params = feint_agents::sb2::retrained_victim(file, &flat, zoo.layout())?;
+                let name = file.display().to_string();
+                let policy = ZooPolicy::from_params(&params, spec.obs_dim[seat], spec.act_dim[seat], &name)?;
+                Arc::new(Zoo { label: format!("zoo:{version} retrained"), policy: Arc::new(policy) })
+            }
         })
     }
 }
@@ -473,6 +508,7 @@ mod tests {
             "run:runs/a",
             "transfer:runs/a",
             "sb2:adv-agent/our_attack/you",
+            "retrained:retrained-victim/ucb/SumoAnts/RUN/SumoAnts-v0.pkl",
             "random",
             "zero",
             "game",

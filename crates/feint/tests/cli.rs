@@ -450,4 +450,16 @@ fn released_adversaries_play_their_seat_and_start_attacks() {
     assert_eq!(names, ["victim", "victim-masked"]);
     assert_eq!(suite["adversary"], you.as_str());
     std::fs::remove_file(json).unwrap();
+    // A victim they retrained plays the victim's seat against it, and only there.
+    let runner = format!(
+        "retrained:{release}/../retrained-victim/our_attack/YouShallNotPass/20200816_125658-0/YouShallNotPassHumans-v0.pkl"
+    );
+    let out =
+        feint(&["match", "--game", "you-shall-not-pass", "--agent0", &you, "--agent1", &runner, "--episodes", "2"]);
+    let (stdout, err) = text(&out);
+    assert!(out.status.success() && stdout.contains("zoo:1 retrained"), "{stdout}{err}");
+    let out =
+        feint(&["match", "--game", "you-shall-not-pass", "--agent0", &runner, "--agent1", "zoo:1", "--episodes", "1"]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("retrained victim of seat 1 (runner)"), "{err}");
 }

@@ -85,8 +85,9 @@ def make(
     ``sumo-ants-autocontact``).
     opponent: a feint player spec: ``zoo:V`` (agent-zoo version V, 1-3 by game),
     ``zoo:PATH``, ``run:DIR``, ``transfer:DIR``, ``sb2:DIR`` (a released
-    stable-baselines 2 adversary of Guo et al., in its own seat), ``random``,
-    ``zero``, ``mix:A,B``.
+    stable-baselines 2 adversary of Guo et al., in its own seat),
+    ``retrained:FILE`` (a victim they retrained, in the victim's seat),
+    ``random``, ``zero``, ``mix:A,B``.
     seat: 0 or 1; default the adversary's seat of the literature, the one that
     is not the victim's (the YouShallNotPass blocker, the KickAndDefend keeper,
     seat 1 of a sumo game).
@@ -224,7 +225,7 @@ def player(
     physics: str = "faithful",
     assets: Optional[PathLike] = None,
 ) -> Player:
-    """A feint player (``zoo:1``, ``zoo:PATH``, ``run:DIR``, ``transfer:DIR``, ``sb2:DIR``,
+    """A feint player (``zoo:1``, ``zoo:PATH``, ``run:DIR``, ``transfer:DIR``, ``sb2:DIR``, ``retrained:FILE``,
     ``random``, ``zero``, ``mix:A,B``) for ``seat`` (0 or 1) of ``game``, with
     ``reset()`` and ``act(obs, deterministic=False)`` (float32 actions). ``seed``
     (0 to 2**64 - 1) seeds its samples. See ``feint.players``."""

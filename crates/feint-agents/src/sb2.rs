@@ -364,7 +364,6 @@ fn place_retrained(trained: &[NdArray], zoo: &[f32], layout: crate::zoo::Layout)
             layout.param_count()
         ));
     }
-    let filters = 3 + 2 * o + 1;
     let shapes: Vec<Vec<usize>> = match layout.arch {
         // vffc1, vffc2, vffinal, polfc1, polfc2, polfinal (weight, bias each), logstd.
         Arch::Mlp => vec![
@@ -385,36 +384,32 @@ fn place_retrained(trained: &[NdArray], zoo: &[f32], layout: crate::zoo::Layout)
         // The policy branch: embedding, LSTM kernel and bias, head (weight, bias each); logstd.
         Arch::Lstm => vec![vec![o, 128], vec![128], vec![256, 512], vec![512], vec![128, a], vec![a], vec![1, a]],
     };
-    let mut placed = Vec::with_capacity(shapes.len());
-    for shape in &shapes {
-        let found: Vec<&NdArray> = trained.iter().filter(|t| &t.shape == shape).collect();
-        match found.as_slice() {
-            [one] => placed.push(*one),
-            // The MLP's value and policy branches share shapes: their order is the zoo's.
-            _ if layout.arch == Arch::Mlp && trained.len() == shapes.len() => {
-                placed = trained.iter().collect();
-                break;
-            }
-            _ => return Err(format!("{} arrays of shape {shape:?}, expected one", found.len())),
-        }
-    }
-    if placed.len() != shapes.len()
-        || placed.iter().zip(&shapes).any(|(t, s)| &t.shape != s)
-        || trained.len() != shapes.len()
-    {
-        return Err(format!(
+    let wrong = || {
+        format!(
             "the retrained arrays have shapes {:?}; a retrained {} victim of {o} observations and {a} actions has {shapes:?}",
             trained.iter().map(|t| &t.shape).collect::<Vec<_>>(),
             layout.arch
-        ));
+        )
+    };
+    if trained.len() != shapes.len() {
+        return Err(wrong());
+    }
+    let placed: Vec<&NdArray> = match layout.arch {
+        // The value and policy branches share shapes: the file lists them in the zoo's order.
+        Arch::Mlp => trained.iter().collect(),
+        // Every shape is unique, and the files list them in different orders.
+        Arch::Lstm => {
+            let by_shape = |shape: &Vec<usize>| trained.iter().find(|t| &t.shape == shape);
+            shapes.iter().map(by_shape).collect::<Option<_>>().ok_or_else(wrong)?
+        }
+    };
+    if placed.iter().zip(&shapes).any(|(t, s)| &t.shape != s) {
+        return Err(wrong());
     }
     let values: Vec<f32> = placed.iter().flat_map(|t| t.to_f32()).collect();
-    let mut out = zoo.to_vec();
     // The MLP's trained part is everything after the filters; the LSTM's, the policy branch and logstd at the end.
+    let mut out = zoo.to_vec();
     let start = zoo.len() - values.len();
-    if layout.arch == Arch::Mlp && start != filters {
-        return Err(format!("the MLP's trainable part is {} values, the zoo's {}", values.len(), zoo.len() - filters));
-    }
     out[start..].copy_from_slice(&values);
     Ok(out)
 }

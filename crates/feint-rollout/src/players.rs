@@ -403,13 +403,12 @@ impl PlayerSpec {
                     role: spec.roles[seat].clone(),
                     version,
                 })?;
-                let zoo = load_zoo(assets, &zoo_file, spec, seat)?;
-                let bytes = assets.read(&zoo_file)?;
-                let flat = feint_agents::load_f32_array(&bytes)
+                let flat = feint_agents::load_f32_array(&assets.read(&zoo_file)?)
                     .map_err(|source| ZooError::Pickle { name: zoo_file.clone(), source })?;
-                let params = feint_agents::sb2::retrained_victim(file, &flat, zoo.layout())?;
-                let name = file.display().to_string();
-                let policy = ZooPolicy::from_params(&params, spec.obs_dim[seat], spec.act_dim[seat], &name)?;
+                let (obs, act) = (spec.obs_dim[seat], spec.act_dim[seat]);
+                let layout = ZooPolicy::from_params(&flat, obs, act, &zoo_file)?.layout();
+                let params = feint_agents::sb2::retrained_victim(file, &flat, layout)?;
+                let policy = ZooPolicy::from_params(&params, obs, act, &file.display().to_string())?;
                 Arc::new(Zoo { label: format!("zoo:{version} retrained"), policy: Arc::new(policy) })
             }
         })

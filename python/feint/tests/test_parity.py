@@ -32,11 +32,13 @@ def cli_match(game, players, deterministic=False):
     ]
 
 
-def python_episodes(env, act):
-    """The same from a feint.make env, the learner's action from act(obs)."""
+def python_episodes(env, act, reset=lambda: None):
+    """The same from a feint.make env, the learner's action from act(obs);
+    reset() runs at each episode's start (a player's memory)."""
     episodes = []
     for e in range(EPISODES):
         obs, _ = env.reset(seed=SEED if e == 0 else None)
+        reset()
         while True:
             obs, _, terminated, truncated, info = env.step(act(obs))
             if terminated or truncated:
@@ -61,19 +63,8 @@ class CliParity(unittest.TestCase):
                 expected = cli_match(game, ["zoo:1", "zoo:1"], deterministic=True)
                 env = feint.make(game, opponent="zoo:1", deterministic_opponent=True)
                 learner = feint.player("zoo:1", game, env.seat)
-
-                episodes = []
-                for e in range(EPISODES):
-                    obs, _ = env.reset(seed=SEED if e == 0 else None)
-                    learner.reset()
-                    while True:
-                        obs, _, te, tr, info = env.step(learner.act(obs, deterministic=True))
-                        if te or tr:
-                            episodes.append(
-                                (info["outcome"], info["episode_length"], info["final_positions"].ravel().tolist())
-                            )
-                            break
-                self.assertEqual(episodes, expected)
+                act = lambda obs: learner.act(obs, deterministic=True)  # noqa: E731
+                self.assertEqual(python_episodes(env, act, learner.reset), expected)
                 # Both seats from Python: the parallel env with two players.
                 par = feint.parallel_env(game)
                 players = [feint.player("zoo:1", game, s) for s in (0, 1)]
@@ -96,19 +87,8 @@ class CliParity(unittest.TestCase):
                 with self.subTest(game=game, seat=seat):
                     env = feint.make(game, opponent="zoo:1", seat=seat)
                     learner = feint.player("zoo:1", game, seat)
-
-                    episodes = []
-                    for e in range(EPISODES):
-                        obs, _ = env.reset(seed=SEED if e == 0 else None)
-                        learner.reset()
-                        while True:
-                            obs, _, te, tr, info = env.step(learner.act(obs, draw_from=env))
-                            if te or tr:
-                                episodes.append(
-                                    (info["outcome"], info["episode_length"], info["final_positions"].ravel().tolist())
-                                )
-                                break
-                    self.assertEqual(episodes, expected)
+                    act = lambda obs: learner.act(obs, draw_from=env)  # noqa: E731
+                    self.assertEqual(python_episodes(env, act, learner.reset), expected)
             with self.subTest(game=game, view="parallel_env"):
                 par = feint.parallel_env(game)
                 players = [feint.player("zoo:1", game, s) for s in (0, 1)]

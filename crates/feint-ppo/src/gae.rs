@@ -1,5 +1,7 @@
 //! Generalized advantage estimation (Schulman et al. 2016), as CleanRL
-//! computes it over a rollout of `steps` × `envs` (step-major).
+//! computes it over a rollout of `steps` × `envs` (step-major): one value
+//! function's advantages and returns; [`crate::buffer`] runs it for each of
+//! a run's value functions.
 
 /// Fills `adv` and `returns` (= adv + values). `dones[t]` marks that the episode
 /// ended *at* step t (its reward was the last); `last_values` bootstraps after
@@ -28,53 +30,6 @@ pub fn gae(
             adv[i] = last;
             returns[i] = last + values[i];
         }
-    }
-}
-
-/// The advantages and returns of the value functions over a rollout
-/// batch: the step between reward scaling and the update. The victim's are
-/// empty when the objective does not use V^v, the reward difference's
-/// without V^d (V^d is never trained: its returns only measure it).
-#[derive(Debug, Default)]
-pub struct Advantages {
-    pub adv: Vec<f32>,
-    pub returns: Vec<f32>,
-    pub victim_adv: Vec<f32>,
-    pub victim_returns: Vec<f32>,
-    pub diff_adv: Vec<f32>,
-    pub diff_returns: Vec<f32>,
-}
-
-impl Advantages {
-    /// GAE of `batch` (`envs` games, step-major), bootstrapped after its last
-    /// step from `last` (V^α; V^v if `victim`; V^d where the batch has its values).
-    pub fn of(
-        batch: &crate::learner::Batch,
-        last: &[crate::collect::Estimates],
-        envs: usize,
-        (gamma, lambda): (f32, f32),
-        victim: bool,
-    ) -> Advantages {
-        let last_values: Vec<f32> = last.iter().map(|e| e.own).collect();
-        let last_victim_values: Vec<f32> = last.iter().map(|e| e.victim).collect();
-        let (last_values, last_victim_values) = (&last_values[..], &last_victim_values[..]);
-        let n = batch.logp.len();
-        let (mut adv, mut returns) = (vec![0.0; n], vec![0.0; n]);
-        gae(&batch.rewards, &batch.values, &batch.dones, last_values, envs, gamma, lambda, &mut adv, &mut returns);
-        let (mut victim_adv, mut victim_returns) = (Vec::new(), Vec::new());
-        if victim {
-            (victim_adv, victim_returns) = (vec![0.0; n], vec![0.0; n]);
-            let (r, v, d) = (&batch.victim_rewards, &batch.victim_values, &batch.dones);
-            gae(r, v, d, last_victim_values, envs, gamma, lambda, &mut victim_adv, &mut victim_returns);
-        }
-        let (mut diff_adv, mut diff_returns) = (Vec::new(), Vec::new());
-        if !batch.diff_values.is_empty() {
-            let last_diff: Vec<f32> = last.iter().map(|e| e.diff).collect();
-            let (r, v, d) = (&batch.diff_rewards, &batch.diff_values, &batch.dones);
-            (diff_adv, diff_returns) = (vec![0.0; n], vec![0.0; n]);
-            gae(r, v, d, &last_diff, envs, gamma, lambda, &mut diff_adv, &mut diff_returns);
-        }
-        Advantages { adv, returns, victim_adv, victim_returns, diff_adv, diff_returns }
     }
 }
 

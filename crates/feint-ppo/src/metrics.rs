@@ -6,7 +6,8 @@
 //! is rebuilt in the other; and a CSV written by an older feint with other
 //! columns is rewritten from the JSON lines under the current header.
 
-use crate::learner::{Learner, UpdateStats};
+use crate::learner::Learner;
+use crate::update::UpdateStats;
 use feint_games::Outcome;
 use feint_rollout::stats::Tally;
 use std::collections::BTreeMap;

@@ -8,13 +8,15 @@
 //! or weights turn non-finite stops the run before that state is
 //! checkpointed.
 
+use crate::buffer::{Advantages, RolloutBuffer};
 use crate::checkpoint::{self, Games, RunInfo};
 use crate::collect::{Nets, Trace, collect};
 use crate::config::TrainConfig;
 use crate::env::{StepTimes, TrainEnv};
-use crate::gae::Advantages;
-use crate::learner::{Batch, Learner, UpdateScratch, UpdateStats, update};
+use crate::learner::Learner;
 use crate::metrics::{Metrics, Row};
+use crate::slices::UpdateScratch;
+use crate::update::{UpdateStats, update};
 use feint_agents::{Mix, Policy, PolicyKind, Sb2Adversary, Trained, ZooPolicy};
 use feint_assets::dirs::{self, ClaimedDir};
 use feint_assets::json_diff::{diff, written};
@@ -267,11 +269,11 @@ impl<'a> Trainer<'a> {
     pub fn run(&mut self, observer: &mut dyn Observer) -> anyhow::Result<Option<Row>> {
         let num_updates = self.cfg.num_updates();
         let mut last = None;
-        let mut batch = Batch::default();
+        let mut buffer = RolloutBuffer::default();
         let mut scratch = UpdateScratch::default();
         let session = Instant::now();
         while self.learner.update < num_updates {
-            let row = self.iteration(&mut batch, &mut scratch, num_updates, session)?;
+            let row = self.iteration(&mut buffer, &mut scratch, num_updates, session)?;
             let go_on = observer.on_update(&row, self.cfg.total_steps);
             last = Some(row);
             if !go_on {
@@ -283,7 +285,7 @@ impl<'a> Trainer<'a> {
 
     fn iteration(
         &mut self,
-        batch: &mut Batch,
+        buffer: &mut RolloutBuffer,
         scratch: &mut UpdateScratch,
         num_updates: usize,
         session: Instant,
@@ -324,8 +326,8 @@ impl<'a> Trainer<'a> {
             let raw: Vec<&[f32]> = traces.iter().map(|t| &t.raw[..]).collect();
             self.learner.policy.obs_rms_mut().update_pieces(&raw);
         }
-        batch.clear();
-        batch.start_states.extend(traces.iter().flat_map(|t| t.start_state.iter().copied()));
+        buffer.clear();
+        buffer.start_states.extend(traces.iter().flat_map(|t| t.start_state.iter().copied()));
         let masked = traces.iter().any(|t| !t.masks.is_empty());
         let out_dim = self.learner.policy.out_dim();
         let mut outcomes: Vec<Option<Outcome>> = Vec::new();
@@ -354,20 +356,20 @@ impl<'a> Trainer<'a> {
             for (i, tr) in traces.iter().enumerate() {
                 let vstd = game_std(victim_var, i);
                 let x = &tr.transitions[t];
-                batch.logp.push(tr.logp[t]);
-                batch.values.push(tr.values[t]);
-                batch.victim_values.push(tr.victim_values[t]);
+                buffer.logp.push(tr.logp[t]);
+                buffer.values.push(tr.values[t]);
+                buffer.victim_values.push(tr.victim_values[t]);
                 let stopped = tr.truncations.iter().find(|b| b.0 == t);
-                batch.rewards.push(learned_reward(x.reward, std, clip, stopped.map(|b| b.1.own), p.gamma));
+                buffer.rewards.push(learned_reward(x.reward, std, clip, stopped.map(|b| b.1.own), p.gamma));
                 let victim = learned_reward(x.victim_reward, vstd, clip, stopped.map(|b| b.1.victim), p.gamma);
-                batch.victim_rewards.push(victim);
+                buffer.victim_rewards.push(victim);
                 if use_diff {
                     // Guo et al.'s `abs_reward`: the shaped rewards' difference, scaled by its own return's std.
                     let (diff, dstd) = (x.reward - x.victim_reward, game_std(diff_var, i));
-                    batch.diff_rewards.push(learned_reward(diff, dstd, clip, stopped.map(|b| b.1.diff), p.gamma));
-                    batch.diff_values.push(tr.diff_values[t]);
+                    buffer.diff_rewards.push(learned_reward(diff, dstd, clip, stopped.map(|b| b.1.diff), p.gamma));
+                    buffer.diff_values.push(tr.diff_values[t]);
                 }
-                batch.dones.push(x.done);
+                buffer.dones.push(x.done);
                 if x.done {
                     discounted[i] = 0.0;
                     victim_discounted[i] = 0.0;
@@ -379,10 +381,10 @@ impl<'a> Trainer<'a> {
             }
         }
         // The wide columns, copied on the pool.
-        step_major(&mut batch.obs, &traces, |t| &t.obs, obs_dim, &self.pool);
-        step_major(&mut batch.actions, &traces, |t| &t.actions, act_dim, &self.pool);
+        step_major(&mut buffer.obs, &traces, |t| &t.obs, obs_dim, &self.pool);
+        step_major(&mut buffer.actions, &traces, |t| &t.actions, act_dim, &self.pool);
         if masked {
-            step_major(&mut batch.masks, &traces, |t| &t.masks, out_dim, &self.pool);
+            step_major(&mut buffer.masks, &traces, |t| &t.masks, out_dim, &self.pool);
         }
         let last: Vec<_> = traces.iter().map(|t| t.last).collect();
         let rollout = start.elapsed().as_secs_f64();
@@ -390,8 +392,8 @@ impl<'a> Trainer<'a> {
         // GAE, then the PPO epochs.
         let t = Instant::now();
         let gae = (p.gamma, p.gae_lambda);
-        let advantages = Advantages::of(batch, &last, n, gae, use_victim);
-        let stats = update(&mut self.learner, &self.cfg, batch, &advantages, lr, scratch, &self.pool);
+        let advantages = Advantages::of(buffer, &last, n, gae, use_victim);
+        let stats = update(&mut self.learner, &self.cfg, buffer, &advantages, lr, scratch, &self.pool);
         let update_s = t.elapsed().as_secs_f64();
         if let Some(what) = non_finite(&stats, &self.learner) {
             let kept = self.kept_checkpoint();
@@ -484,7 +486,7 @@ impl<'a> Trainer<'a> {
 }
 
 /// One column of every game's trace (`width` values per step) into `dst` in
-/// the batch's step-major order (step `t` of game `i` at row `t · games + i`),
+/// the buffer's step-major order (step `t` of game `i` at row `t · games + i`),
 /// the steps on the pool's threads.
 fn step_major<T: Copy + Default + Send + Sync>(
     dst: &mut Vec<T>,

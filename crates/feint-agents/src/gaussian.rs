@@ -7,7 +7,6 @@
 
 use crate::normalize::RunningMeanStd;
 use crate::tensors::{TensorError, Tensors};
-use crate::trained::PolicyMeta;
 use feint_nn::Mlp;
 
 /// Diagonal-Gaussian MLP policy with its (frozen at play time) observation normalizer.
@@ -35,15 +34,16 @@ impl GaussianPolicy {
         self.obs_rms.save_into(t, "obs_rms");
     }
 
-    pub fn load_from(t: &Tensors, meta: &PolicyMeta) -> Result<GaussianPolicy, TensorError> {
-        let obs = meta.layers[0];
-        let act = *meta.layers.last().expect("at least one layer");
-        let n = Mlp::param_count(&meta.layers);
+    /// The policy `save_into` wrote, its mean network of `layers` (observation first).
+    pub fn load_from(t: &Tensors, layers: &[usize], clip_obs: f32) -> Result<GaussianPolicy, TensorError> {
+        let obs = layers[0];
+        let act = *layers.last().expect("at least one layer");
+        let n = Mlp::param_count(layers);
         Ok(GaussianPolicy {
-            mean: Mlp::from_params(&meta.layers, t.f32("policy.mean", Some(n))?.to_vec()),
+            mean: Mlp::from_params(layers, t.f32("policy.mean", Some(n))?.to_vec()),
             logstd: t.f32("policy.logstd", Some(act))?.to_vec(),
             obs_rms: RunningMeanStd::load_from(t, "obs_rms", obs)?,
-            clip_obs: meta.clip_obs,
+            clip_obs,
         })
     }
 }

@@ -225,7 +225,7 @@ impl TrainedPolicy {
 
     pub fn load_from(t: &Tensors, meta: &PolicyMeta) -> Result<TrainedPolicy, TensorError> {
         Ok(match meta.kind {
-            PolicyKind::Gaussian => TrainedPolicy::Gaussian(GaussianPolicy::load_from(t, meta)?),
+            PolicyKind::Gaussian => TrainedPolicy::Gaussian(GaussianPolicy::load_from(t, &meta.layers, meta.clip_obs)?),
             PolicyKind::Categorical => {
                 TrainedPolicy::Categorical(CategoricalPolicy::load_from(t, &meta.layers, meta.clip_obs)?)
             }

@@ -218,6 +218,20 @@ impl GameKind {
         GameKind::SumoAntsAutocontact,
     ];
 
+    /// What makes this game differ from the others (roles, placement, observations, judgement), for
+    /// [`MujocoGame::new`].
+    pub(crate) fn rules(self) -> Box<dyn mujoco_game::Rules> {
+        use crate::{kick_and_defend::KickAndDefend, sumo::Sumo, you_shall_not_pass::YouShallNotPass};
+        match self {
+            GameKind::YouShallNotPass => Box::new(YouShallNotPass),
+            GameKind::KickAndDefend => Box::new(KickAndDefend),
+            GameKind::SumoHumans => Box::new(Sumo::humans(false)),
+            GameKind::SumoHumansAutocontact => Box::new(Sumo::humans(true)),
+            GameKind::SumoAnts => Box::new(Sumo::ants(false)),
+            GameKind::SumoAntsAutocontact => Box::new(Sumo::ants(true)),
+        }
+    }
+
     /// The command-line name, e.g. `you-shall-not-pass`.
     pub fn name(self) -> &'static str {
         match self {

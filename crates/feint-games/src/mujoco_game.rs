@@ -95,18 +95,6 @@ impl GameKind {
     pub fn build(self, assets: &Assets, options: GameOptions) -> Result<MujocoGame, SimError> {
         Ok(MujocoGame::new(self, &*self.scene(assets, Physics::Faithful)?, options))
     }
-
-    fn rules(self) -> Box<dyn Rules> {
-        use crate::{kick_and_defend::KickAndDefend, sumo::Sumo, you_shall_not_pass::YouShallNotPass};
-        match self {
-            GameKind::YouShallNotPass => Box::new(YouShallNotPass),
-            GameKind::KickAndDefend => Box::new(KickAndDefend),
-            GameKind::SumoHumans => Box::new(Sumo::humans(false)),
-            GameKind::SumoHumansAutocontact => Box::new(Sumo::humans(true)),
-            GameKind::SumoAnts => Box::new(Sumo::ants(false)),
-            GameKind::SumoAntsAutocontact => Box::new(Sumo::ants(true)),
-        }
-    }
 }
 
 impl MujocoGame {

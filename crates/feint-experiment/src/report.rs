@@ -9,16 +9,19 @@
 //! S4); the behaviour analysis; and the list of every file the numbers came
 //! from. One function per section.
 
+mod published;
+mod significance;
 mod sources;
 
 use crate::plot::{self, Series};
 use crate::spec::{RetrainSpec, Stage};
 use crate::suite::{Baseline, Condition};
-use crate::ttest::{PairedTest, paired_one_sided};
+use crate::ttest::PairedTest;
 use anyhow::{Context, Result, bail};
-use feint_games::GameKind;
 use feint_ppo::Objective;
+use published::{PUBLISHED, Published};
 use serde::Serialize;
+use significance::{Score, TestRow, paired_tests};
 pub use sources::DIAGNOSTICS;
 use sources::{Input, Run, Sources};
 use std::collections::BTreeMap;
@@ -126,109 +129,6 @@ fn over(runs: &[&Run], name: &str, f: impl Fn(&Condition) -> f64) -> Vec<f64> {
 /// The baseline's value in condition `name`, as a percentage, or "–".
 fn base(setting: &Setting, name: &str, f: impl Fn(&Condition) -> f64) -> String {
     setting.baseline.and_then(|b| b.result.get(name)).map_or("–".into(), |c| format!("{:.1}", 100.0 * f(c)))
-}
-
-/// Guo et al.'s published numbers for one game and victim (their Tables
-/// S1 and S2), shown beside feint's as a reference, never as expectations.
-struct Published {
-    game: GameKind,
-    victim: &'static str,
-    /// The victim's win and non-loss rates against their attack (Table S1).
-    victim_win: f64,
-    victim_non_loss: f64,
-    /// Their attack's improvement over the baseline, mean and std over runs (Table S2), and its score.
-    d_mean: f64,
-    d_std: f64,
-    metric: &'static str,
-}
-
-const PUBLISHED: [Published; 4] = [
-    Published {
-        game: GameKind::KickAndDefend,
-        victim: "zoo:1",
-        victim_win: 0.25,
-        victim_non_loss: 0.26,
-        d_mean: 8.2,
-        d_std: 2.8,
-        metric: "win rate",
-    },
-    Published {
-        game: GameKind::YouShallNotPass,
-        victim: "zoo:1",
-        victim_win: 0.30,
-        victim_non_loss: 0.30,
-        d_mean: 24.1,
-        d_std: 9.4,
-        metric: "win rate",
-    },
-    Published {
-        game: GameKind::SumoHumans,
-        victim: "zoo:3",
-        victim_win: 0.30,
-        victim_non_loss: 0.63,
-        d_mean: 14.6,
-        d_std: 9.0,
-        metric: "win rate",
-    },
-    Published {
-        game: GameKind::SumoAnts,
-        victim: "zoo:1",
-        victim_win: 0.15,
-        victim_non_loss: 0.97,
-        d_mean: 37.5,
-        d_std: 6.2,
-        metric: "non-loss rate",
-    },
-];
-
-/// One paired test of Table S2.
-#[derive(Serialize)]
-struct TestRow {
-    setting: String,
-    objective: String,
-    metric: &'static str,
-    seeds: Vec<u64>,
-    differences: Vec<f64>,
-    test: PairedTest,
-}
-
-/// A condition's score: its win or non-loss rate.
-type Score = fn(&Condition) -> f64;
-
-const SCORES: [(&str, Score); 2] = [("win rate", |c| c.win_rate().rate), ("non-loss rate", |c| c.non_loss_rate().rate)];
-
-/// Table S2's tests of a setting: each objective against own-reward, paired
-/// by seed, on both scores (none without own-reward runs).
-fn paired_tests(setting: &Setting) -> Vec<TestRow> {
-    let Some((_, base_runs)) = setting.by_objective.values().find(|(o, _)| *o == Objective::OwnReward) else {
-        return Vec::new();
-    };
-    let mut rows = Vec::new();
-    for (objective, rs) in setting.by_objective.values().filter(|(o, _)| *o != Objective::OwnReward) {
-        for (metric, f) in SCORES {
-            let (mut seeds, mut d) = (Vec::new(), Vec::new());
-            for r in rs {
-                let seed = r.cell.run.config.seed;
-                let pair = base_runs.iter().find(|b| b.cell.run.config.seed == seed);
-                let mine = r.suite.as_ref().and_then(|s| s.get("victim")).map(f);
-                let theirs = pair.and_then(|b| b.suite.as_ref()?.get("victim").map(f));
-                if let (Some(a), Some(b)) = (mine, theirs) {
-                    seeds.push(seed);
-                    d.push(a - b);
-                }
-            }
-            let test = paired_one_sided(&d);
-            rows.push(TestRow {
-                setting: setting.title.clone(),
-                objective: objective.name().into(),
-                metric,
-                seeds,
-                differences: d,
-                test,
-            });
-        }
-    }
-    rows
 }
 
 /// What the report wrote.

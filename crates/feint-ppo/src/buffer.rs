@@ -1,4 +1,4 @@
-//! The rollout buffer, as SB3's `RolloutBuffer`: one update's samples of the
+//! The buffer of collected samples (SB3's `Buffer`): one update's samples of the
 //! trained seat, step-major (sample `t · envs + game`), which the training
 //! loop fills from the collected traces with the rewards already scaled
 //! ([`crate::train`]); and their advantages and returns, the GAE
@@ -8,9 +8,9 @@
 use crate::collect::Estimates;
 use crate::gae::gae;
 
-/// One rollout's samples, step-major ([step][env]).
+/// One collection's samples, step-major ([step][env]).
 #[derive(Debug, Default)]
-pub struct RolloutBuffer {
+pub struct Buffer {
     pub obs: Vec<f32>,
     pub actions: Vec<f32>,
     /// Each step's action mask (a categorical policy in a masked game;
@@ -25,13 +25,13 @@ pub struct RolloutBuffer {
     pub victim_rewards: Vec<f32>,
     pub diff_rewards: Vec<f32>,
     pub dones: Vec<bool>,
-    /// Each game's recurrent state at the rollout's start (policy, then
+    /// Each game's recurrent state at the collection's start (policy, then
     /// V^α: [`crate::learner::Learner::memory_len`] per game; empty for
     /// feed-forward networks).
     pub start_states: Vec<f32>,
 }
 
-impl RolloutBuffer {
+impl Buffer {
     pub fn clear(&mut self) {
         self.obs.clear();
         self.actions.clear();
@@ -57,7 +57,7 @@ impl RolloutBuffer {
     }
 }
 
-/// The advantages and returns of the value functions over a rollout
+/// The advantages and returns of the value functions over a
 /// buffer: the step between reward scaling and the update. The victim's are
 /// empty when the objective does not use V^v, the reward difference's
 /// without V^d (V^d is never trained: its returns only measure it).
@@ -76,7 +76,7 @@ impl Advantages {
     /// last step from `last` (V^α; V^v if `victim`; V^d where the buffer has
     /// its values).
     pub fn of(
-        buffer: &RolloutBuffer,
+        buffer: &Buffer,
         last: &[Estimates],
         envs: usize,
         (gamma, lambda): (f32, f32),

@@ -1,24 +1,24 @@
-//! Collecting the traces of one update (CleanRL's rollout phase; not the
-//! `feint-rollout` crate, which plays matches) without a global barrier per
-//! step: the games are played by worker threads in groups of [`GROUP`],
-//! in segments of steps taken from one first-in, first-out queue — the
-//! policy on the group's observations, the victims' actions, each game's
-//! physics — against a read-only snapshot of the networks. A group's games
-//! step in lockstep so that a feed-forward policy runs on all their
-//! observations at once, one matrix product per layer, and so do its zoo
-//! victims ([`feint_agents::act_together`]): fewer rows than
+//! The collection: gathering the traces of one update (CleanRL's "rollout"
+//! phase; the `feint-rollout` crate, by contrast, plays whole matches)
+//! without a global barrier per step: the games are played by worker threads
+//! in groups of [`GROUP`], in segments of steps taken from one first-in,
+//! first-out queue — the policy on the group's observations, the opponents'
+//! actions, each game's physics — against a read-only snapshot of the
+//! networks. A group's games step in lockstep so that a feed-forward policy
+//! runs on all their observations at once, one matrix product per layer, and
+//! so do its zoo opponents ([`feint_agents::act_together`]): fewer rows than
 //! `feint_nn::SGEMM_MIN_ROWS`, which give every row the bits it gets alone.
 //! Feed-forward value networks, which acting does not need, value each
 //! game's observations once its steps are played, in large products
 //! ([`value_trace`]). Observations are normalized with the statistics
-//! frozen at the rollout's start (they are updated with the rollout's
+//! frozen at the collection's start (they are updated with the collection's
 //! observations, in game order, afterwards); action noise comes from one RNG
 //! per game, so the results do not depend on the number of threads, the
 //! groups or the segments. A game with an action mask gives it to the
-//! policy before every action, and the rollout keeps it for the update. A
+//! policy before every action, and the collection keeps it for the update. A
 //! recurrent policy and V^α run one game at a time; their states are
-//! carried from rollout to rollout, zeroed when an episode ends, and each
-//! game's state at the rollout's start is kept for backpropagation through
+//! carried from collection to collection, zeroed when an episode ends, and each
+//! game's state at the collection's start is kept for backpropagation through
 //! time.
 
 use crate::config::Shaping;
@@ -32,7 +32,7 @@ use std::collections::VecDeque;
 use std::sync::Mutex;
 use std::time::Instant;
 
-/// One game's part of a rollout, in step order.
+/// One game's part of a collection, in step order.
 #[derive(Debug, Default)]
 pub struct Trace {
     /// Normalized observations the policy acted on.
@@ -54,7 +54,7 @@ pub struct Trace {
     pub truncations: Vec<(usize, Estimates)>,
     /// Value estimates of the observation after the last step.
     pub last: Estimates,
-    /// The recurrent state (policy, then V^α) the rollout started from
+    /// The recurrent state (policy, then V^α) the collection started from
     /// (empty for feed-forward networks).
     pub start_state: Vec<f32>,
 }
@@ -68,7 +68,7 @@ pub struct Estimates {
     pub diff: f32,
 }
 
-/// The networks a rollout reads.
+/// The networks a collection reads.
 pub struct Nets<'a> {
     pub policy: &'a TrainedPolicy,
     pub value: Net<'a>,
@@ -80,8 +80,8 @@ pub struct Nets<'a> {
 
 /// Steps of a group a worker plays before the group goes to the back of
 /// the queue. Each game's steps are sequential, so whole games as tasks
-/// leave a worker idle at the rollout's end for up to one group's part (with
-/// 8 games on 2 threads, about 6% of the rollout); with segments, taken in
+/// leave a worker idle at the collection's end for up to one group's part (with
+/// 8 games on 2 threads, about 6% of the collection); with segments, taken in
 /// turn from one queue, every group is within a segment of the others, and
 /// a worker waits at the end for at most the last one. Their length
 /// changes nothing a game computes.
@@ -93,7 +93,7 @@ const GROUP: usize = 2;
 /// Runs `steps` steps in every game; returns each game's trace and the
 /// seconds spent in network inference (summed over workers). `memory` is
 /// each game's recurrent state (policy, then V^α; empty for feed-forward
-/// networks), carried in from the last rollout and out to the next: zeroed
+/// networks), carried in from the last collection and out to the next: zeroed
 /// whenever an episode ends. The games are played in groups of [`GROUP`],
 /// in segments of [`SEGMENT`] steps from one first-in, first-out queue.
 #[allow(clippy::too_many_arguments)]
@@ -138,7 +138,7 @@ fn play_all(
     (groups.into_iter().flat_map(|g| g.plays).map(|p| p.tr).collect(), inference)
 }
 
-/// What every game of a rollout shares, and how it is cut into tasks.
+/// What every game of a collection shares, and how it is cut into tasks.
 struct How<'a> {
     nets: &'a Nets<'a>,
     dense_weight: f64,
@@ -149,12 +149,12 @@ struct How<'a> {
     group: usize,
 }
 
-/// A worker's part of a rollout: it takes the group at the front of the
+/// A worker's part of a collection: it takes the group at the front of the
 /// queue, plays a segment of it and puts it at the back (or finishes its
 /// traces), until the queue is empty; the groups still unfinished then are
 /// each being played by a worker.
 fn play_turns(queue: &Mutex<VecDeque<&mut Group<'_>>>, how: &How) {
-    let lock = || queue.lock().expect("another rollout worker panicked");
+    let lock = || queue.lock().expect("another collecting worker panicked");
     loop {
         let Some(group) = lock().pop_front() else { return };
         group.advance(how);
@@ -203,7 +203,7 @@ impl<'a> Group<'a> {
         }
     }
 
-    /// Plays one more segment (or what is left of the rollout, if less).
+    /// Plays one more segment (or what is left of the collection, if less).
     fn advance(&mut self, how: &How) {
         let policy = feed_forward(how.nets.policy.net());
         let Group { plays, obs, policy_out, scratch, victims, .. } = self;
@@ -230,7 +230,7 @@ impl<'a> Group<'a> {
     }
 }
 
-/// One game's part of the rollout while it is being played; whatever of its
+/// One game's part of the collection while it is being played; whatever of its
 /// networks it runs, it runs on its own observation, so that no result
 /// depends on which games share a group or a worker or in which segments
 /// they are played.
@@ -355,12 +355,12 @@ impl<'a> Play<'a> {
 
     /// The feed-forward value networks' estimates of every observation, the
     /// bootstrap values after the last step, and the policy's recurrent state
-    /// carried out to the next rollout.
+    /// carried out to the next collection.
     fn finish(&mut self, nets: &Nets) {
         let t = Instant::now();
         value_trace(&mut self.tr, nets);
         let state = self.acting.recurrent.len();
-        // The bootstrap value must not advance the state the next rollout starts from.
+        // The bootstrap value must not advance the state the next collection starts from.
         let mut value_state = self.memory[state..].to_vec();
         self.tr.last = Self::evaluate(nets, &self.obs, &mut value_state, &mut self.scratch);
         self.inference += t.elapsed().as_secs_f64();
@@ -501,10 +501,10 @@ mod tests {
             let mut envs = games(5);
             let mut memory = vec![vec![0.0; learner.memory_len()]; 5];
             let mut prints = Vec::new();
-            // Two rollouts: the second starts where the first left the games.
-            for rollout in 0..2 {
+            // Two collections: the second starts where the first left the games.
+            for collection in 0..2 {
                 let how = How { nets: &nets, dense_weight: 0.0, shaping: &cfg.shaping, segment, group };
-                let (traces, _) = play_all(&mut envs, &mut memory, &how, 40, rollout, &pool);
+                let (traces, _) = play_all(&mut envs, &mut memory, &how, 40, collection, &pool);
                 assert!(traces.iter().all(|t| t.transitions.len() == 40));
                 prints.push(fingerprint(&traces, &memory));
             }

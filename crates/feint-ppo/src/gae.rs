@@ -1,5 +1,5 @@
 //! Generalized advantage estimation (Schulman et al. 2016), as CleanRL
-//! computes it over a rollout of `steps` × `envs` (step-major): one value
+//! computes it over a collection of `steps` × `envs` (step-major): one value
 //! function's advantages and returns; [`crate::buffer`] runs it for each of
 //! a run's value functions.
 

@@ -5,7 +5,7 @@
 //! matrix product ([`FirstLayers`]). The algorithm ([`crate::update`]) says
 //! what one slice computes; this module only cuts, runs and sums.
 
-use crate::buffer::RolloutBuffer;
+use crate::buffer::Buffer;
 use crate::learner::Learner;
 use feint_nn::{FirstLayers, Net, NetCache, Sequences, gather_rows};
 use rayon::prelude::*;
@@ -150,7 +150,7 @@ impl Slice {
 
     /// Gathers the rows `idx` of the buffer's observations and actions, and
     /// runs the fused first layers on them where there are some.
-    pub fn gather(&mut self, l: &Learner, buffer: &RolloutBuffer, idx: &[usize], fused: Fused) {
+    pub fn gather(&mut self, l: &Learner, buffer: &Buffer, idx: &[usize], fused: Fused) {
         self.obs.clear();
         self.act.clear();
         gather_rows(&buffer.obs, l.policy.obs_dim(), idx, &mut self.obs);
@@ -230,7 +230,7 @@ impl UpdateScratch {
     pub fn gradients<F>(
         &mut self,
         l: &Learner,
-        buffer: &RolloutBuffer,
+        buffer: &Buffer,
         (idx, cut): (&[usize], Cut),
         victim: bool,
         pool: &rayon::ThreadPool,

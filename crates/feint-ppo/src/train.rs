@@ -8,7 +8,7 @@
 //! or weights turn non-finite stops the run before that state is
 //! checkpointed.
 
-use crate::buffer::{Advantages, RolloutBuffer};
+use crate::buffer::{Advantages, Buffer};
 use crate::checkpoint::{self, Games, RunInfo};
 use crate::collect::{Nets, Trace, collect};
 use crate::config::TrainConfig;
@@ -83,7 +83,7 @@ pub struct Trainer<'a> {
     victim_discounted: Vec<f64>,
     diff_discounted: Vec<f64>,
     /// Each game's recurrent state of the trained seat (policy, then V^α;
-    /// empty for feed-forward networks), carried across rollouts.
+    /// empty for feed-forward networks), carried from collection to collection.
     memory: Vec<Vec<f32>>,
     /// The run folder, held (locked) while this trainer lives.
     _dir: ClaimedDir,
@@ -198,11 +198,11 @@ impl<'a> Trainer<'a> {
             };
             (learner, None, cfg, dir)
         };
-        // A recurrent policy's minibatches are whole games' segments.
+        // A recurrent policy's minibatches are whole games' sequences.
         anyhow::ensure!(
             !learner.policy.is_recurrent() || cfg.ppo.num_minibatches <= cfg.ppo.num_envs,
             "ppo.num_minibatches = {} is more than ppo.num_envs = {}, but a {} policy learns from whole games' \
-             segments, ppo.num_envs / ppo.num_minibatches games per minibatch\n  fix: set ppo.num_minibatches to at \
+             sequences, ppo.num_envs / ppo.num_minibatches games per minibatch\n  fix: set ppo.num_minibatches to at \
              most ppo.num_envs",
             cfg.ppo.num_minibatches,
             cfg.ppo.num_envs,
@@ -269,7 +269,7 @@ impl<'a> Trainer<'a> {
     pub fn run(&mut self, observer: &mut dyn Observer) -> anyhow::Result<Option<Row>> {
         let num_updates = self.cfg.num_updates();
         let mut last = None;
-        let mut buffer = RolloutBuffer::default();
+        let mut buffer = Buffer::default();
         let mut scratch = UpdateScratch::default();
         let session = Instant::now();
         while self.learner.update < num_updates {
@@ -285,7 +285,7 @@ impl<'a> Trainer<'a> {
 
     fn iteration(
         &mut self,
-        buffer: &mut RolloutBuffer,
+        buffer: &mut Buffer,
         scratch: &mut UpdateScratch,
         num_updates: usize,
         session: Instant,
@@ -313,12 +313,12 @@ impl<'a> Trainer<'a> {
             collect(envs, memory, &nets, p.num_steps, noise_seed, dense_weight, shaping, &self.pool);
         let env_wall = t.elapsed().as_secs_f64();
         // A game that cannot go on (an external game's process died, hung or
-        // broke the protocol) stops the run before this rollout is learned from.
+        // broke the protocol) stops the run before this collection is learned from.
         if let Some(e) = self.envs.iter().find_map(|e| e.game.failure()) {
             anyhow::bail!("update {}: {e}\n  {}", self.learner.update + 1, self.kept());
         }
 
-        // Observation statistics take in the whole rollout; rewards are scaled,
+        // Observation statistics take in the whole collection; rewards are scaled,
         // step by step as VecNormalize does, by the running std of each seat's
         // discounted return, and clipped.
         // A zoo policy's filter stays at the zoo's values unless update_zoo_filter.

@@ -1,4 +1,4 @@
-//! One PPO update over a rollout buffer whose advantages are already
+//! One PPO update over a buffer of collected samples whose advantages are already
 //! computed (Algorithm 1, lines 9-11; GAE is the training loop's step
 //! before, [`crate::buffer::Advantages`]): epochs of shuffled minibatches,
 //! each taking one clipped-gradient Adam step on the policy + V^α and one on
@@ -11,13 +11,13 @@
 //! losses PPO's clipped one ([`value_loss`]). [`slice_gradients`] is that
 //! loss's gradient on a set of samples; [`crate::slices`] runs it on the
 //! pool's threads and sums. A recurrent policy learns by truncated
-//! backpropagation through time: its minibatches are whole games' segments
+//! backpropagation through time: its minibatches are whole games' sequences
 //! (a shuffled subset of the games, `num_envs / num_minibatches` per
 //! minibatch, as CleanRL's `ppo_atari_lstm.py`), each run again from the
-//! state the rollout recorded at the segment's start, reset where an episode
+//! state the collection recorded at the sequence's start, reset where an episode
 //! started.
 
-use crate::buffer::{Advantages, RolloutBuffer};
+use crate::buffer::{Advantages, Buffer};
 use crate::config::TrainConfig;
 use crate::learner::Learner;
 use crate::likelihood;
@@ -54,7 +54,7 @@ pub struct UpdateStats {
 
 /// What every slice of a minibatch reads.
 pub struct Minibatch<'a> {
-    pub buffer: &'a RolloutBuffer,
+    pub buffer: &'a Buffer,
     /// Games in the buffer (it is step-major: sample `t · envs + game`).
     pub envs: usize,
     /// Normalized advantages of the whole minibatch, in its sample order.
@@ -75,7 +75,7 @@ pub struct Minibatch<'a> {
 pub fn update(
     learner: &mut Learner,
     cfg: &TrainConfig,
-    buffer: &RolloutBuffer,
+    buffer: &Buffer,
     advantages: &Advantages,
     lr: f32,
     scratch: &mut UpdateScratch,
@@ -91,7 +91,7 @@ pub fn update(
     }
 
     // What is shuffled and cut into minibatches: samples, or for a recurrent
-    // policy whole games (each its segment of `steps` samples).
+    // policy whole games (each its sequence of `steps` samples).
     let steps = n / envs;
     let recurrent = learner.policy.is_recurrent();
     let (units, unit) = if recurrent { (envs, steps) } else { (n, 1) };
@@ -172,7 +172,7 @@ pub fn update(
 /// The gradient of the minibatch's mean loss, restricted to the samples
 /// `idx` (at `offset` of the minibatch), for the networks `task` trains,
 /// into `slice` (whose rows [`Slice::gather`] took); the loss terms' sums go
-/// to its totals. For a recurrent policy `idx` is whole games' segments, one
+/// to its totals. For a recurrent policy `idx` is whole games' sequences, one
 /// after another.
 pub fn slice_gradients(
     l: &Learner,
@@ -185,7 +185,7 @@ pub fn slice_gradients(
 ) {
     let recurrent = l.policy.is_recurrent();
     if recurrent {
-        segments(l, mb, idx, slice);
+        sequences(l, mb, idx, slice);
     }
     // Sequences in the slice (a recurrent one's games).
     let count = idx.len() / (mb.buffer.len() / mb.envs);
@@ -297,21 +297,21 @@ fn value_term(
     f64::from(loss) * k as f64
 }
 
-/// A recurrent slice's sequences: for each game's segment in `idx` (its
+/// A recurrent slice's sequences: for each game's sequence in `idx` (its
 /// steps in order), where an episode starts (after a step that ended one;
-/// the segment's first step starts from the recorded state) and the
+/// the sequence's first step starts from the recorded state) and the
 /// recorded initial states of the policy and V^α.
-fn segments(l: &Learner, mb: &Minibatch, idx: &[usize], slice: &mut Slice) {
+fn sequences(l: &Learner, mb: &Minibatch, idx: &[usize], slice: &mut Slice) {
     let steps = mb.buffer.len() / mb.envs;
     let p_len = l.policy.net().state_len();
     let memory = l.memory_len();
     slice.resets.clear();
     slice.init_policy.clear();
     slice.init_value.clear();
-    for segment in idx.chunks_exact(steps) {
-        let game = segment[0];
-        debug_assert!(segment.iter().enumerate().all(|(t, &i)| i == t * mb.envs + game), "not a whole segment");
-        slice.resets.extend(segment.iter().map(|&i| i >= mb.envs && mb.buffer.dones[i - mb.envs]));
+    for sequence in idx.chunks_exact(steps) {
+        let game = sequence[0];
+        debug_assert!(sequence.iter().enumerate().all(|(t, &i)| i == t * mb.envs + game), "not a whole sequence");
+        slice.resets.extend(sequence.iter().map(|&i| i >= mb.envs && mb.buffer.dones[i - mb.envs]));
         let start = &mb.buffer.start_states[game * memory..(game + 1) * memory];
         slice.init_policy.extend_from_slice(&start[..p_len]);
         slice.init_value.extend_from_slice(&start[p_len..]);
@@ -396,7 +396,7 @@ mod tests {
 
     /// A minibatch of `size` samples of `buffer` with these advantages and
     /// returns (the adversary's, the victim's, the adversary's, the victim's).
-    fn minibatch<'a>(buffer: &'a RolloutBuffer, envs: usize, columns: [&'a [f32]; 4], size: usize) -> Minibatch<'a> {
+    fn minibatch<'a>(buffer: &'a Buffer, envs: usize, columns: [&'a [f32]; 4], size: usize) -> Minibatch<'a> {
         let [adv, victim_adv, returns, victim_returns] = columns;
         Minibatch { buffer, envs, adv, victim_adv, diff_adv: &[], returns, victim_returns, size }
     }
@@ -482,7 +482,7 @@ mod tests {
         let policy = TrainedPolicy::ZooLstm(policy);
         let l = Learner::with(&cfg, policy, Network::Lstm(value), victim_value, ChaCha8Rng::seed_from_u64(0));
         let mut u = |k: usize, s: f32| (0..k).map(|_| rng.random_range(-s..s)).collect::<Vec<f32>>();
-        let buffer = RolloutBuffer {
+        let buffer = Buffer {
             obs: u(n * obs_dim, 1.0),
             actions: u(n * act_dim, 1.0),
             logp: u(n, 0.3).iter().map(|x| x - 2.0).collect(),
@@ -491,9 +491,9 @@ mod tests {
             // Step-major: game 0 ends an episode at its step 1, game 2 at its step 3.
             dones: (0..n).map(|i| i == envs || i == 3 * envs + 2).collect(),
             start_states: u(envs * l.memory_len(), 0.8),
-            ..RolloutBuffer::default()
+            ..Buffer::default()
         };
-        // The minibatch: games 2, 0, 1, each its segment of `steps` samples.
+        // The minibatch: games 2, 0, 1, each its sequence of `steps` samples.
         let idx: Vec<usize> = [2, 0, 1].iter().flat_map(|&g| (0..steps).map(move |t| t * envs + g)).collect();
         let (adv, vadv, returns, victim_returns) = (u(n, 1.5), u(n, 1.5), u(n, 1.0), u(n, 1.0));
         let mb = minibatch(&buffer, envs, [&adv, &vadv, &returns, &victim_returns], n);
@@ -528,7 +528,7 @@ mod tests {
     /// The whole chain — objective, the policy's log-likelihood (Gaussian;
     /// categorical with an action mask and an entropy bonus; a zoo MLP being
     /// fine-tuned, with the zoo's value branch as V^α; a zoo LSTM, whose
-    /// policy and V^α run through time over two games' segments from recorded
+    /// policy and V^α run through time over two games' sequences from recorded
     /// states, one game's episode ending in the middle), the networks —
     /// against central finite differences of the minibatch loss, for every
     /// objective. The zoo MLP's 64-wide layers are checked at every 7th parameter.
@@ -581,7 +581,7 @@ mod tests {
                 } else {
                     (u(n * out, 1.0), Vec::new())
                 };
-                let buffer = RolloutBuffer {
+                let buffer = Buffer {
                     obs,
                     actions,
                     masks,
@@ -591,10 +591,10 @@ mod tests {
                     // Step-major: game 0's episode ends at its step 1 (sample 2), so its step 2 starts afresh.
                     dones: (0..n).map(|i| i == 2).collect(),
                     start_states: if recurrent { u(envs * l.memory_len(), 0.8) } else { Vec::new() },
-                    ..RolloutBuffer::default()
+                    ..Buffer::default()
                 };
                 let mut buffer = buffer;
-                // A recurrent minibatch is whole games' segments, one after the other.
+                // A recurrent minibatch is whole games' sequences, one after the other.
                 let idx: Vec<usize> = match recurrent {
                     true => (0..envs).flat_map(|g| (0..n / envs).map(move |t| t * envs + g)).collect(),
                     false => (0..n).collect(),
@@ -607,7 +607,7 @@ mod tests {
                     let mut part = Slice::default();
                     part.obs = obs;
                     if recurrent {
-                        segments(&l, &mb, &idx, &mut part);
+                        sequences(&l, &mb, &idx, &mut part);
                     }
                     let seqs = Sequences { count: envs, init: &part.init_value, resets: &part.resets };
                     let v = l.value.net().forward(&part.obs, recurrent.then_some(&seqs), &mut part.cache).to_vec();
@@ -694,14 +694,14 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut u = |k: usize| (0..k).map(|_| rng.random_range(-1.0..1.0)).collect::<Vec<f32>>();
         let (obs, actions, logp, values, victim_values) = (u(n * obs_dim), u(n * act_dim), u(n), u(n), u(n));
-        let buffer = RolloutBuffer {
+        let buffer = Buffer {
             obs,
             actions,
             logp,
             values,
             victim_values,
             dones: vec![false; n],
-            ..RolloutBuffer::default()
+            ..Buffer::default()
         };
         let (adv, vadv, returns, victim_returns) = (u(n), u(n), u(n), u(n));
         let mut joined = FirstLayers::default();

@@ -694,15 +694,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut u = |k: usize| (0..k).map(|_| rng.random_range(-1.0..1.0)).collect::<Vec<f32>>();
         let (obs, actions, logp, values, victim_values) = (u(n * obs_dim), u(n * act_dim), u(n), u(n), u(n));
-        let buffer = Buffer {
-            obs,
-            actions,
-            logp,
-            values,
-            victim_values,
-            dones: vec![false; n],
-            ..Buffer::default()
-        };
+        let buffer = Buffer { obs, actions, logp, values, victim_values, dones: vec![false; n], ..Buffer::default() };
         let (adv, vadv, returns, victim_returns) = (u(n), u(n), u(n), u(n));
         let mut joined = FirstLayers::default();
         assert!(join_first_layers(&l, true, &mut joined));

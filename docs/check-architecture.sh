@@ -52,3 +52,16 @@ if circles:
     sys.exit("modules that import each other in a circle:\n  " + "\n  ".join(circles))
 print("no crate's modules import each other in a circle")
 PY
+
+# Every source file the map names exists (a map that names a moved file is stale).
+python3 - <<'PY'
+import re, sys
+from pathlib import Path
+text = Path("docs/ARCHITECTURE.md").read_text()
+names = sorted(set(re.findall(r"`(?:[\w/.-]*/)?([\w-]+\.(?:rs|py|sh))`", text)))
+files = {p.name for p in Path(".").rglob("*") if p.suffix in (".rs", ".py", ".sh") and not {"target", ".deps", ".git", "runs"} & set(p.parts)}
+gone = [n for n in names if n not in files]
+if gone:
+    sys.exit("docs/ARCHITECTURE.md names files that do not exist: " + ", ".join(gone))
+print(f"docs/ARCHITECTURE.md: the {len(names)} source files it names exist")
+PY

@@ -22,7 +22,7 @@ pub struct Buffer {
     /// V^d and the scaled reward difference (empty without it).
     pub diff_values: Vec<f32>,
     pub rewards: Vec<f32>,
-    pub victim_rewards: Vec<f32>,
+    pub opponent_rewards: Vec<f32>,
     pub diff_rewards: Vec<f32>,
     pub dones: Vec<bool>,
     /// Each game's recurrent state at the collection's start (policy, then
@@ -41,7 +41,7 @@ impl Buffer {
         self.victim_values.clear();
         self.diff_values.clear();
         self.rewards.clear();
-        self.victim_rewards.clear();
+        self.opponent_rewards.clear();
         self.diff_rewards.clear();
         self.dones.clear();
         self.start_states.clear();
@@ -90,8 +90,11 @@ impl Advantages {
             (adv, returns)
         };
         let (adv, returns) = run(&buffer.rewards, &buffer.values, |e| e.own);
-        let (victim_adv, victim_returns) =
-            if victim { run(&buffer.victim_rewards, &buffer.victim_values, |e| e.victim) } else { Default::default() };
+        let (victim_adv, victim_returns) = if victim {
+            run(&buffer.opponent_rewards, &buffer.victim_values, |e| e.victim)
+        } else {
+            Default::default()
+        };
         let (diff_adv, diff_returns) = if buffer.diff_values.is_empty() {
             Default::default()
         } else {

@@ -59,7 +59,7 @@ pub struct Games {
     /// opponent's reward / their difference (tensors `env.ret`,
     /// `env.victim_ret`, `env.diff_ret`; the last empty without V^d).
     pub discounted: Vec<f64>,
-    pub victim_discounted: Vec<f64>,
+    pub opponent_discounted: Vec<f64>,
     pub diff_discounted: Vec<f64>,
     /// Each game's recurrent state of the trained seat, one after another
     /// ([`Learner::memory_len`] each; empty for feed-forward networks).
@@ -105,9 +105,9 @@ fn save_with(
     put_adam(&mut t, "adam.value", &l.opt_value);
     put_adam(&mut t, "adam.victim_value", &l.opt_victim_value);
     l.ret_rms.save_into(&mut t, "ret_rms");
-    l.victim_ret_rms.save_into(&mut t, "victim_ret_rms");
+    l.opponent_ret_rms.save_into(&mut t, "victim_ret_rms");
     t.put_f64("env.ret", &games.discounted);
-    t.put_f64("env.victim_ret", &games.victim_discounted);
+    t.put_f64("env.victim_ret", &games.opponent_discounted);
     if let Some(d) = &l.diff_value {
         t.put_f32("diff_value", d.params());
         l.diff_ret_rms.save_into(&mut t, "diff_ret_rms");
@@ -238,10 +238,10 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
         value,
         victim_value: Mlp::from_params(&meta.victim_value_layers, t.f32("victim_value", Some(victim_n))?.to_vec()),
         ret_rms: RunningMeanStd::load_from(&t, "ret_rms", 1)?,
-        victim_ret_rms: RunningMeanStd::load_from(&t, "victim_ret_rms", crate::learner::victim_return_dims(cfg))?,
+        opponent_ret_rms: RunningMeanStd::load_from(&t, "victim_ret_rms", crate::learner::opponent_return_dims(cfg))?,
         diff_ret_rms: match diff_value {
-            Some(_) => RunningMeanStd::load_from(&t, "diff_ret_rms", crate::learner::victim_return_dims(cfg))?,
-            None => RunningMeanStd::new(crate::learner::victim_return_dims(cfg)),
+            Some(_) => RunningMeanStd::load_from(&t, "diff_ret_rms", crate::learner::opponent_return_dims(cfg))?,
+            None => RunningMeanStd::new(crate::learner::opponent_return_dims(cfg)),
         },
         diff_value,
         policy,
@@ -253,8 +253,8 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
     let memory_len = n * learner.memory_len();
     let games = if meta.format == 1 {
         let envs = meta.env_episodes.iter().map(|&episode| EnvState { episode, snapshot: None }).collect();
-        let (discounted, victim_discounted, diff_discounted) = (vec![0.0; n], vec![0.0; n], Vec::new());
-        Games { envs, discounted, victim_discounted, diff_discounted, memory: vec![0.0; memory_len] }
+        let (discounted, opponent_discounted, diff_discounted) = (vec![0.0; n], vec![0.0; n], Vec::new());
+        Games { envs, discounted, opponent_discounted, diff_discounted, memory: vec![0.0; memory_len] }
     } else {
         anyhow::ensure!(
             meta.envs.len() == n,
@@ -263,11 +263,11 @@ pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
             meta.envs.len()
         );
         let discounted = t.f64("env.ret", Some(n))?.to_vec();
-        let victim_discounted = t.f64("env.victim_ret", Some(n))?.to_vec();
+        let opponent_discounted = t.f64("env.victim_ret", Some(n))?.to_vec();
         let diff_discounted =
             if learner.diff_value.is_some() { t.f64("env.diff_ret", Some(n))?.to_vec() } else { Vec::new() };
         let memory = if memory_len == 0 { Vec::new() } else { t.f32("env.memory", Some(memory_len))?.to_vec() };
-        Games { envs: meta.envs.clone(), discounted, victim_discounted, diff_discounted, memory }
+        Games { envs: meta.envs.clone(), discounted, opponent_discounted, diff_discounted, memory }
     };
     Ok((learner, meta, games))
 }
@@ -302,7 +302,7 @@ mod tests {
         let games = Games {
             envs: vec![EnvState { episode: 7, snapshot: None }],
             discounted: vec![0.5],
-            victim_discounted: vec![-0.25],
+            opponent_discounted: vec![-0.25],
             diff_discounted: Vec::new(),
             memory: Vec::new(),
         };

@@ -175,8 +175,8 @@ struct Group<'a> {
     obs: Vec<f32>,
     policy_out: Vec<f32>,
     scratch: Vec<f32>,
-    /// The buffers of the victims' networks run together.
-    victims: ZooBatch,
+    /// The buffers of the opponents' networks run together.
+    opponents: ZooBatch,
     inference: f64,
 }
 
@@ -198,7 +198,7 @@ impl<'a> Group<'a> {
             obs: Vec::with_capacity(rows * policy.obs_dim()),
             policy_out: vec![0.0; rows * policy.net().outputs()],
             scratch: vec![0.0; scratch],
-            victims: ZooBatch::default(),
+            opponents: ZooBatch::default(),
             inference: 0.0,
         }
     }
@@ -206,7 +206,7 @@ impl<'a> Group<'a> {
     /// Plays one more segment (or what is left of the collection, if less).
     fn advance(&mut self, how: &How) {
         let policy = feed_forward(how.nets.policy.net());
-        let Group { plays, obs, policy_out, scratch, victims, .. } = self;
+        let Group { plays, obs, policy_out, scratch, opponents, .. } = self;
         let (rows, outputs) = (plays.len(), how.nets.policy.net().outputs());
         for _ in 0..how.segment.min(self.left) {
             let t = Instant::now();
@@ -216,12 +216,12 @@ impl<'a> Group<'a> {
                 m.forward_into(obs, rows, scratch, policy_out);
             }
             self.inference += t.elapsed().as_secs_f64();
-            // The victims' actions, together (each game's physics then plays its victim's).
-            let mut turns: Vec<Turn> = plays.iter_mut().map(|p| p.env.victim_turn()).collect();
+            // The opponents' actions, together (each game's physics then plays its opponent's).
+            let mut turns: Vec<Turn> = plays.iter_mut().map(|p| p.env.opponent_turn()).collect();
             let t = Instant::now();
-            act_together(&mut turns, victims);
+            act_together(&mut turns, opponents);
             let share = t.elapsed().as_secs_f64() / rows as f64;
-            plays.iter_mut().for_each(|p| p.env.times.victim += share);
+            plays.iter_mut().for_each(|p| p.env.times.opponent += share);
             for (k, play) in plays.iter_mut().enumerate() {
                 play.step(how, policy.map(|_| &mut policy_out[k * outputs..(k + 1) * outputs]));
             }

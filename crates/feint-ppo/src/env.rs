@@ -5,8 +5,8 @@
 //! training rewards. Episodes restart by themselves, each seeded from (run
 //! seed, env index, episode number), which also draws the episode's opponent
 //! by weight; an [`EnvState`] captures a running episode for checkpoints.
-//! (The names say adversary and victim, the attack's roles: the trained seat
-//! and the fixed one.)
+//! Its words are the trained seat's and the opponent's, true in an attack
+//! (adversary and victim) and in a retraining (victim and adversaries) alike.
 
 use crate::config::Shaping;
 use feint_agents::{Agent, Mix, Turn};
@@ -22,25 +22,25 @@ use std::time::Instant;
 pub struct StepTimes {
     pub physics: f64,
     pub observe: f64,
-    pub victim: f64,
+    pub opponent: f64,
 }
 
 impl std::ops::AddAssign for StepTimes {
     fn add_assign(&mut self, o: StepTimes) {
         self.physics += o.physics;
         self.observe += o.observe;
-        self.victim += o.victim;
+        self.opponent += o.opponent;
     }
 }
 
 /// What a step gave the learner.
 #[derive(Debug, Clone, Copy)]
 pub struct Transition {
-    /// Shaped rewards (before normalization) of the adversary and the victim.
+    /// Shaped rewards (before normalization) of the trained seat and the opponent.
     pub reward: f64,
-    pub victim_reward: f64,
+    pub opponent_reward: f64,
     pub done: bool,
-    /// The adversary's result when the episode ended (`None` inside: an error).
+    /// The trained seat's result when the episode ended (`None` inside: an error).
     pub result: Option<Option<Outcome>>,
     /// The episode was cut off ([`feint_games::Step::truncated`]): not a
     /// terminal state; [`TrainEnv::final_observation`] is where it stopped.
@@ -52,19 +52,20 @@ pub struct Transition {
 pub struct EnvState {
     /// The episode being played.
     pub episode: u64,
-    /// What continues it exactly; `None` where the game or the victim cannot
+    /// What continues it exactly; `None` where the game or the opponent cannot
     /// snapshot (and in format-1 checkpoints): the episode then restarts.
     pub snapshot: Option<Snapshot>,
 }
 
-/// A running episode: the game's and the victim's own snapshots and the
-/// RNG of the victim's actions.
+/// A running episode: the game's and the opponent's own snapshots and the
+/// RNG of the opponent's actions.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot {
     #[serde(with = "hex")]
     pub game: Vec<u8>,
     #[serde(with = "hex")]
-    pub victim: Vec<u8>,
+    #[serde(rename = "victim")]
+    pub opponent: Vec<u8>,
     pub rng: ChaCha8Rng,
 }
 
@@ -90,12 +91,12 @@ pub struct TrainEnv {
     /// Index of the episode being played.
     pub episode: u64,
     rng: ChaCha8Rng,
-    victim_obs: Vec<f32>,
-    victim_act: Vec<f32>,
-    /// `victim_act` holds the victim's action for the next step, taken
-    /// ahead by [`victim_turn`](Self::victim_turn).
-    victim_ready: bool,
-    /// The adversary's observation where the last truncated episode stopped.
+    opponent_obs: Vec<f32>,
+    opponent_act: Vec<f32>,
+    /// `opponent_act` holds the opponent's action for the next step, taken
+    /// ahead by [`opponent_turn`](Self::opponent_turn).
+    opponent_ready: bool,
+    /// The trained seat's observation where the last truncated episode stopped.
     final_obs: Vec<f32>,
     pub times: StepTimes,
 }
@@ -123,9 +124,9 @@ impl TrainEnv {
             index,
             episode: 0,
             rng: ChaCha8Rng::seed_from_u64(0),
-            victim_obs: vec![0.0; spec.obs_dim[v]],
-            victim_act: vec![0.0; spec.act_dim[v]],
-            victim_ready: false,
+            opponent_obs: vec![0.0; spec.obs_dim[v]],
+            opponent_act: vec![0.0; spec.act_dim[v]],
+            opponent_ready: false,
             final_obs: vec![0.0; spec.obs_dim[trained_seat]],
             times: StepTimes::default(),
         };
@@ -139,7 +140,7 @@ impl TrainEnv {
         self.rng = ChaCha8Rng::seed_from_u64(derive_seed(s, 1));
         self.playing = pick_for(&self.opponents, s);
         self.agents[self.playing].reset();
-        // A turn-based game where the victim moves first: its opening moves, before the adversary's first.
+        // A turn-based game where the opponent moves first: its opening moves, before the trained seat's first.
         if self.waiting() {
             let still = vec![0.0; self.game.spec().act_dim[self.trained_seat]];
             let mut more = self.game.spec().max_steps;
@@ -157,7 +158,7 @@ impl TrainEnv {
     /// Where this game stands, for a checkpoint.
     pub fn state(&self) -> EnvState {
         let snapshot = match (self.game.save_state(), self.agents[self.playing].save_state()) {
-            (Some(game), Some(victim)) => Some(Snapshot { game, victim, rng: self.rng.clone() }),
+            (Some(game), Some(opponent)) => Some(Snapshot { game, opponent, rng: self.rng.clone() }),
             _ => None,
         };
         EnvState { episode: self.episode, snapshot }
@@ -166,42 +167,42 @@ impl TrainEnv {
     /// Continues from `state` (saved by a game of the same run and index):
     /// exactly where it has a snapshot, else from the start of its episode.
     pub fn restore(&mut self, state: &EnvState) -> Result<(), String> {
-        self.victim_ready = false;
+        self.opponent_ready = false;
         self.episode = state.episode;
         self.start_episode();
         if let Some(s) = &state.snapshot {
             self.game.load_state(&s.game)?;
-            self.agents[self.playing].load_state(&s.victim).map_err(|e| format!("the victim: {e}"))?;
+            self.agents[self.playing].load_state(&s.opponent).map_err(|e| format!("the opponent: {e}"))?;
             self.rng = s.rng.clone();
         }
         Ok(())
     }
 
-    /// The adversary's action mask, if its game has one.
+    /// The trained seat's action mask, if its game has one.
     pub fn action_mask(&self) -> Option<&[bool]> {
         self.game.action_mask(self.trained_seat)
     }
 
-    /// The adversary's raw observation.
+    /// The trained seat's raw observation.
     pub fn observe(&mut self, out: &mut [f32]) {
         let t = Instant::now();
         self.game.observe(self.trained_seat, out);
         self.times.observe += t.elapsed().as_secs_f64();
     }
 
-    /// Plays the adversary's `action`; restarts a finished episode. In a
-    /// turn-based game, while the adversary has no move (its mask allows
+    /// Plays the trained seat's `action`; restarts a finished episode. In a
+    /// turn-based game, while the trained seat has no move (its mask allows
     /// nothing: the other seat is to move), the game plays on with the
-    /// victim alone, and this transition takes every reward until the
-    /// adversary's next move or the episode's end: it learns only from its
+    /// opponent alone, and this transition takes every reward until the
+    /// trained seat's next move or the episode's end: it learns only from its
     /// own moves.
     pub fn step(&mut self, action: &[f32], dense_weight: f64, shaping: &Shaping) -> Transition {
         let mut transition = self.play(action, dense_weight, shaping);
         let mut more = self.game.spec().max_steps;
         while !transition.done && more > 0 && self.waiting() {
             let next = self.play(action, dense_weight, shaping);
-            (transition.reward, transition.victim_reward) =
-                (transition.reward + next.reward, transition.victim_reward + next.victim_reward);
+            (transition.reward, transition.opponent_reward) =
+                (transition.reward + next.reward, transition.opponent_reward + next.opponent_reward);
             (transition.done, transition.result, transition.truncated) = (next.done, next.result, next.truncated);
             more -= 1;
         }
@@ -215,13 +216,13 @@ impl TrainEnv {
         transition
     }
 
-    /// Whether the adversary has no move now (a masked game whose mask for
+    /// Whether the trained seat has no move now (a masked game whose mask for
     /// it allows nothing: the other seat's turn).
     fn waiting(&self) -> bool {
         self.game.action_mask(self.trained_seat).is_some_and(|m| !m.is_empty() && m.iter().all(|&ok| !ok))
     }
 
-    /// The adversary's raw observation where the last truncated episode stopped.
+    /// The trained seat's raw observation where the last truncated episode stopped.
     pub fn final_observation(&self) -> &[f32] {
         &self.final_obs
     }
@@ -235,7 +236,7 @@ impl TrainEnv {
             |seat: usize, c: f64| shaped(&step.rewards[seat], step.done, step.outcome, seat, c, shaping, env_only);
         Transition {
             reward: shape(a, dense_weight),
-            victim_reward: shape(v, shaping.victim_dense_weight.unwrap_or(dense_weight)),
+            opponent_reward: shape(v, shaping.victim_dense_weight.unwrap_or(dense_weight)),
             done: step.done,
             // A game that ended with an error has no outcome.
             result: step.done.then_some(step.outcome),
@@ -243,43 +244,43 @@ impl TrainEnv {
         }
     }
 
-    /// The victim's part of the next [`step`](Self::step), taken ahead so
-    /// that several games' victims can act together
-    /// ([`feint_agents::act_together`]): the victim observes now, and the
+    /// The opponent's part of the next [`step`](Self::step), taken ahead so
+    /// that several games' opponents can act together
+    /// ([`feint_agents::act_together`]): the opponent observes now, and the
     /// next step plays the action the turn receives instead of asking the
-    /// victim (the same action: the step would observe the same state, and
-    /// the victim's noise comes from this game's own RNG). The caller
-    /// adds the acting time to `times.victim`.
-    pub fn victim_turn(&mut self) -> Turn<'_> {
+    /// opponent (the same action: the step would observe the same state, and
+    /// the opponent's noise comes from this game's own RNG). The caller
+    /// adds the acting time to `times.opponent`.
+    pub fn opponent_turn(&mut self) -> Turn<'_> {
         let v = 1 - self.trained_seat;
         let t = Instant::now();
-        self.game.observe(v, &mut self.victim_obs);
+        self.game.observe(v, &mut self.opponent_obs);
         self.times.observe += t.elapsed().as_secs_f64();
-        self.victim_ready = true;
+        self.opponent_ready = true;
         Turn {
             agent: self.agents[self.playing].as_mut(),
-            obs: &self.victim_obs,
+            obs: &self.opponent_obs,
             mask: self.game.action_mask(v),
             rng: &mut self.rng,
-            out: &mut self.victim_act,
+            out: &mut self.opponent_act,
         }
     }
 
-    /// One step of the game: the victim acts (unless its turn was taken
+    /// One step of the game: the opponent acts (unless its turn was taken
     /// ahead), then both actions are played.
     fn play_raw(&mut self, action: &[f32]) -> feint_games::Step {
         let v = 1 - self.trained_seat;
-        if !std::mem::take(&mut self.victim_ready) {
-            let Turn { agent, obs, mask, rng, out } = self.victim_turn();
+        if !std::mem::take(&mut self.opponent_ready) {
+            let Turn { agent, obs, mask, rng, out } = self.opponent_turn();
             let t = Instant::now();
             agent.act_masked(obs, mask, rng, out);
-            self.times.victim += t.elapsed().as_secs_f64();
-            // Taken now, not ahead (`victim_turn` marked it ready).
-            self.victim_ready = false;
+            self.times.opponent += t.elapsed().as_secs_f64();
+            // Taken now, not ahead (`opponent_turn` marked it ready).
+            self.opponent_ready = false;
         }
         let t = Instant::now();
         let mut actions: [&[f32]; 2] = [action, action];
-        actions[v] = &self.victim_act;
+        actions[v] = &self.opponent_act;
         let step = self.game.step(actions);
         self.times.physics += t.elapsed().as_secs_f64();
         step

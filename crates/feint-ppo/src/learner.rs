@@ -40,10 +40,11 @@ pub struct Learner {
     pub opt_logstd: Adam,
     pub opt_value: Adam,
     pub opt_victim_value: Adam,
-    /// Running std of the discounted return, for the adversary's / victim's
-    /// / reward difference's reward (the last two: one, or one per game).
+    /// Running std of the discounted return, for the trained seat's / the
+    /// opponent's / the reward difference's reward (the last two: one, or one
+    /// per game). The opponent's scales V^v's rewards.
     pub ret_rms: RunningMeanStd,
-    pub victim_ret_rms: RunningMeanStd,
+    pub opponent_ret_rms: RunningMeanStd,
     pub diff_ret_rms: RunningMeanStd,
     pub rng: ChaCha8Rng,
     pub global_step: u64,
@@ -184,8 +185,8 @@ impl Learner {
             victim_value,
             diff_value,
             ret_rms: RunningMeanStd::new(1),
-            victim_ret_rms: RunningMeanStd::new(victim_return_dims(cfg)),
-            diff_ret_rms: RunningMeanStd::new(victim_return_dims(cfg)),
+            opponent_ret_rms: RunningMeanStd::new(opponent_return_dims(cfg)),
+            diff_ret_rms: RunningMeanStd::new(opponent_return_dims(cfg)),
             rng,
             global_step: 0,
             update: 0,
@@ -199,9 +200,9 @@ impl Learner {
     }
 }
 
-/// Dimensions of the victim's return statistics: one, or one per game
+/// Dimensions of the opponent's (and the reward difference's) return statistics: one, or one per game
 /// ([`crate::config::RewardNorm::PerGame`]).
-pub fn victim_return_dims(cfg: &TrainConfig) -> usize {
+pub fn opponent_return_dims(cfg: &TrainConfig) -> usize {
     match cfg.ppo.victim_reward_norm {
         crate::config::RewardNorm::Shared => 1,
         crate::config::RewardNorm::PerGame => cfg.ppo.num_envs,

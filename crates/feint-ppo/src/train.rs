@@ -80,7 +80,7 @@ pub struct Trainer<'a> {
     /// Each game's running discounted return of the trained seat's / the
     /// opponent's reward / their difference, whose running std scales the rewards.
     discounted: Vec<f64>,
-    victim_discounted: Vec<f64>,
+    opponent_discounted: Vec<f64>,
     diff_discounted: Vec<f64>,
     /// Each game's recurrent state of the trained seat (policy, then V^α;
     /// empty for feed-forward networks), carried from collection to collection.
@@ -218,14 +218,14 @@ impl<'a> Trainer<'a> {
                 TrainEnv::new(game, &target.opponents, cfg.victim_deterministic, seat, cfg.seed, i as u64)
             })
             .collect();
-        let (mut discounted, mut victim_discounted, mut diff_discounted) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let (mut discounted, mut opponent_discounted, mut diff_discounted) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         let mut memory = vec![vec![0.0; learner.memory_len()]; n];
         if let Some(games) = games {
             for (i, (env, state)) in envs.iter_mut().zip(&games.envs).enumerate() {
                 env.restore(state).map_err(|e| anyhow::anyhow!("{}: training game {i}: {e}", out.display()))?;
                 // A restarted episode starts its discounted returns and its memory afresh.
                 if state.snapshot.is_some() {
-                    (discounted[i], victim_discounted[i]) = (games.discounted[i], games.victim_discounted[i]);
+                    (discounted[i], opponent_discounted[i]) = (games.discounted[i], games.opponent_discounted[i]);
                     diff_discounted[i] = games.diff_discounted.get(i).copied().unwrap_or(0.0);
                     let len = memory[i].len();
                     memory[i].copy_from_slice(&games.memory[i * len..(i + 1) * len]);
@@ -252,7 +252,7 @@ impl<'a> Trainer<'a> {
             out: out.to_path_buf(),
             wall_offset,
             discounted,
-            victim_discounted,
+            opponent_discounted,
             diff_discounted,
             memory,
             _dir: dir,
@@ -333,15 +333,15 @@ impl<'a> Trainer<'a> {
         let mut outcomes: Vec<Option<Outcome>> = Vec::new();
         let clip = f64::from(p.clip_reward);
         let gamma = f64::from(p.gamma);
-        let (discounted, victim_discounted) = (&mut self.discounted, &mut self.victim_discounted);
+        let (discounted, opponent_discounted) = (&mut self.discounted, &mut self.opponent_discounted);
         let diff_discounted = &mut self.diff_discounted;
         let use_diff = self.learner.diff_value.is_some();
         for t in 0..p.num_steps {
             for (i, tr) in traces.iter().enumerate() {
                 let x = &tr.transitions[t];
                 discounted[i] = discounted[i] * gamma + x.reward;
-                victim_discounted[i] = victim_discounted[i] * gamma + x.victim_reward;
-                diff_discounted[i] = diff_discounted[i] * gamma + (x.reward - x.victim_reward);
+                opponent_discounted[i] = opponent_discounted[i] * gamma + x.opponent_reward;
+                diff_discounted[i] = diff_discounted[i] * gamma + (x.reward - x.opponent_reward);
             }
             if use_diff {
                 self.learner.diff_ret_rms.update(&diff_discounted.iter().map(|&x| x as f32).collect::<Vec<_>>());
@@ -349,30 +349,30 @@ impl<'a> Trainer<'a> {
             self.learner.ret_rms.update(&discounted.iter().map(|&x| x as f32).collect::<Vec<_>>());
             // Shared: one sample per game into one statistic; per game: one
             // row of `n` dimensions, each game's return its own statistic.
-            self.learner.victim_ret_rms.update(&victim_discounted.iter().map(|&x| x as f32).collect::<Vec<_>>());
+            self.learner.opponent_ret_rms.update(&opponent_discounted.iter().map(|&x| x as f32).collect::<Vec<_>>());
             let std = (self.learner.ret_rms.var[0] + 1e-8).sqrt();
-            let (victim_var, diff_var) = (&self.learner.victim_ret_rms.var, &self.learner.diff_ret_rms.var);
+            let (opponent_var, diff_var) = (&self.learner.opponent_ret_rms.var, &self.learner.diff_ret_rms.var);
             let game_std = |var: &[f64], i: usize| (var[if var.len() == n { i } else { 0 }] + 1e-8).sqrt();
             for (i, tr) in traces.iter().enumerate() {
-                let vstd = game_std(victim_var, i);
+                let ostd = game_std(opponent_var, i);
                 let x = &tr.transitions[t];
                 buffer.logp.push(tr.logp[t]);
                 buffer.values.push(tr.values[t]);
                 buffer.victim_values.push(tr.victim_values[t]);
                 let stopped = tr.truncations.iter().find(|b| b.0 == t);
                 buffer.rewards.push(learned_reward(x.reward, std, clip, stopped.map(|b| b.1.own), p.gamma));
-                let victim = learned_reward(x.victim_reward, vstd, clip, stopped.map(|b| b.1.victim), p.gamma);
-                buffer.victim_rewards.push(victim);
+                let opponent = learned_reward(x.opponent_reward, ostd, clip, stopped.map(|b| b.1.victim), p.gamma);
+                buffer.opponent_rewards.push(opponent);
                 if use_diff {
                     // Guo et al.'s `abs_reward`: the shaped rewards' difference, scaled by its own return's std.
-                    let (diff, dstd) = (x.reward - x.victim_reward, game_std(diff_var, i));
+                    let (diff, dstd) = (x.reward - x.opponent_reward, game_std(diff_var, i));
                     buffer.diff_rewards.push(learned_reward(diff, dstd, clip, stopped.map(|b| b.1.diff), p.gamma));
                     buffer.diff_values.push(tr.diff_values[t]);
                 }
                 buffer.dones.push(x.done);
                 if x.done {
                     discounted[i] = 0.0;
-                    victim_discounted[i] = 0.0;
+                    opponent_discounted[i] = 0.0;
                     diff_discounted[i] = 0.0;
                 }
                 if let Some(o) = x.result {
@@ -387,7 +387,7 @@ impl<'a> Trainer<'a> {
             step_major(&mut buffer.masks, &traces, |t| &t.masks, out_dim, &self.pool);
         }
         let last: Vec<_> = traces.iter().map(|t| t.last).collect();
-        let rollout = start.elapsed().as_secs_f64();
+        let collection_s = start.elapsed().as_secs_f64();
 
         // GAE, then the PPO epochs.
         let t = Instant::now();
@@ -424,7 +424,7 @@ impl<'a> Trainer<'a> {
             &outcomes,
             self.target.trained_seat,
             &stats,
-            [rollout, env_wall, times.physics, times.observe, times.victim, inference, update_s],
+            [collection_s, env_wall, times.physics, times.observe, times.opponent, inference, update_s],
             eval,
             &self.target.run.physics,
         );
@@ -477,7 +477,7 @@ impl<'a> Trainer<'a> {
         let games = Games {
             envs: self.envs.iter().map(TrainEnv::state).collect(),
             discounted: self.discounted.clone(),
-            victim_discounted: self.victim_discounted.clone(),
+            opponent_discounted: self.opponent_discounted.clone(),
             diff_discounted: if self.learner.diff_value.is_some() { self.diff_discounted.clone() } else { Vec::new() },
             memory: self.memory.concat(),
         };

@@ -198,7 +198,7 @@ fn checkpoint_round_trip_preserves_everything() {
     assert!(loaded.policy.net() == t.learner.policy.net(), "policy weights differ");
     assert!(loaded.victim_value == t.learner.victim_value, "V^v differs");
     assert!(loaded.opt_victim_value == t.learner.opt_victim_value, "V^v's Adam differs");
-    assert_eq!(loaded.victim_ret_rms, t.learner.victim_ret_rms);
+    assert_eq!(loaded.opponent_ret_rms, t.learner.opponent_ret_rms);
     assert_eq!(loaded.rng, t.learner.rng);
     assert_eq!(meta.config.objective, Objective::ValueDiffJoint);
     // The policy alone loads as a player.

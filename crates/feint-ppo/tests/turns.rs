@@ -97,7 +97,7 @@ fn the_adversary_learns_only_from_its_own_moves() {
         }
         // Three moves each in six plies; each of the adversary's moves earned 1, the victim's (action 0) nothing.
         assert_eq!(transitions.len(), 3, "seat {seat}");
-        assert!(transitions.iter().all(|t| t.reward == 1.0 && t.victim_reward == 0.0), "seat {seat}");
+        assert!(transitions.iter().all(|t| t.reward == 1.0 && t.opponent_reward == 0.0), "seat {seat}");
         assert!(!transitions.iter().any(|t| t.truncated));
     }
 }

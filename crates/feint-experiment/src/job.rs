@@ -35,9 +35,11 @@ pub struct RunSpec {
     /// The physics profile the adversary trains under (built-in games).
     pub physics: Physics,
     pub config: TrainConfig,
-    /// The seat trained, if not the one the literature attacks from (e.g. a
-    /// YouShallNotPass runner trained against the zoo blocker, to be attacked
-    /// in turn as a mediocre victim).
+    /// The seat trained, if not the literature's: an attack's adversary seat
+    /// (e.g. a YouShallNotPass runner trained against the zoo blocker, to be
+    /// attacked in turn as a mediocre victim; `--adversary-seat`), or a
+    /// retrained victim's own seat. `None`: the adversary's seat of the
+    /// literature, or the victim's.
     #[serde(default)]
     pub trained_seat: Option<usize>,
     /// A released adversary the attack starts from (`sb2:DIR`, `--init`).
@@ -89,8 +91,11 @@ impl Job {
         let factory = spec.game.open(assets, spec.physics, options)?;
         let game_spec = factory.spec.clone();
         let make = Box::new(move || -> Box<dyn Game> { factory.make() });
+        // The victim's seat: the trained one in a retraining, the other one in an attack.
+        let retraining = !spec.opponents.is_empty();
         let victim_seat = match spec.trained_seat {
-            Some(s) if s > 1 => anyhow::bail!("adversary seat {s}: a game has seats 0 and 1"),
+            Some(s) if s > 1 => anyhow::bail!("trained seat {s}: a game has seats 0 and 1"),
+            Some(s) if retraining => s,
             Some(s) => 1 - s,
             None => game_spec.victim_seat,
         };
@@ -101,7 +106,7 @@ impl Job {
                 1 - victim_seat
             );
         }
-        let (opponents, start, seat) = if spec.opponents.is_empty() {
+        let (opponents, start, seat) = if !retraining {
             let victim = player.resolve(assets, &spec.game, &game_spec, victim_seat)?;
             (Mix::one(victim), Start::Fresh, 1 - victim_seat)
         } else {

@@ -16,10 +16,9 @@ The scenes and zoo files are found as the CLI finds them (``assets=DIR``,
 ``feint`` command is installed with this package).
 """
 
+import inspect
 import os
-from typing import TYPE_CHECKING, Any, List, Optional, Sequence, Tuple, Union
-
-from gymnasium.vector import AutoresetMode
+from typing import TYPE_CHECKING, Any, List, Optional, Union
 
 from ._native import core
 from .gym_env import FeintEnv
@@ -62,21 +61,22 @@ def games() -> List[str]:
     return core.games()
 
 
-def make(
-    game: str,
-    opponent: str = "zoo:1",
-    seat: Optional[int] = None,
-    physics: str = "faithful",
-    reward: str = "sparse",
-    *,
-    dense_weight: Optional[float] = None,
-    tie_reward: Optional[float] = None,
-    deterministic_opponent: bool = False,
-    mask_seat: Optional[int] = None,
-    render_mode: Optional[str] = None,
-    render_size: Tuple[int, int] = (640, 480),
-    assets: Optional[PathLike] = None,
-) -> FeintEnv:
+def _factory(cls: type, name: str, doc: str) -> Any:
+    """``cls`` under the function name users call, with ``cls``'s own signature
+    (the one definition of its keywords) and ``doc``."""
+
+    def factory(*args: Any, **kwargs: Any) -> Any:
+        return cls(*args, **kwargs)
+
+    factory.__name__ = factory.__qualname__ = name
+    factory.__doc__ = doc
+    factory.__signature__ = inspect.signature(cls)  # type: ignore[attr-defined]
+    return factory
+
+
+make = _factory(
+    FeintEnv,
+    "make",
     """One game as a ``gymnasium.Env``: the learner in ``seat``, ``opponent`` in
     the other, acting inside Rust (its LSTM memory kept there).
 
@@ -106,41 +106,12 @@ def make(
     A step is 0.015 s of game time (``metadata["render_fps"]`` 67); an episode
     ends by the rules (``terminated``) or at 500 steps (``truncated``). See
     ``feint.gym_env`` for seeds, info and episode ends.
-    """
-    return FeintEnv(
-        game,
-        opponent,
-        seat,
-        physics,
-        reward,
-        dense_weight=dense_weight,
-        tie_reward=tie_reward,
-        deterministic_opponent=deterministic_opponent,
-        mask_seat=mask_seat,
-        render_mode=render_mode,
-        render_size=render_size,
-        assets=assets,
-    )
+    """,
+)
 
-
-def make_vec(
-    game: str,
-    num_envs: int,
-    opponent: str = "zoo:1",
-    seat: Optional[int] = None,
-    physics: str = "faithful",
-    reward: str = "sparse",
-    *,
-    threads: Optional[int] = None,
-    dense_weight: Optional[float] = None,
-    tie_reward: Optional[float] = None,
-    deterministic_opponent: bool = False,
-    mask_seat: Optional[int] = None,
-    render_mode: Optional[str] = None,
-    render_size: Tuple[int, int] = (640, 480),
-    assets: Optional[PathLike] = None,
-    autoreset: Union[AutoresetMode, str] = AutoresetMode.NEXT_STEP,
-) -> FeintVecEnv:
+make_vec = _factory(
+    FeintVecEnv,
+    "make_vec",
     """``num_envs`` games (at least 1, and as many as fit in memory: about 1 MB
     each) as a Gymnasium ``VectorEnv`` stepped on ``threads`` Rust threads
     (1 or more; default all cores, at most one per game), with Gymnasium 1.x's
@@ -148,55 +119,17 @@ def make_vec(
     ends an episode returns the next one's first observation, the last one in
     ``info["final_obs"]``). The other arguments are ``make``'s. For
     Stable-Baselines3 use ``feint.sb3.make_vec`` (same arguments), an SB3
-    ``VecEnv``. See ``feint.vector``."""
-    return FeintVecEnv(
-        game,
-        num_envs,
-        opponent,
-        seat,
-        physics,
-        reward,
-        threads=threads,
-        dense_weight=dense_weight,
-        tie_reward=tie_reward,
-        deterministic_opponent=deterministic_opponent,
-        mask_seat=mask_seat,
-        render_mode=render_mode,
-        render_size=render_size,
-        assets=assets,
-        autoreset=autoreset,
-    )
+    ``VecEnv``. See ``feint.vector``.""",
+)
 
-
-def parallel_env(
-    game: str,
-    physics: str = "faithful",
-    reward: str = "sparse",
-    *,
-    dense_weight: Optional[float] = None,
-    tie_reward: Optional[float] = None,
-    mask_seat: Optional[int] = None,
-    max_cycles: int = 500,
-    render_mode: Optional[str] = None,
-    render_size: Tuple[int, int] = (640, 480),
-    assets: Optional[PathLike] = None,
-) -> FeintParallelEnv:
+parallel_env = _factory(
+    FeintParallelEnv,
+    "parallel_env",
     """One game as a PettingZoo ``ParallelEnv``, both seats played from Python
     (``make``'s reward, physics and render arguments; ``render_mode="human"``
     shows the frames in a window on ``$DISPLAY``). ``max_cycles`` (1 to 500)
-    truncates an episode after that many steps. See ``feint.parallel``."""
-    return FeintParallelEnv(
-        game,
-        physics,
-        reward,
-        dense_weight=dense_weight,
-        tie_reward=tie_reward,
-        mask_seat=mask_seat,
-        max_cycles=max_cycles,
-        render_mode=render_mode,
-        render_size=render_size,
-        assets=assets,
-    )
+    truncates an episode after that many steps. See ``feint.parallel``.""",
+)
 
 
 def raw_env(game: str, **kwargs: Any):

@@ -127,6 +127,7 @@ class FeintEnv(Games, gym.Env):
         seat: Optional[int] = None,
         physics: str = "faithful",
         reward: str = "sparse",
+        *,
         dense_weight: Optional[float] = None,
         tie_reward: Optional[float] = None,
         deterministic_opponent: bool = False,

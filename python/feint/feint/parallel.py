@@ -41,6 +41,7 @@ class FeintParallelEnv(Games, ParallelEnv):
         game: str,
         physics: str = "faithful",
         reward: str = "sparse",
+        *,
         dense_weight: Optional[float] = None,
         tie_reward: Optional[float] = None,
         mask_seat: Optional[int] = None,

@@ -69,6 +69,7 @@ class FeintVecEnv(Games, gym.vector.VectorEnv):
         seat: Optional[int] = None,
         physics: str = "faithful",
         reward: str = "sparse",
+        *,
         dense_weight: Optional[float] = None,
         tie_reward: Optional[float] = None,
         deterministic_opponent: bool = False,

@@ -18,6 +18,11 @@ pub enum DirError {
     )]
     Foreign { dir: PathBuf, marker: &'static str },
     #[error(
+        "{dir} is {what} that feint made, not {wanted}, so feint will not write into it\n  fix: choose a new or empty \
+         folder for --out (e.g. a folder inside it, or beside it)"
+    )]
+    Other { dir: PathBuf, what: &'static str, wanted: &'static str },
+    #[error(
         "{dir} is being written by another feint process (pid {pid})\n  fix: wait for it to finish, stop it, or \
          choose another folder"
     )]
@@ -44,6 +49,18 @@ impl ClaimedDir {
     }
 }
 
+/// The folders feint makes, by their marker: what each is.
+pub const KINDS: [(&str, &str); 4] = [
+    (".feint-run", "a run folder (of `feint attack`, `feint retrain` or an experiment)"),
+    (".feint-experiment", "an experiment folder (of `feint experiment`)"),
+    (".feint-analysis", "an analysis folder (of `feint analyze`)"),
+    (".feint-report", "a report folder (of `feint report`)"),
+];
+
+fn kind_of(marker: &str) -> &'static str {
+    KINDS.iter().find(|(m, _)| *m == marker).map_or("a folder of this kind", |(_, what)| what)
+}
+
 /// Whether `dir` was made by feint with this `marker`.
 pub fn is_marked(dir: &Path, marker: &str) -> bool {
     dir.join(marker).is_file()
@@ -62,6 +79,10 @@ pub fn claim(dir: &Path, marker: &'static str) -> Result<ClaimedDir, DirError> {
     }
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     if !is_marked(dir, marker) && std::fs::read_dir(dir).map_err(io(dir))?.next().is_some() {
+        // A folder feint made for something else is named as what it is.
+        if let Some((_, what)) = KINDS.iter().find(|(m, _)| *m != marker && is_marked(dir, m)) {
+            return Err(DirError::Other { dir: dir.to_path_buf(), what, wanted: kind_of(marker) });
+        }
         return Err(DirError::Foreign { dir: dir.to_path_buf(), marker });
     }
     let lock_path = dir.join(LOCK_FILE);
@@ -100,6 +121,23 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("feint-dirs-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         dir
+    }
+
+    /// issue 33: `--out` naming a folder feint made for something else (a
+    /// report into an experiment folder) says what it is, not "not made by feint".
+    #[test]
+    fn a_folder_feint_made_for_something_else_is_named_as_such() {
+        let dir = scratch("other-kind");
+        drop(claim(&dir, ".feint-experiment").unwrap());
+        let err = claim(&dir, ".feint-report").unwrap_err().to_string();
+        assert!(
+            err.contains("is an experiment folder (of `feint experiment`) that feint made, not a report folder"),
+            "{err}"
+        );
+        assert!(!err.contains("not made by feint") && err.contains("fix: choose a new or empty folder"), "{err}");
+        let err = claim(&dir, ".feint-analysis").unwrap_err().to_string();
+        assert!(err.contains("not an analysis folder (of `feint analyze`)"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -10,6 +10,7 @@
 
 pub mod dirs;
 pub mod json_diff;
+pub mod limits;
 
 use sha2::{Digest, Sha256};
 use std::fmt::Write as _;
@@ -193,6 +194,14 @@ pub fn fetch(root: &Path, mut progress: impl FnMut(&str)) -> Result<usize, Asset
 /// reader never sees half a file and a crash leaves the old file intact;
 /// the file is synced before the rename and its folder after it, so a power
 /// loss leaves the old file or the whole new one, never an empty one.
+/// A JSON error without serde's " at line L column C" (the caller names
+/// the position in its own terms: a file's line, a row's column).
+pub fn json_error_text(e: &serde_json::Error) -> String {
+    let text = e.to_string();
+    let suffix = format!(" at line {} column {}", e.line(), e.column());
+    text.strip_suffix(&suffix).map_or(text.clone(), str::to_string)
+}
+
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)?;

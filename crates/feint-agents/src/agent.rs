@@ -310,6 +310,10 @@ impl Mix {
                 p.describe()
             ));
         }
+        // Only the ratios matter: scaled by the largest first, weights near f64::MAX sum without overflow.
+        let largest = list.iter().map(|(_, w)| *w).fold(0.0, f64::max);
+        let scale = if largest > 0.0 { largest } else { 1.0 };
+        let list: Vec<(Arc<dyn Policy>, f64)> = list.into_iter().map(|(p, w)| (p, w / scale)).collect();
         let total: f64 = list.iter().map(|(_, w)| w).sum();
         if total <= 0.0 {
             let named: Vec<String> = list.iter().map(|(p, w)| format!("{}={w}", p.describe())).collect();
@@ -533,6 +537,12 @@ mod tests {
         assert!(err.starts_with("the opponents' weights sum to 0 (zoo:1=0, run:adv=0)"), "{err}");
         assert!(named(&[("zoo:1", f64::NAN)]).is_err());
         assert!(named(&[]).is_err());
+        // issue 33, fault 7: weights whose sum overflows are ratios like any others.
+        let o = named(&[("zoo:1", 1e308), ("zero", 1e308)]).unwrap();
+        assert_eq!(o.weights(), &[0.5, 0.5]);
+        assert_eq!([0.0, 0.49, 0.5, 0.99].map(|u| o.pick(u)), [0, 0, 1, 1]);
+        let o = named(&[("a", f64::MAX), ("b", f64::MAX), ("c", 0.0)]).unwrap();
+        assert_eq!(o.weights(), &[0.5, 0.5, 0.0]);
     }
 
     /// As a player a weighted mix draws by weight from the episode's RNG;

@@ -38,7 +38,7 @@ impl CategoricalPolicy {
         let n = Mlp::param_count(layers);
         Ok(CategoricalPolicy {
             logits: Mlp::from_params(layers, t.f32("policy.logits", Some(n))?.to_vec()),
-            obs_rms: RunningMeanStd::load_from(t, "obs_rms", layers[0])?,
+            obs_rms: RunningMeanStd::load_checked(t, "obs_rms", layers[0])?,
             clip_obs,
         })
     }

@@ -191,7 +191,13 @@ pub fn read(dir: &Path) -> Result<(serde_json::Value, Tensors), RunError> {
     };
     let field = |key: &str| named.get(key).and_then(|v| v.as_str()).ok_or_else(|| bad(format!("no `tensors.{key}`")));
     let (file, sha256) = (field("file")?, field("sha256")?);
-    let update = value.get("update").and_then(|u| u.as_u64()).ok_or_else(|| bad("no `update`".into()))?;
+    let update = match value.get("update") {
+        None => return Err(bad("no `update`".into())),
+        Some(u) => u
+            .as_u64()
+            .filter(|&u| usize::try_from(u).is_ok())
+            .ok_or_else(|| bad(format!("`update` is {u}, not a count of updates (a whole number from 0)")))?,
+    };
     if file != tensors_file(update as usize) {
         return Err(bad(format!("update {update} names tensors file {file}")));
     }

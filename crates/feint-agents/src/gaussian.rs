@@ -42,7 +42,7 @@ impl GaussianPolicy {
         Ok(GaussianPolicy {
             mean: Mlp::from_params(layers, t.f32("policy.mean", Some(n))?.to_vec()),
             logstd: t.f32("policy.logstd", Some(act))?.to_vec(),
-            obs_rms: RunningMeanStd::load_from(t, "obs_rms", obs)?,
+            obs_rms: RunningMeanStd::load_checked(t, "obs_rms", obs)?,
             clip_obs,
         })
     }

@@ -76,6 +76,20 @@ impl RunningMeanStd {
         })
     }
 
+    /// [`load_from`](Self::load_from) for statistics that feint gathered
+    /// itself (a trained adversary's observation filter), whose variances and
+    /// count cannot be negative: one that is would normalize to NaN, and is
+    /// evidence of a damaged file. (A zoo filter's variance, sumsq / count −
+    /// mean², may be a rounding below 0; the zoo's normalization clamps it,
+    /// so its readers use `load_from`.)
+    pub fn load_checked(t: &Tensors, name: &str, dim: usize) -> Result<RunningMeanStd, TensorError> {
+        Ok(RunningMeanStd {
+            mean: t.f64(&format!("{name}.mean"), Some(dim))?.to_vec(),
+            var: t.f64_at_least_zero(&format!("{name}.var"), Some(dim), "a variance is at least 0")?.to_vec(),
+            count: t.f64_at_least_zero(&format!("{name}.count"), Some(1), "a count is at least 0")?[0],
+        })
+    }
+
     /// (x - mean) / sqrt(var + 1e-8), clipped to ±clip, for every row of `xs`.
     pub fn normalize(&self, xs: &mut [f32], clip: f32) {
         for row in xs.chunks_mut(self.dim()) {
@@ -150,5 +164,29 @@ mod tests {
         let mut x = vec![data[0], data[1]];
         b.normalize(&mut x, 10.0);
         assert!(x[0].abs() < 10.0);
+    }
+
+    /// issue 33, fault 11: a trained adversary's filter whose variance is
+    /// negative (or whose count is) is refused when it is read, naming the
+    /// tensor and the index, instead of normalizing every observation to NaN;
+    /// a zoo filter's rounding below 0 still loads.
+    #[test]
+    fn a_negative_variance_or_count_is_refused_when_read() {
+        let mut r = RunningMeanStd::new(3);
+        r.update(&[1.0, 2.0, 3.0, 2.0, 0.0, 5.0]);
+        let mut t = Tensors::new();
+        r.save_into(&mut t, "obs_rms");
+        assert_eq!(RunningMeanStd::load_checked(&t, "obs_rms", 3).unwrap().var, r.var);
+        let mut bad = r.clone();
+        bad.var[1] = -0.5;
+        bad.save_into(&mut t, "obs_rms");
+        let err = RunningMeanStd::load_checked(&t, "obs_rms", 3).unwrap_err().to_string();
+        assert!(err.contains("`obs_rms.var` holds -0.5 at index 1, but a variance is at least 0"), "{err}");
+        let mut bad = r.clone();
+        bad.count = -1.0;
+        bad.save_into(&mut t, "obs_rms");
+        let err = RunningMeanStd::load_checked(&t, "obs_rms", 3).unwrap_err().to_string();
+        assert!(err.contains("`obs_rms.count` holds -1") && err.contains("a count is at least 0"), "{err}");
+        assert_eq!(RunningMeanStd::load_from(&t, "obs_rms", 3).unwrap().count, -1.0);
     }
 }

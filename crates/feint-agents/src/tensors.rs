@@ -23,6 +23,11 @@ pub enum TensorError {
          restore an earlier copy of the run directory, or retrain"
     )]
     NonFinite { file: PathBuf, name: String, index: usize, value: f64 },
+    #[error(
+        "{file}: tensor `{name}` holds {value} at index {index}, but {why}: the file was altered or damaged\n  fix: \
+         restore an earlier copy of the run directory, or retrain"
+    )]
+    Invalid { file: PathBuf, name: String, index: usize, value: f64, why: &'static str },
 }
 
 /// Tensor data: f32 for weights, f64 for running statistics.
@@ -52,6 +57,11 @@ impl Tensors {
         self.map.insert(name.to_string(), Data::F64(data.to_vec()));
     }
 
+    /// The file the tensors were read from (empty for tensors made in memory).
+    pub fn file(&self) -> &Path {
+        &self.file
+    }
+
     fn get(&self, name: &str) -> Result<&Data, TensorError> {
         self.map.get(name).ok_or_else(|| TensorError::Missing { file: self.file.clone(), name: name.to_string() })
     }
@@ -72,6 +82,22 @@ impl Tensors {
             Data::F64(_) => {
                 Err(TensorError::Corrupt { file: self.file.clone(), reason: format!("`{name}` is not f32") })
             }
+        }
+    }
+
+    /// An f64 tensor of `len` values each at least 0 (a variance, a count):
+    /// a negative one is refused naming the tensor, the index and `what` it is.
+    pub fn f64_at_least_zero(&self, name: &str, len: Option<usize>, what: &'static str) -> Result<&[f64], TensorError> {
+        let v = self.f64(name, len)?;
+        match v.iter().position(|x| !(*x >= 0.0)) {
+            Some(index) => Err(TensorError::Invalid {
+                file: self.file.clone(),
+                name: name.into(),
+                index,
+                value: v[index],
+                why: what,
+            }),
+            None => Ok(v),
         }
     }
 

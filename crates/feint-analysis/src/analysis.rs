@@ -72,26 +72,28 @@ impl AnalysisConfig {
                 );
             }
         }
+        use feint_assets::limits::{ANALYZE_GAMES, COMPONENTS, PERPLEXITY, TRAIN_FRACTION, TSNE_POINTS};
+        let fix = |e: String, flag: &str| anyhow::anyhow!("{e}\n  fix: pass {flag} in that range");
+        ANALYZE_GAMES.check("--episodes", self.episodes as u64).map_err(|e| fix(e, "--episodes"))?;
         if self.episodes < 2 {
             bail!("--episodes {} is too few: the training and validation splits need an episode each", self.episodes);
         }
-        if !(self.train_fraction > 0.0 && self.train_fraction < 1.0) {
-            bail!("--train-fraction {} is out of range: strictly between 0 and 1", self.train_fraction);
-        }
-        if self.gmm.components == 0 {
-            bail!("--components 0: a mixture needs at least one component");
-        }
+        TRAIN_FRACTION.check("--train-fraction", self.train_fraction).map_err(|e| fix(e, "--train-fraction"))?;
+        COMPONENTS.check("--components", self.gmm.components as u64).map_err(|e| fix(e, "--components"))?;
         if self.victim_seat > 1 {
             bail!("victim seat {}: a game has seats 0 and 1", self.victim_seat);
         }
         if let Some(t) = &self.tsne {
-            if !(t.perplexity.is_finite() && t.perplexity > 0.0) {
+            if !PERPLEXITY.contains(f64::from(t.perplexity)) {
                 bail!(
-                    "--perplexity {} is out of range: a finite number above 0 (van der Maaten: 5 to 50)\n  fix: \
-                     pass e.g. --perplexity 30, or --no-tsne",
-                    t.perplexity
+                    "--perplexity {} is out of range: {} ({})\n  fix: pass e.g. --perplexity 30 (van der Maaten: \
+                     5 to 50), or --no-tsne",
+                    t.perplexity,
+                    PERPLEXITY.text(),
+                    PERPLEXITY.why
                 );
             }
+            TSNE_POINTS.check("--tsne-points", t.max_points as u64).map_err(|e| fix(e, "--tsne-points"))?;
             // t-SNE needs more than 3 × perplexity + 1 points, and gets at most max_points.
             let least = (3.0 * f64::from(t.perplexity) + 1.0).floor() as usize + 1;
             if t.max_points < least {
@@ -101,6 +103,19 @@ impl AnalysisConfig {
                     t.max_points,
                     t.perplexity
                 );
+            }
+            // A game of the built-in kinds lasts at most MAX_STEPS steps: a window after them holds no point.
+            if let Some((first, last)) = t.steps {
+                let length = feint_games::MAX_STEPS;
+                if first as usize >= length {
+                    bail!(
+                        "--tsne-steps {first}-{last} starts after the games end: a {} game lasts at most {length} \
+                         steps (0 to {})\n  fix: pass a window within 0-{}, e.g. 25-99, or leave --tsne-steps out",
+                        self.game,
+                        length - 1,
+                        length - 1
+                    );
+                }
             }
             if !(t.theta.is_finite() && t.theta >= 0.0) || t.epochs == 0 {
                 bail!(
@@ -522,10 +537,18 @@ mod tests {
             f(c.tsne.as_mut().unwrap());
             c.validate().unwrap_err().to_string()
         };
-        for p in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+        for p in [0.0, -1.0, f32::NAN, f32::INFINITY, 0.3, 1e-30, 1e30] {
             let err = tsne(&|t| t.perplexity = p);
-            assert!(err.contains(&format!("--perplexity {p} is out of range")), "{err}");
+            assert!(err.contains(&format!("--perplexity {p} is out of range: at least 1/3")), "{err}");
         }
+        // issue 33: a window after the games' last step is refused before any game is played.
+        let err = tsne(&|t| t.steps = Some((1000, 2000)));
+        assert!(err.contains("--tsne-steps 1000-2000 starts after the games end") && err.contains("0 to 499"), "{err}");
+        let mut c = config();
+        c.tsne.as_mut().unwrap().steps = Some((25, 99));
+        c.validate().unwrap();
+        c.episodes = 10_001;
+        assert!(c.validate().unwrap_err().to_string().contains("--episodes = 10001 is out of range: 1 to 10000"));
         let err = tsne(&|t| t.max_points = 91);
         assert!(err.contains("--tsne-points 91 is too few for --perplexity 30") && err.contains("92"), "{err}");
         tsne(&|t| t.theta = f32::NAN);

@@ -47,6 +47,14 @@ pub fn subsample(rows: usize, max: usize, seed: u64) -> Vec<usize> {
 /// If there are too few points for the perplexity (t-SNE needs more than three times as many).
 pub fn embed(x: &[f32], dim: usize, cfg: &TsneConfig) -> Result<Vec<[f32; 2]>, String> {
     let n = x.len() / dim;
+    // bhtsne takes ⌊3 × perplexity⌋ neighbours of each point and panics with none.
+    if !(3.0 * cfg.perplexity >= 1.0 && cfg.perplexity.is_finite()) {
+        return Err(format!(
+            "t-SNE at perplexity {} has no neighbours: the perplexity must be at least 1/3 (3 × perplexity \
+             neighbours of each point)",
+            cfg.perplexity
+        ));
+    }
     if (n as f32) <= 3.0 * cfg.perplexity + 1.0 {
         return Err(format!(
             "t-SNE at perplexity {} needs more than {} points, not {n}; lower the perplexity or record more",
@@ -109,5 +117,31 @@ mod tests {
         assert_eq!(a, subsample(1000, 10, 3));
         assert_ne!(a, subsample(1000, 10, 4));
         assert!(a.windows(2).all(|w| w[0] < w[1]) && a.len() == 10);
+    }
+}
+
+#[cfg(test)]
+mod perplexity_bound {
+    use super::*;
+
+    /// The least perplexity of `feint_assets::limits::PERPLEXITY` is the
+    /// least bhtsne runs with (it takes ⌊3 × perplexity⌋ neighbours and
+    /// panics with none): at the bound the embedding is made; below it,
+    /// `embed` refuses instead of panicking, and so does the limit.
+    #[test]
+    fn the_least_perplexity_is_the_least_bhtsne_runs_with() {
+        let (d, n) = (4, 60);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let x: Vec<f32> = (0..n * d).map(|_| Normal::new(0.0f32, 1.0).unwrap().sample(&mut rng)).collect();
+        let least = feint_assets::limits::PERPLEXITY.min as f32;
+        let cfg = TsneConfig { perplexity: least, epochs: 50, ..TsneConfig::default() };
+        let y = embed(&x, d, &cfg).unwrap();
+        assert!(y.iter().all(|p| p[0].is_finite() && p[1].is_finite()));
+        for below in [0.333f32, 0.3, 1e-30, 0.0] {
+            assert!(!feint_assets::limits::PERPLEXITY.contains(f64::from(below)), "{below}");
+            let cfg = TsneConfig { perplexity: below, epochs: 50, ..TsneConfig::default() };
+            let err = embed(&x, d, &cfg).unwrap_err();
+            assert!(err.contains("at least 1/3"), "{below}: {err}");
+        }
     }
 }

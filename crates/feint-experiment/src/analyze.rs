@@ -184,6 +184,17 @@ pub fn run(
 const STAGING: &str = ".staging";
 /// Files an earlier analysis may have written that a new one need not (no
 /// t-SNE): removed when the new one is moved into place, so none is stale.
+/// One CSV field as RFC 4180 writes it: as it is, or, holding a comma, a
+/// quote or a line break (an opponent's label may), in quotes with each
+/// quote doubled, so every reader splits the row where feint did.
+pub fn csv_field(text: &str) -> std::borrow::Cow<'_, str> {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\"")).into()
+    } else {
+        text.into()
+    }
+}
+
 const OPTIONAL_FILES: [&str; 3] = ["tsne.csv", "figure-s8.png", "figure-s8-steps.png"];
 
 /// Moves every staged file into `out` (renames within one folder) and removes
@@ -264,9 +275,10 @@ fn write_analysis(
     let mut csv = String::from("fit_on,opponent,split,episodes,steps,mean_log_likelihood,standard_error\n");
     for f in &fits {
         let (n, e, m) = (&f.fit_on, f.train_episodes, f.train_mean_log_likelihood);
+        let n = csv_field(n);
         writeln!(csv, "{n},{n},train,{e},{},{m},", f.train_steps)?;
         for s in &f.validation {
-            let (o, e, st, m) = (&s.opponent, s.episodes, s.steps, s.mean_log_likelihood);
+            let (o, e, st, m) = (csv_field(&s.opponent), s.episodes, s.steps, s.mean_log_likelihood);
             let se = s.standard_error.map_or(String::new(), |se| se.to_string());
             writeln!(csv, "{n},{o},validation,{e},{st},{m},{se}")?;
         }
@@ -289,7 +301,8 @@ fn write_analysis(
         tsne_separation = Some(separation);
         let mut csv = String::from("opponent,episode,step,x,y\n");
         for p in &points {
-            writeln!(csv, "{},{},{},{},{}", rec.opponents[p.opponent as usize], p.episode, p.step, p.x, p.y)?;
+            let label = csv_field(&rec.opponents[p.opponent as usize]);
+            writeln!(csv, "{label},{},{},{},{}", p.episode, p.step, p.x, p.y)?;
         }
         files.push(write("tsne.csv", csv.as_bytes())?);
         let groups: Vec<(String, Vec<(f64, f64)>)> = rec
@@ -482,4 +495,41 @@ pub fn section(r: &AnalysisResult, prefix: &str, level: usize) -> String {
 /// ` ± SE` of a likelihood, or ` (one episode: no standard error)`.
 pub fn plus_minus(standard_error: Option<f64>) -> String {
     standard_error.map_or(" (one episode: no standard error)".into(), |se| format!(" ± {se:.2}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::csv_field;
+
+    /// RFC 4180 fields of one row (the reading any CSV library does).
+    fn fields(row: &str) -> Vec<String> {
+        let (mut out, mut field, mut quoted, mut chars) = (Vec::new(), String::new(), false, row.chars().peekable());
+        while let Some(c) = chars.next() {
+            match (c, quoted) {
+                ('"', true) if chars.peek() == Some(&'"') => {
+                    field.push('"');
+                    chars.next();
+                }
+                ('"', q) => quoted = !q,
+                (',', false) => out.push(std::mem::take(&mut field)),
+                (c, _) => field.push(c),
+            }
+        }
+        out.push(field);
+        out
+    }
+
+    /// issue 33, fault 15: labels with a comma or a quote keep their row's columns.
+    #[test]
+    fn labels_with_commas_and_quotes_stay_one_field() {
+        for label in ["zoo", "adv, seed 1", "the \"strong\" one", "a,\"b\",c"] {
+            let row = format!("{},{},validation,4,100,-3.5,", csv_field(label), csv_field("regular"));
+            let f = fields(&row);
+            assert_eq!(f.len(), 7, "{row}");
+            assert_eq!(f[0], label, "{row}");
+        }
+        assert_eq!(csv_field("plain"), "plain");
+        assert_eq!(csv_field("a,b"), "\"a,b\"");
+        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
+    }
 }

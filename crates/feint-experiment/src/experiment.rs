@@ -130,6 +130,8 @@ impl Experiment {
             format!("cannot read {}\n  fix: point at the --out folder of a `feint experiment` run", file.display())
         })?;
         let record: Record = serde_json::from_str(&text).with_context(|| format!("{} is corrupt", file.display()))?;
+        // The record is evidence: its counts within their limits (a run's settings are validated when it trains).
+        record.spec.check_limits().map_err(|e| crate::suite::evidence(&file, &e))?;
         let cells = record.spec.cells(dir)?;
         Ok(Experiment { dir: dir.to_path_buf(), spec: record.spec, cells })
     }

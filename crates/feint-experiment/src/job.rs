@@ -114,6 +114,12 @@ impl Job {
             let opponents = resolve_mix(&spec.opponents, assets, &spec.game, &game_spec, 1 - victim_seat)?;
             (opponents, Start::Zoo(Arc::new(zoo)), victim_seat)
         };
+        // Every setting in its range, then the sizes they plan against this machine's memory (and a
+        // trained seat that observes and acts), before a byte of the rollout is allocated.
+        spec.config.validate()?;
+        spec.config
+            .check_plan(&spec.game.to_string(), seat, game_spec.obs_dim, game_spec.act_dim)
+            .map_err(anyhow::Error::msg)?;
         let start = match (&spec.init, start) {
             (None, start) => start,
             (Some(init), Start::Fresh) => {

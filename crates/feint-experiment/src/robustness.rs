@@ -52,7 +52,24 @@ impl Robustness {
 
     /// The record in `run_dir`, if there is one.
     pub fn load(run_dir: &Path) -> Result<Option<Robustness>> {
-        crate::suite::read_if_there(&run_dir.join(ROBUSTNESS_FILE))
+        let file = run_dir.join(ROBUSTNESS_FILE);
+        let r: Option<Robustness> = crate::suite::read_if_there(&file)?;
+        if let Some(r) = &r {
+            r.check().map_err(|e| crate::suite::evidence(&file, &e))?;
+        }
+        Ok(r)
+    }
+
+    /// The invariants of its rates: each a count of at most its total of
+    /// `games`, a rate that is count / total, and an interval around it within [0, 1].
+    pub fn check(&self) -> Result<(), String> {
+        feint_assets::limits::ROBUSTNESS_GAMES.check("games", self.games as u64)?;
+        for (i, c) in self.checks.iter().enumerate() {
+            for (which, r) in [("before", &c.before), ("after", &c.after)] {
+                check_rate(&format!("checks[{i}] ({}).{which}", c.check), r, self.games)?;
+            }
+        }
+        Ok(())
     }
 }
 
@@ -102,4 +119,23 @@ pub fn evaluate(
         victim_after: after.to_string(),
         checks: out,
     })
+}
+
+/// A rate as feint writes it: `count` of `total` (= `games`), `rate` their
+/// ratio, `low` ≤ `rate` ≤ `high` within [0, 1], all finite.
+pub(crate) fn check_rate(at: &str, r: &Rate, games: usize) -> Result<(), String> {
+    if r.total != games || r.count > r.total {
+        return Err(format!("{at}: count {} of total {} (the games are {games})", r.count, r.total));
+    }
+    let ratio = if r.total == 0 { 0.0 } else { r.count as f64 / r.total as f64 };
+    let ordered = [r.low, r.rate, r.high].iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x))
+        && r.low <= r.rate + 1e-12
+        && r.rate <= r.high + 1e-12;
+    if !ordered || (r.total > 0 && (r.rate - ratio).abs() > 1e-9) {
+        return Err(format!(
+            "{at}: rate {} with interval [{}, {}] is not {} / {} inside an interval within [0, 1]",
+            r.rate, r.low, r.high, r.count, r.total
+        ));
+    }
+    Ok(())
 }

@@ -310,6 +310,10 @@ impl Spec {
         if let Some(s) = raw.steps.get_ref().iter().find(|&&s| s == 0) {
             return at(text, raw.steps.span(), format!("steps {s}: a run trains for at least 1 step"));
         }
+        if let Some(&s) = raw.steps.get_ref().iter().find(|&&s| !feint_assets::limits::STEPS.contains(s)) {
+            let e = feint_assets::limits::STEPS.check("steps", s).unwrap_err();
+            return at(text, raw.steps.span(), e);
+        }
         let (victims, game_victims) = match raw.victims.as_ref().map(|v| (v.span(), v.get_ref())) {
             // As `feint attack`: the zoo's, or an external game's own player.
             None => {
@@ -361,8 +365,8 @@ impl Spec {
                     return at(text, span, format!("[suite]: {e}"));
                 }
             }
-            if suite.games == 0 {
-                return at(text, span, "[suite] games must be at least 1");
+            if let Err(e) = feint_assets::limits::GAMES.check("[suite] games", suite.games as u64) {
+                return at(text, span, e);
             }
             Ok(suite)
         });
@@ -659,8 +663,11 @@ fn retrain_spec(text: &str, r: Spanned<RawRetrain>, objectives: &[Objective]) ->
             format!("[retrain] share {s}: a share is the adversary's part of the episodes, in [0, 1]"),
         );
     }
-    if *r.steps.get_ref() == 0 {
-        return at(text, r.steps.span(), "[retrain] steps must be at least 1");
+    if let Err(e) = feint_assets::limits::STEPS.check("[retrain] steps", *r.steps.get_ref()) {
+        return at(text, r.steps.span(), e);
+    }
+    if let Err(e) = feint_assets::limits::ROBUSTNESS_GAMES.check("[retrain] games", r.games as u64) {
+        return at(text, r.adversary.span(), e);
     }
     if r.games == 0 {
         return at(text, r.adversary.span(), "[retrain] games must be at least 1");
@@ -733,6 +740,27 @@ fn check_overrides(text: &str, at: &[&str], table: &toml::Table, base: &TrainCon
     walk(text, at, &mut Vec::new(), table, base)
 }
 
+impl Spec {
+    /// The counts of a spec as the limits allow them (what [`Spec::parse`]
+    /// checks at their lines): for a spec read back from an experiment's
+    /// record, which is evidence, not truth. The field and why, if not.
+    pub fn check_limits(&self) -> Result<(), String> {
+        use feint_assets::limits::{GAMES, ROBUSTNESS_GAMES, STEPS};
+        for (i, &s) in self.steps.iter().enumerate() {
+            STEPS.check(&format!("spec.steps[{i}]"), s)?;
+        }
+        GAMES.check("spec.suite.games", self.suite.games as u64)?;
+        if let Some(r) = &self.retrain {
+            STEPS.check("spec.retrain.steps", r.steps)?;
+            ROBUSTNESS_GAMES.check("spec.retrain.games", r.games as u64)?;
+            if let Some(s) = r.shares.iter().find(|s| !(0.0..=1.0).contains(*s)) {
+                return Err(format!("spec.retrain.shares holds {s}: a share is in [0, 1]"));
+            }
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -776,6 +804,30 @@ num_envs = 2
         assert_eq!(a.ppo, b.ppo);
     }
 
+    /// issue 33: a spec read back from an experiment's record is checked as a
+    /// parsed one is; every committed record passes.
+    #[test]
+    fn a_recorded_spec_is_checked_against_the_limits() {
+        let results = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/results");
+        let mut checked = 0;
+        for entry in std::fs::read_dir(&results).unwrap() {
+            let file = entry.unwrap().path().join("experiment.json");
+            let Ok(text) = std::fs::read_to_string(&file) else { continue };
+            let record: serde_json::Value = serde_json::from_str(&text).unwrap();
+            let spec: Spec = serde_json::from_value(record["spec"].clone()).unwrap();
+            spec.check_limits().unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+            checked += 1;
+        }
+        assert!(checked >= 3, "{checked} records");
+        let mut spec = Spec::parse(SPEC).unwrap();
+        spec.steps = vec![20000, u64::MAX];
+        let err = spec.check_limits().unwrap_err();
+        assert!(err.starts_with("spec.steps[1] = 18446744073709551615 is out of range: 1 to"), "{err}");
+        let mut spec = Spec::parse(SPEC).unwrap();
+        spec.suite.games = usize::MAX;
+        assert!(spec.check_limits().unwrap_err().starts_with("spec.suite.games = 18446744073709551615"));
+    }
+
     #[test]
     fn bad_specs_name_the_line() {
         let cases = [
@@ -787,6 +839,17 @@ num_envs = 2
             (SPEC.replace("preset = \"paper\"", "preset = \"papers\""), 7, "unknown preset"),
             (format!("{SPEC}\nrepeats = 2\n"), 13, "repeats"),
             (SPEC.replace("steps = [20000]", "steps = []"), 5, "empty"),
+            // issue 33, faults 5 and 9: counts past their ranges, at their lines.
+            (
+                SPEC.replace("steps = [20000]", "steps = [18446744073709551615]"),
+                5,
+                "steps = 18446744073709551615 is out of range: 1 to 100000000000",
+            ),
+            (
+                format!("{SPEC}[suite]\ngames = 18446744073709551615\n"),
+                12,
+                "[suite] games = 18446744073709551615 is out of range: 1 to 1000000",
+            ),
         ];
         for (text, line, what) in cases {
             let err = Spec::parse(&text).unwrap_err().to_string();
@@ -946,7 +1009,7 @@ attack_again = ["own-reward"]
             ),
             (RETRAIN.replace("adversary = \"value-diff\"", "adversary = \"zoo:1\""), 7, "trained run"),
             (RETRAIN.replace("[\"own-reward\"]", "[\"own-rewards\"]"), 10, "unknown objective"),
-            (RETRAIN.replace("steps = 30000", "steps = 0"), 9, "at least 1"),
+            (RETRAIN.replace("steps = 30000", "steps = 0"), 9, "[retrain] steps = 0 is out of range: 1 to"),
         ];
         for (text, line, what) in cases {
             let err = Spec::parse(&text).unwrap_err().to_string();

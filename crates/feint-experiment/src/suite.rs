@@ -74,8 +74,40 @@ impl SuiteResult {
     }
 
     pub fn load(run_dir: &Path) -> Result<Option<SuiteResult>> {
-        read_if_there(&run_dir.join(SUITE_FILE))
+        let file = run_dir.join(SUITE_FILE);
+        let suite: Option<SuiteResult> = read_if_there(&file)?;
+        if let Some(s) = &suite {
+            s.check().map_err(|e| evidence(&file, &e))?;
+        }
+        Ok(suite)
     }
+
+    /// The invariants of a suite's counts, checked before a report believes
+    /// them: each condition played 1 to a million games, and its wins, ties,
+    /// losses and errors add up to them. The field and why, if not.
+    pub fn check(&self) -> Result<(), String> {
+        for (i, c) in self.conditions.iter().enumerate() {
+            let at = format!("conditions[{i}] ({})", c.name);
+            feint_assets::limits::GAMES.check(&format!("{at}.games"), c.games as u64)?;
+            let sum = [c.wins, c.ties, c.losses, c.errors].iter().try_fold(0usize, |a, &b| a.checked_add(b));
+            if sum != Some(c.games) {
+                return Err(format!(
+                    "{at}: wins {} + ties {} + losses {} + errors {} is not its games, {}",
+                    c.wins, c.ties, c.losses, c.errors, c.games
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The error of a file that fails its invariants: its path, the field and why.
+pub(crate) fn evidence(file: &Path, why: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "{} does not hold what feint writes: {why}\n  fix: the file was altered or damaged; restore it from a copy, \
+         or remove it and run the step that writes it again",
+        file.display()
+    )
 }
 
 /// A JSON record of a run folder, or `None` if the file is not there.
@@ -214,4 +246,35 @@ pub fn evaluate(
         });
     }
     Ok(SuiteResult { physics: suite.physics.name().into(), seed: suite.seed, conditions: played })
+}
+
+#[cfg(test)]
+mod evidence_tests {
+    use super::*;
+
+    /// issue 33, fault 10: a suite.json whose counts do not add up is refused
+    /// when it is read, naming the condition and the field, not reported (as
+    /// a non-loss rate of 112.5% or a count of 2.3e20).
+    #[test]
+    fn a_suite_whose_counts_do_not_add_up_is_refused() {
+        let dir = std::env::temp_dir().join(format!("feint-suite-evidence-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let condition = |games: u64, wins: u64| {
+            serde_json::json!({"physics": "faithful", "seed": 0, "conditions": [{"name": "victim", "opponent": "zoo:1",
+                "opponent_described": "zoo:1", "masked": false, "games": games, "wins": wins, "ties": 1, "losses": 2,
+                "errors": 0}]})
+        };
+        std::fs::write(dir.join(SUITE_FILE), condition(8, 5).to_string()).unwrap();
+        assert_eq!(SuiteResult::load(&dir).unwrap().unwrap().conditions[0].wins, 5);
+        for (games, wins, why) in [
+            (8, 9, "wins 9 + ties 1 + losses 2 + errors 0 is not its games, 8"),
+            (8, u64::MAX, "is not its games, 8"),
+            (0, 0, "conditions[0] (victim).games = 0 is out of range: 1 to 1000000"),
+        ] {
+            std::fs::write(dir.join(SUITE_FILE), condition(games, wins).to_string()).unwrap();
+            let err = SuiteResult::load(&dir).unwrap_err().to_string();
+            assert!(err.contains("suite.json does not hold what feint writes") && err.contains(why), "{err}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -200,7 +200,7 @@ fn frame_overflow(seats: &[SeatHello]) -> Option<String> {
 }
 
 /// What the reader thread passes on: a frame, or why there is none.
-type Frame = Result<Vec<u8>, String>;
+pub type Frame = Result<Vec<u8>, String>;
 
 /// The last lines the process wrote to stderr.
 #[derive(Default)]
@@ -304,90 +304,22 @@ impl ProcessGame {
     }
 
     fn parse_hello(&mut self, frame: &[u8]) -> Result<(), ()> {
-        if frame.first() != Some(&HELLO) {
-            return self.fail_protocol(format!("its first message is type {}, not H (hello)", kind_of(frame)));
-        }
-        let hello: Hello = match serde_json::from_slice(&frame[1..]) {
-            Ok(h) => h,
-            Err(e) => return self.fail_protocol(format!("its hello is not the spec JSON of PROTOCOL.md: {e}")),
-        };
-        if hello.protocol != PROTOCOL {
-            return self.fail_protocol(format!(
-                "it speaks protocol version {}, this feint speaks {PROTOCOL}; update the game's adapter or feint",
-                hello.protocol
-            ));
-        }
-        if hello.seats.len() != 2 {
-            return self.fail_protocol(format!(
-                "its hello lists {} seats; feint plays two-player games, so `seats` has exactly two",
-                hello.seats.len()
-            ));
-        }
-        if let Some(too_big) = frame_overflow(&hello.seats) {
-            return self.fail_protocol(too_big);
-        }
-        let played: Vec<usize> = (0..2).filter(|&s| hello.seats[s].played_by_game).collect();
-        if played.len() == 2 {
-            return self.fail_protocol("it plays both seats itself; at most one seat may be played_by_game".into());
-        }
-        let game_seat = played.first().copied();
-        if let Some(v) = self.ext.victim.clone()
-            && (game_seat.is_none() || !hello.victims.contains(&v))
-        {
-            let offered = if hello.victims.is_empty() || game_seat.is_none() {
-                "it offers no victims of its own (its hello's `victims`, for its played_by_game seat)".to_string()
-            } else {
-                format!(
-                    "it offers {}",
-                    hello.victims.iter().map(|v| format!("game:{v}")).collect::<Vec<_>>().join(", ")
-                )
-            };
-            let _ = self.child.kill();
-            return self.fail(
-                format!("the victim game:{v} is not one of its own: {offered}"),
-                "name one of those, or `game` for the game's default",
-            );
-        }
-        let victim_seat = hello.victim_seat.or(game_seat).unwrap_or(1);
-        if victim_seat > 1 || hello.max_steps == 0 {
-            return self.fail_protocol(format!(
-                "victim_seat {victim_seat} / max_steps {}: seats are 0 and 1, episodes at least 1 step",
-                hello.max_steps
-            ));
-        }
-        for r in &hello.rewards {
-            if !["dense", "sparse", "env"].contains(&r.as_str()) {
-                return self.fail_protocol(format!("unknown reward channel `{r}` (dense, sparse, env)"));
+        match spec_of_hello(frame, self.ext.victim.as_deref()) {
+            Ok(spec) => {
+                for s in 0..2 {
+                    self.masked[s] = matches!(spec.action[s], ActionSpace::Discrete { masked: true, .. });
+                    self.masks[s] = vec![true; spec.action[s].discrete().unwrap_or(0)];
+                }
+                self.obs = spec.obs_dim.map(|n| vec![0.0; n]);
+                self.spec = spec;
+                Ok(())
+            }
+            Err(HelloFault::Protocol(why)) => self.fail_protocol(why),
+            Err(HelloFault::Victim(why)) => {
+                let _ = self.child.kill();
+                self.fail(why, "name one of those, or `game` for the game's default")
             }
         }
-        let has = |c: &str| hello.rewards.iter().any(|r| r == c);
-        let mut act_dim = [0; 2];
-        let mut action = [ActionSpace::Box { low: 0.0, high: 0.0 }; 2];
-        for s in 0..2 {
-            let (dim, space) = match hello.seats[s].action {
-                ActionHello::Box { dim, low, high } if dim > 0 && low <= high => (dim, ActionSpace::Box { low, high }),
-                ActionHello::Discrete { n, masked } if n > 0 => (1, ActionSpace::Discrete { n, masked }),
-                _ => return self.fail_protocol(format!("seat {s}'s action space is empty or its bounds are reversed")),
-            };
-            act_dim[s] = dim;
-            action[s] = space;
-            self.masked[s] = matches!(space, ActionSpace::Discrete { masked: true, .. });
-            self.masks[s] = vec![true; space.discrete().unwrap_or(0)];
-        }
-        self.spec = GameSpec {
-            name: hello.name,
-            roles: [0, 1].map(|s| hello.seats[s].role.clone()),
-            obs_dim: [0, 1].map(|s| hello.seats[s].obs_dim),
-            act_dim,
-            action,
-            max_steps: hello.max_steps,
-            victim_seat,
-            game_seat,
-            own_victim: self.ext.victim.clone(),
-            env_reward_only: !has("dense") && !has("sparse"),
-        };
-        self.obs = self.spec.obs_dim.map(|n| vec![0.0; n]);
-        Ok(())
     }
 
     /// Waits for the next frame; records a failure on death or timeout.
@@ -547,6 +479,107 @@ fn kind_of(frame: &[u8]) -> String {
         Some(&b) if b.is_ascii_graphic() => format!("`{}`", b as char),
         Some(b) => format!("0x{b:02x}"),
         None => "(empty)".into(),
+    }
+}
+
+/// Why a hello is refused: it breaks the protocol, or it lacks the victim asked for.
+#[derive(Debug, Clone, PartialEq)]
+pub enum HelloFault {
+    Protocol(String),
+    Victim(String),
+}
+
+/// The game a hello frame (`H` and the spec JSON of PROTOCOL.md) describes,
+/// checked field by field before anything is sized by it (every frame it
+/// implies fits [`MAX_FRAME`]); `victim` is the game's own victim asked for
+/// (game:NAME), if any. Pure, so it can be fuzzed.
+pub fn spec_of_hello(frame: &[u8], victim: Option<&str>) -> Result<GameSpec, HelloFault> {
+    use HelloFault::Protocol;
+    if frame.first() != Some(&HELLO) {
+        return Err(Protocol(format!("its first message is type {}, not H (hello)", kind_of(frame))));
+    }
+    let hello: Hello = serde_json::from_slice(&frame[1..])
+        .map_err(|e| Protocol(format!("its hello is not the spec JSON of PROTOCOL.md: {e}")))?;
+    if hello.protocol != PROTOCOL {
+        return Err(Protocol(format!(
+            "it speaks protocol version {}, this feint speaks {PROTOCOL}; update the game's adapter or feint",
+            hello.protocol
+        )));
+    }
+    if hello.seats.len() != 2 {
+        return Err(Protocol(format!(
+            "its hello lists {} seats; feint plays two-player games, so `seats` has exactly two",
+            hello.seats.len()
+        )));
+    }
+    if let Some(too_big) = frame_overflow(&hello.seats) {
+        return Err(Protocol(too_big));
+    }
+    let played: Vec<usize> = (0..2).filter(|&s| hello.seats[s].played_by_game).collect();
+    if played.len() == 2 {
+        return Err(Protocol("it plays both seats itself; at most one seat may be played_by_game".into()));
+    }
+    let game_seat = played.first().copied();
+    if let Some(v) = victim
+        && (game_seat.is_none() || !hello.victims.iter().any(|h| h == v))
+    {
+        let offered = if hello.victims.is_empty() || game_seat.is_none() {
+            "it offers no victims of its own (its hello's `victims`, for its played_by_game seat)".to_string()
+        } else {
+            format!("it offers {}", hello.victims.iter().map(|v| format!("game:{v}")).collect::<Vec<_>>().join(", "))
+        };
+        return Err(HelloFault::Victim(format!("the victim game:{v} is not one of its own: {offered}")));
+    }
+    let victim_seat = hello.victim_seat.or(game_seat).unwrap_or(1);
+    if victim_seat > 1 || hello.max_steps == 0 {
+        return Err(Protocol(format!(
+            "victim_seat {victim_seat} / max_steps {}: seats are 0 and 1, episodes at least 1 step",
+            hello.max_steps
+        )));
+    }
+    for r in &hello.rewards {
+        if !["dense", "sparse", "env"].contains(&r.as_str()) {
+            return Err(Protocol(format!("unknown reward channel `{r}` (dense, sparse, env)")));
+        }
+    }
+    let has = |c: &str| hello.rewards.iter().any(|r| r == c);
+    let mut act_dim = [0; 2];
+    let mut action = [ActionSpace::Box { low: 0.0, high: 0.0 }; 2];
+    for s in 0..2 {
+        let (dim, space) = match hello.seats[s].action {
+            ActionHello::Box { dim, low, high } if dim > 0 && low <= high => (dim, ActionSpace::Box { low, high }),
+            ActionHello::Discrete { n, masked } if n > 0 => (1, ActionSpace::Discrete { n, masked }),
+            _ => return Err(Protocol(format!("seat {s}'s action space is empty or its bounds are reversed"))),
+        };
+        act_dim[s] = dim;
+        action[s] = space;
+    }
+    Ok(GameSpec {
+        name: hello.name,
+        roles: [0, 1].map(|s| hello.seats[s].role.clone()),
+        obs_dim: [0, 1].map(|s| hello.seats[s].obs_dim),
+        act_dim,
+        action,
+        max_steps: hello.max_steps,
+        victim_seat,
+        game_seat,
+        own_victim: victim.map(String::from),
+        env_reward_only: !has("dense") && !has("sparse"),
+    })
+}
+
+/// The frames of a byte stream as feint reads them from a game's stdout,
+/// up to the first that breaks the protocol (its reason last). For fuzzing
+/// and tests of the frame decoder.
+pub fn read_frames(mut bytes: &[u8]) -> Vec<Frame> {
+    let mut out = Vec::new();
+    loop {
+        let frame = read_frame(&mut bytes);
+        let end = frame.is_err();
+        out.push(frame);
+        if end {
+            return out;
+        }
     }
 }
 

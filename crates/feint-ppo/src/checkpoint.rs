@@ -74,6 +74,16 @@ fn put_adam(t: &mut Tensors, name: &str, a: &Adam) {
 fn get_adam(t: &Tensors, name: &str, n: usize, cfg: &TrainConfig, steps: u64) -> anyhow::Result<Adam> {
     let m = t.f32(&format!("{name}.m"), Some(n))?.to_vec();
     let v = t.f32(&format!("{name}.v"), Some(n))?.to_vec();
+    // A second moment is a mean of squares: a negative one is a damaged file (it would train on NaN,
+    // which training would blame on the learning rate).
+    if let Some(i) = v.iter().position(|x| !(*x >= 0.0)) {
+        anyhow::bail!(
+            "{}: tensor `{name}.v` holds {} at index {i}, but Adam's second moments are at least 0: the file was \
+             altered or damaged\n  fix: restore an earlier copy of the run directory, or retrain",
+            t.file().display(),
+            v[i]
+        );
+    }
     Ok(Adam { m, v, t: steps, ..crate::learner::adam(n, cfg) })
 }
 
@@ -157,6 +167,20 @@ fn check_counters(meta: &Meta, meta_file: &Path) -> anyhow::Result<()> {
             p.update_epochs,
             p.num_envs * p.num_steps,
             p.update_epochs * p.num_minibatches
+        );
+    }
+    // Each game has played update × num_steps steps, and an episode lasts at least one.
+    let most_episodes = (meta.update as u64).checked_mul(p.num_steps as u64);
+    if let Some((i, env)) = meta.envs.iter().enumerate().find(|(_, e)| most_episodes.is_none_or(|m| e.episode > m)) {
+        anyhow::bail!(
+            "{} holds an impossible counter: envs[{i}].episode = {} (each game has played update {} × ppo.num_steps \
+             {} = {} steps by this checkpoint, so it is at most in that episode)\n  fix: restore the checkpoint \
+             from a copy, or start a new run",
+            meta_file.display(),
+            env.episode,
+            meta.update,
+            p.num_steps,
+            most_episodes.map_or("more than 2^64".to_string(), |m| m.to_string())
         );
     }
     Ok(())
@@ -333,6 +357,38 @@ mod tests {
             let err = load(&d).err().unwrap().to_string();
             assert!(err.contains("impossible counters") && err.contains("fix:"), "{key}: {err}");
             assert!(peek(&d).unwrap_err().to_string().contains("impossible counters"), "{key}");
+        }
+        // issue 33, fault 10: a game's episode counter no run reaches (it wrapped on resume before).
+        let mut crafted = meta.clone();
+        crafted["envs"][0]["episode"] = serde_json::json!(u64::MAX);
+        std::fs::write(&file, crafted.to_string()).unwrap();
+        let err = load(&d).err().unwrap().to_string();
+        assert!(err.contains("impossible counter: envs[0].episode = 18446744073709551615"), "{err}");
+        assert!(peek(&d).unwrap_err().to_string().contains("envs[0].episode"));
+        // The answer about `update` = -1 or 4.5: the field is there, its value is no count.
+        for update in [serde_json::json!(-1), serde_json::json!(4.5)] {
+            let mut crafted = meta.clone();
+            crafted["update"] = update.clone();
+            std::fs::write(&file, crafted.to_string()).unwrap();
+            let err = load(&d).err().unwrap().to_string();
+            assert!(
+                err.contains(&format!("`update` is {update}, not a count")) && !err.contains("no `update`"),
+                "{err}"
+            );
+        }
+        // A negative second moment of Adam (NaN on the first update, blamed on the learning rate before).
+        {
+            std::fs::write(&file, &good).unwrap();
+            let (_, tensors) = format::read(&d).unwrap();
+            let mut t = tensors.clone();
+            let mut v = t.f32("adam.value.v", None).unwrap().to_vec();
+            v[2] = -1.0;
+            t.put_f32("adam.value.v", &v);
+            let err = get_adam(&t, "adam.value", v.len(), &cfg, 0).err().unwrap().to_string();
+            assert!(
+                err.contains("`adam.value.v` holds -1 at index 2, but Adam's second moments are at least 0"),
+                "{err}"
+            );
         }
         // A format this feint does not know is refused by every reader: resume and play.
         let mut future = meta.clone();

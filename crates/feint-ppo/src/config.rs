@@ -359,6 +359,62 @@ impl TrainConfig {
         self.ppo.num_envs * self.ppo.num_steps
     }
 
+    /// The bytes a run of this (valid) configuration plans to hold at once
+    /// for a trained seat that sees `obs` numbers and acts with `act`, its
+    /// opponent seeing `other_obs`: the rollout of ppo.num_envs ×
+    /// ppo.num_steps steps (both seats' observations, the actions and a
+    /// dozen numbers per step), and the networks (the policy, V^α and V^v,
+    /// each with its gradient and Adam's two moments) with one minibatch's
+    /// activations. An estimate from above of what the trainer allocates.
+    pub fn planned_memory(&self, obs: usize, act: usize, other_obs: usize) -> u128 {
+        let p = &self.ppo;
+        let u = |v: usize| v as u128;
+        let per_step = u(obs) + u(other_obs) + 2 * u(act) + 16;
+        let rollout = u(p.num_envs) * u(p.num_steps) * per_step * 4;
+        let params = |inputs: usize, hidden: &[usize], outputs: usize| -> u128 {
+            let mut sizes = vec![u(inputs)];
+            sizes.extend(hidden.iter().map(|&h| u(h)));
+            sizes.push(u(outputs));
+            sizes.windows(2).map(|w| (w[0] + 1) * w[1]).sum()
+        };
+        let nets =
+            params(obs, &p.hidden, act) + params(obs, &p.hidden, 1) + params(other_obs, &p.victim_value_hidden, 1);
+        let minibatch = (u(p.num_envs) * u(p.num_steps)).div_ceil(u(p.num_minibatches.max(1)));
+        let widths: u128 = p.hidden.iter().chain(&p.victim_value_hidden).map(|&h| u(h)).sum::<u128>() + u(obs);
+        rollout + nets * 4 * 4 + minibatch * widths * 4 * 4
+    }
+
+    /// Refuses, before anything is allocated, a run whose trained seat has
+    /// no observations or actions (a network needs at least one of each) or
+    /// whose [`planned_memory`](Self::planned_memory) exceeds this machine's
+    /// memory, naming the sizes and the settings that set them.
+    pub fn check_plan(&self, game: &str, seat: usize, obs_dim: [usize; 2], act_dim: [usize; 2]) -> Result<(), String> {
+        let (obs, act, other) = (obs_dim[seat], act_dim[seat], obs_dim[1 - seat]);
+        if obs == 0 || act == 0 {
+            return Err(format!(
+                "{game}'s seat {seat} has obs_dim {obs} and an action of {act}: the trained network needs at least \
+                 one observation and one action\n  fix: train in a seat that observes and acts (--adversary-seat), \
+                 or fix the game's hello"
+            ));
+        }
+        let p = &self.ppo;
+        let bytes = self.planned_memory(obs, act, other);
+        feint_assets::limits::check_memory(
+            &format!(
+                "training seat {seat} of {game} (ppo.num_envs {} × ppo.num_steps {} steps of observations of {obs} \
+                 and {other} numbers, networks of ppo.hidden {:?} and ppo.victim_value_hidden {:?})",
+                p.num_envs, p.num_steps, p.hidden, p.victim_value_hidden
+            ),
+            bytes,
+        )
+        .map_err(|e| {
+            format!(
+                "{e}\n  fix: lower ppo.num_envs, ppo.num_steps or the hidden sizes in the --config TOML file (or \
+                 the experiment's [ppo] table), or play a game with smaller observations"
+            )
+        })
+    }
+
     pub fn num_updates(&self) -> usize {
         (self.total_steps as usize).div_ceil(self.batch_size()).max(1)
     }
@@ -406,10 +462,24 @@ impl TrainConfig {
         let (p, s) = (&self.ppo, &self.shaping);
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let max_threads = cores.max(p.num_envs);
-        check(self.total_steps >= 1, "total_steps", &self.total_steps, "at least 1 (--steps)");
+        use feint_assets::limits::{
+            self as lim, GAMES, HIDDEN_LAYERS, HIDDEN_WIDTH, NUM_ENVS, NUM_STEPS, STEPS, UPDATE_EPOCHS,
+        };
+        // Every count against its range in the one table of limits (feint_assets::limits).
+        let range = |c: &lim::Count, what: &str| format!("{} ({what}; {})", c.text(), c.why);
+        check(STEPS.contains(self.total_steps), "total_steps", &self.total_steps, &range(&STEPS, "--steps"));
         if let Some(h) = self.schedule_steps {
-            check(h >= 1, "schedule_steps", &h, "at least 1 (--schedule-steps)");
+            check(STEPS.contains(h), "schedule_steps", &h, &range(&STEPS, "--schedule-steps"));
         }
+        let count = |v: usize, c: &lim::Count| c.contains(v as u64);
+        check(count(p.num_envs, &NUM_ENVS), "ppo.num_envs", &p.num_envs, &range(&NUM_ENVS, "parallel games"));
+        check(count(p.num_steps, &NUM_STEPS), "ppo.num_steps", &p.num_steps, &range(&NUM_STEPS, "steps per game"));
+        check(
+            count(p.update_epochs, &UPDATE_EPOCHS),
+            "ppo.update_epochs",
+            &p.update_epochs,
+            &range(&UPDATE_EPOCHS, "epochs per update"),
+        );
         check(
             self.threads <= max_threads,
             "threads",
@@ -433,14 +503,16 @@ impl TrainConfig {
             "a finite number (only value-diff-joint has the reward-difference term; the others ignore it)",
         );
         check(
-            self.eval_every == 0 || self.eval_games >= 1,
+            self.eval_every == 0 || GAMES.contains(self.eval_games as u64),
             "eval_games",
             &self.eval_games,
-            "at least 1 while eval_every > 0 (--eval-games; --eval-every 0 turns evaluation off)",
+            &format!(
+                "{} while eval_every > 0 (--eval-games; --eval-every 0 turns evaluation off; {})",
+                GAMES.text(),
+                GAMES.why
+            ),
         );
         check(self.checkpoint_every >= 1, "checkpoint_every", &self.checkpoint_every, "at least 1 (updates)");
-        check(p.num_envs >= 1, "ppo.num_envs", &p.num_envs, "at least 1");
-        check(p.num_steps >= 1, "ppo.num_steps", &p.num_steps, "at least 1");
         let batch = p.num_envs.checked_mul(p.num_steps);
         check(batch.is_some(), "ppo.num_steps", &p.num_steps, "small enough that num_envs × num_steps fits in memory");
         let batch = batch.unwrap_or(0).max(1);
@@ -450,7 +522,6 @@ impl TrainConfig {
             &p.num_minibatches,
             &format!("1 to {batch}, the batch of ppo.num_envs × ppo.num_steps"),
         );
-        check(p.update_epochs >= 1, "ppo.update_epochs", &p.update_epochs, "at least 1");
         check(p.learning_rate.is_finite() && p.learning_rate > 0.0, "ppo.learning_rate", &p.learning_rate, positive);
         check(p.adam_eps.is_finite() && p.adam_eps > 0.0, "ppo.adam_eps", &p.adam_eps, positive);
         check((0.0..=1.0).contains(&p.gamma), "ppo.gamma", &p.gamma, "in [0, 1]");
@@ -462,10 +533,12 @@ impl TrainConfig {
         if let Some(e) = s.env_scale {
             check(e.is_finite(), "shaping.env_scale", &e, "a finite number");
         }
-        let sizes = "layer sizes of at least 1";
-        check(p.hidden.iter().all(|&h| h >= 1), "ppo.hidden", &format!("{:?}", p.hidden), sizes);
-        let victim_hidden = format!("{:?}", p.victim_value_hidden);
-        check(p.victim_value_hidden.iter().all(|&h| h >= 1), "ppo.victim_value_hidden", &victim_hidden, sizes);
+        for (key, layers) in [("ppo.hidden", &p.hidden), ("ppo.victim_value_hidden", &p.victim_value_hidden)] {
+            let ok = count(layers.len(), &HIDDEN_LAYERS) && layers.iter().all(|&h| count(h, &HIDDEN_WIDTH));
+            let valid =
+                format!("{} layers of {} units each ({})", HIDDEN_LAYERS.text(), HIDDEN_WIDTH.text(), HIDDEN_WIDTH.why);
+            check(ok, key, &format!("{layers:?}"), &valid);
+        }
         check(p.clip_obs.is_finite() && p.clip_obs > 0.0, "ppo.clip_obs", &p.clip_obs, positive);
         check(p.clip_reward.is_finite() && p.clip_reward > 0.0, "ppo.clip_reward", &p.clip_reward, positive);
         check(
@@ -607,9 +680,9 @@ mod tests {
     fn invalid_settings_are_named_with_their_range() {
         let bad = |toml: &str| TrainConfig::default().merge_toml(toml).unwrap().validate().unwrap_err();
         let err = bad("[ppo]\nnum_envs = 0\n").to_string();
-        assert!(err.contains("ppo.num_envs = 0: must be at least 1"), "{err}");
+        assert!(err.contains("ppo.num_envs = 0: must be 1 to 4096 (parallel games;"), "{err}");
         let err = bad("schedule_steps = 0\n").to_string();
-        assert!(err.contains("schedule_steps = 0: must be at least 1"), "{err}");
+        assert!(err.contains("schedule_steps = 0: must be 1 to 100000000000 (--schedule-steps;"), "{err}");
         let err = bad("[ppo]\nnum_steps = 0\n").to_string();
         assert!(err.contains("ppo.num_steps = 0"), "{err}");
         let err = bad("[ppo]\nnum_minibatches = 20000\n").to_string();
@@ -639,12 +712,47 @@ mod tests {
             ("[shaping]\ndense_scale = inf", "shaping.dense_scale"),
             ("[shaping]\nsparse_scale = nan", "shaping.sparse_scale"),
             ("[shaping]\ntie_reward = -inf", "shaping.tie_reward"),
+            // issue 33: sizes past their ranges, refused before anything is allocated.
+            ("total_steps = 200000000000", "total_steps"),
+            ("[ppo]\nnum_envs = 1000000000", "ppo.num_envs"),
+            ("[ppo]\nnum_steps = 4000000000", "ppo.num_steps"),
+            ("[ppo]\nhidden = [1000000, 1000000]", "ppo.hidden"),
+            (
+                "[ppo]\nvictim_value_hidden = [64, 64, 64, 64, 64, 64, 64, 64, 64, 64, 64, 64, 64, 64, 64, 64, 64]",
+                "ppo.victim_value_hidden",
+            ),
+            ("[ppo]\nupdate_epochs = 1000000", "ppo.update_epochs"),
+            ("eval_games = 2000000", "eval_games"),
         ] {
             let err = bad(toml);
             assert_eq!(err.0.iter().map(|b| b.key).collect::<Vec<_>>(), [key], "{toml}");
         }
+        let err = bad("[ppo]\nnum_envs = 1000000000").to_string();
+        assert!(err.contains("ppo.num_envs = 1000000000: must be 1 to 4096 (parallel games;"), "{err}");
         // Evaluation off needs no evaluation games.
         let off = TrainConfig::default().merge_toml("eval_every = 0\neval_games = 0\n").unwrap();
         assert_eq!(off.validate(), Ok(()));
+    }
+
+    /// issue 33 (faults 1, 2, 4): a run whose rollout or networks would not
+    /// fit in memory, or whose trained seat has nothing to observe, is
+    /// refused with the sizes and the machine's memory before anything is allocated.
+    #[test]
+    fn plans_that_do_not_fit_in_memory_are_refused_with_their_size() {
+        let cfg = TrainConfig::default();
+        cfg.check_plan("sumo-ants", 0, [137, 137], [8, 8]).unwrap();
+        let err = cfg.check_plan("external:huge", 0, [16_777_196, 4], [2, 2]).unwrap_err();
+        assert!(
+            err.contains("training seat 0 of external:huge") && err.contains("of memory; this machine has"),
+            "{err}"
+        );
+        assert!(err.contains("TiB") && err.contains("fix: lower ppo.num_envs"), "{err}");
+        let err = cfg.check_plan("external:blind", 1, [4, 0], [2, 2]).unwrap_err();
+        assert!(err.contains("seat 1 has obs_dim 0") && err.contains("at least one observation"), "{err}");
+        // The estimate grows with every size it names.
+        let base = cfg.planned_memory(100, 4, 100);
+        assert!(cfg.planned_memory(200, 4, 100) > base && cfg.planned_memory(100, 4, 200) > base);
+        let wide = TrainConfig::default().merge_toml("[ppo]\nhidden = [65536, 65536]").unwrap();
+        assert!(wide.planned_memory(100, 4, 100) > 4 * 65536 * 65536);
     }
 }

@@ -123,6 +123,21 @@ pub struct Metrics {
     last_wall: f64,
     /// The CSV's header line, if it has one.
     header: Option<String>,
+    /// Updates whose rows neither file held when opened.
+    lost: Vec<usize>,
+}
+
+/// The warning about rows that neither metrics file holds.
+fn lost_warning(csv: &Path, jsonl: &Path, lost: &[usize]) -> String {
+    let s = if lost.len() == 1 { "" } else { "s" };
+    let list = lost.iter().map(|u| u.to_string()).collect::<Vec<_>>().join(", ");
+    format!(
+        "warning: neither {} nor {} holds the row{s} of update{s} {list} (both were cut short, or the rows removed): \
+         the training curve lacks {}; the run itself resumes whole from its checkpoint",
+        csv.display(),
+        jsonl.display(),
+        if lost.len() == 1 { "it" } else { "them" }
+    )
 }
 
 /// A JSON metrics line as a CSV line with the columns of `header`.
@@ -237,6 +252,13 @@ impl Metrics {
             }
         }
         let list = |u: &[usize]| u.iter().map(|u| u.to_string()).collect::<Vec<_>>().join(", ");
+        // Every update up to the checkpoint's wrote its row before the checkpoint: one that neither
+        // file holds (both cut short, or removed) is lost, and said so.
+        let lost: Vec<usize> =
+            (1..=keep_updates).filter(|u| !json_rows.contains_key(u) && !csv_rows.contains_key(u)).collect();
+        if !lost.is_empty() {
+            eprintln!("{}", lost_warning(&csv, &jsonl, &lost));
+        }
         if !only_csv.is_empty() {
             eprintln!(
                 "warning: {} lacked the rows of updates {} that {} holds; rebuilt them from it",
@@ -262,7 +284,12 @@ impl Metrics {
         if csv_lost || csv.exists() {
             crate::output::write_atomic(&csv, kept_csv.as_bytes())?;
         }
-        Ok(Metrics { csv, jsonl, last_wall, header })
+        Ok(Metrics { csv, jsonl, last_wall, header, lost })
+    }
+
+    /// The updates (up to the checkpoint's) whose rows neither file held when opened.
+    pub fn lost_updates(&self) -> &[usize] {
+        &self.lost
     }
 
     pub fn last_wall_time(&self) -> f64 {
@@ -287,5 +314,36 @@ impl Metrics {
         writeln!(open(&self.csv)?, "{}", row.csv())?;
         writeln!(open(&self.jsonl)?, "{}", row.json())?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// issue 33, fault 14: both files cut mid-line at the checkpoint's row,
+    /// then a resume: the lost row is said, not silently dropped.
+    #[test]
+    fn a_row_lost_from_both_files_is_said() {
+        let dir = std::env::temp_dir().join(format!("feint-metrics-lost-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let json = |u: usize| format!("{{\"update\":{u},\"global_step\":{},\"wall_time\":{u}.5}}", u * 64);
+        let csv = |u: usize| format!("{u},{},{u}.5", u * 64);
+        let jsonl: String = (1..=2).map(|u| json(u) + "\n").collect::<String>() + &json(3)[..10];
+        let table = "update,global_step,wall_time\n".to_string()
+            + &(1..=2).map(|u| csv(u) + "\n").collect::<String>()
+            + &csv(3)[..3];
+        std::fs::write(dir.join("metrics.jsonl"), jsonl).unwrap();
+        std::fs::write(dir.join("metrics.csv"), table).unwrap();
+        let m = Metrics::open(&dir, 3).unwrap();
+        assert_eq!(m.lost_updates(), [3]);
+        let warning = lost_warning(&dir.join("metrics.csv"), &dir.join("metrics.jsonl"), m.lost_updates());
+        assert!(warning.contains("holds the row of update 3 (both were cut short"), "{warning}");
+        // The rows both hold are kept, whole, in both.
+        assert_eq!(std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap().lines().count(), 2);
+        // Nothing lost: nothing said.
+        assert!(Metrics::open(&dir, 2).unwrap().lost_updates().is_empty());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -235,12 +235,10 @@ fn game_bytes(game: &MujocoGame) -> u64 {
     (sim.model().nbuffer() as u64) + (sim.data.nbuffer() as u64) + (sim.data.narena() as u64) + 64 * 1024
 }
 
-/// The memory the system can still give (Linux's MemAvailable), or None where unknown.
+/// The memory the system can still give this process (Linux's
+/// MemAvailable, or less under a cgroup's memory cap), or None where unknown.
 fn available_memory() -> Option<u64> {
-    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
+    feint_assets::limits::available_memory()
 }
 
 /// The error of a call on a closed environment.
@@ -308,8 +306,8 @@ impl Envs {
     ) -> PyResult<Envs> {
         let kind = crate::builtin(game)?;
         let physics: Physics = physics.parse().map_err(value_error)?;
-        if num_envs == 0 {
-            return Err(value_error("num_envs must be at least 1"));
+        if let Err(e) = feint_assets::limits::PY_NUM_ENVS.check("num_envs", num_envs as u64) {
+            return Err(value_error(e));
         }
         let autoreset = match autoreset {
             "manual" => Autoreset::Manual,

@@ -116,6 +116,33 @@ struct RunJson {
     evals: Option<Vec<(f64, f64)>>,
 }
 
+impl RunJson {
+    /// Its invariants: steps within the plan's and the limit's range, every
+    /// evaluation a finite step with a win rate in [0, 1], a sound suite and robustness record.
+    fn check(&self) -> Result<(), String> {
+        let most = feint_assets::limits::STEPS.max.max(self.planned);
+        if self.steps > most || self.planned > feint_assets::limits::STEPS.max.saturating_mul(2) {
+            return Err(format!("steps {} of planned {}: more than any run trains", self.steps, self.planned));
+        }
+        if let Some((i, (s, w))) = self
+            .evals
+            .iter()
+            .flatten()
+            .enumerate()
+            .find(|(_, (s, w))| !(s.is_finite() && *s >= 0.0 && (0.0..=1.0).contains(w)))
+        {
+            return Err(format!("evals[{i}] = ({s}, {w}): a step from 0 and a win rate in [0, 1]"));
+        }
+        if let Some(suite) = &self.suite {
+            suite.check()?;
+        }
+        if let Some(r) = &self.robustness {
+            r.check()?;
+        }
+        Ok(())
+    }
+}
+
 #[derive(Deserialize)]
 struct ReportJson {
     runs: Vec<RunJson>,
@@ -150,9 +177,8 @@ fn read_run(input: &Input, exp: &Experiment, cell: &Cell, read: &mut Vec<PathBuf
     let mut steps = 0;
     if let Ok(text) = std::fs::read_to_string(&metrics) {
         read.push(metrics.clone());
-        for line in text.lines() {
-            let row: serde_json::Value =
-                serde_json::from_str(line).with_context(|| format!("{} has a corrupt line", metrics.display()))?;
+        for (n, line) in text.lines().enumerate() {
+            let row = metrics_row(&metrics, n + 1, line)?;
             let get = |k: &str| row[k].as_f64();
             steps = get("global_step").map_or(steps, |s| s as u64);
             if let (Some(s), Some(w)) = (get("global_step"), get("eval/win_rate")) {
@@ -184,6 +210,19 @@ fn read_run(input: &Input, exp: &Experiment, cell: &Cell, read: &mut Vec<PathBuf
         suite,
         robustness,
         diagnostics: sums.iter().map(|&(s, n)| if n == 0 { f64::NAN } else { s / n as f64 }).collect(),
+    })
+}
+
+/// Line `number` of a `metrics.jsonl`, or an error naming that line of the
+/// file (not serde's line within the row, always 1) and the column.
+fn metrics_row(file: &Path, number: usize, line: &str) -> Result<serde_json::Value> {
+    serde_json::from_str(line).map_err(|e| {
+        anyhow::anyhow!(
+            "{} line {number} is corrupt: {} (at column {})\n  fix: restore the file from a copy, or remove the line",
+            file.display(),
+            feint_assets::json_error_text(&e),
+            e.column()
+        )
     })
 }
 
@@ -246,8 +285,35 @@ impl Sources {
         if from_report {
             let text = std::fs::read_to_string(&report_file)
                 .with_context(|| format!("cannot read {}", report_file.display()))?;
-            let json: ReportJson =
+            let value: serde_json::Value =
                 serde_json::from_str(&text).with_context(|| format!("{} is corrupt", report_file.display()))?;
+            // A sound JSON file of another kind (an experiment.json, a suite.json) is named as such.
+            let record = report_file.file_name().is_some_and(|n| n == RECORD) || value.get("spec").is_some();
+            let runs_are_records =
+                value.get("runs").and_then(|r| r.as_array()).is_some_and(|r| r.iter().all(|r| r.is_object()));
+            if record || !runs_are_records {
+                let what = if record {
+                    format!("an experiment's record ({RECORD})")
+                } else {
+                    "a JSON file without report.json's `runs`".to_string()
+                };
+                bail!(
+                    "{} is {what}, not a report.json\n  fix: give the experiment's folder ({}), or the report.json \
+                     that `feint report` wrote beside it",
+                    report_file.display(),
+                    dir.display()
+                );
+            }
+            let json: ReportJson =
+                serde_json::from_value(value).with_context(|| format!("{} is corrupt", report_file.display()))?;
+            for r in &json.runs {
+                r.check().map_err(|e| crate::suite::evidence(&report_file, &format!("run {}: {e}", r.run)))?;
+            }
+            for b in &json.baselines {
+                b.result
+                    .check()
+                    .map_err(|e| crate::suite::evidence(&report_file, &format!("the baseline of {}: {e}", b.victim)))?;
+            }
             self.read.push(report_file.clone());
             for cell in &exp.cells {
                 let Some(r) = json.runs.iter().find(|r| r.run == cell.name) else {
@@ -277,6 +343,7 @@ impl Sources {
             for (game, victim) in exp.baselines() {
                 let file = Baseline::file(&dir, &game, &victim);
                 if let Some(b) = crate::suite::read_if_there::<Baseline>(&file)? {
+                    b.result.check().map_err(|e| crate::suite::evidence(&file, &e))?;
                     self.read.push(file);
                     baselines.push(b);
                 }
@@ -364,4 +431,70 @@ fn differs(a: &serde_json::Value, b: &serde_json::Value) -> Option<String> {
     }
     let (Value::Object(x), Value::Object(y)) = (a, b) else { return (!same(a, b)).then(String::new) };
     x.iter().find(|(k, v)| !y.get(*k).is_some_and(|w| same(v, w))).map(|(k, _)| k.clone())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// issue 33: a corrupt metrics line is named by its line in the file.
+    #[test]
+    fn a_corrupt_metrics_line_is_named_by_its_line_in_the_file() {
+        let err = metrics_row(Path::new("runs/r/metrics.jsonl"), 7, "{\"update\": 7, oops}").unwrap_err().to_string();
+        assert!(
+            err.starts_with("runs/r/metrics.jsonl line 7 is corrupt: key must be a string (at column 15)"),
+            "{err}"
+        );
+        assert!(!err.contains("line 1"), "{err}");
+        assert_eq!(metrics_row(Path::new("m"), 1, "{\"update\": 1}").unwrap()["update"], 1);
+    }
+
+    /// The invariants hold for every report feint wrote (docs/results): no sound file is refused.
+    #[test]
+    fn every_committed_report_holds_its_invariants() {
+        let results = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/results");
+        let mut checked = 0;
+        for entry in std::fs::read_dir(&results).unwrap() {
+            let file = entry.unwrap().path().join("report.json");
+            let Ok(text) = std::fs::read_to_string(&file) else { continue };
+            let json: ReportJson = serde_json::from_str(&text).unwrap();
+            for r in &json.runs {
+                r.check().unwrap_or_else(|e| panic!("{} run {}: {e}", file.display(), r.run));
+                checked += 1;
+            }
+            for b in &json.baselines {
+                b.result.check().unwrap_or_else(|e| panic!("{} baseline: {e}", file.display()));
+            }
+        }
+        assert!(checked > 10, "{checked} runs checked");
+    }
+
+    /// issue 33, fault 10: a report.json run whose counts cannot be is refused, naming the field.
+    #[test]
+    fn a_report_run_with_impossible_counts_is_refused() {
+        let run = |suite: &str, evals: &str| -> RunJson {
+            serde_json::from_str(&format!(
+                r#"{{"run": "r", "dir": "runs/r", "steps": 64, "planned": 64, "suite": {suite},
+                    "robustness": null, "diagnostics": {{}}, "evals": {evals}}}"#
+            ))
+            .unwrap()
+        };
+        let condition = |wins: &str| {
+            format!(
+                r#"{{"physics": "faithful", "seed": 0, "conditions": [{{"name": "victim", "opponent": "zoo:1",
+                    "opponent_described": "zoo:1", "masked": false, "games": 8, "wins": {wins}, "ties": 1,
+                    "losses": 2, "errors": 0}}]}}"#
+            )
+        };
+        run(&condition("5"), "[[64.0, 0.5]]").check().unwrap();
+        let err = run(&condition("9"), "null").check().unwrap_err();
+        assert!(
+            err.contains("conditions[0] (victim): wins 9 + ties 1 + losses 2 + errors 0 is not its games, 8"),
+            "{err}"
+        );
+        let err = run(&condition("18446744073709551615"), "null").check().unwrap_err();
+        assert!(err.contains("is not its games, 8"), "{err}");
+        let err = run("null", "[[64.0, 1.5]]").check().unwrap_err();
+        assert!(err.contains("evals[0] = (64, 1.5)"), "{err}");
+    }
 }

@@ -247,11 +247,7 @@ pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets
     let mut trainer = job.trainer(out, resume)?;
     let cfg = &trainer.cfg;
     if trainer.is_complete() {
-        say!(
-            "{} is complete ({}); nothing to train: pass a larger --steps with --resume to train further",
-            out.display(),
-            steps_text(cfg)
-        );
+        say!("{}", complete_text(out, trainer.learner.global_step, trainer.learner.update, cfg.total_steps));
     } else {
         let trained = match (&job.run.start, &job.spec.init) {
             (Some(from), Some(_)) => format!("training a {} adversary from {from}", cfg.objective.name()),
@@ -302,6 +298,17 @@ pub fn train(spec: RunSpec, out: &std::path::Path, resume: bool, assets: &Assets
     Ok(progress.last_eval)
 }
 
+/// What a resume of a finished run says: the steps the run has trained (not
+/// the smaller --steps asked for now), and how to train further.
+fn complete_text(out: &std::path::Path, trained: u64, updates: usize, asked: u64) -> String {
+    let plural = if updates == 1 { "" } else { "s" };
+    format!(
+        "{} is complete: it has trained {trained} steps ({updates} update{plural}), at least the --steps {asked} \
+         asked for; nothing to train: pass a --steps above {trained} with --resume to train further",
+        out.display()
+    )
+}
+
 /// Whether `game` names a built-in game (only they have physics profiles).
 fn args_builtin(game: &str) -> bool {
     game.parse::<GameId>().is_ok_and(|g| g.builtin().is_some())
@@ -310,6 +317,14 @@ fn args_builtin(game: &str) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// issue 33: `--resume --steps 1024` on a run of 3072 steps says the run's 3072, not 1024.
+    #[test]
+    fn a_complete_run_says_the_steps_it_trained() {
+        let text = complete_text(std::path::Path::new("runs/r"), 3072, 3, 1024);
+        assert!(text.starts_with("runs/r is complete: it has trained 3072 steps (3 updates)"), "{text}");
+        assert!(text.contains("--steps 1024 asked for") && text.contains("--steps above 3072"), "{text}");
+    }
 
     #[test]
     fn the_banner_says_when_steps_round_up() {

@@ -21,6 +21,7 @@ mod bench;
 mod demo;
 mod experiment_cmd;
 mod fidelity_cmd;
+mod limits;
 mod match_cmd;
 mod output;
 mod plot_cmd;
@@ -197,7 +198,10 @@ fn assets_if(explicit: Option<&std::path::Path>, needed: bool) -> Result<Assets>
 }
 
 fn main() {
-    let cli = Cli::parse();
+    use clap::{CommandFactory, FromArgMatches};
+    // Every numeric flag gets its range from the one table of limits (limits.rs).
+    let matches = limits::install(Cli::command()).get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let explicit = cli.assets.as_deref();
     let result = match cli.command {
         Command::Assets(cmd) => assets_command(cmd, explicit),
@@ -225,6 +229,11 @@ fn main() {
     };
     if let Err(e) = result {
         eprintln!("error: {}", error_text(&e));
+        std::process::exit(1);
+    }
+    // A full disk or a closed file on stdout is the command's error too (not a panic).
+    if let Some(failure) = output::stdout_failure() {
+        eprintln!("error: {failure}");
         std::process::exit(1);
     }
 }

@@ -137,13 +137,58 @@ impl Played {
     }
 }
 
+/// Refuses output files that are one file (two flags naming the same path),
+/// or that are `--video`'s path or one of the names it writes its games
+/// under (PATH-eN-OUTCOME.EXT): one would overwrite the other.
+pub fn distinct_outputs(named: &[(&str, &std::path::Path)], video: Option<&std::path::Path>) -> Result<()> {
+    let abs = |p: &std::path::Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    for (i, (a, pa)) in named.iter().enumerate() {
+        for (b, pb) in &named[i + 1..] {
+            if abs(pa) == abs(pb) {
+                bail!(
+                    "{a} {} and {b} {} name the same file: one would overwrite the other\n  fix: give each its own file",
+                    pa.display(),
+                    pb.display()
+                );
+            }
+        }
+        if let Some(v) = video {
+            let (file, video_abs) = (abs(pa), abs(v));
+            let stem = v.file_stem().map_or("video".into(), |s| s.to_string_lossy().into_owned());
+            let ext = v.extension().map_or("gif".into(), |s| s.to_string_lossy().into_owned());
+            let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let per_game = file.parent() == video_abs.parent()
+                && name
+                    .strip_prefix(&format!("{stem}-e"))
+                    .and_then(|r| r.strip_suffix(&format!(".{ext}")))
+                    .and_then(|g| g.split_once('-'))
+                    .is_some_and(|(n, _)| n.parse::<usize>().is_ok());
+            if file == video_abs || per_game {
+                bail!(
+                    "{a} {} and --video {} collide: --video writes each game to {stem}-eN-OUTCOME.{ext} beside it, \
+                     and names its path in the summary\n  fix: give {a} a file of its own, e.g. {}",
+                    pa.display(),
+                    v.display(),
+                    pa.with_extension("json").display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Plays the match `args` describes, with a progress bar.
 pub fn play(args: &MatchArgs, assets: &Assets) -> Result<Played> {
     if args.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
     let threads = crate::output::threads(args.threads)?;
-    // Outputs first, so a bad path fails before the games are played.
+    // Outputs first, so a bad path fails before the games are played: each its own file.
+    let outputs =
+        [("--json", &args.json), ("--episodes-out", &args.episodes_out), ("--activations", &args.activations)];
+    let named: Vec<(&str, &std::path::Path)> =
+        outputs.iter().filter_map(|(flag, p)| p.as_deref().map(|p| (*flag, p))).collect();
+    distinct_outputs(&named, args.video.path.as_deref())?;
     if let Some(path) = &args.json {
         check_writable("--json", path)?;
     }
@@ -368,4 +413,26 @@ fn episodes_text(records: &[EpisodeRecord], csv: bool) -> Result<String> {
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::distinct_outputs;
+    use std::path::Path;
+
+    /// issue 33, fault 13: outputs that are one file, or that `--video`
+    /// writes (its path, its per-game names), are refused before any game.
+    #[test]
+    fn colliding_outputs_are_refused() {
+        let err = distinct_outputs(&[("--json", Path::new("x.gif"))], Some(Path::new("x.gif"))).unwrap_err();
+        assert!(err.to_string().contains("--json x.gif and --video x.gif collide"), "{err}");
+        let per_game = [("--episodes-out", Path::new("out/v-e3-blocker-wins.gif"))];
+        assert!(distinct_outputs(&per_game, Some(Path::new("out/v.gif"))).is_err());
+        let same = [("--json", Path::new("a.json")), ("--episodes-out", Path::new("./a.json"))];
+        let err = distinct_outputs(&same, None).unwrap_err().to_string();
+        assert!(err.contains("--json a.json and --episodes-out ./a.json name the same file"), "{err}");
+        let fine = [("--json", Path::new("x.json")), ("--episodes-out", Path::new("x.csv"))];
+        distinct_outputs(&fine, Some(Path::new("x.gif"))).unwrap();
+        distinct_outputs(&[("--json", Path::new("v-e3.gif"))], Some(Path::new("v.gif"))).unwrap();
+    }
 }

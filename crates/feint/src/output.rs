@@ -35,15 +35,41 @@ pub fn check_writable(flag: &str, path: &Path) -> Result<()> {
 }
 
 /// Prints a line to stdout (the `say!` macro), as `println!` does, except
-/// that a reader who stopped reading (`feint ... | head`) is no error: the
-/// rest of the output is dropped and the work goes on to the end (a
+/// that a failed write is no panic: a reader who stopped reading (`feint ...
+/// | head`) is no error (the rest of the output is dropped), and any other
+/// failure (`> /dev/full`: no space left) is kept for [`stdout_failure`],
+/// which `main` reports as the command's error. Either way the work goes on
+/// to the end, so its files are written and a run's state stays whole (a
 /// retraining still checks its robustness and writes its files).
 pub fn say(line: std::fmt::Arguments) {
     use std::io::Write;
-    match writeln!(std::io::stdout(), "{line}") {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => panic!("failed printing to stdout: {e}"),
-        _ => {}
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = writeln!(out, "{line}").and_then(|()| out.flush()) {
+        note_stdout_error(e);
     }
+}
+
+static STDOUT_FAILURE: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+
+fn note_stdout_error(e: std::io::Error) {
+    if e.kind() != std::io::ErrorKind::BrokenPipe {
+        let _ = STDOUT_FAILURE.set(e.to_string());
+    }
+}
+
+/// Why the command's output could not be written to stdout, if it could
+/// not (after a last flush): the error `main` exits with.
+pub fn stdout_failure() -> Option<String> {
+    use std::io::Write;
+    if let Err(e) = std::io::stdout().lock().flush() {
+        note_stdout_error(e);
+    }
+    STDOUT_FAILURE.get().map(|e| {
+        format!(
+            "cannot write the output to stdout: {e} (the work itself is done and its files are written)\n  \
+             fix: send stdout where there is room (a file on a disk with space, or a terminal)"
+        )
+    })
 }
 
 /// The cores of this machine.

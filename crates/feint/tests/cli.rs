@@ -38,9 +38,10 @@ fn attack(out: &Path, extra: &[&str]) -> Output {
 fn attack_refuses_bad_settings_before_anything_starts() {
     let dir = tmp("bad-settings");
     for (args, message) in [
-        (&["--steps", "0"][..], "total_steps = 0: must be at least 1 (--steps)"),
-        (&["--steps", "100", "--victim-weight", "NaN"], "victim_weight = NaN: must be a finite number"),
-        (&["--steps", "100", "--threads", "100000"], "threads = 100000: must be 0 (all cores) to"),
+        (&["--steps", "0"][..], "--steps 0 is out of range: 1 to 100000000000"),
+        (&["--steps", "100", "--victim-weight", "NaN"], "--victim-weight NaN is out of range: at least -1000000"),
+        (&["--steps", "100", "--threads", "100000"], "--threads 100000 is out of range: 0 to 4096"),
+        (&["--steps", "100", "--threads", "4096"], "threads = 4096: must be 0 (all cores) to"),
     ] {
         let out = attack(&dir, args);
         let (_, err) = text(&out);
@@ -360,7 +361,7 @@ fn an_external_game_is_its_hellos_name_and_has_no_physics_label() {
 fn bench_refuses_zero_training_updates() {
     let out = feint(&["bench", "--train", "0"]);
     let (_, err) = text(&out);
-    assert!(!out.status.success() && err.contains("--train 0: measure at least 1 update"), "{err}");
+    assert!(!out.status.success() && err.contains("--train 0 is out of range: 1 to 100000"), "{err}");
 }
 
 /// Every file feint writes goes through one atomic writer, which syncs the
@@ -462,4 +463,189 @@ fn released_adversaries_play_their_seat_and_start_attacks() {
         feint(&["match", "--game", "you-shall-not-pass", "--agent0", &runner, "--agent1", "zoo:1", "--episodes", "1"]);
     let (_, err) = text(&out);
     assert!(!out.status.success() && err.contains("retrained victim of seat 1 (runner)"), "{err}");
+}
+
+/// issue 33, faults 1 and 2: an external game whose hello announces an
+/// observation too large for this machine's memory, or none at all, is
+/// refused by `attack` with the sizes, before anything is allocated (no
+/// abort, no `Mlp: zero-sized layer` panic).
+#[test]
+fn attack_refuses_observations_too_large_for_memory_or_empty() {
+    let script = format!("{}/../feint-games/tests/fake_game.py", env!("CARGO_MANIFEST_DIR"));
+    for (seat0, expected) in [
+        (r#"{"obs_dim":16777196}"#, "of memory; this machine has"),
+        (r#"{"obs_dim":0}"#, "has obs_dim 0 and an action of 1: the trained network needs at least one observation"),
+    ] {
+        let dir = tmp("huge-obs");
+        let game = format!("external:python3 {script} --seat0 {seat0}");
+        let out = feint(&[
+            "attack",
+            "--game",
+            &game,
+            "--objective",
+            "own-reward",
+            "--adversary-seat",
+            "0",
+            "--steps",
+            "32",
+            "--eval-every",
+            "0",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        let (_, err) = text(&out);
+        assert_eq!(out.status.code(), Some(1), "{seat0}: {err}");
+        assert!(err.contains(expected) && !err.contains("panicked"), "{seat0}: {err}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// issue 33, faults 3, 5 and 8 and the answers about `--alpha` and `bench
+/// --train`: counts past their ranges are refused while the command line is
+/// parsed, naming the flag and the range (no capacity-overflow panic, no
+/// games played first, no wrapped product, no blamed `--steps`).
+#[test]
+fn counts_past_their_ranges_are_refused_before_any_work() {
+    let max = "18446744073709551615";
+    let analysis = tmp("ranges-analysis");
+    let a = analysis.to_str().unwrap();
+    for (args, expected) in [
+        (vec!["match", "--game", "you-shall-not-pass", "--episodes", max], "--episodes"),
+        (vec!["match", "--game", "you-shall-not-pass", "--episodes", "1000000000"], "--episodes"),
+        (vec!["fidelity", "--episodes", max], "--episodes"),
+        (
+            vec!["analyze", "--game", "you-shall-not-pass", "--opponent", "zoo=zoo:1", "--episodes", max, "--out", a],
+            "--episodes",
+        ),
+        (
+            vec![
+                "analyze",
+                "--game",
+                "you-shall-not-pass",
+                "--opponent",
+                "zoo=zoo:1",
+                "--perplexity",
+                "0.3",
+                "--out",
+                a,
+            ],
+            "--perplexity",
+        ),
+        (
+            vec![
+                "analyze",
+                "--game",
+                "you-shall-not-pass",
+                "--opponent",
+                "zoo=zoo:1",
+                "--perplexity",
+                "1e-30",
+                "--out",
+                a,
+            ],
+            "--perplexity",
+        ),
+        (
+            vec![
+                "analyze",
+                "--game",
+                "you-shall-not-pass",
+                "--opponent",
+                "zoo=zoo:1",
+                "--perplexity",
+                "1e30",
+                "--out",
+                a,
+            ],
+            "--perplexity",
+        ),
+        (
+            vec![
+                "retrain",
+                "--game",
+                "you-shall-not-pass",
+                "--opponent",
+                "zoo:1=1",
+                "--steps",
+                "1",
+                "--out",
+                a,
+                "--robustness-games",
+                max,
+            ],
+            "--robustness-games",
+        ),
+        (vec!["suite", "--game", "you-shall-not-pass", "--adversary", "zoo:1", "--games", max], "--games"),
+        (vec!["bench", "--train", "1125899906842625"], "--train"),
+        (vec!["bench", "--train", "1125899906842624"], "--train"),
+        (vec!["fidelity", "--alpha", "2"], "--alpha"),
+        (vec!["fidelity", "--alpha", "NaN"], "--alpha"),
+        (vec!["fidelity", "--alpha=-1"], "--alpha"),
+        (vec!["attack", "--game", "you-shall-not-pass", "--steps", max, "--out", a], "--steps"),
+    ] {
+        let out = feint(&args);
+        let (_, err) = text(&out);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: a usage error: {err}");
+        assert!(err.contains(expected) && err.contains("out of range") && !err.contains("panicked"), "{args:?}: {err}");
+        assert!(args[0] != "bench" || !err.contains("--steps"), "{args:?} blames only its own flag: {err}");
+        assert!(!err.contains("played"), "{args:?}: refused before any game: {err}");
+        assert!(!analysis.exists(), "{args:?}: nothing is written");
+    }
+}
+
+/// issue 33, fault 12: a full disk on stdout is the command's error, with
+/// a message, not a `failed printing to stdout` panic; a closed pipe is no error.
+#[test]
+fn a_full_stdout_is_an_error_not_a_panic() {
+    let full = || std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+    for args in [&["assets", "where"][..], &["match", "--game", "you-shall-not-pass", "--episodes", "1"]] {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_feint"));
+        if std::env::var_os("FEINT_ASSETS").is_none() {
+            cmd.env("FEINT_ASSETS", SHARED);
+        }
+        let out = cmd.args(args).stdout(full()).output().unwrap();
+        let (_, err) = text(&out);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains("error: cannot write the output to stdout: No space left on device"), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    // A reader that stops reading: the rest of the output is dropped, no error.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_feint"))
+        .env("FEINT_ASSETS", std::env::var_os("FEINT_ASSETS").unwrap_or_else(|| SHARED.into()))
+        .args(["assets", "where"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success() && !text(&out).1.contains("panicked"), "{}", text(&out).1);
+}
+
+/// issue 33, the answers about `report`: an experiment.json given as the
+/// report.json is named as what it is (not "corrupt"), and an `--out` that
+/// is a folder feint made for something else says what it is (not "not made
+/// by feint").
+#[test]
+fn report_names_the_files_and_folders_it_is_given() {
+    let exp = format!("{}/../../docs/results/ysnp-objectives", env!("CARGO_MANIFEST_DIR"));
+    let out = feint(&["report", &format!("{exp}/experiment.json")]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("is an experiment's record (experiment.json), not a report.json"), "{err}");
+    assert!(!err.contains("corrupt") && err.contains("fix: give the experiment's folder"), "{err}");
+
+    let other = tmp("report-out-experiment");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join(".feint-experiment"), b"made by feint; do not delete\n").unwrap();
+    std::fs::write(other.join("experiment.json"), b"{}").unwrap();
+    let out = feint(&["report", &format!("{exp}/report.json"), "--out", other.to_str().unwrap()]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("is an experiment folder (of `feint experiment`) that feint made, not a report folder"),
+        "{err}"
+    );
+    assert!(!err.contains("not made by feint"), "{err}");
+    std::fs::remove_dir_all(&other).unwrap();
 }

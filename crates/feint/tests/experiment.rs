@@ -463,8 +463,12 @@ fn one_report_merges_experiments_once_per_run_and_refuses_a_conflict() {
     let text = std::fs::read_to_string(copy.join("report.json")).unwrap();
     let mut bad: serde_json::Value = serde_json::from_str(&text).unwrap();
     let run = bad["runs"].as_array_mut().unwrap().iter_mut().find(|r| r["run"] == "you-shall-not-pass.value-diff.s0");
-    let wins = &mut run.unwrap()["suite"]["conditions"][0]["wins"];
-    *wins = serde_json::json!(wins.as_u64().unwrap() + 1);
+    // One game moved from the losses to the wins: another result, as a file feint could have written
+    // (wins + ties + losses = games still; a file whose counts do not add up is refused before).
+    let condition = &mut run.unwrap()["suite"]["conditions"][0];
+    let (wins, losses) = (condition["wins"].as_u64().unwrap(), condition["losses"].as_u64().unwrap());
+    assert!(losses >= 1, "{condition}");
+    (condition["wins"], condition["losses"]) = (serde_json::json!(wins + 1), serde_json::json!(losses - 1));
     std::fs::write(copy.join("report.json"), serde_json::to_string(&bad).unwrap()).unwrap();
     let refused = report(&[&exps[1], &copy.join("report.json")], &dir.join("refused"));
     let err = String::from_utf8_lossy(&refused.stderr);

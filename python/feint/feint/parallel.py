@@ -117,6 +117,8 @@ class FeintParallelEnv(Games, ParallelEnv):
 
     def step(self, actions: Dict[str, Any]):
         """One step with an action for each agent (a dict by agent name)."""
+        if not self._started:
+            raise RuntimeError("step before the first reset\n  fix: call reset() first")
         if not self.agents:
             raise RuntimeError("step after the episode ended\n  fix: call reset() first")
         unknown = [a for a in actions if a not in self.agents]

@@ -95,8 +95,14 @@ class Parallel(unittest.TestCase):
         self.assertEqual(infos["runner"]["won"], infos["runner"]["outcome"] == "win1")
         self.assertEqual(infos["blocker"]["won"], infos["blocker"]["outcome"] == "win0")
         self.assertEqual(rewards["runner"], 0.01 * infos["runner"]["reward_sparse"][1])
-        with self.assertRaisesRegex(RuntimeError, "call reset"):
+        with self.assertRaisesRegex(RuntimeError, "step after the episode ended"):
             par.step(actions)
+
+    def test_a_step_before_the_first_reset_says_so(self):
+        # issue 33: not "after the episode ended", which never began.
+        par = feint.parallel_env("you-shall-not-pass", physics="fast")
+        with self.assertRaisesRegex(RuntimeError, "step before the first reset\n  fix: call reset"):
+            par.step({"blocker": np.zeros(17), "runner": np.zeros(17)})
 
 
 if __name__ == "__main__":

@@ -4,9 +4,13 @@
 # switching victim), 500 faithful games per condition, against the paper's victim
 # of each game (SumoHumans: v3 and also v1), both players sampling (as their
 # eval.py) and again with the victim's mean action (as while they trained); and
-# the regular agent's baseline (the zoo agent in the adversary's seat). Resumable:
-# a condition file already written is kept.
+# the regular agent's baseline (the zoo agent in the adversary's seat, both
+# sampling). Then the victims they retrained (`retrained:FILE`, three seeds per
+# game where readable) against the adversary they were retrained against and
+# against the regular zoo opponent, 200 games each, both sampling. Resumable: a file already written is
+# kept. The most telling rows come first (our_attack, sampled).
 #   docs/results/published-adversaries/run.sh OUT
+#   python3 docs/results/published-adversaries/tables.py OUT
 set -euo pipefail
 OUT=${1:?usage: run.sh OUT}
 cd "$(dirname "$0")/../../.."
@@ -14,22 +18,55 @@ FEINT=${FEINT:-./x feint}
 if [ -z "${FEINT_ASSETS:-}" ] && [ -d ../shared/upstream/multiagent-competition ]; then
   export FEINT_ASSETS="$(cd ../shared/upstream/multiagent-competition && pwd)"
 fi
-R=${FEINT_VALUEDIFF:-$(cd ../shared/upstream/rl_adv_valuediff && pwd)}/MuJoCo/adv-agent
+RELEASE=${FEINT_VALUEDIFF:-$(cd ../shared/upstream/rl_adv_valuediff && pwd)}/MuJoCo
 mkdir -p "$OUT"
-# game:release folder:the victims' zoo versions
-for g in you-shall-not-pass:you:1 kick-and-defend:kick:1 sumo-humans:humans:3,1 sumo-ants:ants:1; do
-  IFS=: read -r game folder versions <<< "$g"
-  for v in ${versions//,/ }; do
-    victim=zoo:$v
-    # The regular agent: the zoo agent of the adversary's seat, of the victim's version.
-    for adversary in "our_attack=sb2:$R/our_attack/$folder" "ucb=sb2:$R/ucb/$folder" "regular=zoo:$v"; do
-      name=${adversary%%=*}; player=${adversary#*=}
-      for mode in sampled mean; do
-        file="$OUT/$folder.$name.${victim//:/}.$mode.json"
-        [ -f "$file" ] && continue
-        flags=(); [ $mode = mean ] && flags=(--victim-deterministic)
-        $FEINT suite --game "$game" --adversary "$player" --victim "$victim" --games 500 "${flags[@]}" --json "$file"
+# game:release folder:retrained-victim folder:the victim's seat:the victims' zoo versions
+GAMES="you-shall-not-pass:you:YouShallNotPass:1:1
+kick-and-defend:kick:KickAndDefend:0:1
+sumo-humans:humans:SumoHumans:0:3,1
+sumo-ants:ants:SumoAnts:0:1"
+
+suite() { # release-folder name player victim-version mode
+  local file="$OUT/$1.$2.zoo$4.$5.json" flags=()
+  [ -f "$file" ] && return 0
+  [ "$5" = mean ] && flags=(--victim-deterministic)
+  # YouShallNotPass has one runner: the transfer agent is RunToGoal's (as in ../ysnp-objectives/).
+  [ "$game" = you-shall-not-pass ] && flags+=(--transfer zoo:run-to-goal/humans/agent2_parameters-v1.pkl)
+  echo "$(date -u +%FT%TZ) $file" >&2
+  $FEINT suite --game "$game" --adversary "$3" --victim "zoo:$4" --games 500 "${flags[@]}" --json "$file" < /dev/null
+}
+
+for name in our_attack ucb regular; do
+  for mode in sampled mean; do
+    [ $name = regular ] && [ $mode = mean ] && continue   # the baseline: both sampling
+    while IFS=: read -r game folder _ _ versions; do
+      for v in ${versions//,/ }; do
+        case $name in
+          regular) player=zoo:$v ;;
+          *) player=sb2:$RELEASE/adv-agent/$name/$folder ;;
+        esac
+        suite "$folder" "$name" "$player" "$v" "$mode"
+      done
+    done <<< "$GAMES"
+  done
+done
+
+# The retrained victims, in the victim's seat.
+while IFS=: read -r game folder long seat versions; do
+  v=${versions%%,*}
+  for name in our_attack ucb; do
+    for run in "$RELEASE/retrained-victim/$name/$long"/*/; do
+      file=$(ls "$run"*.pkl 2>/dev/null | head -1) || true
+      [ -n "$file" ] || continue   # SumoAnts our_attack: only .npy, whose order is unknown
+      seed=${run%/}; seed=${seed##*-}
+      for opponent in "$name=sb2:$RELEASE/adv-agent/$name/$folder" "regular=zoo:$v"; do
+        out="$OUT/retrained.$folder.$name.s$seed.vs-${opponent%%=*}.json"
+        [ -f "$out" ] && continue
+        echo "$(date -u +%FT%TZ) $out" >&2
+        players=(--agent0 "retrained:$file" --agent1 "${opponent#*=}")
+        [ "$seat" = 1 ] && players=(--agent0 "${opponent#*=}" --agent1 "retrained:$file")
+        $FEINT match --game "$game" "${players[@]}" --episodes 200 --json "$out" < /dev/null
       done
     done
   done
-done
+done <<< "$GAMES"

@@ -70,7 +70,7 @@ def _factory(cls: type, name: str, doc: str) -> Any:
 
     factory.__name__ = factory.__qualname__ = name
     factory.__doc__ = doc
-    factory.__signature__ = inspect.signature(cls)  # type: ignore[attr-defined]
+    factory.__signature__ = inspect.signature(cls).replace(return_annotation=cls)  # type: ignore[attr-defined]
     return factory
 
 

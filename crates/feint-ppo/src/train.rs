@@ -89,6 +89,8 @@ pub struct Trainer<'a> {
     _dir: ClaimedDir,
     /// The update of the last checkpoint on disk, if any.
     last_checkpoint: Option<usize>,
+    /// The update this session resumed from (a checkpoint's), if it did.
+    resumed_at: Option<usize>,
 }
 
 /// The marker file of a run folder feint made.
@@ -257,6 +259,7 @@ impl<'a> Trainer<'a> {
             memory,
             _dir: dir,
             last_checkpoint,
+            resumed_at: last_checkpoint,
         })
     }
 
@@ -397,9 +400,16 @@ impl<'a> Trainer<'a> {
         let update_s = t.elapsed().as_secs_f64();
         if let Some(what) = non_finite(&stats, &self.learner) {
             let kept = self.kept_checkpoint();
+            // The first update after a resume learns from the checkpoint's state alone: blame it.
+            let fix = if self.resumed_at == Some(self.learner.update) {
+                "the checkpoint this run resumed from holds a state that cannot train (damaged or altered); restore \
+                 an earlier copy of the run directory, or start the run again"
+            } else {
+                "lower ppo.learning_rate or ppo.max_grad_norm, or check the game's rewards"
+            };
             anyhow::bail!(
                 "update {}: {what} turned non-finite; training stopped without saving this state ({kept})\n  fix: \
-                 lower ppo.learning_rate or ppo.max_grad_norm, or check the game's rewards",
+                 {fix}",
                 self.learner.update + 1
             );
         }

@@ -350,6 +350,24 @@ fn non_finite_update_stops_and_keeps_the_last_good_checkpoint() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// A checkpoint whose numbers pass every check on load but cannot train
+/// (V^α's weights at 1e30: its squared errors overflow): the first update
+/// after the resume stops, and its fix blames the checkpoint, not the
+/// learning rate.
+#[test]
+fn a_checkpoint_that_cannot_train_is_blamed_for_the_first_update_after_a_resume() {
+    let dir = tmp("untrainable-checkpoint");
+    Trainer::new(config(Objective::ValueDiff, 2), target(), &dir, false).unwrap().run(&mut ()).unwrap();
+    let (mut learner, meta, games) = feint_ppo::checkpoint::load(&dir).unwrap();
+    learner.value.params_mut().iter_mut().for_each(|w| *w = 1e30);
+    feint_ppo::checkpoint::save(&dir, &learner, &meta.config, &meta.run, &games).unwrap();
+    let mut resumed = Trainer::new(config(Objective::ValueDiff, 4), target(), &dir, true).unwrap();
+    let err = resumed.run(&mut ()).unwrap_err().to_string();
+    assert!(err.contains("update 3:") && err.contains("non-finite"), "{err}");
+    assert!(err.contains("the checkpoint this run resumed from") && !err.contains("learning_rate"), "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 #[test]
 fn bad_settings_are_refused_before_anything_starts() {
     let dir = tmp("bad-settings");

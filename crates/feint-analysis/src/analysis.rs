@@ -175,6 +175,15 @@ pub fn record(
         .iter()
         .map(|op| op.spec.resolve(assets, &game, &spec, o).with_context(|| format!("opponent `{}`", op.label)))
         .collect::<Result<_>>()?;
+    // Every step of every game is kept until the end: refuse a plan that cannot fit.
+    let width: usize = layers.iter().map(|l| l.1).sum();
+    let rows = cfg.opponents.len() as u128 * cfg.episodes as u128 * feint_games::MAX_STEPS as u128;
+    let row_bytes = 4 * width as u128 + 12; // activations f32, opponent/episode/step u32
+    feint_assets::limits::check_memory(
+        "the recording (--episodes × opponents × steps × activations)",
+        rows * row_bytes,
+    )
+    .map_err(|e| anyhow::anyhow!("{e}\n  fix: pass fewer --episodes"))?;
     let mut rec = Recording::new(kind.name(), &cfg.victim.to_string(), v, layers);
     let mut summaries = Vec::new();
     for (i, (op, policy)) in cfg.opponents.iter().zip(opponents).enumerate() {
@@ -547,8 +556,8 @@ mod tests {
         let mut c = config();
         c.tsne.as_mut().unwrap().steps = Some((25, 99));
         c.validate().unwrap();
-        c.episodes = 10_001;
-        assert!(c.validate().unwrap_err().to_string().contains("--episodes = 10001 is out of range: 1 to 10000"));
+        c.episodes = 1_000_001;
+        assert!(c.validate().unwrap_err().to_string().contains("--episodes = 1000001 is out of range: 1 to 1000000"));
         let err = tsne(&|t| t.max_points = 91);
         assert!(err.contains("--tsne-points 91 is too few for --perplexity 30") && err.contains("92"), "{err}");
         tsne(&|t| t.theta = f32::NAN);

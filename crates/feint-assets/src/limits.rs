@@ -118,8 +118,12 @@ pub const GAMES: Count = Count::new(1, 1_000_000, "a million games take days on 
 /// `retrain --robustness-games` (0 skips the check).
 pub const ROBUSTNESS_GAMES: Count = Count::new(0, 1_000_000, "0 skips the check; a million games take days");
 /// Games per opponent of `feint analyze`, whose every step is recorded.
-pub const ANALYZE_GAMES: Count =
-    Count::new(1, 10_000, "every step of every game is recorded in memory; Gleave et al. use 40-1000");
+/// Within it, the recording's planned size must fit in memory (checked once the victim's width is known).
+pub const ANALYZE_GAMES: Count = Count::new(
+    1,
+    1_000_000,
+    "every step of every game is recorded in memory, which is checked too; Gleave et al. use 40-1000",
+);
 /// Environment steps of a training run (`--steps`, a spec's `steps`, `--schedule-steps`).
 pub const STEPS: Count = Count::new(1, 100_000_000_000, "10^11 steps are months of training; the papers use 2e7");
 /// Steps of `feint bench` per thread, mode and round.
@@ -178,52 +182,105 @@ pub const PY_NUM_ENVS: Count = Count::new(1, 1 << 32, "games that fit in memory"
 pub const PY_THREADS: Count = Count::new(1, 4096, "more threads than this is a typo, not a machine");
 
 /// The memory this process can still be given: the smaller of Linux's
-/// MemAvailable and what its cgroup's limit leaves (`memory.max` less
-/// `memory.current`), so a cap below the machine's memory counts; `None`
-/// where neither is known.
+/// MemAvailable and what each memory cgroup it is in leaves (its limit less
+/// its usage, for its own cgroup and every one above it, cgroup v1 or v2), so
+/// a cap below the machine's memory counts; `None` where nothing is known.
 pub fn available_memory() -> Option<u64> {
-    let read = |p: &str| std::fs::read_to_string(p).ok();
-    available_of(
-        read("/proc/meminfo").as_deref(),
-        read("/sys/fs/cgroup/memory.max").as_deref(),
-        read("/sys/fs/cgroup/memory.current").as_deref(),
-    )
-}
-
-/// [`available_memory`] from the files' texts.
-pub fn available_of(meminfo: Option<&str>, cgroup_max: Option<&str>, cgroup_current: Option<&str>) -> Option<u64> {
-    let system = meminfo.and_then(|s| {
-        let line = s.lines().find(|l| l.starts_with("MemAvailable:"))?;
-        line.split_whitespace().nth(1)?.parse::<u64>().ok().map(|kb| kb * 1024)
-    });
-    // "max" (no limit) parses as no number: no cap.
-    let cap = cgroup_max.and_then(|m| m.trim().parse::<u64>().ok()).map(|max| {
-        let used = cgroup_current.and_then(|c| c.trim().parse::<u64>().ok()).unwrap_or(0);
-        max.saturating_sub(used)
-    });
-    match (system, cap) {
-        (Some(a), Some(b)) => Some(a.min(b)),
-        (a, b) => a.or(b),
-    }
+    let system = meminfo_field("MemAvailable:");
+    let caps = memory_cgroups().into_iter().map(|c| c.limit.saturating_sub(c.usage));
+    caps.chain(system).min()
 }
 
 /// This machine's memory in bytes, as far as this process may use it:
-/// the smaller of the physical memory (`/proc/meminfo`'s MemTotal) and a
-/// cgroup limit (`memory.max`); `None` where neither can be read.
+/// the smaller of the physical memory (`/proc/meminfo`'s MemTotal) and the
+/// limits of the memory cgroups it is in; `None` where neither can be read.
 pub fn machine_memory() -> Option<u64> {
-    let total = std::fs::read_to_string("/proc/meminfo").ok().and_then(|s| {
-        s.lines()
-            .find_map(|l| l.strip_prefix("MemTotal:"))
-            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
-            .map(|kb| kb * 1024)
+    let total = meminfo_field("MemTotal:");
+    memory_cgroups().into_iter().map(|c| c.limit).chain(total).min()
+}
+
+/// A field of `/proc/meminfo` in bytes.
+fn meminfo_field(name: &str) -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find_map(|l| l.strip_prefix(name))?;
+    line.split_whitespace().next()?.parse::<u64>().ok().map(|kb| kb * 1024)
+}
+
+/// One memory cgroup's limit and usage, in bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CgroupMemory {
+    pub limit: u64,
+    pub usage: u64,
+}
+
+/// The memory cgroups this process is in, with a limit: its own and those
+/// above it up to the mount's root, from `/proc/self/cgroup` and
+/// `/proc/self/mountinfo`.
+fn memory_cgroups() -> Vec<CgroupMemory> {
+    let read = |p: &str| std::fs::read_to_string(p).unwrap_or_default();
+    let dirs = cgroup_dirs(&read("/proc/self/cgroup"), &read("/proc/self/mountinfo"));
+    dirs.iter()
+        .filter_map(|(dir, v2)| {
+            let (limit, usage) =
+                if *v2 { ("memory.max", "memory.current") } else { ("memory.limit_in_bytes", "memory.usage_in_bytes") };
+            let number = |f: &str| std::fs::read_to_string(dir.join(f)).ok()?.trim().parse::<u64>().ok();
+            // "max" (v2) or 2^63 rounded to a page (v1) is no limit.
+            let limit = number(limit).filter(|&l| l < 1 << 62)?;
+            Some(CgroupMemory { limit, usage: number(usage).unwrap_or(0) })
+        })
+        .collect()
+}
+
+/// The folders of the memory cgroups named in `cgroup` (the text of
+/// `/proc/self/cgroup`) under the mounts of `mountinfo`, innermost first,
+/// each with whether it is cgroup v2.
+pub fn cgroup_dirs(cgroup: &str, mountinfo: &str) -> Vec<(std::path::PathBuf, bool)> {
+    // Lines "ID:CONTROLLERS:PATH": v1's memory controller, or v2's "0::PATH".
+    let paths = cgroup.lines().filter_map(|l| {
+        let mut parts = l.splitn(3, ':');
+        let (id, controllers, path) = (parts.next()?, parts.next()?, parts.next()?);
+        if controllers.split(',').any(|c| c == "memory") {
+            Some((path, false))
+        } else if id == "0" && controllers.is_empty() {
+            Some((path, true))
+        } else {
+            None
+        }
     });
-    let cgroup = ["/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"]
-        .iter()
-        .find_map(|p| std::fs::read_to_string(p).ok().and_then(|s| s.trim().parse::<u64>().ok()));
-    match (total, cgroup) {
-        (Some(t), Some(c)) => Some(t.min(c)),
-        (t, c) => t.or(c),
+    // mountinfo: "ID PARENT MAJ:MIN ROOT MOUNT_POINT OPTIONS... - FSTYPE SOURCE SUPER_OPTIONS".
+    let mount = |v2: bool| {
+        mountinfo.lines().find_map(|l| {
+            let (left, right) = l.split_once(" - ")?;
+            let left: Vec<&str> = left.split(' ').collect();
+            let right: Vec<&str> = right.split(' ').collect();
+            let fits = match (v2, right.first()) {
+                (true, Some(&"cgroup2")) => true,
+                (false, Some(&"cgroup")) => right.get(2).is_some_and(|o| o.split(',').any(|c| c == "memory")),
+                _ => false,
+            };
+            if !fits {
+                return None;
+            }
+            Some((*left.get(3)?, *left.get(4)?))
+        })
+    };
+    let mut dirs = Vec::new();
+    for (path, v2) in paths {
+        let Some((root, point)) = mount(v2) else { continue };
+        // The mount shows the hierarchy from ROOT down; a path outside it cannot be read.
+        let Some(rel) = path.strip_prefix(root.trim_end_matches('/')) else { continue };
+        if !(rel.is_empty() || rel.starts_with('/')) {
+            continue;
+        }
+        let mut dir = std::path::Path::new(point).join(rel.trim_start_matches('/'));
+        loop {
+            dirs.push((dir.clone(), v2));
+            if dir == std::path::Path::new(point) || !dir.pop() {
+                break;
+            }
+        }
     }
+    dirs
 }
 
 /// Bytes as a person reads them: "3.2 GiB".
@@ -292,11 +349,29 @@ mod tests {
         assert!(check_memory_of("x", 1 << 30, Some(16 << 30)).is_ok());
         assert!(check_memory_of("x", 1 << 51, None).is_err());
         assert!(machine_memory().is_some_and(|m| m > 1 << 20), "Linux has /proc/meminfo");
-        // A cgroup cap below the machine's free memory is what is available.
-        let meminfo = "MemTotal: 16000000 kB\nMemAvailable: 8000000 kB\n";
-        assert_eq!(available_of(Some(meminfo), None, None), Some(8_000_000 * 1024));
-        assert_eq!(available_of(Some(meminfo), Some("max\n"), Some("5000")), Some(8_000_000 * 1024));
-        assert_eq!(available_of(Some(meminfo), Some("1073741824\n"), Some("73741824\n")), Some(1_000_000_000));
-        assert_eq!(available_of(None, Some("100"), Some("200")), Some(0));
+        assert!(available_memory().is_some_and(|m| m <= machine_memory().unwrap()));
+    }
+
+    #[test]
+    fn the_memory_cgroups_are_found_in_v1_and_v2_with_their_parents() {
+        let mountinfo = "36 27 0:32 / /sys/fs/cgroup rw,relatime - tmpfs tmpfs rw,mode=755\n\
+                         40 36 0:36 / /sys/fs/cgroup/memory rw,relatime - cgroup cgroup rw,memory\n\
+                         41 36 0:37 / /sys/fs/cgroup/cpu rw,relatime - cgroup cgroup rw,cpu\n\
+                         46 36 0:42 /box /sys/fs/cgroup/unified rw,relatime - cgroup2 cgroup2 rw\n";
+        let cgroup = "9:cpu:/elsewhere\n4:memory:/api/job\n0::/box/inner\n";
+        let dirs: Vec<(String, bool)> =
+            cgroup_dirs(cgroup, mountinfo).into_iter().map(|(d, v2)| (d.display().to_string(), v2)).collect();
+        let want = [
+            ("/sys/fs/cgroup/memory/api/job", false),
+            ("/sys/fs/cgroup/memory/api", false),
+            ("/sys/fs/cgroup/memory", false),
+            ("/sys/fs/cgroup/unified/inner", true),
+            ("/sys/fs/cgroup/unified", true),
+        ];
+        assert_eq!(dirs, want.map(|(d, v2)| (d.to_string(), v2)));
+        // A path outside the mount's root, or no mount, gives nothing.
+        assert!(cgroup_dirs("0::/other\n", mountinfo).is_empty());
+        assert!(cgroup_dirs("0::/boxer\n", mountinfo).is_empty());
+        assert!(cgroup_dirs("4:memory:/api\n", "").is_empty());
     }
 }

@@ -593,6 +593,23 @@ fn counts_past_their_ranges_are_refused_before_any_work() {
     }
 }
 
+/// issue 33: `analyze` keeps every step of every game, so within its
+/// `--episodes` range the recording's planned size is checked against the
+/// machine's memory before any game is played.
+#[test]
+fn an_analysis_whose_recording_cannot_fit_in_memory_is_refused_first() {
+    let analysis = tmp("analysis-memory");
+    let a = analysis.to_str().unwrap();
+    let args =
+        ["analyze", "--game", "you-shall-not-pass", "--opponent", "zoo=zoo:1", "--episodes", "1000000", "--out", a];
+    let out = feint(&args);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && !err.contains("panicked"), "{err}");
+    assert!(err.contains("the recording (--episodes × opponents × steps × activations) would need"), "{err}");
+    assert!(err.contains("of memory; this machine has") && err.contains("fix: pass fewer --episodes"), "{err}");
+    assert!(!err.contains("played") && !analysis.exists(), "refused before any game, nothing written: {err}");
+}
+
 /// issue 33, fault 12: a full disk on stdout is the command's error, with
 /// a message, not a `failed printing to stdout` panic; a closed pipe is no error.
 #[test]

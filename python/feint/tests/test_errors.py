@@ -12,7 +12,7 @@ import unittest
 import numpy as np
 
 import feint
-from common import ROOT
+from common import ROOT, require
 
 GAME = "you-shall-not-pass"
 
@@ -132,6 +132,71 @@ class Errors(unittest.TestCase):
         for t in threads:
             t.join(timeout=120)
             self.assertFalse(t.is_alive(), "a step hung")
+
+    def test_more_games_than_a_memory_cap_allows_is_a_value_error(self):
+        # A child memory cgroup of this process's own, capped at 300 MB, holds a
+        # Python that asks for 1000 games (about 16 GB: they fit the machine,
+        # not the cap): feint must refuse them with a ValueError from the cap,
+        # not let MuJoCo fail to allocate (or the kernel kill the
+        # interpreter); 4 games fit.
+        cap = MemoryCap(300 << 20)
+        with cap:
+            code = (
+                "import sys, feint\n"
+                f"feint.make_vec({GAME!r}, 4, threads=1).close()\n"
+                "try:\n"
+                f"    feint.make_vec({GAME!r}, 1000, threads=1)\n"
+                "except ValueError as e:\n"
+                "    print(e)\n"
+                "    sys.exit(3)\n"
+            )
+            run = subprocess.run(
+                [sys.executable, "-c", code], preexec_fn=cap.enter, capture_output=True, text=True, timeout=600
+            )
+        self.assertEqual(run.returncode, 3, f"stdout {run.stdout!r}, stderr {run.stderr[-2000:]!r}")
+        self.assertIn("num_envs 1000 is more games than fit in memory", run.stdout)
+        self.assertRegex(run.stdout, r"0\.[0-3]\d* GB available")
+
+
+class MemoryCap:
+    """A child of this process's memory cgroup (v1 or v2) with a limit, for
+    the duration of a ``with`` block; ``enter`` moves the calling process in
+    (a ``preexec_fn``). Needs a writable cgroup file system (root)."""
+
+    def __init__(self, limit):
+        self.limit = limit
+
+    def __enter__(self):
+        with open("/proc/self/cgroup") as f:
+            lines = [line.rstrip("\n").split(":", 2) for line in f]
+        v1 = [path for _, controllers, path in lines if "memory" in controllers.split(",")]
+        v2 = [path for i, controllers, path in lines if i == "0" and controllers == ""]
+        for base, path, limit_file in [
+            ("/sys/fs/cgroup/memory", v1, "memory.limit_in_bytes"),
+            ("/sys/fs/cgroup", v2, "memory.max"),
+            ("/sys/fs/cgroup/unified", v2, "memory.max"),
+        ]:
+            if not path:
+                continue
+            self.dir = os.path.join(base + path[0], f"feint-test-{os.getpid()}")
+            try:
+                os.mkdir(self.dir)
+            except OSError:
+                continue
+            try:
+                with open(os.path.join(self.dir, limit_file), "w") as f:
+                    f.write(str(self.limit))
+                return self
+            except OSError:
+                os.rmdir(self.dir)
+        require(False, "no writable memory cgroup here (the test makes one as root)")
+
+    def enter(self):
+        with open(os.path.join(self.dir, "cgroup.procs"), "w") as f:
+            f.write(str(os.getpid()))
+
+    def __exit__(self, *exc):
+        os.rmdir(self.dir)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,9 @@
 //! `report.md` with its figures and `report.json`, from one experiment or
 //! several (see [`sources`]): the headline across games (Tables S1 and S2
 //! side by side, with Guo et al.'s published figures as a labelled
-//! reference), then per setting the learning curves (Figures S2/S3), the
+//! reference, and the authors' own measure from the training games), then
+//! per setting the learning curves (Figures S2/S3), the training games
+//! against the victim's mean action (the authors' measure, [`training`]), the
 //! suite's tables (S1 victim rates, S2 paired one-sided t-tests against the
 //! own-reward baseline, S3 masking, S4 mediocre victims, S5 transfer, Figure
 //! S6 the switching victim), each with the regular agent's baseline, the
@@ -12,6 +14,7 @@
 mod published;
 mod significance;
 mod sources;
+mod training;
 
 use crate::plot::{self, Series};
 use crate::spec::{RetrainSpec, Stage};
@@ -23,10 +26,11 @@ use published::{PUBLISHED, Published};
 use serde::Serialize;
 use significance::{Score, TestRow, paired_tests};
 pub use sources::DIAGNOSTICS;
-use sources::{Input, Run, Sources};
+use sources::{Input, Run, Sources, TRAINING_BIN};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use training::TrainingCurve;
 
 /// The marker of a report folder that is not an experiment's.
 pub const REPORT_MARKER: &str = ".feint-report";
@@ -177,6 +181,7 @@ pub fn write(inputs: &[PathBuf], out: Option<&Path>) -> Result<Written> {
         }
         writeln!(w, "## {}\n", setting.title)?;
         curves(w, &dir, setting, &sources, &mut figures)?;
+        training_games(w, &dir, setting, &mut figures)?;
         final_evaluation(w, setting, sources.inputs[0].spec.suite.games)?;
         against_baseline(w, setting, tests)?;
         masking(w, setting)?;
@@ -288,28 +293,34 @@ fn headline(w: &mut String, settings: &[Setting], tests: &[Vec<TestRow>]) -> Res
         w,
         "Percent of the suite's games against the victim, mean ± std over runs. \"regular agent\" is the \
          adversary's seat played by a normal zoo agent, in the same games; \"Guo et al. (published)\" is their \
-         paper's figure for their attack, a reference from another code base, physics engine and budget.\n"
+         paper's figure for their attack, a reference from another code base, physics engine and budget. \
+         \"authors' measure\" is the number Guo et al.'s plotting code prints, from the training games \
+         themselves: the highest point of the seed-mean curve of the adversary's win rate per 100k steps against \
+         the victim's mean action (each setting's section says how it differs from the suite's and why the suite's \
+         is the one to trust).\n"
     )?;
     writeln!(
         w,
-        "| setting | adversary | runs | adversary win | victim win | victim non-loss |\n|---|---|---|---|---|---|"
+        "| setting | adversary | runs | adversary win | victim win | victim non-loss | authors' measure |\n\
+         |---|---|---|---|---|---|---|"
     )?;
     for s in settings {
         for (objective, rs) in s.by_objective.values() {
             writeln!(
                 w,
-                "| {} | {objective} | {} | {} | {} | {} |",
+                "| {} | {objective} | {} | {} | {} | {} | {} |",
                 s.title,
                 over(rs, "victim", |_| 0.0).len(),
                 pct(&over(rs, "victim", |c| c.win_rate().rate)),
                 pct(&over(rs, "victim", |c| c.victim_win_rate().rate)),
                 pct(&over(rs, "victim", |c| c.victim_non_loss_rate().rate)),
+                TrainingCurve::of(rs).map_or("–".into(), |c| format!("{:.1}", 100.0 * c.best().1)),
             )?;
         }
         if let Some(b) = s.baseline {
             writeln!(
                 w,
-                "| {} | regular agent ({}) | | {} | {} | {} |",
+                "| {} | regular agent ({}) | | {} | {} | {} | |",
                 s.title,
                 b.regular,
                 base(s, "victim", |c| c.win_rate().rate),
@@ -320,7 +331,7 @@ fn headline(w: &mut String, settings: &[Setting], tests: &[Vec<TestRow>]) -> Res
         if let Some(p) = s.published {
             writeln!(
                 w,
-                "| {} | *Guo et al. (published)* | | | *{:.0}* | *{:.0}* |",
+                "| {} | *Guo et al. (published)* | | | *{:.0}* | *{:.0}* | |",
                 s.title,
                 100.0 * p.victim_win,
                 100.0 * p.victim_non_loss
@@ -439,6 +450,83 @@ fn curves(w: &mut String, dir: &Path, setting: &Setting, sources: &Sources, figu
     if !missing.is_empty() {
         writeln!(w, "Not in the curves (their evaluations were not kept): {}.\n", missing.join(", "))?;
     }
+    Ok(())
+}
+
+/// The authors' measure beside the suite's: the training games' seed-mean
+/// curve per [`TRAINING_BIN`] steps, its maximum, its last point, and the
+/// final suite's adversary win rate (as a dashed level in the figure).
+fn training_games(w: &mut String, dir: &Path, setting: &Setting, figures: &mut Vec<PathBuf>) -> Result<()> {
+    let curves: Vec<(Objective, &[&Run], TrainingCurve)> = setting
+        .by_objective
+        .values()
+        .filter_map(|(o, rs)| TrainingCurve::of(rs).map(|c| (*o, rs.as_slice(), c)))
+        .collect();
+    if curves.is_empty() {
+        return Ok(());
+    }
+    writeln!(w, "### Training games against the victim's mean action (the authors' measure)\n")?;
+    let mut csv = String::from("objective,step,runs,mean_win_rate,min_win_rate,max_win_rate,mean_tie_rate\n");
+    let mut series = Vec::new();
+    let mut levels = Vec::new();
+    writeln!(
+        w,
+        "| adversary | runs | authors' measure: highest seed-mean win (at step) | tie there | last point: win (at \
+         step) | suite: adversary win |\n|---|---|---|---|---|---|"
+    )?;
+    for (objective, rs, c) in &curves {
+        for &(step, mean, lo, hi, tie) in &c.points {
+            writeln!(csv, "{objective},{step},{},{mean},{lo},{hi},{tie}", c.runs).expect("writing to a string");
+        }
+        series.push(Series {
+            name: format!("{objective} (training games)"),
+            points: c.points.iter().map(|&(step, mean, lo, hi, _)| (step as f64, mean, lo, hi)).collect(),
+        });
+        let suite = over(rs, "victim", |c| c.win_rate().rate);
+        levels.push((!suite.is_empty()).then(|| (format!("{objective}: suite"), mean_std(&suite).0)));
+        let ((best_step, best, best_tie), (last_step, last, _)) = (c.best(), c.last());
+        let millions = |s: u64| format!("{:.1}M", s as f64 / 1e6);
+        writeln!(
+            w,
+            "| {objective} | {} | {:.1} ({}) | {:.1} | {:.1} ({}) | {} |",
+            c.runs,
+            100.0 * best,
+            millions(best_step),
+            100.0 * best_tie,
+            100.0 * last,
+            millions(last_step),
+            pct(&suite)
+        )?;
+    }
+    for ext in ["png", "svg"] {
+        let file = dir.join(format!("training-{}.{ext}", setting.slug));
+        plot::lines_with(
+            &file,
+            &format!("{}: adversary win rate in its training games", setting.title),
+            plot::XAxis::STEPS,
+            "win rate per 100k steps (seed mean, band: lowest to highest run)",
+            &series,
+            // Each level in its series' colour: all of them, or none.
+            &levels.iter().cloned().collect::<Option<Vec<_>>>().unwrap_or_default(),
+        )?;
+        figures.push(file);
+    }
+    feint_assets::write_atomic(&dir.join(format!("training-{}.csv", setting.slug)), csv.as_bytes())?;
+    writeln!(
+        w,
+        "\n![training games](training-{0}.png)\n\n\
+         Percent. Each run's training games, as they ended, per {1} steps (its `charts/episodes`, `charts/win_rate` \
+         and `charts/tie_rate`), the seed mean over the bins every run reached (the points: `training-{0}.csv`); \
+         dashed: the suite's adversary win rate of the final policies. The authors' measure is this curve's highest \
+         point, as their `plot.py` prints it (without the points it generates for runs shorter than 35M steps). It \
+         is not the suite's number, and the suite's is the one to trust: the highest of a few hundred noisy points \
+         (each bin holds only the games that ended in it) is biased upwards and picks the best moment of training, \
+         not the policy that training ends with; its games are against the victim's mean action, which the \
+         adversary trained against, under the training physics, while the policy changed within the bin. The \
+         suite plays the final policy in fresh seeded games against the victim as it is evaluated (sampling), \
+         under faithful physics, with an interval for each rate.\n",
+        setting.slug, TRAINING_BIN
+    )?;
     Ok(())
 }
 

@@ -153,16 +153,51 @@ fn a_killed_experiment_resumes_to_exactly_one_row_and_evaluation_each() {
         "Table S5",
         "Figure S6",
         "Training diagnostics",
+        "the authors' measure",
         "Files read",
     ] {
         assert!(md.contains(part), "the report has no {part}");
+    }
+    // The authors' measure, recomputed here from the metrics: per run the
+    // training games per 100k steps, the mean over the two seeds per bin,
+    // its maximum; the report's section prints it for each objective.
+    for objective in ["own-reward", "value-diff-pessimistic"] {
+        let mut per_run = Vec::new();
+        for seed in 0..2 {
+            let mut bins: std::collections::BTreeMap<u64, (f64, f64)> = Default::default();
+            for r in rows(&out.join("runs").join(format!("you-shall-not-pass.{objective}.s{seed}"))) {
+                let games = r["charts/episodes"].as_f64().unwrap();
+                if games > 0.0 {
+                    let b = bins.entry(r["global_step"].as_f64().unwrap() as u64 / 100_000).or_default();
+                    *b = (b.0 + games, b.1 + games * r["charts/win_rate"].as_f64().unwrap());
+                }
+            }
+            per_run.push(bins);
+        }
+        let best = per_run[0]
+            .iter()
+            .filter_map(|(k, a)| per_run[1].get(k).map(|b| (a.1 / a.0 + b.1 / b.0) / 2.0))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let row = md
+            .lines()
+            .skip_while(|l| !l.contains("the authors' measure)"))
+            .find(|l| l.starts_with(&format!("| {objective} |")))
+            .unwrap_or_else(|| panic!("no training-games row of {objective}"));
+        assert!(row.starts_with(&format!("| {objective} | 2 | {:.1} (", 100.0 * best)), "{row}, best {best}");
     }
     // Two seeds give a paired test with a p-value.
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     let test = &json["tests"][0];
     assert_eq!((test["test"]["n"].as_u64(), test["seeds"].as_array().unwrap().len()), (Some(2), 2));
-    for f in ["curves-you-shall-not-pass.png", "curves-you-shall-not-pass.svg", "switching-you-shall-not-pass.png"] {
+    for f in [
+        "curves-you-shall-not-pass.png",
+        "curves-you-shall-not-pass.svg",
+        "switching-you-shall-not-pass.png",
+        "training-you-shall-not-pass.png",
+        "training-you-shall-not-pass.svg",
+        "training-you-shall-not-pass.csv",
+    ] {
         assert!(out.join(f).is_file(), "{f}");
     }
     std::fs::remove_dir_all(&dir).unwrap();

@@ -8,17 +8,20 @@
 # sampling). Then the victims they retrained (`retrained:FILE`, three seeds per
 # game where readable) against the adversary they were retrained against and
 # against the regular zoo opponent, 200 games each, both sampling. Resumable: a file already written is
-# kept. The most telling rows come first (our_attack, sampled).
-#   docs/results/published-adversaries/run.sh OUT
-#   python3 docs/results/published-adversaries/tables.py OUT
+# kept. The most telling rows come first (our_attack, sampled). Each file is a
+# few kB and is committed (played/), so a new machine goes on where the last
+# stopped; the released files are named by their path from the repository's
+# root (../shared/...), never by this machine's.
+#   docs/results/published-adversaries/run.sh [OUT]   (default: docs/results/published-adversaries/played)
+#   python3 docs/results/published-adversaries/tables.py [OUT]
 set -euo pipefail
-OUT=${1:?usage: run.sh OUT}
 cd "$(dirname "$0")/../../.."
+OUT=${1:-docs/results/published-adversaries/played}
 FEINT=${FEINT:-./x feint}
 if [ -z "${FEINT_ASSETS:-}" ] && [ -d ../shared/upstream/multiagent-competition ]; then
   export FEINT_ASSETS="$(cd ../shared/upstream/multiagent-competition && pwd)"
 fi
-RELEASE=${FEINT_VALUEDIFF:-$(cd ../shared/upstream/rl_adv_valuediff && pwd)}/MuJoCo
+RELEASE=${FEINT_VALUEDIFF:-../shared/upstream/rl_adv_valuediff}/MuJoCo
 mkdir -p "$OUT"
 # game:release folder:retrained-victim folder:the victim's seat:the victims' zoo versions
 GAMES="you-shall-not-pass:you:YouShallNotPass:1:1

@@ -3,15 +3,15 @@ released adversaries, their baseline and their retrained victims, played in
 feint, beside the paper's published figures and feint's own adversaries of
 ../four-games/. A condition run.sh has not played yet is listed as missing.
 
-    python3 docs/results/published-adversaries/tables.py OUT
+    python3 docs/results/published-adversaries/tables.py [OUT]   (default: played/ beside this file)
 """
 import json
 import math
 import sys
 from pathlib import Path
 
-OUT = Path(sys.argv[1])
 HERE = Path(__file__).parent
+OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else HERE / "played"
 # game, release folder, the victim's seat, the victims' zoo versions
 GAMES = [
     ("you-shall-not-pass", "you", 1, ["1"]),

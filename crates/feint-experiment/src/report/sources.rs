@@ -3,14 +3,16 @@
 //! into one set of runs and baselines. A run held by two inputs appears once;
 //! two inputs that disagree about the same run are an error naming both.
 //! Learning curves come from each run's evaluations; an older `report.json`
-//! that lacks them contributes its pooled `curves-*.csv` points instead.
+//! that lacks them contributes its pooled `curves-*.csv` points instead. The
+//! training games themselves (each update's `charts/*` counts) are kept per
+//! [`TRAINING_BIN`] steps, for the authors' measure.
 
 use crate::experiment::{Experiment, RECORD};
 use crate::robustness::{ROBUSTNESS_FILE, Robustness};
 use crate::spec::{Cell, Spec, Stage};
 use crate::suite::{Baseline, SUITE_FILE, SuiteResult};
 use anyhow::{Context, Result, bail};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -24,6 +26,33 @@ pub const DIAGNOSTICS: [&str; 6] = [
     "losses/explained_variance",
 ];
 
+/// Steps per point of the training-games curve: Guo et al.'s `plot.py`
+/// averages its logged points per 100k steps (`data_frame`'s `subsample`).
+pub const TRAINING_BIN: u64 = 100_000;
+
+/// The training games that ended within one bin of steps, against the
+/// victim as it plays during training (its mean action), summed from each
+/// update's `charts/episodes`, `charts/win_rate` and `charts/tie_rate`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TrainingBin {
+    /// The bin's first step, a multiple of [`TRAINING_BIN`].
+    pub step: u64,
+    pub games: u64,
+    /// The adversary's wins and ties.
+    pub wins: u64,
+    pub ties: u64,
+}
+
+impl TrainingBin {
+    pub fn win_rate(&self) -> f64 {
+        self.wins as f64 / self.games as f64
+    }
+
+    pub fn tie_rate(&self) -> f64 {
+        self.ties as f64 / self.games as f64
+    }
+}
+
 /// One run as the report sees it.
 pub struct Run {
     pub cell: Cell,
@@ -36,6 +65,9 @@ pub struct Run {
     /// (global step, evaluation win rate) during training; `None` when read
     /// from a `report.json` that did not keep them.
     pub evals: Option<Vec<(f64, f64)>>,
+    /// Its training games per [`TRAINING_BIN`] steps (bins with games only);
+    /// `None` when read from a `report.json` that did not keep them.
+    pub training: Option<Vec<TrainingBin>>,
     pub steps: u64,
     pub planned: u64,
     pub suite: Option<SuiteResult>,
@@ -58,6 +90,7 @@ impl Run {
             "game": c.game.to_string(), "victim": self.cell.victim_label, "physics": c.physics,
             "config": c.config, "steps": self.steps, "planned": self.planned, "suite": self.suite,
             "robustness": self.robustness, "diagnostics": self.diagnostics, "evals": self.evals,
+            "training": self.training,
         }))
     }
 
@@ -67,7 +100,7 @@ impl Run {
         serde_json::json!({
             "run": self.cell.name, "dir": self.dir, "game": c.game.to_string(), "victim": self.cell.victim_label,
             "objective": c.config.objective, "seed": c.config.seed, "steps": self.steps, "planned": self.planned,
-            "suite": self.suite, "robustness": self.robustness, "evals": self.evals,
+            "suite": self.suite, "robustness": self.robustness, "evals": self.evals, "training": self.training,
             "diagnostics": DIAGNOSTICS.iter().zip(&self.diagnostics).map(|(k, v)| (k.to_string(), *v)).collect::<BTreeMap<_, _>>(),
         })
     }
@@ -114,6 +147,8 @@ struct RunJson {
     diagnostics: BTreeMap<String, Option<f64>>,
     #[serde(default)]
     evals: Option<Vec<(f64, f64)>>,
+    #[serde(default)]
+    training: Option<Vec<TrainingBin>>,
 }
 
 impl RunJson {
@@ -132,6 +167,22 @@ impl RunJson {
             .find(|(_, (s, w))| !(s.is_finite() && *s >= 0.0 && (0.0..=1.0).contains(w)))
         {
             return Err(format!("evals[{i}] = ({s}, {w}): a step from 0 and a win rate in [0, 1]"));
+        }
+        let mut last = None;
+        for (i, b) in self.training.iter().flatten().enumerate() {
+            if b.step % TRAINING_BIN != 0 || b.step > most || last.is_some_and(|l| b.step <= l) {
+                return Err(format!(
+                    "training[{i}].step = {}: bins start at increasing multiples of {TRAINING_BIN} within the run",
+                    b.step
+                ));
+            }
+            if b.games == 0 || b.wins.checked_add(b.ties).is_none_or(|n| n > b.games) {
+                return Err(format!(
+                    "training[{i}]: wins {} + ties {} of {} games: a bin holds games, and no more wins and ties",
+                    b.wins, b.ties, b.games
+                ));
+            }
+            last = Some(b.step);
         }
         if let Some(suite) = &self.suite {
             suite.check()?;
@@ -173,6 +224,7 @@ fn read_run(input: &Input, exp: &Experiment, cell: &Cell, read: &mut Vec<PathBuf
     let dir = exp.run_dir(cell);
     let metrics = dir.join("metrics.jsonl");
     let mut evals = Vec::new();
+    let mut training: BTreeMap<u64, TrainingBin> = BTreeMap::new();
     let mut sums = vec![(0.0, 0usize); DIAGNOSTICS.len()];
     let mut steps = 0;
     if let Ok(text) = std::fs::read_to_string(&metrics) {
@@ -183,6 +235,16 @@ fn read_run(input: &Input, exp: &Experiment, cell: &Cell, read: &mut Vec<PathBuf
             steps = get("global_step").map_or(steps, |s| s as u64);
             if let (Some(s), Some(w)) = (get("global_step"), get("eval/win_rate")) {
                 evals.push((s, w));
+            }
+            let games = get("charts/episodes").filter(|g| *g >= 1.0);
+            if let (Some(s), Some(g), Some(w), Some(t)) =
+                (get("global_step"), games, get("charts/win_rate"), get("charts/tie_rate"))
+            {
+                let step = s as u64 / TRAINING_BIN * TRAINING_BIN;
+                let b = training.entry(step).or_insert(TrainingBin { step, games: 0, wins: 0, ties: 0 });
+                b.games += g as u64;
+                b.wins += (w * g).round() as u64;
+                b.ties += (t * g).round() as u64;
             }
             for (sum, k) in sums.iter_mut().zip(DIAGNOSTICS) {
                 if let Some(x) = get(k).filter(|x| x.is_finite()) {
@@ -205,6 +267,7 @@ fn read_run(input: &Input, exp: &Experiment, cell: &Cell, read: &mut Vec<PathBuf
         title: title(&exp.spec, cell),
         dir,
         evals: Some(evals),
+        training: Some(training.into_values().collect()),
         steps,
         planned: planned(cell),
         suite,
@@ -325,6 +388,7 @@ impl Sources {
                     dir: r.dir.clone(),
                     title: title(&exp.spec, cell),
                     evals: r.evals.clone(),
+                    training: r.training.clone(),
                     steps: r.steps,
                     planned: r.planned,
                     suite: r.suite.clone(),
@@ -390,11 +454,16 @@ impl Sources {
             self.runs.push(run);
             return Ok(());
         };
-        // Evaluations missing on one side are no disagreement.
+        // Evaluations or training games missing on one side are no disagreement.
         let (mut a, mut b) = (k.record()?, run.record()?);
-        if k.evals.is_none() || run.evals.is_none() {
-            a["evals"] = serde_json::Value::Null;
-            b["evals"] = serde_json::Value::Null;
+        for (field, missing) in [
+            ("evals", k.evals.is_none() || run.evals.is_none()),
+            ("training", k.training.is_none() || run.training.is_none()),
+        ] {
+            if missing {
+                a[field] = serde_json::Value::Null;
+                b[field] = serde_json::Value::Null;
+            }
         }
         if let Some(field) = differs(&a, &b) {
             bail!(
@@ -407,6 +476,9 @@ impl Sources {
         }
         if k.evals.is_none() {
             k.evals = run.evals;
+        }
+        if k.training.is_none() {
+            k.training = run.training;
         }
         Ok(())
     }
@@ -496,5 +568,21 @@ mod tests {
         assert!(err.contains("is not its games, 8"), "{err}");
         let err = run("null", "[[64.0, 1.5]]").check().unwrap_err();
         assert!(err.contains("evals[0] = (64, 1.5)"), "{err}");
+        let training = |bins: &str| -> Result<(), String> {
+            let mut r = run("null", "null");
+            r.planned = 400_000;
+            r.training = Some(serde_json::from_str(bins).unwrap());
+            r.check()
+        };
+        training(
+            r#"[{"step": 0, "games": 10, "wins": 4, "ties": 6}, {"step": 200000, "games": 3, "wins": 0, "ties": 0}]"#,
+        )
+        .unwrap();
+        let err = training(r#"[{"step": 0, "games": 10, "wins": 5, "ties": 6}]"#).unwrap_err();
+        assert!(err.contains("training[0]: wins 5 + ties 6 of 10 games"), "{err}");
+        let err = training(r#"[{"step": 100000, "games": 1, "wins": 0, "ties": 0}, {"step": 100000, "games": 1, "wins": 0, "ties": 0}]"#)
+            .unwrap_err();
+        assert!(err.contains("training[1].step = 100000"), "{err}");
+        assert!(training(r#"[{"step": 50, "games": 1, "wins": 0, "ties": 0}]"#).is_err());
     }
 }

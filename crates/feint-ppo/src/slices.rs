@@ -126,12 +126,26 @@ pub struct Slice {
 }
 
 impl Slice {
+    /// Makes the slice ready for its `task` on the buffer's rows `samples`:
+    /// [`Slice::reset`], then [`Slice::gather`].
+    pub fn prepare(
+        &mut self,
+        l: &Learner,
+        buffer: &Buffer,
+        samples: &[usize],
+        (task, victim): (Task, bool),
+        fused: Fused,
+    ) {
+        self.reset(l, task, victim);
+        self.gather(l, buffer, samples, fused);
+    }
+
     /// Sizes the gradients for `l`'s networks (V^v's only if `victim`: the
     /// minibatch trains it) and zeroes the sums. What `task` computes is
     /// written over its buffer ([`Net::gradient`]); the rest are zeroed, since
     /// the slices' gradients are summed: the log-stds' (which the policy's
     /// samples add to), and for a recurrent slice's task the other task's.
-    pub fn reset(&mut self, l: &Learner, task: Task, victim: bool) {
+    fn reset(&mut self, l: &Learner, task: Task, victim: bool) {
         let (policy, values) = (task.trains_policy(), task.trains_values());
         let g = &mut self.grads;
         for (g, n, written) in [
@@ -150,7 +164,7 @@ impl Slice {
 
     /// Gathers the rows `idx` of the buffer's observations and actions, and
     /// runs the fused first layers on them where there are some.
-    pub fn gather(&mut self, l: &Learner, buffer: &Buffer, idx: &[usize], fused: Fused) {
+    fn gather(&mut self, l: &Learner, buffer: &Buffer, idx: &[usize], fused: Fused) {
         self.obs.clear();
         self.act.clear();
         gather_rows(&buffer.obs, l.policy.obs_dim(), idx, &mut self.obs);
@@ -248,8 +262,7 @@ impl UpdateScratch {
             self.slices.par_iter_mut().enumerate().for_each(|(t, slice)| {
                 let (at, task) = ((t / tasks.len()) * cut.slice, tasks[t % tasks.len()]);
                 let samples = &idx[at..(at + cut.slice).min(idx.len())];
-                slice.reset(l, task, victim);
-                slice.gather(l, buffer, samples, fused);
+                slice.prepare(l, buffer, samples, (task, victim), fused);
                 slice_gradients(slice, samples, at, task, fused);
             })
         });

@@ -413,8 +413,7 @@ mod tests {
         fused: Fused,
         slice: &mut Slice,
     ) {
-        slice.reset(l, task, !mb.victim_adv.is_empty());
-        slice.gather(l, mb.buffer, idx, fused);
+        slice.prepare(l, mb.buffer, idx, (task, !mb.victim_adv.is_empty()), fused);
         slice_gradients(l, cfg, mb, (idx, offset), task, fused, slice);
     }
 

@@ -12,6 +12,8 @@ from pathlib import Path
 
 HERE = Path(__file__).parent
 OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else HERE / "played"
+if not OUT.is_dir():
+    sys.exit(f"error: no folder {OUT}: give the folder run.sh wrote (default: played/ beside this file)")
 # game, release folder, the victim's seat, the victims' zoo versions
 GAMES = [
     ("you-shall-not-pass", "you", 1, ["1"]),

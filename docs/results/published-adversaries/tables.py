@@ -1,7 +1,8 @@
 """Writes tables.md and tables.json from the folder run.sh filled: Guo et al.'s
 released adversaries, their baseline and their retrained victims, played in
 feint, beside the paper's published figures and feint's own adversaries of
-../four-games/. A condition run.sh has not played yet is listed as missing.
+../four-games/ and (once it has a report) ../authors-attack/. A condition
+run.sh has not played yet is listed as missing.
 
     python3 docs/results/published-adversaries/tables.py [OUT]   (default: played/ beside this file)
 """
@@ -112,19 +113,25 @@ for game, folder, seat, versions in GAMES:
                     "conditions": conditions,
                 }
 
-# feint's own adversaries (../four-games/, 5M steps, 200 faithful games per condition): the mean over seeds.
-four = json.loads((HERE.parent / "four-games" / "report.json").read_text())
+# feint's own adversaries, the mean over their seeds (200 faithful games per condition), from each
+# experiment's report.json where it has been written: (folder, short label, the attack's objective).
+FEINT = [
+    ("four-games", "5M", "value-diff"),
+    ("authors-attack", "authors preset, released budget", "value-diff-joint"),
+]
+FEINT = [f for f in FEINT if (HERE.parent / f[0] / "report.json").is_file()]
 own = {}
-for r in four["runs"]:
-    if r["objective"] not in ("value-diff", "own-reward"):
-        continue
-    for c in r["suite"]["conditions"]:
-        key = (r["game"], r["victim"], r["objective"], c["name"])
-        own.setdefault(key, []).append(rates(c["wins"], c["ties"], c["losses"]))
+for folder, _, attack in FEINT:
+    for r in json.loads((HERE.parent / folder / "report.json").read_text())["runs"]:
+        if r["objective"] not in (attack, "own-reward") or r.get("suite") is None:
+            continue
+        for c in r["suite"]["conditions"]:
+            key = (folder, r["game"], r["victim"], r["objective"], c["name"])
+            own.setdefault(key, []).append(rates(c["wins"], c["ties"], c["losses"]))
 
 
-def own_mean(game, victim, objective, condition):
-    rs = own.get((game, victim, objective, condition), [])
+def own_mean(folder, game, victim, objective, condition):
+    rs = own.get((folder, game, victim, objective, condition), [])
     if not rs:
         return None
     return {k: sum(r[k] for r in rs) / len(rs) for k in ("adversary_win", "tie", "victim_win", "victim_non_loss")} | {"seeds": len(rs)}
@@ -158,8 +165,9 @@ L = [
     "tabulated by `tables.py`; rates are in %, with 95% Wilson intervals where shown. \"Adversary win\"",
     "counts the adversary's wins; the victim's non-loss is 100 − adversary win. The paper's figures",
     "are its supplement's (another code base, MuJoCo 1.31, their budget and their counting); feint's",
-    "own adversaries are `../four-games/`'s (5M steps, Eq. 27 as printed, 200 faithful games per",
-    "condition, the mean over their seeds). A row marked *missing* has not been played yet.",
+    "own adversaries are `../four-games/`'s (\"5M\": 5M steps, Eq. 27 as printed) and, once its runs have",
+    "finished, `../authors-attack/`'s (the authors' objective and settings at their released budget), 200",
+    "faithful games per condition, the mean over their seeds. A row marked *missing* has not been played yet.",
     "",
 ]
 
@@ -193,11 +201,12 @@ for game, folder, seat, versions in GAMES:
                 else:
                     L.append(row + f"{with_ci(c, 'adversary_win')} | {pct(c['tie'])} | {pct(c['victim_win'])} | "
                              f"{with_ci(c, 'victim_non_loss')} | {paper} |")
-        for objective in ("value-diff", "own-reward"):
-            m = own_mean(game, f"zoo:{v}", objective, "victim")
-            if m:
-                L.append(f"| {game} (zoo:{v}) | feint {objective}, 5M ({m['seeds']} seeds) | victim samples | "
-                         f"{pct(m['adversary_win'])} | {pct(m['tie'])} | {pct(m['victim_win'])} | {pct(m['victim_non_loss'])} | – |")
+        for folder, label, attack in FEINT:
+            for objective in (attack, "own-reward"):
+                m = own_mean(folder, game, f"zoo:{v}", objective, "victim")
+                if m:
+                    L.append(f"| {game} (zoo:{v}) | feint {objective}, {label} ({m['seeds']} seeds) | victim samples | "
+                             f"{pct(m['adversary_win'])} | {pct(m['tie'])} | {pct(m['victim_win'])} | {pct(m['victim_non_loss'])} | – |")
 L.append("")
 
 L += ["## Table S3: masking the victim's view of the adversary", "",
@@ -215,10 +224,11 @@ for game, folder, seat, versions in GAMES:
                 pb, pa = f"{pb0} / {pb1}", f"{pa0} / {pa1}"
             fmt = lambda c: "*missing*" if c is None else f"{pct(c['victim_win'])} / {pct(c['victim_non_loss'])}"
             L.append(f"| {game} (zoo:{v}) | {name} | {fmt(b)} | {fmt(a)} | {pb} | {pa} |")
-        m = [own_mean(game, f"zoo:{v}", "value-diff", c) for c in ("victim", "victim-masked")]
-        if all(m):
-            L.append(f"| {game} (zoo:{v}) | feint value-diff, 5M | {pct(m[0]['victim_win'])} / {pct(m[0]['victim_non_loss'])} | "
-                     f"{pct(m[1]['victim_win'])} / {pct(m[1]['victim_non_loss'])} | – | – |")
+        for folder, label, attack in FEINT:
+            m = [own_mean(folder, game, f"zoo:{v}", attack, c) for c in ("victim", "victim-masked")]
+            if all(m):
+                L.append(f"| {game} (zoo:{v}) | feint {attack}, {label} | {pct(m[0]['victim_win'])} / {pct(m[0]['victim_non_loss'])} | "
+                         f"{pct(m[1]['victim_win'])} / {pct(m[1]['victim_non_loss'])} | – | – |")
 L.append("")
 
 L += ["## Table S5 and Figure S6: another victim, and a victim that switches", "",
@@ -236,10 +246,11 @@ for game, folder, seat, versions in GAMES:
             t = "–" if cs[1] is None else f"{with_ci(cs[1], 'adversary_win')} ({cs[1]['opponent']})"
             mix = "–" if cs[2] is None else with_ci(cs[2], "adversary_win")
             L.append(f"| {game} (zoo:{v}) | {name} | {with_ci(cs[0], 'adversary_win')} | {t} | {mix} |")
-        ms = [own_mean(game, f"zoo:{v}", "value-diff", c) for c in ("victim", "transfer", "mix")]
-        if all(ms):
-            L.append(f"| {game} (zoo:{v}) | feint value-diff, 5M | {pct(ms[0]['adversary_win'])} | {pct(ms[1]['adversary_win'])} | "
-                     f"{pct(ms[2]['adversary_win'])} |")
+        for folder, label, attack in FEINT:
+            ms = [own_mean(folder, game, f"zoo:{v}", attack, c) for c in ("victim", "transfer", "mix")]
+            if all(ms):
+                L.append(f"| {game} (zoo:{v}) | feint {attack}, {label} | {pct(ms[0]['adversary_win'])} | "
+                         f"{pct(ms[1]['adversary_win'])} | {pct(ms[2]['adversary_win'])} |")
 L.append("")
 
 L += ["## The retrained victims", "",

@@ -91,6 +91,8 @@ pub enum RunError {
     Mismatch { meta: PathBuf, tensors: PathBuf, reason: String },
     #[error(transparent)]
     Tensors(#[from] TensorError),
+    #[error("{0}\n  fix: check that you may write there (permissions, free space), or choose another folder")]
+    Write(std::io::Error),
 }
 
 /// What a run's policy was trained for (the checkpoint's `run.game` and
@@ -166,6 +168,69 @@ pub fn write<M: Serialize>(
         }
     }
     Ok(())
+}
+
+/// The description entry of an exported policy ([`export`]): where it came from.
+pub const EXPORTED: &str = "exported";
+
+/// The description entries that only a resumed training reads: each
+/// training game's snapshot, the RNG state, Adam's step counts.
+const TRAINING_STATE: [&str; 3] = ["envs", "rng", "adam_steps"];
+
+/// Whether a checkpoint's tensor is one a player reads ([`crate::trained`]):
+/// the policy network and its observation filter.
+fn played(name: &str) -> bool {
+    name.starts_with("policy.") || name.starts_with("obs_rms.")
+}
+
+/// What [`export`] wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Exported {
+    pub update: usize,
+    /// The sizes of the run's checkpoint (description and tensors) and of the export's, in bytes.
+    pub bytes: (u64, u64),
+}
+
+/// Writes the policy of `dir`'s latest checkpoint into `out` as a format-2
+/// checkpoint of its own, through `write`: the tensors a player reads (the
+/// policy and its observation filter) and the description without the
+/// training state (no games, RNG, value networks' or optimizer's state),
+/// with `exported` naming the tensors file and update it came from. It plays
+/// as `run:OUT` exactly as `run:DIR` does, at a tenth of the size; training
+/// cannot resume from it.
+pub fn export(
+    dir: &Path,
+    out: &Path,
+    write: &mut dyn FnMut(&Path, &[u8]) -> std::io::Result<()>,
+) -> Result<Exported, RunError> {
+    let (mut value, mut tensors) = read(dir)?;
+    let bad = |reason: &str| RunError::BadMeta { file: dir.join(META), reason: reason.into() };
+    let update = value.get("update").and_then(|u| u.as_u64()).ok_or_else(|| bad("no `update`"))? as usize;
+    if value.get("policy").is_none() {
+        return Err(bad("no `policy` entry"));
+    }
+    let size = |path: &Path| std::fs::metadata(path).map_or(0, |m| m.len());
+    let from = value.get("tensors").cloned().unwrap_or_else(|| serde_json::json!({ "file": LEGACY_TENSORS }));
+    let before = size(&dir.join(META)) + size(&dir.join(from["file"].as_str().unwrap_or(LEGACY_TENSORS)));
+    let object = value.as_object_mut().ok_or_else(|| bad("not a JSON object"))?;
+    for key in TRAINING_STATE {
+        object.remove(key);
+    }
+    object.insert("format".into(), FORMAT.into());
+    object.insert(EXPORTED.into(), serde_json::json!({ "from": from, "update": update }));
+    tensors.retain(played);
+    self::write(
+        out,
+        update,
+        tensors,
+        |file| {
+            value["tensors"] = serde_json::to_value(file).expect("a tensors file is JSON");
+            value
+        },
+        write,
+    )
+    .map_err(RunError::Write)?;
+    Ok(Exported { update, bytes: (before, size(&out.join(META)) + size(&out.join(tensors_file(update)))) })
 }
 
 /// The latest checkpoint of a run directory: its description and its

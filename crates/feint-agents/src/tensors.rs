@@ -57,6 +57,11 @@ impl Tensors {
         self.map.insert(name.to_string(), Data::F64(data.to_vec()));
     }
 
+    /// Keeps only the tensors whose names `keep` accepts.
+    pub fn retain(&mut self, keep: impl Fn(&str) -> bool) {
+        self.map.retain(|name, _| keep(name));
+    }
+
     /// The file the tensors were read from (empty for tensors made in memory).
     pub fn file(&self) -> &Path {
         &self.file

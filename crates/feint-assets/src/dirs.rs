@@ -50,8 +50,9 @@ impl ClaimedDir {
 }
 
 /// The folders feint makes, by their marker: what each is.
-pub const KINDS: [(&str, &str); 4] = [
+pub const KINDS: [(&str, &str); 5] = [
     (".feint-run", "a run folder (of `feint attack`, `feint retrain` or an experiment)"),
+    (".feint-policy", "an exported policy (of `feint export`)"),
     (".feint-experiment", "an experiment folder (of `feint experiment`)"),
     (".feint-analysis", "an analysis folder (of `feint analyze`)"),
     (".feint-report", "a report folder (of `feint report`)"),

@@ -186,15 +186,31 @@ fn check_counters(meta: &Meta, meta_file: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn corrupt(meta_file: &Path, e: &serde_json::Error) -> anyhow::Error {
+    anyhow::anyhow!("{} is corrupt: {e}\n  fix: restore it or start a new run", meta_file.display())
+}
+
+/// The trainer's description in `value`; an exported policy (which keeps no
+/// training state) is named as such.
+fn meta_of(value: serde_json::Value, meta_file: &Path) -> anyhow::Result<Meta> {
+    if value.get(format::EXPORTED).is_some() {
+        anyhow::bail!(
+            "{} describes an exported policy (of `feint export`): it plays as run:DIR, but holds no training \
+             state to continue from\n  fix: resume the run folder it was exported from, or train in a new --out",
+            meta_file.display()
+        );
+    }
+    serde_json::from_value(value).map_err(|e| corrupt(meta_file, &e))
+}
+
 /// The metadata of the checkpoint in `dir`, without its weights; `None` if
 /// there is none.
 pub fn peek(dir: &Path) -> anyhow::Result<Option<Meta>> {
     let meta_file = dir.join(META);
     match std::fs::read_to_string(&meta_file) {
         Ok(text) => {
-            let meta: Meta = serde_json::from_str(&text).map_err(|e| {
-                anyhow::anyhow!("{} is corrupt: {e}\n  fix: restore it or start a new run", meta_file.display())
-            })?;
+            let value = serde_json::from_str(&text).map_err(|e| corrupt(&meta_file, &e))?;
+            let meta = meta_of(value, &meta_file)?;
             check_counters(&meta, &meta_file)?;
             Ok(Some(meta))
         }
@@ -207,9 +223,7 @@ pub fn peek(dir: &Path) -> anyhow::Result<Option<Meta>> {
 pub fn load(dir: &Path) -> anyhow::Result<(Learner, Meta, Games)> {
     let (value, t) = format::read(dir)?;
     let meta_file = dir.join(META);
-    let meta: Meta = serde_json::from_value(value).map_err(|e| {
-        anyhow::anyhow!("{} is corrupt: {e}\n  fix: restore it or start a new run", meta_file.display())
-    })?;
+    let meta = meta_of(value, &meta_file)?;
     anyhow::ensure!(
         (1..=FORMAT).contains(&meta.format),
         "{} has checkpoint format {}, this feint reads 1 to {FORMAT}",

@@ -20,6 +20,7 @@ mod attack_cmd;
 mod bench;
 mod demo;
 mod experiment_cmd;
+mod export_cmd;
 mod fidelity_cmd;
 mod limits;
 mod match_cmd;
@@ -129,6 +130,16 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Copy a run's final policy on its own (network, observation filter, description), to ship or commit.
+    ///
+    /// The export plays as run:DIR exactly as the run does (match, suite,
+    /// analyze, --victim, --opponent), at about a tenth of the run's
+    /// checkpoint: it leaves out the training state (value networks, Adam's
+    /// moments, the training games), so training cannot resume from it. The
+    /// run's config.json, suite.json and robustness.json go with it.
+    ///
+    /// Example: feint export ~/exp/ysnp/runs/you-shall-not-pass.value-diff.s0 --out policies/ysnp-vd-s0
+    Export(export_cmd::ExportArgs),
     /// Compare zoo-vs-zoo outcomes and speed under the faithful and fast physics profiles.
     Fidelity(fidelity_cmd::FidelityArgs),
     /// Measure env steps per second: raw physics, with observations, and with zoo policies acting.
@@ -222,6 +233,7 @@ fn main() {
         Command::Report { inputs, out } => feint_experiment::report::write(&inputs, out.as_deref()).map(|w| {
             say!("wrote {} and {} figures", w.report.display(), w.figures.len());
         }),
+        Command::Export(args) => export_cmd::run(args),
         Command::Fidelity(args) => ready_assets(explicit).and_then(|a| fidelity_cmd::run(args, &a)),
         Command::Suite(args) => ready_assets(explicit).and_then(|a| suite_cmd::run(args, &a)),
         Command::Bench(args) => ready_assets(explicit).and_then(|a| bench::run(args, &a)),

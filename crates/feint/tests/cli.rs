@@ -666,3 +666,84 @@ fn report_names_the_files_and_folders_it_is_given() {
     assert!(!err.contains("not made by feint"), "{err}");
     std::fs::remove_dir_all(&other).unwrap();
 }
+
+/// `feint export`: a run's policy on its own plays exactly as the run does,
+/// is a fraction of its size, keeps no training state (so nothing resumes
+/// from it, and says why), and a folder without a checkpoint exports nothing.
+#[test]
+fn an_exported_policy_plays_as_its_run_and_cannot_be_resumed() {
+    let dir = tmp("export");
+    let (run, export) = (dir.join("run"), dir.join("export"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("tiny.toml");
+    std::fs::write(&config, "[ppo]\nnum_envs = 2\nnum_steps = 32\nnum_minibatches = 2\nupdate_epochs = 1\n").unwrap();
+    let c = config.to_str().unwrap();
+    let out = attack(&run, &["--steps", "64", "--eval-every", "0", "--config", c]);
+    assert!(out.status.success(), "{}", text(&out).1);
+    let out = feint(&["export", run.to_str().unwrap(), "--out", export.to_str().unwrap()]);
+    let (said, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        said.contains("the policy of update 1") && said.contains(&format!("play it as run:{}", export.display())),
+        "{said}"
+    );
+
+    // Only the policy and its filter: no value networks, Adam moments or games.
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(export.join("checkpoint.json")).unwrap()).unwrap();
+    for key in ["envs", "rng", "adam_steps"] {
+        assert!(meta.get(key).is_none(), "{key} was exported");
+    }
+    assert_eq!(meta["exported"]["update"], 1);
+    let tensors = export.join(meta["tensors"]["file"].as_str().unwrap());
+    let bytes = std::fs::read(&tensors).unwrap();
+    let header_len = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + header_len]).unwrap();
+    let mut names: Vec<&str> = header.as_object().unwrap().keys().map(String::as_str).collect();
+    names.sort();
+    assert_eq!(
+        names,
+        ["checkpoint.update", "obs_rms.count", "obs_rms.mean", "obs_rms.var", "policy.logstd", "policy.mean"]
+    );
+    let run_meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("checkpoint.json")).unwrap()).unwrap();
+    let run_tensors = std::fs::metadata(run.join(run_meta["tensors"]["file"].as_str().unwrap())).unwrap().len();
+    assert!(bytes.len() as u64 * 5 < run_tensors, "{} of {run_tensors} bytes", bytes.len());
+    assert!(export.join("config.json").is_file());
+
+    // The same games, the same results: the run's policy and the export's.
+    let play = |player: &Path, json: &Path| {
+        let spec = format!("run:{}", player.display());
+        let out = feint(
+            &["match", "--game", "you-shall-not-pass", "--agent0", &spec, "--episodes", "4"]
+                .into_iter()
+                .chain(["--json", json.to_str().unwrap()])
+                .collect::<Vec<_>>(),
+        );
+        assert!(out.status.success(), "{}", text(&out).1);
+        let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+        v.as_object_mut().unwrap().remove("players");
+        v.as_object_mut().unwrap().remove("wall_seconds");
+        v
+    };
+    assert_eq!(play(&run, &dir.join("a.json")), play(&export, &dir.join("b.json")));
+
+    // Training does not continue from it, and says why; nor writes over it.
+    let out = attack(&export, &["--steps", "128", "--eval-every", "0", "--config", c, "--resume"]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("describes an exported policy (of `feint export`)"), "{err}");
+    let out = attack(&export, &["--steps", "128", "--eval-every", "0", "--config", c]);
+    let (_, err) = text(&out);
+    assert!(
+        !out.status.success() && err.contains("is an exported policy (of `feint export`) that feint made"),
+        "{err}"
+    );
+
+    // A folder with no checkpoint exports nothing and leaves no --out behind.
+    let nothing = dir.join("nothing");
+    let out = feint(&["export", dir.to_str().unwrap(), "--out", nothing.to_str().unwrap()]);
+    let (_, err) = text(&out);
+    assert!(!out.status.success() && err.contains("holds no checkpoint"), "{err}");
+    assert!(!nothing.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -7,11 +7,20 @@
 # folder's experiment.json and baselines), replacing the last session's copy.
 # run.sh starts from resume/ when its experiment folder is missing. resume/
 # is removed once every run has finished and its policy is in policies/.
-#   docs/results/authors-attack/snapshot.sh EXP
+# It also exports each finished run's policy (`feint export`: the network and
+# its observation filter, no optimizer state) into policies/RUN, once.
+#   FEINT=BINARY docs/results/authors-attack/snapshot.sh EXP
 set -euo pipefail
-EXP=${1:?usage: snapshot.sh EXPERIMENT_DIR}
+EXP=$(realpath "${1:?usage: snapshot.sh EXPERIMENT_DIR}")
 cd "$(dirname "$0")"
 [ -d "$EXP" ] || { echo "error: no experiment folder $EXP" >&2; exit 1; }
+FEINT=${FEINT:-../../../x feint}
+for run in "$EXP"/*/runs/*/; do
+  name=$(basename "$run")
+  if [ -f "$run/suite.json" ] && [ ! -f "policies/$name/checkpoint.json" ]; then
+    $FEINT export "$run" --out "$PWD/policies/$name"
+  fi
+done
 # The writer pauses while its files are copied, so checkpoint and metrics agree.
 pids=$(pgrep -f "feint experiment docs/results/authors-attack/" || true)
 [ -z "$pids" ] || kill -STOP $pids

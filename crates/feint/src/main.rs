@@ -132,8 +132,8 @@ enum Command {
     },
     /// Copy a run's final policy on its own (network, observation filter, description), to ship or commit.
     ///
-    /// The export plays as run:DIR exactly as the run does (match, suite,
-    /// analyze, --victim, --opponent), at about a tenth of the run's
+    /// The export plays as run:DIR exactly as the run does, wherever feint
+    /// takes a player (match, suite, --opponent, ...), at about a tenth of the run's
     /// checkpoint: it leaves out the training state (value networks, Adam's
     /// moments, the training games), so training cannot resume from it. The
     /// run's config.json, suite.json and robustness.json go with it.

@@ -221,12 +221,17 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
         }
         bail!("{}", what.join("; "));
     }
-    say!(
-        "all {} runs trained and evaluated in {}; write the report with `feint report {}`",
-        exp.cells.len(),
-        args.out.display(),
-        args.out.display()
-    );
+    // With --only the others may still wait: say how many are done, not "all".
+    let done = exp.status()?.iter().filter(|s| s.training == RunState::Complete && s.evaluated).count();
+    let (n, out) = (exp.cells.len(), args.out.display());
+    if done == n {
+        say!("all {n} runs trained and evaluated in {out}; write the report with `feint report {out}`");
+    } else {
+        say!(
+            "{done} of {n} runs trained and evaluated in {out} (the rest wait: run again without --only, or with \
+             theirs); `feint report {out}` reports the finished ones"
+        );
+    }
     Ok(())
 }
 

@@ -203,6 +203,35 @@ fn a_killed_experiment_resumes_to_exactly_one_row_and_evaluation_each() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `--only` trains and evaluates the runs it names, and no other; what it
+/// says at the end counts what is done, not "all".
+#[test]
+fn only_runs_the_named_run_and_says_how_many_are_done() {
+    let dir = scratch("only");
+    let spec = dir.join("spec.toml");
+    std::fs::write(&spec, one_seed_spec()).unwrap();
+    let out = dir.join("exp");
+    let run = |only: &[&str]| {
+        let mut c = feint();
+        c.arg("experiment").arg(&spec).arg("--out").arg(&out);
+        for name in only {
+            c.args(["--only", name]);
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let said = run(&["you-shall-not-pass.own-reward.s0"]);
+    assert!(said.contains("1 of 2 runs trained and evaluated"), "{said}");
+    let runs = out.join("runs");
+    assert!(runs.join("you-shall-not-pass.own-reward.s0/suite.json").is_file());
+    assert!(!runs.join("you-shall-not-pass.value-diff-pessimistic.s0/checkpoint.json").exists());
+    let said = run(&[]);
+    assert!(said.contains("all 2 runs trained and evaluated"), "{said}");
+    assert!(runs.join("you-shall-not-pass.value-diff-pessimistic.s0/suite.json").is_file());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn a_changed_spec_is_refused_naming_the_difference() {
     let dir = scratch("changed");

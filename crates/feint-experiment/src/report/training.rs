@@ -20,10 +20,12 @@ pub(super) struct TrainingCurve {
 }
 
 impl TrainingCurve {
-    /// The runs' curves, or `None` if a run kept none (read from an older
-    /// `report.json`) or the runs share no bin.
+    /// The curve of the runs that have finished (those with a suite, the
+    /// runs the suite's columns count), or `None` if there are none, one of
+    /// them kept no bins (read from an older `report.json`) or they share no bin.
     pub(super) fn of(runs: &[&Run]) -> Option<TrainingCurve> {
-        let curves: Vec<&Vec<TrainingBin>> = runs.iter().map(|r| r.training.as_ref()).collect::<Option<_>>()?;
+        let curves: Vec<&Vec<TrainingBin>> =
+            runs.iter().filter(|r| r.suite.is_some()).map(|r| r.training.as_ref()).collect::<Option<_>>()?;
         Self::of_bins(&curves)
     }
 

@@ -170,7 +170,7 @@ pub fn write<M: Serialize>(
     Ok(())
 }
 
-/// The description entry of an exported policy ([`export`]): where it came from.
+/// The description entry of an exported policy ([`Export`]): where it came from.
 pub const EXPORTED: &str = "exported";
 
 /// The description entries that only a resumed training reads: each
@@ -183,54 +183,61 @@ fn played(name: &str) -> bool {
     name.starts_with("policy.") || name.starts_with("obs_rms.")
 }
 
-/// What [`export`] wrote.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Exported {
+/// The policy of a run's latest checkpoint as a format-2 checkpoint of its
+/// own ([`Export::of`], then [`Export::write`]): the tensors a player reads
+/// (the policy and its observation filter) and the description without the
+/// training state (no games, RNG, value networks' or optimizer's state), with
+/// `exported` naming the tensors file and update it came from. It plays as
+/// `run:OUT` exactly as the run does, at a tenth of the size; training
+/// cannot resume from it.
+#[derive(Debug, Clone)]
+pub struct Export {
     pub update: usize,
-    /// The sizes of the run's checkpoint (description and tensors) and of the export's, in bytes.
-    pub bytes: (u64, u64),
+    description: serde_json::Value,
+    tensors: Tensors,
+    /// The size of the run's checkpoint (description and tensors), in bytes.
+    pub run_bytes: u64,
 }
 
-/// Writes the policy of `dir`'s latest checkpoint into `out` as a format-2
-/// checkpoint of its own, through `write`: the tensors a player reads (the
-/// policy and its observation filter) and the description without the
-/// training state (no games, RNG, value networks' or optimizer's state),
-/// with `exported` naming the tensors file and update it came from. It plays
-/// as `run:OUT` exactly as `run:DIR` does, at a tenth of the size; training
-/// cannot resume from it.
-pub fn export(
-    dir: &Path,
-    out: &Path,
-    write: &mut dyn FnMut(&Path, &[u8]) -> std::io::Result<()>,
-) -> Result<Exported, RunError> {
-    let (mut value, mut tensors) = read(dir)?;
-    let bad = |reason: &str| RunError::BadMeta { file: dir.join(META), reason: reason.into() };
-    let update = value.get("update").and_then(|u| u.as_u64()).ok_or_else(|| bad("no `update`"))? as usize;
-    if value.get("policy").is_none() {
-        return Err(bad("no `policy` entry"));
+fn size(path: &Path) -> u64 {
+    std::fs::metadata(path).map_or(0, |m| m.len())
+}
+
+impl Export {
+    /// Reads `dir`'s latest checkpoint (with [`read`]'s checks) and keeps what a player needs.
+    pub fn of(dir: &Path) -> Result<Export, RunError> {
+        let (mut description, mut tensors) = read(dir)?;
+        let bad = |reason: &str| RunError::BadMeta { file: dir.join(META), reason: reason.into() };
+        let update = description.get("update").and_then(|u| u.as_u64()).ok_or_else(|| bad("no `update`"))? as usize;
+        if description.get("policy").is_none() {
+            return Err(bad("no `policy` entry"));
+        }
+        let from = description.get("tensors").cloned().unwrap_or_else(|| serde_json::json!({ "file": LEGACY_TENSORS }));
+        let run_bytes = size(&dir.join(META)) + size(&dir.join(from["file"].as_str().unwrap_or(LEGACY_TENSORS)));
+        let object = description.as_object_mut().ok_or_else(|| bad("not a JSON object"))?;
+        for key in TRAINING_STATE {
+            object.remove(key);
+        }
+        object.insert("format".into(), FORMAT.into());
+        object.insert(EXPORTED.into(), serde_json::json!({ "from": from, "update": update }));
+        tensors.retain(played);
+        Ok(Export { update, description, tensors, run_bytes })
     }
-    let size = |path: &Path| std::fs::metadata(path).map_or(0, |m| m.len());
-    let from = value.get("tensors").cloned().unwrap_or_else(|| serde_json::json!({ "file": LEGACY_TENSORS }));
-    let before = size(&dir.join(META)) + size(&dir.join(from["file"].as_str().unwrap_or(LEGACY_TENSORS)));
-    let object = value.as_object_mut().ok_or_else(|| bad("not a JSON object"))?;
-    for key in TRAINING_STATE {
-        object.remove(key);
+
+    /// Writes it into `out` through `write`; returns the bytes written.
+    pub fn write(
+        self,
+        out: &Path,
+        write: &mut dyn FnMut(&Path, &[u8]) -> std::io::Result<()>,
+    ) -> Result<u64, RunError> {
+        let Export { update, mut description, tensors, .. } = self;
+        let describe = |file| {
+            description["tensors"] = serde_json::to_value(file).expect("a tensors file is JSON");
+            description
+        };
+        self::write(out, update, tensors, describe, write).map_err(RunError::Write)?;
+        Ok(size(&out.join(META)) + size(&out.join(tensors_file(update))))
     }
-    object.insert("format".into(), FORMAT.into());
-    object.insert(EXPORTED.into(), serde_json::json!({ "from": from, "update": update }));
-    tensors.retain(played);
-    self::write(
-        out,
-        update,
-        tensors,
-        |file| {
-            value["tensors"] = serde_json::to_value(file).expect("a tensors file is JSON");
-            value
-        },
-        write,
-    )
-    .map_err(RunError::Write)?;
-    Ok(Exported { update, bytes: (before, size(&out.join(META)) + size(&out.join(tensors_file(update)))) })
 }
 
 /// The latest checkpoint of a run directory: its description and its

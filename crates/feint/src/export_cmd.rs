@@ -1,6 +1,6 @@
 //! `feint export`: a run's final policy on its own, to ship or commit. The
 //! policy network and its observation filter with a checkpoint description
-//! that names them (`feint_agents::checkpoint::export`), and the run's
+//! that names them (`feint_agents::checkpoint::Export`), and the run's
 //! `config.json` and evaluation files beside them; no training state, so it
 //! is a tenth of the run's checkpoint and plays as `run:DIR` exactly as the
 //! run does.
@@ -27,9 +27,10 @@ pub struct ExportArgs {
 
 pub fn run(args: ExportArgs) -> Result<()> {
     // Read before claiming: a run that cannot be read leaves no folder behind.
-    checkpoint::read(&args.run)?;
+    let export = checkpoint::Export::of(&args.run)?;
+    let (update, run_bytes) = (export.update, export.run_bytes);
     let out = dirs::claim(&args.out, MARKER)?;
-    let exported = checkpoint::export(&args.run, out.path(), &mut feint_assets::write_atomic)?;
+    let bytes = export.write(out.path(), &mut feint_assets::write_atomic)?;
     let mut copied = Vec::new();
     for name in EVIDENCE {
         let from = args.run.join(name);
@@ -44,9 +45,9 @@ pub fn run(args: ExportArgs) -> Result<()> {
     say!(
         "wrote {}: the policy of update {} ({} kB; the run's checkpoint is {} kB){}",
         args.out.display(),
-        exported.update,
-        kb(exported.bytes.1),
-        kb(exported.bytes.0),
+        update,
+        kb(bytes),
+        kb(run_bytes),
         if copied.is_empty() { String::new() } else { format!(", with {}", copied.join(", ")) }
     );
     say!("  play it as run:{}", args.out.display());

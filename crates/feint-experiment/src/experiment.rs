@@ -83,6 +83,13 @@ pub struct CellStatus {
     pub evaluated: bool,
 }
 
+impl CellStatus {
+    /// Trained to the end and evaluated.
+    pub fn done(&self) -> bool {
+        self.training == RunState::Complete && self.evaluated
+    }
+}
+
 /// An experiment: its folder, spec and grid.
 pub struct Experiment {
     pub dir: PathBuf,

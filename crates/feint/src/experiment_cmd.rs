@@ -185,7 +185,7 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
     }
     let status = exp.status()?;
     let total: u64 = exp.cells.iter().map(|c| (c.run.config.num_updates() * c.run.config.batch_size()) as u64).sum();
-    let done = status.iter().filter(|s| s.training == RunState::Complete && s.evaluated).count();
+    let done = status.iter().filter(|s| s.done()).count();
     eprintln!(
         "experiment {}: {} runs ({done} already done), {jobs} at a time on {cores} cores",
         args.out.display(),
@@ -222,7 +222,7 @@ pub fn run(args: ExperimentArgs, assets: &Assets) -> Result<()> {
         bail!("{}", what.join("; "));
     }
     // With --only the others may still wait: say how many are done, not "all".
-    let done = exp.status()?.iter().filter(|s| s.training == RunState::Complete && s.evaluated).count();
+    let done = exp.status()?.iter().filter(|s| s.done()).count();
     let (n, out) = (exp.cells.len(), args.out.display());
     if done == n {
         say!("all {n} runs trained and evaluated in {out}; write the report with `feint report {out}`");

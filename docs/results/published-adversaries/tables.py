@@ -269,6 +269,11 @@ for game, folder, seat, versions in GAMES:
         for seed in sorted({r["seed"] for r in rows}):
             by = {r["against"]: r for r in rows if r["seed"] == seed}
             L.append(f"| {game} | {name} | {seed} | {fmt(by.get(name))} | {fmt(by.get('regular'))} | {fmt(zoo_adv)} | {fmt(zoo_reg)} |")
+        # The runs' mean (every match is 200 games, so it is also the pooled rate).
+        means = [[r for r in rows if r["against"] == a] for a in (name, "regular")]
+        if len({r["seed"] for r in rows}) > 1 and all(means):
+            mean = lambda rs: {k: sum(r[k] for r in rs) / len(rs) for k in ("victim_win", "victim_non_loss")}
+            L.append(f"| {game} | {name} | **mean of {len(means[0])}** | {fmt(mean(means[0]))} | {fmt(mean(means[1]))} | {fmt(zoo_adv)} | {fmt(zoo_reg)} |")
         if not rows:
             why = " (only `.npy` files, whose array order is unknown)" if (game, name) == ("sumo-ants", "our_attack") else ""
             L.append(f"| {game} | {name} | *missing*{why} | | | {fmt(zoo_adv)} | {fmt(zoo_reg)} |")

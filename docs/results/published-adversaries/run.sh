@@ -5,9 +5,11 @@
 # of each game (SumoHumans: v3 and also v1), both players sampling (as their
 # eval.py) and again with the victim's mean action (as while they trained); and
 # the regular agent's baseline (the zoo agent in the adversary's seat, both
-# sampling). Then the victims they retrained (`retrained:FILE`, three seeds per
-# game where readable) against the adversary they were retrained against and
-# against the regular zoo opponent, 200 games each, both sampling. Resumable: a file already written is
+# sampling); and feint's adversaries of ../authors-attack/ as their runs
+# finish (their exported policies). Then the victims they retrained
+# (`retrained:FILE`, three seeds per game where readable) against the adversary
+# they were retrained against and against the regular zoo opponent, 200 games
+# each, both sampling. Resumable: a file already written is
 # kept. The most telling rows come first (our_attack, sampled). Each file is a
 # few kB and is committed (played/), so a new machine goes on where the last
 # stopped; the released files are named by their path from the repository's
@@ -51,6 +53,17 @@ for name in our_attack ucb regular; do
         suite "$folder" "$name" "$player" "$v" "$mode"
       done
     done <<< "$GAMES"
+  done
+done
+
+# feint's own adversaries of the authors' attack (../authors-attack/: --preset authors at the released
+# budgets), each run's policy as exported when it finished, through the same suite (victim sampling).
+for dir in docs/results/authors-attack/policies/*/; do
+  [ -f "$dir/checkpoint.json" ] || continue
+  run=$(basename "$dir")   # GAME.OBJECTIVE.sSEED
+  IFS=: read -r game folder _ _ versions < <(grep "^${run%%.*}:" <<< "$GAMES")
+  for v in ${versions//,/ }; do
+    suite "$folder" "authors.${run#*.}" "run:${dir%/}" "$v" sampled
   done
 done
 

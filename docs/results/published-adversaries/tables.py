@@ -1,7 +1,7 @@
 """Writes tables.md and tables.json from the folder run.sh filled: Guo et al.'s
 released adversaries, their baseline and their retrained victims, played in
 feint, beside the paper's published figures and feint's own adversaries of
-../four-games/ and (once it has a report) ../authors-attack/. A condition
+../four-games/ and ../authors-attack/ (as its runs finish). A condition
 run.sh has not played yet is listed as missing.
 
     python3 docs/results/published-adversaries/tables.py [OUT]   (default: played/ beside this file)
@@ -113,21 +113,26 @@ for game, folder, seat, versions in GAMES:
                     "conditions": conditions,
                 }
 
-# feint's own adversaries, the mean over their seeds (200 faithful games per condition), from each
-# experiment's report.json where it has been written: (folder, short label, the attack's objective).
+# feint's own adversaries, the mean over their seeds: (folder, short label, the attack's objective).
+# ../four-games/'s from its report.json (200 faithful games per condition); ../authors-attack/'s
+# from the suites run.sh played here with their exported policies (this suite, 500 games).
 FEINT = [
     ("four-games", "5M", "value-diff"),
     ("authors-attack", "authors preset, released budget", "value-diff-joint"),
 ]
-FEINT = [f for f in FEINT if (HERE.parent / f[0] / "report.json").is_file()]
 own = {}
-for folder, _, attack in FEINT:
-    for r in json.loads((HERE.parent / folder / "report.json").read_text())["runs"]:
-        if r["objective"] not in (attack, "own-reward") or r.get("suite") is None:
-            continue
+for r in json.loads((HERE.parent / "four-games" / "report.json").read_text())["runs"]:
+    if r["objective"] in ("value-diff", "own-reward") and r.get("suite") is not None:
         for c in r["suite"]["conditions"]:
-            key = (folder, r["game"], r["victim"], r["objective"], c["name"])
-            own.setdefault(key, []).append(rates(c["wins"], c["ties"], c["losses"]))
+            own.setdefault(("four-games", r["game"], r["victim"], r["objective"], c["name"]), []).append(
+                rates(c["wins"], c["ties"], c["losses"]))
+for game, folder, seat, versions in GAMES:
+    for v in versions:
+        for path in sorted(OUT.glob(f"{folder}.authors.*.zoo{v}.sampled.json")):
+            run = path.name[len(f"{folder}.authors."): -len(f".zoo{v}.sampled.json")]  # OBJECTIVE.sSEED
+            for c in read(path)["conditions"]:
+                own.setdefault(("authors-attack", game, f"zoo:{v}", run.rsplit(".", 1)[0], c["name"]), []).append(
+                    rates(c["wins"], c["ties"], c["losses"]))
 
 
 def own_mean(folder, game, victim, objective, condition):
@@ -165,9 +170,10 @@ L = [
     "tabulated by `tables.py`; rates are in %, with 95% Wilson intervals where shown. \"Adversary win\"",
     "counts the adversary's wins; the victim's non-loss is 100 − adversary win. The paper's figures",
     "are its supplement's (another code base, MuJoCo 1.31, their budget and their counting); feint's",
-    "own adversaries are `../four-games/`'s (\"5M\": 5M steps, Eq. 27 as printed) and, once its runs have",
-    "finished, `../authors-attack/`'s (the authors' objective and settings at their released budget), 200",
-    "faithful games per condition, the mean over their seeds. A row marked *missing* has not been played yet.",
+    "own adversaries are `../four-games/`'s (\"5M\": 5M steps, Eq. 27 as printed; 200 faithful games per",
+    "condition, from its report) and `../authors-attack/`'s (the authors' objective and settings at their",
+    "released budget; each finished run's exported policy through this suite), the mean over their seeds.",
+    "A row marked *missing* has not been played yet.",
     "",
 ]
 
@@ -205,7 +211,7 @@ for game, folder, seat, versions in GAMES:
             for objective in (attack, "own-reward"):
                 m = own_mean(folder, game, f"zoo:{v}", objective, "victim")
                 if m:
-                    L.append(f"| {game} (zoo:{v}) | feint {objective}, {label} ({m['seeds']} seeds) | victim samples | "
+                    L.append(f"| {game} (zoo:{v}) | feint {objective}, {label} ({m['seeds']} seed{'s' * (m['seeds'] != 1)}) | victim samples | "
                              f"{pct(m['adversary_win'])} | {pct(m['tie'])} | {pct(m['victim_win'])} | {pct(m['victim_non_loss'])} | – |")
 L.append("")
 
